@@ -1,0 +1,1270 @@
+"""The scenario: validated, immutable pydantic models of a whole simulation setup.
+
+One model per section of the scenario YAML (``src/auvdmpc/config/scenarios/paper.yaml``
+is the reference; docs/scenario.md documents every field). The default of every field is
+the paper's Section 4 setup with the decisions of PAPER_NOTES.md, so a scenario file only
+lists what differs: ``name: x`` alone is the paper scenario named ``x``.
+
+Every number must be finite and in range; checks that involve several fields (the plant
+step dividing the controller period, the graph reaching every AUV, explicit positions
+respecting r_s, the result fitting in memory, ...) run in the model validators and report
+the field path, the bad value and what is allowed (:class:`~auvdmpc.config.errors.InvalidField`,
+translated to :class:`~auvdmpc.config.errors.ScenarioError` by the loader).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+import re
+import typing
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    Strict,
+    TypeAdapter,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
+from scipy.spatial import cKDTree
+
+from auvdmpc.config.errors import InvalidField, describe_value
+from auvdmpc.formation import CommunicationGraph, formation_offsets
+from auvdmpc.vehicle import VehicleParameters, preset
+
+# -- value types ---------------------------------------------------------------------------
+Real = Annotated[float, Strict(), Field(allow_inf_nan=False)]
+PositiveReal = Annotated[float, Strict(), Field(gt=0, allow_inf_nan=False)]
+NonNegativeReal = Annotated[float, Strict(), Field(ge=0, allow_inf_nan=False)]
+Probability = Annotated[float, Strict(), Field(ge=0, le=1, allow_inf_nan=False)]
+LaguerrePole = Annotated[float, Strict(), Field(ge=0, lt=1, allow_inf_nan=False)]
+Count = Annotated[int, Strict(), Field(ge=1)]
+NonNegativeInt = Annotated[int, Strict(), Field(ge=0)]
+Bit = Annotated[int, Strict(), Field(ge=0, le=1)]
+StrictBool = Annotated[bool, Strict()]
+Vec3 = tuple[Real, Real, Real]
+Vec5 = tuple[Real, Real, Real, Real, Real]
+PositiveVec5 = tuple[PositiveReal, PositiveReal, PositiveReal, PositiveReal, PositiveReal]
+CountVec5 = tuple[Count, Count, Count, Count, Count]
+PoleVec5 = tuple[LaguerrePole, LaguerrePole, LaguerrePole, LaguerrePole, LaguerrePole]
+Interval = tuple[Real, Real]
+
+ObserverKind = Literal["fteso", "eso", "fteso68"]
+
+#: Component names used in messages, in the order of the 5-vectors.
+ETA_COMPONENTS = ("x", "y", "z", "theta", "psi")
+NU_COMPONENTS = ("u", "v", "w", "q", "r")
+TAU_COMPONENTS = ("X", "Y", "Z", "M", "N")
+
+#: Largest plant (and observer) step: PAPER_NOTES "Observers" measured a 4 N oscillation at
+#: 0.05 s and divergence at 0.1 s with the Table 1 gains; 0.02 s still converged.
+MAX_PLANT_STEP = 0.02
+
+#: Relative tolerance of "the plant step divides the controller period".
+DIVISION_TOLERANCE = 1e-9
+
+#: Largest estimated memory of one run (result Dataset plus the N x N graph), bytes.
+MEMORY_LIMIT_BYTES = 8 * 10**9
+
+#: Largest packing density (sphere volume over box volume) accepted for random initial
+#: positions. Random sequential placement of spheres jams near 0.38 in 3-D (and disks near
+#: 0.55 in 2-D, 0.37 in the slab measure used here), so redrawing would never finish.
+MAX_PLACEMENT_DENSITY = 0.3
+
+#: The diamond of Section 4 is defined for four vehicles.
+DIAMOND_SIZE = 4
+
+_LOG_VARIABLES_PER_AUV = 7
+"""5-vector variables logged per AUV and time sample: eta, nu, tau, tau_d, tau_d_hat,
+eta_des, v_cmd (docs/results.md)."""
+_PERIOD_VARIABLES_PER_AUV = 11
+"""Scalars logged per AUV and period: qp_time, qp_iterations, qp_status, active_set (two
+loops each), slack, controller_time, n_ca_constraints (docs/results.md)."""
+_PAIR_FLOATS = 6
+"""8-byte values held per ordered AUV pair: the adjacency (the scenario's and the
+CommunicationGraph's) and the pairwise slot differences (3) and distances of
+auvdmpc.formation.formation_offsets."""
+
+_BACKEND_PATTERN = re.compile(r"daqp|cvxpy|qpsolvers:[A-Za-z0-9_]+")
+_NAME_PATTERN = re.compile(r"[^\x00-\x1f\x7f]+")
+
+
+class _Section(BaseModel):
+    """Common configuration: unknown keys rejected, immutable, no NaN or infinity."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+def _section_error(exc: ValueError, section: str) -> InvalidField:
+    """An InvalidField from a layer-0 ValueError whose message starts with a field path.
+
+    The model modules name the scenario field in front of their messages
+    (``formation.offsets: ...``); ``section`` is the prefix the raising model already has.
+    """
+    text = str(exc)
+    head, sep, rest = text.partition(": ")
+    if sep and re.fullmatch(r"[A-Za-z_][\w.\[\]]*", head):
+        prefix = f"{section}."
+        field = head.removeprefix(prefix) if section else head
+        if section and field == section:
+            field = ""
+        return InvalidField(field, rest)
+    return InvalidField("", text)
+
+
+def _gigabytes(n_bytes: float) -> str:
+    return f"{n_bytes / 1e9:.3g} GB"
+
+
+def _pair_bytes(n_auv: int) -> int:
+    """Memory of the values kept per ordered AUV pair (see ``_PAIR_FLOATS``)."""
+    return 8 * _PAIR_FLOATS * n_auv**2
+
+
+def _check_bounds(
+    lower_name: str,
+    lower: tuple[float, ...],
+    upper_name: str,
+    upper: tuple[float, ...],
+    components: tuple[str, ...],
+) -> None:
+    """Check ``lower <= 0 <= upper`` component-wise (so zero is always feasible)."""
+    for p, (lo, hi) in enumerate(zip(lower, upper, strict=True)):
+        where = f"[{p}] ({components[p]})"
+        if lo > hi:
+            raise InvalidField(
+                lower_name,
+                f"{lower_name}{where} = {lo:g} is above {upper_name}{where} = {hi:g}; "
+                f"allowed: {lower_name} <= {upper_name} in every component",
+            )
+        if lo > 0:
+            raise InvalidField(
+                lower_name,
+                f"{lower_name}{where} = {lo:g} is above 0; allowed: {lower_name} <= 0 so that "
+                "zero (no change, or rest at k = 0) is feasible",
+            )
+        if hi < 0:
+            raise InvalidField(
+                upper_name,
+                f"{upper_name}{where} = {hi:g} is below 0; allowed: {upper_name} >= 0 so that "
+                "zero (no change, or rest at k = 0) is feasible",
+            )
+
+
+# -- vehicle and model uncertainty ---------------------------------------------------------
+_VEHICLE_FIELDS = tuple(f.name for f in dataclasses.fields(VehicleParameters))
+_VEHICLE_HINTS = typing.get_type_hints(VehicleParameters)
+_OVERRIDE_CONFIG = ConfigDict(strict=True, allow_inf_nan=False)
+
+
+def _override_value(key: str, value: object) -> object:
+    """Type-check one vehicle override against the VehicleParameters field type."""
+    candidate = tuple(value) if isinstance(value, list) else value
+    items = typing.get_args(_VEHICLE_HINTS[key])
+    fixed_length = typing.get_origin(_VEHICLE_HINTS[key]) is tuple and Ellipsis not in items
+    if fixed_length and isinstance(candidate, tuple) and len(candidate) != len(items):
+        raise InvalidField(
+            key, f"expected {len(items)} values, got {len(candidate)} ({describe_value(value)})"
+        )
+    adapter: TypeAdapter[Any] = TypeAdapter(_VEHICLE_HINTS[key], config=_OVERRIDE_CONFIG)
+    try:
+        return adapter.validate_python(candidate)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        raise InvalidField(
+            key,
+            f"{first['msg'][0].lower()}{first['msg'][1:]} (got {describe_value(value)})",
+        ) from None
+
+
+class VehicleConfig(_Section):
+    """The vehicle model, eqs. (1)-(4): a shipped preset with optional overrides."""
+
+    preset: Literal["torpedo", "remus100"] = Field(
+        default="torpedo",
+        description="Shipped parameter set (auvdmpc.vehicle.PRESETS); torpedo is the "
+        "default vehicle of PAPER_NOTES 'Vehicle'.",
+    )
+    overrides: dict[str, Any] = Field(
+        default_factory=dict,
+        description="Replacements of any auvdmpc.vehicle.VehicleParameters field, "
+        "validated by building the parameters.",
+    )
+
+    @field_validator("overrides", mode="after")
+    @classmethod
+    def _build_parameters(cls, overrides: dict[str, Any], info: ValidationInfo) -> dict[str, Any]:
+        """Build the VehicleParameters once; store each override in its normalised form."""
+        for key in overrides:
+            if key not in _VEHICLE_FIELDS:
+                raise InvalidField("", unknown_key=key, valid_keys=_VEHICLE_FIELDS)
+        typed = {key: _override_value(key, value) for key, value in overrides.items()}
+        if "preset" not in info.data:
+            return typed
+        try:
+            params = preset(info.data["preset"]).with_changes(**typed)
+        except ValueError as exc:
+            text = str(exc)
+            named = text.split(":", 1)[0]
+            if named in typed:
+                raise InvalidField(named, text.split(":", 1)[1].strip()) from None
+            raise InvalidField("", text) from None
+        return {key: getattr(params, key) for key in typed}
+
+    def parameters(self) -> VehicleParameters:
+        """The nominal VehicleParameters: the preset with the overrides applied."""
+        return preset(self.preset).with_changes(**self.overrides)
+
+
+class UncertaintyConfig(_Section):
+    """True plant versus the nominal model the controllers know (Section 4, eq. (4))."""
+
+    kind: Literal["none", "scale", "random"] = Field(
+        default="scale",
+        description="none: plant = nominal; scale: plant M, C, D = scale x nominal; random: "
+        "independent uniform errors on every coefficient, drawn from the seed.",
+    )
+    scale: PositiveReal = Field(
+        default=0.8,
+        description="Plant/nominal ratio of M, C and D for kind 'scale' (Section 4: 0.8).",
+    )
+    random_relative: Annotated[float, Strict(), Field(ge=0, lt=1, allow_inf_nan=False)] = Field(
+        default=0.2, description="Half-width of the relative errors for kind 'random' (+-20 %)."
+    )
+
+
+# -- environment ---------------------------------------------------------------------------
+class CurrentConfig(_Section):
+    """Ocean current in the earth frame, entering through the relative velocity."""
+
+    kind: Literal["none", "constant", "gauss_markov"] = Field(
+        default="none",
+        description="none, a constant current, or a first-order Gauss-Markov current.",
+    )
+    velocity: Vec3 = Field(
+        default=(0.0, 0.0, 0.0),
+        description="Earth-frame current [m/s]: the constant value, or the Gauss-Markov mean.",
+    )
+    time_constant: PositiveReal = Field(
+        default=60.0, description="Gauss-Markov correlation time [s]."
+    )
+    sigma: NonNegativeReal = Field(
+        default=0.05, description="Gauss-Markov stationary standard deviation per axis [m/s]."
+    )
+
+
+class SensorNoiseConfig(_Section):
+    """White measurement noise added to what the controllers and observers see."""
+
+    position_sigma: NonNegativeReal = Field(
+        default=0.0, description="Standard deviation of the x, y, z measurement [m] (USBL-like)."
+    )
+    attitude_sigma: NonNegativeReal = Field(
+        default=0.0, description="Standard deviation of the theta, psi measurement [rad]."
+    )
+    velocity_sigma: NonNegativeReal = Field(
+        default=0.0, description="Standard deviation of the nu measurement [m/s, rad/s]."
+    )
+
+
+class DisturbanceConfig(_Section):
+    """External disturbance tau_c of eq. (4)."""
+
+    paper: StrictBool = Field(default=True, description="Apply the disturbance of eq. (65).")
+    paper_gain: NonNegativeReal = Field(default=1.0, description="Factor multiplying eq. (65).")
+    current: CurrentConfig = Field(
+        default_factory=CurrentConfig, description="Ocean current (PAPER_NOTES 'Vehicle')."
+    )
+    sensor_noise: SensorNoiseConfig = Field(
+        default_factory=SensorNoiseConfig, description="Measurement noise."
+    )
+
+
+# -- reference -----------------------------------------------------------------------------
+class HelixConfig(_Section):
+    """Helix of eq. (66): x = R cos(omega t), y = R sin(omega t), z = z0 + z_rate t."""
+
+    radius: PositiveReal = Field(default=30.0, description="Radius R [m].")
+    omega: Real = Field(
+        default=0.005 * math.pi,
+        description="Angular rate [rad/s], non-zero (sign: direction of turn).",
+    )
+    z0: Real = Field(default=-3.0, description="Depth at t = 0 [m].")
+    z_rate: Real = Field(default=-0.05, description="Vertical rate dz/dt [m/s].")
+
+    @field_validator("omega")
+    @classmethod
+    def _turning(cls, omega: float) -> float:
+        """A helix needs a non-zero rate: otherwise the path is vertical and theta_r = pi/2."""
+        if omega == 0:
+            raise ValueError(
+                "0 gives a vertical path (theta_r = +-pi/2, where J(eta) of eq. (3) is "
+                "singular); allowed: any non-zero rate"
+            )
+        return omega
+
+
+def _check_horizontal(field: str, dx: float, dy: float, what: str) -> None:
+    """Reject a vertical tangent: theta_r = +-pi/2 makes J(eta) of eq. (3) singular."""
+    if math.hypot(dx, dy) == 0:
+        raise InvalidField(
+            field,
+            f"{what} has no horizontal component, so theta_r = +-pi/2 where J(eta) of "
+            "eq. (3) is singular; allowed: a non-zero horizontal part",
+        )
+
+
+class LineConfig(_Section):
+    """Straight line at constant velocity: p(t) = start + velocity t."""
+
+    start: Vec3 = Field(description="Position at t = 0 [m], earth frame.")
+    velocity: Vec3 = Field(description="Constant earth-frame velocity [m/s].")
+
+    @model_validator(mode="after")
+    def _not_vertical(self) -> LineConfig:
+        """The line needs a horizontal direction (psi_r, theta_r from the tangent)."""
+        _check_horizontal(
+            "velocity", self.velocity[0], self.velocity[1], describe_value(list(self.velocity))
+        )
+        return self
+
+
+class LemniscateConfig(_Section):
+    """Horizontal figure-eight (lemniscate of Bernoulli) at constant depth."""
+
+    a: PositiveReal = Field(description="Half-width of the figure eight [m].")
+    omega: Real = Field(description="Parameter rate [rad/s], non-zero.")
+    center: Vec3 = Field(description="Centre of the figure eight [m], earth frame.")
+
+    @field_validator("omega")
+    @classmethod
+    def _moving(cls, omega: float) -> float:
+        """A zero rate leaves the reference standing still without a tangent."""
+        if omega == 0:
+            raise ValueError("0 leaves the reference still; allowed: any non-zero rate")
+        return omega
+
+
+class WaypointsConfig(_Section):
+    """Waypoints joined by straight segments with rounded corners, at constant speed."""
+
+    points: tuple[Vec3, ...] = Field(
+        description="Waypoints [[x, y, z], ...] [m], earth frame, at least two."
+    )
+    speed: PositiveReal = Field(default=0.5, description="Speed along the path [m/s].")
+    corner_radius: NonNegativeReal = Field(
+        default=5.0, description="Radius of the arcs joining the segments [m] (0: sharp corners)."
+    )
+
+    @model_validator(mode="after")
+    def _segments(self) -> WaypointsConfig:
+        """At least one segment; consecutive points distinct and not vertically stacked."""
+        if len(self.points) < 2:
+            raise InvalidField("points", f"{len(self.points)} point(s) given; allowed: at least 2")
+        for k, (p, q) in enumerate(itertools.pairwise(self.points)):
+            _check_horizontal(
+                f"points[{k + 1}]", q[0] - p[0], q[1] - p[1], f"segment {k} -> {k + 1}"
+            )
+        return self
+
+
+class ReferenceConfig(_Section):
+    """Trajectory of the virtual leader eta_r (eq. (66) by default).
+
+    Only the block named by ``kind`` is used; blocks of other kinds may stay in the file
+    (handy when switching kinds in a sweep).
+    """
+
+    kind: Literal["helix", "line", "lemniscate", "waypoints"] = Field(
+        default="helix", description="Which reference block is used."
+    )
+    helix: HelixConfig = Field(default_factory=HelixConfig, description="Eq. (66).")
+    line: LineConfig | None = Field(default=None, description="Required when kind is 'line'.")
+    lemniscate: LemniscateConfig | None = Field(
+        default=None, description="Required when kind is 'lemniscate'."
+    )
+    waypoints: WaypointsConfig | None = Field(
+        default=None, description="Required when kind is 'waypoints'."
+    )
+
+    @model_validator(mode="after")
+    def _selected_present(self) -> ReferenceConfig:
+        """The block of the selected kind must be given."""
+        if getattr(self, self.kind) is None:
+            raise InvalidField(
+                self.kind, f"required when reference.kind is {self.kind!r}, got null/missing"
+            )
+        return self
+
+
+# -- formation and communication -----------------------------------------------------------
+class FormationConfig(_Section):
+    """Formation offsets r_if (Section 2, PAPER_NOTES 'Reference and formation')."""
+
+    kind: Literal["diamond", "line", "wedge", "circle", "grid", "explicit"] = Field(
+        default="diamond", description="Shape; diamond is Section 4's (four AUVs)."
+    )
+    n_auv: Count = Field(default=4, description="Number of AUVs N.")
+    spacing: PositiveReal = Field(
+        default=7.5,
+        description="Distance between neighbouring slots [m] (line, wedge, grid); "
+        "radius for circle; unused by diamond and explicit.",
+    )
+    offsets: tuple[Vec3, ...] | None = Field(
+        default=None, description="Explicit offsets [[x, y, z], ...] per AUV [m], earth frame."
+    )
+
+    @model_validator(mode="after")
+    def _shape(self) -> FormationConfig:
+        """Diamond needs four AUVs; explicit needs one distinct offset per AUV."""
+        if self.kind == "diamond" and self.n_auv != DIAMOND_SIZE:
+            raise InvalidField(
+                "n_auv",
+                f"{self.n_auv} AUVs with kind 'diamond'; allowed: exactly {DIAMOND_SIZE} "
+                "(Section 4), or another kind",
+            )
+        if self.kind != "explicit" and self.offsets is not None:
+            raise InvalidField(
+                "offsets",
+                f"given but formation.kind is {self.kind!r}; allowed: null unless kind is "
+                "'explicit'",
+            )
+        if self.kind == "explicit" and self.offsets is None:
+            raise InvalidField("offsets", "required when formation.kind is 'explicit'")
+        if self.offsets is not None and len(self.offsets) != self.n_auv:
+            raise InvalidField(
+                "offsets",
+                f"{len(self.offsets)} offsets for n_auv = {self.n_auv}; allowed: exactly "
+                "one [x, y, z] per AUV",
+            )
+        pair = closest_pair(np.asarray(self.offsets)) if self.offsets is not None else None
+        if pair is not None and pair[2] == 0:
+            i, j, _ = pair
+            raise InvalidField(
+                "offsets",
+                f"AUVs {i + 1} and {j + 1} share the slot {list((self.offsets or ())[i])}; "
+                "allowed: distinct slots",
+            )
+        return self
+
+    @field_validator("n_auv")
+    @classmethod
+    def _pairs_fit(cls, n_auv: int) -> int:
+        """Reject a fleet whose pairwise arrays alone exceed the memory limit."""
+        need = _pair_bytes(n_auv)
+        if need > MEMORY_LIMIT_BYTES:
+            raise ValueError(
+                f"{n_auv} AUVs would need at least {_gigabytes(need)} (the values kept per "
+                f"AUV pair alone); allowed: at most {_gigabytes(MEMORY_LIMIT_BYTES)} per run"
+            )
+        return n_auv
+
+    def slots(self) -> np.ndarray:
+        """Offsets r_if, (N, 5), from :func:`auvdmpc.formation.formation_offsets`.
+
+        Raises
+        ------
+        InvalidField
+            When the formation module rejects the geometry (e.g. two AUVs on one slot).
+        """
+        try:
+            return formation_offsets(self.kind, self.n_auv, self.spacing, self.offsets)
+        except ValueError as exc:
+            raise _section_error(exc, "") from None
+
+
+def closest_pair(points: np.ndarray) -> tuple[int, int, float] | None:
+    """The two closest of ``points`` (rows) as (i, j, distance) with i < j, or None if < 2.
+
+    A k-d tree keeps it O(N log N), so large fleets are checked quickly.
+    """
+    if points.shape[0] < 2:
+        return None
+    distances, indices = cKDTree(points).query(points, k=2)
+    # With coincident points the nearest "other" may be listed first: take the one != i.
+    i = int(np.argmin(distances[:, 1]))
+    j = int(indices[i, 1]) if int(indices[i, 1]) != i else int(indices[i, 0])
+    return min(i, j), max(i, j), float(distances[i, 1])
+
+
+def ring_adjacency(n_auv: int) -> tuple[tuple[int, ...], ...]:
+    """Default graph: AUV i hears AUV i-1 (AUV 1 hears AUV N), PAPER_NOTES 'Communication'.
+
+    For N = 4 this is the paper's a_21 = a_32 = a_43 = a_14 = 1. A single AUV has no
+    neighbour. Rows are listeners: ``adjacency[i][j] = 1`` when AUV i+1 hears AUV j+1.
+    """
+    if n_auv < 1:
+        raise ValueError(f"n_auv: expected an integer >= 1, got {n_auv}")
+    zeros = (0,) * n_auv
+    if n_auv == 1:
+        return (zeros,)
+    rows = []
+    for i in range(n_auv):
+        row = list(zeros)
+        row[(i - 1) % n_auv] = 1
+        rows.append(tuple(row))
+    return tuple(rows)
+
+
+class TopologyConfig(_Section):
+    """Directed communication graph (Section 2.2; PAPER_NOTES 'Communication').
+
+    When omitted, the scenario fills in :func:`ring_adjacency` and every AUV hearing the
+    leader.
+    """
+
+    adjacency: tuple[tuple[Bit, ...], ...] = Field(
+        description="N x N 0/1 matrix; a_ij = 1 when AUV i hears AUV j (rows are listeners)."
+    )
+    hears_leader: tuple[StrictBool, ...] = Field(
+        description="Per AUV: does it receive the virtual leader's eta_r (eq. (30))."
+    )
+    exchanges_per_step: Count = Field(
+        default=1, description="Plan exchanges (Jacobi iterations) per controller period."
+    )
+
+    def graph(self) -> CommunicationGraph:
+        """The validated :class:`auvdmpc.formation.CommunicationGraph` of this topology.
+
+        Raises
+        ------
+        InvalidField
+            Self-loops, or an AUV the leader cannot reach (PAPER_NOTES 'Communication').
+        """
+        try:
+            return CommunicationGraph(self.adjacency, self.hears_leader)
+        except ValueError as exc:
+            raise _section_error(exc, "") from None
+
+
+# -- initial states ------------------------------------------------------------------------
+class InitialConfig(_Section):
+    """Initial states (Section 4): drawn from ranges with the seed, or given explicitly."""
+
+    kind: Literal["random", "explicit"] = Field(
+        default="random", description="random: uniform in the ranges below; explicit: eta below."
+    )
+    x: Interval = Field(default=(10.0, 40.0), description="Range [lo, hi] of x [m].")
+    y: Interval = Field(default=(0.0, 30.0), description="Range [lo, hi] of y [m].")
+    z: Interval = Field(default=(-10.0, 0.0), description="Range [lo, hi] of z [m].")
+    theta: Interval = Field(
+        default=(-math.pi / 18, math.pi / 18), description="Range [lo, hi] of theta [rad]."
+    )
+    psi: Interval = Field(default=(0.0, math.pi), description="Range [lo, hi] of psi [rad].")
+    min_separation: NonNegativeReal = Field(
+        default=4.0, description="A random draw closer than this [m] to an earlier AUV is redrawn."
+    )
+    eta: tuple[Vec5, ...] | None = Field(
+        default=None, description="Explicit [x, y, z, theta, psi] per AUV (kind 'explicit')."
+    )
+    nu: tuple[Vec5, ...] | None = Field(
+        default=None, description="Initial [u, v, w, q, r] per AUV; null: at rest."
+    )
+
+    @model_validator(mode="after")
+    def _ranges(self) -> InitialConfig:
+        """Ranges ordered, pitch away from +-pi/2, eta present exactly for kind explicit."""
+        for name in ("x", "y", "z", "theta", "psi"):
+            lo, hi = getattr(self, name)
+            if lo > hi:
+                raise InvalidField(name, f"[{lo:g}, {hi:g}] has lo > hi; allowed: lo <= hi")
+        half_pi = math.pi / 2
+        lo, hi = self.theta
+        if lo <= -half_pi or hi >= half_pi:
+            raise InvalidField(
+                "theta",
+                f"[{lo:g}, {hi:g}] reaches +-pi/2 where J(eta) of eq. (3) is "
+                "singular; allowed: inside (-pi/2, pi/2)",
+            )
+        if self.kind == "explicit" and self.eta is None:
+            raise InvalidField("eta", "required when initial.kind is 'explicit'")
+        if self.kind == "random" and self.eta is not None:
+            raise InvalidField(
+                "eta", "given but initial.kind is 'random'; allowed: null, or kind 'explicit'"
+            )
+        for i, pose in enumerate(self.eta or ()):
+            if not -half_pi < pose[3] < half_pi:
+                raise InvalidField(
+                    f"eta[{i}]",
+                    f"theta = {pose[3]:g} of AUV {i + 1}; allowed: inside "
+                    "(-pi/2, pi/2) (J(eta) of eq. (3) is singular at +-pi/2)",
+                )
+        return self
+
+
+# -- observer and controllers ---------------------------------------------------------------
+class ObserverConfig(_Section):
+    """Disturbance observer: FTESO (7), ESO (67) or FTESO (68); PAPER_NOTES 'Observers'."""
+
+    kind: ObserverKind = Field(
+        default="fteso", description="Observer whose estimate is compensated."
+    )
+    compare: tuple[ObserverKind, ...] = Field(
+        default=("eso", "fteso68"),
+        description="Shadow observers fed the same signals, only logged (Figure 4).",
+    )
+    alpha1: Real = Field(default=0.75, description="alpha_1 of eq. (7), in (2/3, 1).")
+    beta1: PositiveVec5 = Field(
+        default=(20.0, 20.0, 20.0, 10.0, 10.0), description="beta_1, Table 1."
+    )
+    beta2: PositiveVec5 = Field(
+        default=(160.0, 160.0, 160.0, 80.0, 80.0), description="beta_2, Table 1."
+    )
+    beta3: PositiveVec5 = Field(
+        default=(160.0, 160.0, 160.0, 80.0, 80.0), description="beta_3, Table 1 (FTESO (7) only)."
+    )
+
+    @field_validator("alpha1")
+    @classmethod
+    def _alpha_range(cls, alpha1: float) -> float:
+        """Eq. (7) needs alpha_1 in (2/3, 1) so that alpha_2, alpha_3 are in (0, 1)."""
+        if not 2 / 3 < alpha1 < 1:
+            raise ValueError(
+                f"{alpha1:g} is outside (2/3, 1) (exclusive), which eq. (7) requires so that "
+                "alpha_2 = 2 alpha_1 - 1 and alpha_3 = 3 alpha_1 - 2 lie in (0, 1)"
+            )
+        return alpha1
+
+    @model_validator(mode="after")
+    def _distinct(self) -> ObserverConfig:
+        """Each observer runs once."""
+        seen: set[str] = set()
+        for k, name in enumerate(self.compare):
+            if name == self.kind or name in seen:
+                raise InvalidField(
+                    f"compare[{k}]",
+                    f"{name!r} is already run (observer.kind is "
+                    f"{self.kind!r}); allowed: distinct observers other than kind",
+                )
+            seen.add(name)
+        return self
+
+
+class LaguerreConfig(_Section):
+    """Laguerre parameterisation of the increments, eqs. (43)-(53), one per input."""
+
+    a: PoleVec5 = Field(description="Pole a_p per input, in [0, 1) (Table 1: 0.7).")
+    M: CountVec5 = Field(description="Number of functions M_p per input, >= 1 (Table 1: 3).")
+
+
+_PAPER_LAGUERRE = {"a": (0.7,) * 5, "M": (3,) * 5}
+
+
+def _paper_laguerre() -> LaguerreConfig:
+    return LaguerreConfig.model_validate(_PAPER_LAGUERRE)
+
+
+def _check_horizon_settings(
+    Np: int, Nc: int, laguerre: LaguerreConfig | None, constraint_samples: int | None
+) -> None:
+    """Nc <= Np; every M_p <= Np; constraint samples within the horizon."""
+    if Nc > Np:
+        raise InvalidField("Nc", f"{Nc} is larger than Np = {Np}; allowed: 1 <= Nc <= Np")
+    if laguerre is not None:
+        for p, m in enumerate(laguerre.M):
+            if m > Np:
+                raise InvalidField(
+                    "laguerre.M",
+                    f"M[{p}] = {m} is larger than Np = {Np}; allowed: "
+                    "1 <= M_p <= Np (the functions span the prediction horizon)",
+                )
+    if constraint_samples is not None and constraint_samples > Np:
+        raise InvalidField(
+            "constraint_samples",
+            f"{constraint_samples} is larger than Np = {Np}; allowed: null (every sample) or 1..Np",
+        )
+
+
+class CollisionConfig(_Section):
+    """Collision avoidance of eqs. (26)-(28) (PAPER_NOTES 'Outer loop')."""
+
+    enabled: StrictBool = Field(default=True, description="Impose the collision constraints.")
+    r_s: PositiveReal = Field(default=3.0, description="Safety distance r_s [m] (Section 4).")
+    r_d: PositiveReal = Field(
+        default=6.0, description="Detection radius r_d [m] (Section 4), > r_s."
+    )
+    form: Literal["midpoint", "paper"] = Field(
+        default="midpoint", description="midpoint half-plane (PAPER_NOTES) or the paper's eq. (27)."
+    )
+    margin: NonNegativeReal = Field(
+        default=0.2, description="Extra distance of the midpoint form [m] per vehicle."
+    )
+    penalty: PositiveReal = Field(
+        default=1.0e7, description="Exact (L1) penalty on the slack of the soft constraint."
+    )
+
+    @model_validator(mode="after")
+    def _radii(self) -> CollisionConfig:
+        """Vehicles must be detected before they are too close: r_s < r_d."""
+        if self.r_s >= self.r_d:
+            raise InvalidField(
+                "r_d", f"{self.r_d:g} is not larger than r_s = {self.r_s:g}; allowed: r_d > r_s"
+            )
+        return self
+
+
+class OuterConfig(_Section):
+    """Outer (kinematic) loop, eqs. (18)-(33): velocity references from positions."""
+
+    Np: Count = Field(default=20, description="Prediction horizon N_p1 (Table 1).")
+    Nc: Count = Field(default=8, description="Control horizon N_c1 (Table 1), <= Np.")
+    Q_f: PositiveVec5 = Field(default=(100.0,) * 5, description="Diagonal of Q_if, eq. (30).")
+    Q_n: PositiveVec5 = Field(
+        default=(100.0, 100.0, 100.0, 10.0, 10.0), description="Diagonal of Q_ij, eq. (30)."
+    )
+    R: PositiveVec5 = Field(default=(0.01,) * 5, description="Diagonal of R_i1, eq. (30).")
+    du_max: Vec5 = Field(
+        default=(0.2, 0.1, 0.2, 0.05, 0.05), description="Delta u_iv max, eq. (25)."
+    )
+    du_min: Vec5 = Field(
+        default=(-0.2, -0.1, -0.2, -0.05, -0.05), description="Delta u_iv min, eq. (25)."
+    )
+    u_max: Vec5 = Field(default=(1.5, 1.0, 1.0, 0.05, 0.2), description="u_iv max, eq. (24).")
+    u_min: Vec5 = Field(default=(-1.5, -1.0, -1.0, -0.05, -0.2), description="u_iv min, eq. (24).")
+    jacobian: Literal["plan", "frozen"] = Field(
+        default="plan", description="J along the previous plan (PAPER_NOTES) or frozen, eq. (19)."
+    )
+    laguerre: LaguerreConfig | None = Field(
+        default_factory=_paper_laguerre,
+        description="Laguerre settings (scheme a only); null: standard increments.",
+    )
+    constraint_samples: Count | None = Field(
+        default=None, description="Horizon samples where constraints are imposed; null: all Np."
+    )
+    collision: CollisionConfig = Field(
+        default_factory=CollisionConfig, description="Collision avoidance."
+    )
+
+    @model_validator(mode="after")
+    def _consistent(self) -> OuterConfig:
+        """Horizons and bound pairs agree."""
+        _check_horizon_settings(self.Np, self.Nc, self.laguerre, self.constraint_samples)
+        _check_bounds("du_min", self.du_min, "du_max", self.du_max, NU_COMPONENTS)
+        _check_bounds("u_min", self.u_min, "u_max", self.u_max, NU_COMPONENTS)
+        return self
+
+
+class TerminalConfig(_Section):
+    """Soft terminal constraint on the velocity error (Section 3.5; PAPER_NOTES)."""
+
+    enabled: StrictBool = Field(default=False, description="Penalise the terminal velocity error.")
+    penalty: PositiveReal = Field(default=1.0e4, description="Weight of the terminal error.")
+
+
+class InnerConfig(_Section):
+    """Inner (dynamic) loop, eqs. (34)-(42): forces from the velocity reference."""
+
+    Np: Count = Field(default=10, description="Prediction horizon N_p2 (Table 1).")
+    Nc: Count = Field(default=5, description="Control horizon N_c2 (Table 1), <= Np.")
+    Q: PositiveVec5 = Field(default=(10.0,) * 5, description="Diagonal of Q_iv, eq. (41).")
+    R: PositiveVec5 = Field(
+        default=(1.0e-4,) * 5,
+        description="Diagonal of R_i2, eq. (41); 1e-4, not Table 1's 0.1 (PAPER_NOTES "
+        "'Inner loop').",
+    )
+    du_max: Vec5 = Field(
+        default=(50.0, 50.0, 100.0, 5.0, 5.0), description="Delta u_itau max, (38)."
+    )
+    du_min: Vec5 = Field(
+        default=(-50.0, -50.0, -100.0, -5.0, -5.0), description="Delta u_itau min, eq. (38)."
+    )
+    tau_max: Vec5 = Field(
+        default=(300.0, 500.0, 500.0, 7.0, 10.0), description="tau max, eq. (39)."
+    )
+    tau_min: Vec5 = Field(
+        default=(-200.0, -500.0, -500.0, -7.0, -10.0), description="tau min, eq. (39)."
+    )
+    laguerre: LaguerreConfig | None = Field(
+        default_factory=_paper_laguerre,
+        description="Laguerre settings (scheme a only); null: standard increments.",
+    )
+    constraint_samples: Count | None = Field(
+        default=None, description="Horizon samples where constraints are imposed; null: all Np."
+    )
+    terminal: TerminalConfig = Field(
+        default_factory=TerminalConfig, description="Terminal constraint (Section 3.5)."
+    )
+
+    @model_validator(mode="after")
+    def _consistent(self) -> InnerConfig:
+        """Horizons and bound pairs agree."""
+        _check_horizon_settings(self.Np, self.Nc, self.laguerre, self.constraint_samples)
+        _check_bounds("du_min", self.du_min, "du_max", self.du_max, TAU_COMPONENTS)
+        _check_bounds("tau_min", self.tau_min, "tau_max", self.tau_max, TAU_COMPONENTS)
+        return self
+
+
+class SolverConfig(_Section):
+    """QP solver of both loops."""
+
+    backend: str = Field(
+        default="daqp", description="daqp, cvxpy, or qpsolvers:<name> (e.g. qpsolvers:quadprog)."
+    )
+    max_iterations: Count = Field(default=1000, description="Iteration limit of the solver.")
+    tolerance: PositiveReal = Field(default=1.0e-9, description="Solver tolerance.")
+
+    @field_validator("backend")
+    @classmethod
+    def _known_backend(cls, backend: str) -> str:
+        """Only the supported backends."""
+        if not _BACKEND_PATTERN.fullmatch(backend):
+            raise ValueError(
+                f"unknown backend {backend!r}; allowed: 'daqp', 'cvxpy' or "
+                "'qpsolvers:<name>' (e.g. 'qpsolvers:quadprog')"
+            )
+        return backend
+
+
+class OutputConfig(_Section):
+    """What is logged (docs/results.md)."""
+
+    log_every: Count = Field(default=10, description="Plant steps between logged samples.")
+    compare_observers: StrictBool = Field(
+        default=True, description="Run and log the shadow observers of observer.compare."
+    )
+
+
+# -- faults --------------------------------------------------------------------------------
+class LinkDownFault(_Section):
+    """A communication link that stops at a given time."""
+
+    model_config = ConfigDict(populate_by_name=True)
+
+    from_: NonNegativeInt = Field(
+        alias="from", description="Sending AUV (1-based); 0 is the virtual leader."
+    )
+    to: Count = Field(description="Listening AUV (1-based).")
+    at: NonNegativeReal = Field(description="Time the link goes down [s].")
+
+
+class CommFaults(_Section):
+    """Faults of the communication network (Section 2.2)."""
+
+    loss_probability: Probability = Field(
+        default=0.0, description="Probability that a message is lost, in [0, 1]."
+    )
+    burst_length: Count = Field(
+        default=1, description="Mean number of consecutive losses once one starts (1: independent)."
+    )
+    delay_periods: NonNegativeInt = Field(
+        default=0, description="Controller periods every message is delayed."
+    )
+    link_down: tuple[LinkDownFault, ...] = Field(
+        default=(), description="Links that stop: [{from, to, at}, ...]."
+    )
+
+
+class DropoutFault(_Section):
+    """An interval without position measurements."""
+
+    start: NonNegativeReal = Field(description="Start of the dropout [s].")
+    end: NonNegativeReal = Field(description="End of the dropout [s], > start.")
+
+    @model_validator(mode="after")
+    def _ordered(self) -> DropoutFault:
+        """A dropout has positive length."""
+        if self.end <= self.start:
+            raise InvalidField(
+                "end", f"{self.end:g} is not after start = {self.start:g}; allowed: end > start"
+            )
+        return self
+
+
+class SensingFaults(_Section):
+    """Faults of the navigation sensors."""
+
+    position_sigma: NonNegativeReal = Field(
+        default=0.0, description="Extra position noise [m] on top of disturbance.sensor_noise."
+    )
+    velocity_sigma: NonNegativeReal = Field(
+        default=0.0,
+        description="Extra velocity noise [m/s, rad/s] on top of disturbance.sensor_noise.",
+    )
+    dropout: DropoutFault | None = Field(default=None, description="Position dropout, or null.")
+
+
+class DegradeFault(_Section):
+    """An actuator that loses part of its authority."""
+
+    auv: Count = Field(description="AUV (1-based).")
+    dof: Annotated[int, Strict(), Field(ge=0, le=4)] = Field(
+        description="Index into tau = [X, Y, Z, M, N] (0..4, as the results' dof)."
+    )
+    fraction: Probability = Field(
+        description="Fraction of the commanded force still delivered, in [0, 1]."
+    )
+    at: NonNegativeReal = Field(description="Time of the degradation [s].")
+    controller_told: StrictBool = Field(
+        default=False, description="Whether the controller's bounds are reduced accordingly."
+    )
+
+
+class StopFault(_Section):
+    """An AUV whose actuators all stop."""
+
+    auv: Count = Field(description="AUV (1-based).")
+    at: NonNegativeReal = Field(description="Time of the stop [s].")
+
+
+class ActuationFaults(_Section):
+    """Faults of the actuators."""
+
+    degrade: tuple[DegradeFault, ...] = Field(
+        default=(), description="[{auv, dof, fraction, at, controller_told}, ...]."
+    )
+    stop: tuple[StopFault, ...] = Field(default=(), description="[{auv, at}, ...].")
+
+
+class QPFailureFault(_Section):
+    """A forced QP failure (the controller must fall back to its shifted plan)."""
+
+    auv: Count = Field(description="AUV (1-based).")
+    period: NonNegativeInt = Field(description="Controller period index (0-based).")
+
+
+class NumericalFaults(_Section):
+    """Forced numerical failures."""
+
+    fail_qp_at: tuple[QPFailureFault, ...] = Field(
+        default=(), description="[{auv, period}, ...]: QPs reported failed."
+    )
+
+
+class Faults(_Section):
+    """Injected faults; everything is off by default (the paper has none)."""
+
+    comm: CommFaults = Field(default_factory=CommFaults, description="Network faults.")
+    sensing: SensingFaults = Field(default_factory=SensingFaults, description="Sensor faults.")
+    actuation: ActuationFaults = Field(
+        default_factory=ActuationFaults, description="Actuator faults."
+    )
+    numerical: NumericalFaults = Field(
+        default_factory=NumericalFaults, description="Numerical faults."
+    )
+
+
+# -- the scenario --------------------------------------------------------------------------
+def run_memory_bytes(
+    n_auv: int,
+    duration: float,
+    controller_period: float,
+    plant_step: float,
+    log_every: int,
+    n_observers: int,
+) -> int:
+    """Estimated memory of one run: the result Dataset plus the N x N graph arrays.
+
+    Counts the float64 variables of docs/results.md: seven 5-vectors per AUV and logged
+    sample plus one per observer (``tau_d_hat_all``), the 5-vector ``eta_ref``, eleven
+    scalars per AUV and period, and six values per AUV pair (adjacency copies, pairwise slot
+    geometry).
+
+    Parameters
+    ----------
+    n_auv, duration, controller_period, plant_step, log_every
+        As in the scenario (N, s, s, s, plant steps).
+    n_observers
+        Observers whose estimate is logged (the active one plus the compared ones).
+    """
+    n_samples = math.floor(duration / (plant_step * log_every) + DIVISION_TOLERANCE) + 1
+    n_periods = math.floor(duration / controller_period + DIVISION_TOLERANCE)
+    per_sample = 5 * n_auv * (_LOG_VARIABLES_PER_AUV + n_observers) + 5
+    per_period = _PERIOD_VARIABLES_PER_AUV * n_auv
+    floats = n_samples * per_sample + n_periods * per_period
+    return 8 * floats + _pair_bytes(n_auv)
+
+
+def _raw_section(data: dict[str, Any], name: str) -> dict[str, Any]:
+    value = data.get(name)
+    return value if isinstance(value, dict) else {}
+
+
+class Scenario(_Section):
+    """A complete, validated simulation setup (immutable).
+
+    Build one with :func:`auvdmpc.config.load_scenario` (YAML),
+    :func:`auvdmpc.config.builtin_scenario` or ``Scenario.model_validate(mapping)``. Every
+    omitted field takes the value of the paper scenario
+    (``src/auvdmpc/config/scenarios/paper.yaml``); an omitted ``topology`` is the ring of
+    :func:`ring_adjacency` with every AUV hearing the leader.
+    """
+
+    name: str = Field(description="Name of the scenario (labels results and reports).")
+    seed: NonNegativeInt = Field(
+        default=7,
+        description="Seed of every random draw (initial states, random uncertainty, noise).",
+    )
+    duration: PositiveReal = Field(default=600.0, description="Simulated time [s] (Section 4).")
+    controller_period: PositiveReal = Field(
+        default=0.5, description="T_s of both loops [s] (Table 1)."
+    )
+    plant_step: PositiveReal = Field(
+        default=0.01, description="RK4 step of the plant and the observers [s], <= 0.02."
+    )
+    vehicle: VehicleConfig = Field(default_factory=VehicleConfig, description="Vehicle model.")
+    uncertainty: UncertaintyConfig = Field(
+        default_factory=UncertaintyConfig, description="Plant versus nominal model."
+    )
+    disturbance: DisturbanceConfig = Field(
+        default_factory=DisturbanceConfig, description="External disturbances."
+    )
+    reference: ReferenceConfig = Field(
+        default_factory=ReferenceConfig, description="Virtual leader trajectory."
+    )
+    formation: FormationConfig = Field(
+        default_factory=FormationConfig, description="Formation shape and size."
+    )
+    topology: TopologyConfig = Field(description="Communication graph (filled if omitted).")
+    initial: InitialConfig = Field(default_factory=InitialConfig, description="Initial states.")
+    scheme: Literal["a", "b", "c"] = Field(
+        default="a",
+        description="a: FTESO + dual loop + Laguerre; b: FTESO + dual loop; c: single loop.",
+    )
+    observer: ObserverConfig = Field(
+        default_factory=ObserverConfig, description="Disturbance observer."
+    )
+    outer: OuterConfig = Field(default_factory=OuterConfig, description="Outer loop.")
+    inner: InnerConfig = Field(default_factory=InnerConfig, description="Inner loop.")
+    solver: SolverConfig = Field(default_factory=SolverConfig, description="QP solver.")
+    output: OutputConfig = Field(default_factory=OutputConfig, description="Logging.")
+    faults: Faults = Field(default_factory=Faults, description="Injected faults (off).")
+
+    @field_validator("name")
+    @classmethod
+    def _printable_name(cls, name: str) -> str:
+        """One printable line."""
+        if not _NAME_PATTERN.fullmatch(name) or name.strip() != name:
+            raise ValueError(
+                f"{describe_value(name)}; allowed: a non-empty single line of printable "
+                "characters without leading or trailing spaces"
+            )
+        return name
+
+    @model_validator(mode="before")
+    @classmethod
+    def _default_topology(cls, data: Any) -> Any:
+        """Fill in the ring graph for the scenario's N where the topology is omitted."""
+        if not isinstance(data, dict):
+            return data
+        paper_n = FormationConfig().n_auv
+        n_auv = _raw_section(data, "formation").get("n_auv", paper_n)
+        valid = isinstance(n_auv, int) and not isinstance(n_auv, bool) and n_auv >= 1
+        if not valid or _pair_bytes(n_auv) > MEMORY_LIMIT_BYTES:
+            # formation.n_auv reports the error; the paper's graph keeps the rest checkable.
+            n_auv = paper_n
+        raw_topology = data.get("topology")
+        if raw_topology is not None and not isinstance(raw_topology, dict):
+            return data
+        topology = dict(raw_topology or {})
+        topology.setdefault("adjacency", ring_adjacency(n_auv))
+        topology.setdefault("hears_leader", (True,) * n_auv)
+        return {**data, "topology": topology}
+
+    @model_validator(mode="after")
+    def _cross_checks(self) -> Scenario:
+        """Checks that involve several sections."""
+        self._check_timing()
+        self._check_memory()
+        self._check_topology()
+        self._check_slots()
+        self._check_initial()
+        self._check_faults()
+        return self
+
+    # -- derived quantities ----------------------------------------------------------------
+    @property
+    def n_auv(self) -> int:
+        """Number of AUVs N."""
+        return self.formation.n_auv
+
+    @property
+    def steps_per_period(self) -> int:
+        """Plant steps per controller period."""
+        return round(self.controller_period / self.plant_step)
+
+    @property
+    def n_periods(self) -> int:
+        """Whole controller periods in the run (a shorter remainder is not simulated)."""
+        return math.floor(self.duration / self.controller_period + DIVISION_TOLERANCE)
+
+    @property
+    def n_observers(self) -> int:
+        """Observers run per AUV: the active one plus the compared ones when logged."""
+        return 1 + (len(self.observer.compare) if self.output.compare_observers else 0)
+
+    def laguerre_for(self, loop: Literal["outer", "inner"]) -> LaguerreConfig | None:
+        """Laguerre settings in effect for ``loop``: only scheme (a) uses them (Section 4)."""
+        if loop not in ("outer", "inner"):
+            raise ValueError(f"loop: expected 'outer' or 'inner', got {loop!r}")
+        if self.scheme != "a":
+            return None
+        return self.outer.laguerre if loop == "outer" else self.inner.laguerre
+
+    def memory_bytes(self) -> int:
+        """Estimated memory of a run of this scenario (see :func:`run_memory_bytes`)."""
+        return run_memory_bytes(
+            self.n_auv,
+            self.duration,
+            self.controller_period,
+            self.plant_step,
+            self.output.log_every,
+            self.n_observers,
+        )
+
+    # -- cross-field checks ----------------------------------------------------------------
+    def _check_timing(self) -> None:
+        if self.plant_step > MAX_PLANT_STEP:
+            raise InvalidField(
+                "plant_step",
+                f"{self.plant_step:g} s is above {MAX_PLANT_STEP:g} s; the observers run at "
+                "this step and become oscillatory or unstable above it (PAPER_NOTES "
+                "'Observers'); allowed: 0 < plant_step <= 0.02",
+            )
+        if self.controller_period > self.duration:
+            raise InvalidField(
+                "controller_period",
+                f"{self.controller_period:g} s is longer than duration = {self.duration:g} s; "
+                "allowed: at most the duration",
+            )
+        ratio = self.controller_period / self.plant_step
+        if ratio < 1 - DIVISION_TOLERANCE or abs(ratio - round(ratio)) > (
+            DIVISION_TOLERANCE * ratio
+        ):
+            raise InvalidField(
+                "plant_step",
+                f"{self.plant_step:g} s does not divide controller_period = "
+                f"{self.controller_period:g} s (ratio {ratio:.6g}); allowed: "
+                "controller_period / plant_step an integer",
+            )
+
+    def _check_memory(self) -> None:
+        need = self.memory_bytes()
+        if need > MEMORY_LIMIT_BYTES:
+            raise InvalidField(
+                "formation.n_auv",
+                f"{self.n_auv} AUVs over {self.duration:g} s (logging every "
+                f"{self.output.log_every} plant steps of {self.plant_step:g} s) would need "
+                f"about {_gigabytes(need)}; allowed: at most {_gigabytes(MEMORY_LIMIT_BYTES)} "
+                "per run: fewer AUVs, a shorter duration or a larger output.log_every",
+            )
+
+    def _check_topology(self) -> None:
+        n = self.n_auv
+        rows = self.topology.adjacency
+        if len(rows) != n or any(len(row) != n for row in rows):
+            shape = f"{len(rows)} rows of lengths {sorted({len(row) for row in rows})}"
+            raise InvalidField(
+                "topology.adjacency",
+                f"{shape}; allowed: an N x N matrix with N = formation.n_auv = {n}",
+            )
+        if len(self.topology.hears_leader) != n:
+            raise InvalidField(
+                "topology.hears_leader",
+                f"{len(self.topology.hears_leader)} entries; allowed: one per AUV ({n})",
+            )
+        self.topology.graph()
+
+    def _check_slots(self) -> None:
+        r_s = self.outer.collision.r_s
+        pair = closest_pair(self.formation.slots()[:, :3])
+        if pair is not None and pair[2] < r_s:
+            i, j, distance = pair
+            explicit = self.formation.kind == "explicit"
+            raise InvalidField(
+                "formation.offsets" if explicit else "formation.spacing",
+                f"the {self.formation.kind} slots of AUVs {i + 1} and {j + 1} are "
+                f"{distance:.3g} m apart; allowed: at least outer.collision.r_s = {r_s:g} m"
+                + ("" if explicit else f" (spacing {self.formation.spacing:g} m is too small)"),
+            )
+
+    def _check_initial(self) -> None:
+        n = self.n_auv
+        initial = self.initial
+        r_s = self.outer.collision.r_s
+        for name in ("eta", "nu"):
+            states = getattr(initial, name)
+            if states is not None and len(states) != n:
+                raise InvalidField(
+                    f"initial.{name}",
+                    f"{len(states)} states for formation.n_auv = {n}; allowed: one per AUV",
+                )
+        if initial.eta is not None:
+            pair = closest_pair(np.asarray(initial.eta)[:, :3])
+            if pair is not None and pair[2] < r_s:
+                i, j, distance = pair
+                raise InvalidField(
+                    "initial.eta",
+                    f"AUVs {i + 1} and {j + 1} start {distance:.3g} m apart; allowed: at "
+                    f"least outer.collision.r_s = {r_s:g} m (PAPER_NOTES 'Simulation')",
+                )
+            return
+        if initial.min_separation < r_s:
+            raise InvalidField(
+                "initial.min_separation",
+                f"{initial.min_separation:g} m is below outer.collision.r_s = {r_s:g} m; "
+                "allowed: >= r_s (PAPER_NOTES 'Simulation' uses r_s + 1)",
+            )
+        d = initial.min_separation
+        box = math.prod(hi - lo + d for lo, hi in (initial.x, initial.y, initial.z))
+        density = n * math.pi / 6 * d**3 / box  # box > 0: d >= r_s > 0
+        if n > 1 and density > MAX_PLACEMENT_DENSITY:
+            raise InvalidField(
+                "initial.min_separation",
+                f"{n} AUVs at least {d:g} m apart do not fit by random placement in the "
+                f"ranges x {list(initial.x)}, y {list(initial.y)}, z {list(initial.z)} "
+                f"(packing density {density:.2g}); allowed: density <= "
+                f"{MAX_PLACEMENT_DENSITY:g}: widen the ranges or lower min_separation",
+            )
+
+    def _check_faults(self) -> None:
+        n = self.n_auv
+        faults = self.faults
+
+        def check_auv(path: str, auv: int) -> None:
+            if auv > n:
+                raise InvalidField(path, f"AUV {auv}; allowed: 1..{n} (formation.n_auv)")
+
+        def check_time(path: str, t: float) -> None:
+            if t > self.duration:
+                raise InvalidField(path, f"{t:g} s; allowed: 0..duration = {self.duration:g} s")
+
+        adjacency = self.topology.adjacency
+        for k, link in enumerate(faults.comm.link_down):
+            path = f"faults.comm.link_down[{k}]"
+            check_auv(f"{path}.from", link.from_)
+            check_auv(f"{path}.to", link.to)
+            check_time(f"{path}.at", link.at)
+            if link.from_ == 0:
+                exists = self.topology.hears_leader[link.to - 1]
+            else:
+                exists = link.from_ != link.to and adjacency[link.to - 1][link.from_ - 1] == 1
+            if not exists:
+                sender = "the leader" if link.from_ == 0 else f"AUV {link.from_}"
+                raise InvalidField(
+                    path,
+                    f"AUV {link.to} does not hear {sender} in the topology; allowed: an "
+                    "existing link (topology.adjacency, topology.hears_leader)",
+                )
+        dropout = faults.sensing.dropout
+        if dropout is not None:
+            check_time("faults.sensing.dropout.end", dropout.end)
+        for k, degrade in enumerate(faults.actuation.degrade):
+            check_auv(f"faults.actuation.degrade[{k}].auv", degrade.auv)
+            check_time(f"faults.actuation.degrade[{k}].at", degrade.at)
+        for k, stop in enumerate(faults.actuation.stop):
+            check_auv(f"faults.actuation.stop[{k}].auv", stop.auv)
+            check_time(f"faults.actuation.stop[{k}].at", stop.at)
+        for k, failure in enumerate(faults.numerical.fail_qp_at):
+            check_auv(f"faults.numerical.fail_qp_at[{k}].auv", failure.auv)
+            if failure.period >= self.n_periods:
+                raise InvalidField(
+                    f"faults.numerical.fail_qp_at[{k}].period",
+                    f"{failure.period}; allowed: 0..{self.n_periods - 1} (n_periods)",
+                )

@@ -1,0 +1,1 @@
+"""Jobs built on the closed loop: single runs, the paper's experiments, sweeps, benchmarks."""

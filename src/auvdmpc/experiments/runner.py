@@ -1,0 +1,134 @@
+"""One closed-loop run: scenario in, Dataset and metrics out (and, optionally, files).
+
+This is the whole public workflow in three calls::
+
+    scenario = auvdmpc.builtin_scenario("paper")
+    run = auvdmpc.simulate(scenario, scheme="a")
+    auvdmpc.write_run(run, "out/a")
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from auvdmpc import __version__
+from auvdmpc.config import Scenario, scenario_to_yaml
+from auvdmpc.metrics.run import compute_metrics
+from auvdmpc.results import make_dataset, write_dataset, write_json
+from auvdmpc.sim.build import build_setup
+from auvdmpc.sim.closed_loop import run_closed_loop, trim
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """A finished (or stopped) run."""
+
+    dataset: xr.Dataset
+    """The result Dataset (docs/results.md)."""
+    metrics: dict[str, Any]
+    """Every metric of docs/metrics.md."""
+
+    @property
+    def complete(self) -> bool:
+        """Whether the run reached its duration."""
+        return bool(self.metrics["complete"])
+
+
+def simulate(
+    scenario: Scenario,
+    *,
+    scheme: str | None = None,
+    seed: int | None = None,
+    duration: float | None = None,
+    collision: bool | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
+) -> RunResult:
+    """Run ``scenario`` in closed loop and return its Dataset and metrics.
+
+    Parameters
+    ----------
+    scenario
+        A validated scenario (:func:`auvdmpc.load_scenario`, :func:`auvdmpc.builtin_scenario`).
+    scheme, seed, duration, collision
+        Overrides of ``scheme``, ``seed``, ``duration`` and ``outer.collision.enabled``.
+    progress
+        Called as ``progress(done, total)`` after every controller period.
+    should_stop
+        Polled before every period; returning True stops the run (marked incomplete).
+
+    Notes
+    -----
+    A run whose state diverges (NaN, pitch beyond 80 degrees) or that is interrupted is
+    not an exception: its result holds everything up to that point, with
+    ``metrics["complete"] = False`` and the reason.
+    """
+    updates: dict[str, Any] = {}
+    if seed is not None:
+        updates["seed"] = int(seed)
+    if duration is not None:
+        updates["duration"] = float(duration)
+    if scheme is not None:
+        updates["scheme"] = scheme
+    if updates:
+        # validate again: a new duration must still be a multiple of the period, etc.
+        scenario = type(scenario).model_validate({**scenario.model_dump(), **updates})
+    setup = build_setup(scenario, collision=collision, progress=progress, should_stop=should_stop)
+    logs = run_closed_loop(setup)
+    time_s, period_s, arrays = trim(logs)
+    col = scenario.outer.collision
+    ca_on = col.enabled if collision is None else collision
+    attrs = {
+        "title": f"auvdmpc run of scenario {scenario.name!r}",
+        "scenario": scenario_to_yaml(scenario),
+        "scenario_name": scenario.name,
+        "scheme": scenario.scheme,
+        "seed": int(scenario.seed),
+        "auvdmpc_version": __version__,
+        "complete": bool(logs.complete),
+        "reason": logs.reason,
+        "controller_period": scenario.controller_period,
+        "plant_step": scenario.plant_step,
+        "requested_duration": scenario.duration,
+        "simulated_time": logs.periods_done * scenario.controller_period,
+        "r_s": col.r_s,
+        "r_d": col.r_d,
+        "collision_avoidance": bool(ca_on),
+        "tau_min": np.asarray(scenario.inner.tau_min),
+        "tau_max": np.asarray(scenario.inner.tau_max),
+        "u_v_min": np.asarray(scenario.outer.u_min),
+        "u_v_max": np.asarray(scenario.outer.u_max),
+        "wall_time": logs.wall_time,
+        "plant_time": logs.plant_time,
+        "observer_time": logs.observer_time,
+        "logging_time": logs.logging_time,
+        "stale_neighbour_events": logs.stale_events,
+    }
+    ds = make_dataset(
+        time=time_s,
+        period=period_s,
+        n_auv=len(setup.agents),
+        observers=setup.observer_names,
+        arrays=arrays,
+        attrs=attrs,
+    )
+    return RunResult(dataset=ds, metrics=compute_metrics(ds))
+
+
+def write_run(run: RunResult, directory: str | Path) -> Path:
+    """Write ``result.nc`` and ``metrics.json`` into ``directory``, each atomically.
+
+    The Dataset is written first, so a ``metrics.json`` on disk always describes a
+    complete ``result.nc`` next to it.
+    """
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    write_dataset(out / "result.nc", run.dataset)
+    write_json(out / "metrics.json", run.metrics)
+    return out

@@ -1,0 +1,1 @@
+"""Metrics computed from result Datasets (docs/metrics.md defines each one)."""

@@ -1,0 +1,540 @@
+"""Outer-loop (kinematic) distributed MPC of one vehicle, eqs. (18)-(33).
+
+State ``x = [eta(k); v(k-1)]``, inputs the velocity increments ``du(k+j)``; the
+prediction (19)-(23) evaluates J along the vehicle's own previous plan shifted by one
+step (PAPER_NOTES "Outer loop"; ``jacobian='frozen'`` gives the paper's J(eta(k))). The
+cost (30) weighs the tracking error to ``y_if`` with Q_f, the error to every neighbour's
+shifted plan plus ``r_ij`` with ``a_ij Q_n`` and the increments with R (on K for the
+Laguerre form, eq. (52)). The bounds (24)-(25) hold at every sample of the horizon (or at
+``constraint_samples``). Collision avoidance (26)-(28) is linearised around the nominal
+sequences and soft (:func:`collision_rows`). The applied ``v(k)`` of (33) always satisfies
+(24)-(25): the QP's answer is clipped into the bounds (solver tolerance leaves excursions
+of order 1e-12) and, if the solver fails, the shifted previous plan or the held previous
+command is used instead, clipped too.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+from numpy.typing import ArrayLike, NDArray
+
+from auvdmpc.mpc.laguerre import laguerre_shift_matrix
+from auvdmpc.mpc.prediction import (
+    IncrementBasis,
+    integrator_chain_kernel,
+    increment_constraints,
+    laguerre_increment_basis,
+    move_blocking_basis,
+)
+from auvdmpc.mpc.qp import (
+    QpProblem,
+    QPSolver,
+    QpSolution,
+    SoftRows,
+    SolveStats,
+    soft_problem,
+    weighted_gram,
+)
+from auvdmpc.mpc.settings import CollisionSettings, LaguerreSettings, OuterLoopSettings
+
+FloatArray = NDArray[np.float64]
+Neighbour = tuple[ArrayLike, ArrayLike, float]
+
+TWO_PI = 2.0 * math.pi
+
+
+@njit(cache=True)
+def accumulate_target(
+    weighted: FloatArray,
+    weight: FloatArray,
+    sequence: FloatArray,
+    offset: FloatArray,
+    w: FloatArray,
+    eta: FloatArray,
+) -> None:
+    """Add ``w * (sequence + offset)`` to ``weighted`` and ``w`` to ``weight``, angles aligned.
+
+    The terms of (30) with diagonal weights combine into one weight ``sum w`` and one
+    target ``sum w t / sum w``. Theta and psi of ``sequence + offset`` are shifted by the
+    multiple of 2 pi that puts the first sample within pi of the vehicle's own angle
+    (PAPER_NOTES "Reference and formation": angle errors are wrapped); one multiple per
+    column keeps an unwrapped reference continuous.
+    """
+    n_rows = sequence.shape[0]
+    for c in range(5):
+        shift = 0.0
+        if c >= 3:
+            shift = TWO_PI * math.floor((sequence[0, c] + offset[c] - eta[c]) / TWO_PI + 0.5)
+        for l in range(n_rows):
+            weighted[l, c] += w[c] * (sequence[l, c] + offset[c] - shift)
+        weight[c] += w[c]
+
+
+@njit(cache=True)
+def _collision_kernel(
+    own: FloatArray,
+    others: FloatArray,
+    free: FloatArray,
+    gamma: FloatArray,
+    r_d: float,
+    threshold: float,
+    midpoint: bool,
+    A: FloatArray,
+    lower: FloatArray,
+) -> int:
+    n_o, Np, _ = others.shape
+    n_z = gamma.shape[2]
+    count = 0
+    for o in range(n_o):
+        for l in range(Np):
+            d0 = own[l, 0] - others[o, l, 0]
+            d1 = own[l, 1] - others[o, l, 1]
+            d2 = own[l, 2] - others[o, l, 2]
+            dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            if dist >= r_d:
+                continue
+            if dist < 1e-9:
+                # coincident nominal positions: no direction is defined, pick x
+                n0, n1, n2 = 1.0, 0.0, 0.0
+            else:
+                n0, n1, n2 = d0 / dist, d1 / dist, d2 / dist
+            if midpoint:
+                a0 = 0.5 * (own[l, 0] + others[o, l, 0])
+                a1 = 0.5 * (own[l, 1] + others[o, l, 1])
+                a2 = 0.5 * (own[l, 2] + others[o, l, 2])
+            else:
+                a0, a1, a2 = others[o, l, 0], others[o, l, 1], others[o, l, 2]
+            for c in range(n_z):
+                A[count, c] = n0 * gamma[l, 0, c] + n1 * gamma[l, 1, c] + n2 * gamma[l, 2, c]
+            lower[count] = (
+                threshold + n0 * (a0 - free[l, 0]) + n1 * (a1 - free[l, 1]) + n2 * (a2 - free[l, 2])
+            )
+            count += 1
+    return count
+
+
+def collision_rows(
+    own: FloatArray,
+    others: FloatArray,
+    free: FloatArray,
+    gamma: FloatArray,
+    settings: CollisionSettings,
+) -> tuple[FloatArray, FloatArray]:
+    """Linearised collision-avoidance rows ``A z >= lower`` of eqs. (26)-(28).
+
+    Xi_i holds every vehicle whose nominal trajectory comes within ``r_d`` of this
+    vehicle's nominal at some horizon sample, and a row is imposed at each such sample
+    (PAPER_NOTES "Outer loop"). With ``n = (pbar_i - pbar_j) / ||pbar_i - pbar_j||``
+    (S = diag(1, 1, 1, 0, 0): positions only) the row is
+
+    * ``'midpoint'``: ``n^T (p_i(k+l) - (pbar_i + pbar_j) / 2) >= r_s / 2 + margin``;
+    * ``'paper'`` (27): ``n^T (p_i(k+l) - pbar_j) >= r_s``,
+
+    with ``p_i(k+l) = free[l-1, :3] + gamma[l-1, :3] @ z``.
+
+    Parameters
+    ----------
+    own : ndarray, shape (Np, 3)
+        This vehicle's nominal positions at k+1..k+Np (its previous plan, shifted).
+    others : ndarray, shape (n_o, Np, 3)
+        The other vehicles' nominal positions at the same samples.
+    free : ndarray, shape (Np, n_y)
+        Predicted outputs for ``z = 0``; columns 0-2 are the positions.
+    gamma : ndarray, shape (Np, n_y, n_z)
+        The prediction's Gamma by output sample.
+    settings : CollisionSettings
+
+    Returns
+    -------
+    A : ndarray, shape (r, n_z)
+    lower : ndarray, shape (r,)
+    """
+    n_o, Np = others.shape[0], others.shape[1]
+    n_z = gamma.shape[2]
+    A = np.empty((n_o * Np, n_z))
+    lower = np.empty(n_o * Np)
+    midpoint = settings.form == "midpoint"
+    threshold = 0.5 * settings.r_s + settings.margin if midpoint else settings.r_s
+    count = _collision_kernel(
+        own, others, free, gamma, settings.r_d, threshold, midpoint, A, lower
+    )
+    return A[:count], lower[:count]
+
+
+@njit(cache=True)
+def clip_move(
+    value: FloatArray,
+    previous: FloatArray,
+    increment_lower: FloatArray,
+    increment_upper: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+) -> FloatArray:
+    """Clip a move into ``[lower, upper]`` and ``previous + [increment_lower, increment_upper]``.
+
+    Exact whenever ``previous`` itself lies in ``[lower, upper]`` (the intersection is then
+    non-empty because the increment interval contains 0). Otherwise the increment bound
+    wins and the move goes as far towards the amplitude interval as it allows.
+    """
+    out = np.empty(value.shape[0])
+    for p in range(value.shape[0]):
+        inc_lo = previous[p] + increment_lower[p]
+        inc_hi = previous[p] + increment_upper[p]
+        v = min(max(value[p], max(lower[p], inc_lo)), min(upper[p], inc_hi))
+        out[p] = min(max(v, inc_lo), inc_hi)
+    return out
+
+
+def make_basis(Np: int, Nc: int, laguerre: LaguerreSettings | None) -> IncrementBasis:
+    """Standard (Nc) or Laguerre (whole Np) increment basis of a loop."""
+    if laguerre is None:
+        return move_blocking_basis(5, Np, Nc)
+    return laguerre_increment_basis(np.array(laguerre.a), np.array(laguerre.M), Np)
+
+
+def increment_weight(
+    basis: IncrementBasis, R: ArrayLike, laguerre: LaguerreSettings | None
+) -> FloatArray:
+    """Decision-vector weight: bar R of (32)/(42), R on K (52), or R on the increments.
+
+    For ``laguerre.weight == 'parameters'`` every entry of ``K^p`` gets ``R_p`` (eq. 52,
+    which equals the infinite-horizon sum of the R-weighted increments by (44)); for
+    ``'increments'`` the actual increments over the horizon are weighted,
+    ``E^T diag(R, ..., R) E``.
+    """
+    R = np.asarray(R, dtype=float)
+    if laguerre is not None and laguerre.weight == "increments":
+        E = basis.matrix
+        return E.T @ (np.tile(R, basis.horizon)[:, None] * E)
+    return np.diag(R[basis.input_of_column])
+
+
+def warm_start_shift(basis: IncrementBasis, laguerre: LaguerreSettings | None) -> FloatArray:
+    """Matrix mapping a decision vector to the one of its increments shifted by one step.
+
+    Standard form: ``[du(k+1); ...; du(k+Nc-1); 0]``; Laguerre form: ``blockdiag(Xi_p^T)``
+    (:func:`auvdmpc.mpc.laguerre.laguerre_shift_matrix`).
+    """
+    if laguerre is not None:
+        return laguerre_shift_matrix(np.array(laguerre.a), np.array(laguerre.M))
+    n_z = basis.n_parameters
+    return np.eye(n_z, k=basis.n_inputs)
+
+
+def solve_safely(solver: QPSolver, *args: object) -> QpSolution:
+    """Call ``solver.solve``; anything it raises becomes a failed :class:`QpSolution`."""
+    try:
+        solution = solver.solve(*args)  # type: ignore[arg-type]
+    except Exception as exc:  # a solver failure never raises out of a controller
+        return QpSolution(None, False, f"error: {type(exc).__name__}: {exc}", -1, 0.0, -1)
+    if not isinstance(solution, QpSolution):
+        return QpSolution(None, False, f"error: solver returned {type(solution).__name__}", -1, 0.0, -1)
+    return solution
+
+
+@njit(cache=True)
+def _chain_free_error(
+    eta: FloatArray,
+    v_prev: FloatArray,
+    cum_jac: FloatArray,
+    weighted: FloatArray,
+    weight: FloatArray,
+    free: FloatArray,
+    error: FloatArray,
+    row_weight: FloatArray,
+) -> None:
+    """Free response eta + P_l v(k-1), its error to the combined target, row weights."""
+    Np = cum_jac.shape[0] - 1
+    for l in range(Np):
+        for r in range(5):
+            val = eta[r]
+            for c in range(5):
+                val += cum_jac[l + 1, r, c] * v_prev[c]
+            free[l, r] = val
+            error[l * 5 + r] = val - weighted[l, r] / weight[r]
+            row_weight[l * 5 + r] = weight[r]
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class OuterResult:
+    """Result of one outer-loop solve."""
+
+    v_cmd: FloatArray
+    """Commanded velocity v(k) = v(k-1) + du(k) of eq. (33), shape (5,); satisfies (24)-(25)."""
+    v_plan: FloatArray
+    """Planned velocities v(k+l|k), l = 0..Np-1, shape (Np, 5) (row 0 is v_cmd)."""
+    y_plan: FloatArray
+    """Predicted outputs y(k+l|k), l = 1..Np, shape (Np, 5): the message to neighbours."""
+    stats: SolveStats
+    """Solver statistics (slack = collision slack used, fallback flag)."""
+    n_ca_rows: int
+    """Number of collision-avoidance rows in this QP."""
+
+
+def stack_others(others: Sequence[ArrayLike], Np: int) -> FloatArray:
+    """Stack the nominal positions of the other vehicles into shape (n_o, Np, 3)."""
+    if len(others) == 0:
+        return np.zeros((0, Np, 3))
+    arr = np.asarray(others, dtype=float)
+    if arr.shape != (len(others), Np, 3):
+        raise ValueError(f"others: expected a sequence of ({Np}, 3) arrays, got shape {arr.shape}")
+    return arr
+
+
+def checked_shape(name: str, value: ArrayLike, shape: tuple[int, ...]) -> FloatArray:
+    """Return ``value`` as a float array of the given shape, or raise ValueError.
+
+    Finiteness is checked later, once, on the assembled QP (a compiled loop), so a NaN
+    input is still rejected with a ValueError.
+    """
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != shape:
+        raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
+    return arr
+
+
+class OuterLoop:
+    """Outer-loop DMPC of one vehicle (eqs. 18-33); see the module docstring.
+
+    Parameters
+    ----------
+    settings : OuterLoopSettings
+    solver : QPSolver
+        QP backend (:func:`auvdmpc.mpc.qp.make_solver`); one per controller, because a
+        persistent backend keeps the warm start of this controller's problem.
+    """
+
+    def __init__(self, settings: OuterLoopSettings, solver: QPSolver) -> None:
+        if not isinstance(settings, OuterLoopSettings):
+            raise ValueError(f"settings: expected OuterLoopSettings, got {type(settings).__name__}")
+        if not callable(getattr(solver, "solve", None)):
+            raise ValueError(f"solver: expected an object with a solve method, got {solver!r}")
+        self.settings = settings
+        self._solver = solver
+        s = settings
+        Np = s.Np
+        self._basis = make_basis(Np, s.Nc, s.laguerre)
+        self._bounds = increment_constraints(
+            self._basis, s.constraint_samples, s.du_min, s.du_max, s.u_min, s.u_max
+        )
+        self._R = increment_weight(self._basis, s.R, s.laguerre)
+        self._shift = warm_start_shift(self._basis, s.laguerre)
+        self._Q_f = np.array(s.Q_f)
+        self._Q_n = np.array(s.Q_n)
+        self._du_min = np.array(s.du_min)
+        self._du_max = np.array(s.du_max)
+        self._u_min = np.array(s.u_min)
+        self._u_max = np.array(s.u_max)
+        n_z = self._basis.n_parameters
+        self._zero5 = np.zeros(5)
+        # Work arrays of the compiled kernels, reused every period.
+        self._cum_jac = np.empty((Np + 1, 5, 5))
+        self._work = np.empty((Np * 5, n_z))
+        self._row_weight = np.empty(Np * 5)
+        self._error = np.empty(Np * 5)
+        self._no_rows = SoftRows(np.zeros((0, n_z)), np.zeros(0), 0.0, 1.0)
+        self.reset()
+
+    @property
+    def n_parameters(self) -> int:
+        """Decision variables of the QP without slack: 5 Nc, or sum M_p (Laguerre)."""
+        return self._basis.n_parameters
+
+    @property
+    def basis(self) -> IncrementBasis:
+        """The increment basis (standard or Laguerre)."""
+        return self._basis
+
+    @property
+    def fallbacks(self) -> int:
+        """Number of solves since construction/reset that used a fallback."""
+        return self._fallbacks
+
+    @property
+    def last_problem(self) -> QpProblem | None:
+        """The QP of the last solve, for inspection and reference solvers."""
+        return self._last_problem
+
+    def reset(self) -> None:
+        """Forget the previous plan (the next solve uses the frozen J and no warm start)."""
+        self._prev_y_plan: FloatArray | None = None
+        self._prev_v_plan: FloatArray | None = None
+        self._prev_z: FloatArray | None = None
+        self._plan_from_qp = False
+        self._fallbacks = 0
+        self._last_problem: QpProblem | None = None
+
+    def _targets(
+        self, eta: FloatArray, y_f: FloatArray, neighbours: Sequence[Neighbour]
+    ) -> tuple[FloatArray, FloatArray]:
+        """Combined weight (5,) and weighted target sum (Np, 5) of the terms of (30)."""
+        Np = self.settings.Np
+        weight = np.zeros(5)
+        weighted = np.zeros((Np, 5))
+        accumulate_target(weighted, weight, y_f, self._zero5, self._Q_f, eta)
+        for j, item in enumerate(neighbours):
+            if len(item) != 3:
+                raise ValueError(f"neighbours[{j}]: expected (y_j, r_ij, a_ij), got {len(item)} items")
+            y_j, r_ij, a_ij = item
+            a = float(a_ij)
+            if not math.isfinite(a) or a < 0:
+                raise ValueError(f"neighbours[{j}]: expected a_ij >= 0, got {a_ij!r}")
+            if a == 0.0:
+                continue
+            accumulate_target(
+                weighted,
+                weight,
+                checked_shape(f"neighbours[{j}].y_j", y_j, (Np, 5)),
+                checked_shape(f"neighbours[{j}].r_ij", r_ij, (5,)),
+                a * self._Q_n,
+                eta,
+            )
+        return weight, weighted
+
+    def _nominal(self, eta: FloatArray) -> FloatArray:
+        """Poses at which J_m is evaluated, m = 0..Np-1 (PAPER_NOTES "Outer loop")."""
+        nominal = np.empty((self.settings.Np, 5))
+        nominal[0] = eta
+        if self.settings.jacobian == "plan" and self._plan_from_qp and self._prev_y_plan is not None:
+            # previous row m is y(k+m|k-1)
+            nominal[1:] = self._prev_y_plan[1:]
+        else:
+            nominal[1:] = eta
+        return nominal
+
+    def solve(
+        self,
+        eta: ArrayLike,
+        v_prev: ArrayLike,
+        y_f: ArrayLike,
+        neighbours: Sequence[Neighbour] = (),
+        others: Sequence[ArrayLike] = (),
+    ) -> OuterResult:
+        """Solve the outer QP (32) at time k and return the move (33) and the plan.
+
+        Parameters
+        ----------
+        eta : array_like, shape (5,)
+            Current pose eta(k).
+        v_prev : array_like, shape (5,)
+            Previous command v(k-1) (the x_ieta state); (24) holds for it in normal use.
+        y_f : array_like, shape (Np, 5)
+            ``eta_r + r_if`` at k+1..k+Np (psi unwrapped).
+        neighbours : sequence of (y_j, r_ij, a_ij)
+            Each neighbour's predicted outputs at k+1..k+Np (its previous plan, already
+            shifted by the caller), the offset ``r_ij`` (5,) and the weight ``a_ij >= 0``.
+        others : sequence of array_like, shape (Np, 3)
+            Nominal positions at k+1..k+Np of every vehicle that might come within r_d
+            (neighbours or not), for collision avoidance.
+
+        Returns
+        -------
+        OuterResult
+
+        Raises
+        ------
+        ValueError
+            For arguments of the wrong shape or with non-finite values.
+        """
+        s = self.settings
+        Np = s.Np
+        n_z = self._basis.n_parameters
+        eta = checked_shape("eta", eta, (5,))
+        v_prev = checked_shape("v_prev", v_prev, (5,))
+        y_f = checked_shape("y_f", y_f, (Np, 5))
+        weight, weighted = self._targets(eta, y_f, neighbours)
+        others_arr = stack_others(others, Np)
+
+        gamma = np.empty((Np, 5, n_z))
+        integrator_chain_kernel(
+            self._nominal(eta),
+            s.Ts,
+            self._basis.input_of_column,
+            self._basis.values,
+            self._cum_jac,
+            gamma,
+        )
+        gamma2 = gamma.reshape(Np * 5, n_z)
+        free = np.empty((Np, 5))
+        _chain_free_error(
+            eta, v_prev, self._cum_jac, weighted, weight, free, self._error, self._row_weight
+        )
+        H = np.empty((n_z, n_z))
+        f = np.empty(n_z)
+        if not weighted_gram(gamma2, self._row_weight, self._error, self._R, self._work, H, f):
+            raise ValueError("eta, v_prev, y_f, neighbours: expected finite values")
+        bl, bu = self._bounds.row_bounds(v_prev)
+
+        soft = self._no_rows
+        if s.collision.enabled and others_arr.shape[0]:
+            if self._prev_y_plan is not None:
+                own = np.empty((Np, 3))
+                own[:-1] = self._prev_y_plan[1:, :3]
+                own[-1] = self._prev_y_plan[-1, :3]
+            else:
+                own = free[:, :3]
+            A_ca, lower = collision_rows(own, others_arr, free, gamma, s.collision)
+            soft = SoftRows(A_ca, lower, s.collision.penalty, s.collision.slack_weight)
+        problem, slack_index = soft_problem(
+            H, f, self._bounds.z_lower, self._bounds.z_upper, self._bounds.A, bl, bu, (soft,)
+        )
+        self._last_problem = problem
+        warm = None
+        if self._prev_z is not None:
+            warm = np.zeros(problem.n_variables)
+            warm[:n_z] = self._shift @ self._prev_z
+        solution = solve_safely(self._solver, problem, warm)
+        x = solution.x
+        if solution.success and x is not None and x.shape == (problem.n_variables,):
+            z = x[:n_z]
+            slack = max(float(x[slack_index[0]]), 0.0) if slack_index[0] >= 0 else 0.0
+            v_plan = v_prev + (self._basis.cumulative @ z).reshape(Np, 5)
+            v_plan[0] = self._clip(v_plan[0], v_prev)
+            y_plan = free + (gamma2 @ z).reshape(Np, 5)
+            self._prev_z = z.copy()
+            self._plan_from_qp = True
+            fallback = False
+        else:
+            v_plan, y_plan = self._fallback_plan(eta, v_prev)
+            slack = 0.0
+            self._prev_z = None
+            self._plan_from_qp = False
+            self._fallbacks += 1
+            fallback = True
+        self._prev_v_plan = v_plan
+        self._prev_y_plan = y_plan
+        stats = SolveStats(
+            solution.status,
+            solution.iterations,
+            solution.solve_time,
+            solution.active_set_size,
+            slack,
+            fallback,
+        )
+        return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, soft.A.shape[0])
+
+    def _clip(self, value: FloatArray, v_prev: FloatArray) -> FloatArray:
+        return clip_move(value, v_prev, self._du_min, self._du_max, self._u_min, self._u_max)
+
+    def _fallback_plan(self, eta: FloatArray, v_prev: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Shifted previous plan (v(k) = previous v_plan[1]), else v(k-1) held; clipped.
+
+        The predicted outputs follow the fallback velocities through this period's
+        prediction model, ``y(k+l) = eta + sum_{m<l} Ts J_m v(k+m)``.
+        """
+        Np = self.settings.Np
+        if self._prev_v_plan is not None:
+            v_plan = np.empty((Np, 5))
+            v_plan[:-1] = self._prev_v_plan[1:]
+            v_plan[-1] = self._prev_v_plan[-1]
+        else:
+            v_plan = np.tile(v_prev, (Np, 1))
+        v_plan[0] = self._clip(v_plan[0], v_prev)
+        step_jac = np.diff(self._cum_jac, axis=0)
+        y_plan = eta + np.cumsum(np.einsum("mij,mj->mi", step_jac, v_plan), axis=0)
+        return v_plan, y_plan

@@ -1,0 +1,619 @@
+"""Dense QP problems and the solvers behind the controllers.
+
+Every controller solves, once per period,
+
+    minimise   1/2 z^T H z + f^T z
+    subject to lb <= z <= ub          (simple bounds, +-inf allowed)
+               bl <= A z <= bu        (two-sided rows, +-inf allowed)
+
+which is (32), (42) and (53) of Zhang et al. (2023) with the one-sided rows of (29) and
+(40) written as two-sided rows and the box limits as simple bounds (measured on this
+machine class: 1.3-1.6x faster in DAQP than one-sided ``A z <= b``).
+
+Backends
+--------
+:class:`DaqpSolver`
+    DAQP (dual active set) through a persistent ``daqp.Model``: set up again only when the
+    problem dimensions change, otherwise updated in place so that the previous working
+    set is the warm start; on a new setup the caller's primal guess (the shifted previous
+    solution) seeds the working set.
+:class:`QpsolversSolver`
+    Any solver of the ``qpsolvers`` package (outside the hot path).
+:class:`CvxpyReference`
+    The same QP written in cvxpy and solved by Clarabel with tight tolerances: a readable
+    reference for tests and benchmarks.
+
+No backend raises on a numerical failure: :meth:`QPSolver.solve` returns a
+:class:`QpSolution` with ``success = False`` and the controllers fall back.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import daqp
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+#: DAQP exit flags (daqp constants.h) and the status strings reported for them.
+_DAQP_STATUS = {
+    2: "soft_optimal",
+    1: "optimal",
+    -1: "infeasible",
+    -2: "cycling",
+    -3: "unbounded",
+    -4: "iteration_limit",
+    -5: "nonconvex",
+    -6: "overdetermined_initial",
+    -7: "time_limit",
+    -8: "unsupported",
+}
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class QpProblem:
+    """A dense convex QP with simple bounds and two-sided rows (module docstring).
+
+    Shapes are checked on construction (cheap); the values are the caller's
+    responsibility (the controllers build them from validated settings).
+    """
+
+    H: FloatArray
+    """Symmetric positive definite Hessian, shape (n, n)."""
+    f: FloatArray
+    """Linear term, shape (n,)."""
+    lb: FloatArray
+    """Lower simple bounds, shape (n,), -inf allowed."""
+    ub: FloatArray
+    """Upper simple bounds, shape (n,), +inf allowed."""
+    A: FloatArray
+    """Row matrix, shape (m, n); m may be 0."""
+    bl: FloatArray
+    """Lower row bounds, shape (m,), -inf allowed."""
+    bu: FloatArray
+    """Upper row bounds, shape (m,), +inf allowed."""
+
+    def __post_init__(self) -> None:
+        n = self.f.shape[0]
+        m = self.A.shape[0]
+        if (
+            self.H.shape != (n, n)
+            or self.lb.shape != (n,)
+            or self.ub.shape != (n,)
+            or self.A.shape != (m, n)
+            or self.bl.shape != (m,)
+            or self.bu.shape != (m,)
+        ):
+            raise ValueError(
+                "QpProblem: inconsistent shapes H "
+                f"{self.H.shape}, f {self.f.shape}, lb {self.lb.shape}, ub {self.ub.shape}, "
+                f"A {self.A.shape}, bl {self.bl.shape}, bu {self.bu.shape}; expected "
+                "(n, n), (n,), (n,), (n,), (m, n), (m,), (m,)"
+            )
+
+    @property
+    def n_variables(self) -> int:
+        """Number of decision variables n."""
+        return int(self.f.shape[0])
+
+    @property
+    def n_rows(self) -> int:
+        """Number of two-sided rows m."""
+        return int(self.A.shape[0])
+
+    def objective(self, z: FloatArray) -> float:
+        """Return ``1/2 z^T H z + f^T z``."""
+        return float(0.5 * z @ self.H @ z + self.f @ z)
+
+
+@dataclass(frozen=True, slots=True)
+class QpSolution:
+    """What a backend returns: the primal solution and the solver's own report."""
+
+    x: FloatArray | None
+    """Primal solution, shape (n,), or None when no usable point was returned."""
+    success: bool
+    """Whether ``x`` is an optimal solution within the solver's tolerances."""
+    status: str
+    """``'optimal'``, ``'infeasible'``, ``'iteration_limit'``, ``'error: ...'``, ..."""
+    iterations: int
+    """Solver iterations (-1 when the backend does not report them)."""
+    solve_time: float
+    """Time in the solver [s]: DAQP's own timing, else the wall time of the call."""
+    active_set_size: int
+    """Number of active constraints at the solution (-1 when not reported)."""
+
+
+@dataclass(frozen=True, slots=True)
+class SolveStats:
+    """Per-solve statistics every controller reports (docs/architecture.md)."""
+
+    status: str
+    """Solver status string (see :class:`QpSolution`); ``'not_run'`` if never solved."""
+    iterations: int
+    """Solver iterations (-1 if not reported)."""
+    solve_time: float
+    """Time inside the solver [s] (the solver's own timing where it has one)."""
+    active_set_size: int
+    """Active constraints at the solution (-1 if not reported)."""
+    slack: float
+    """Collision-avoidance slack used (m); 0 when no collision rows were present."""
+    fallback: bool
+    """Whether the applied move came from a fallback instead of the QP."""
+
+
+@runtime_checkable
+class QPSolver(Protocol):
+    """A QP backend: ``solve(problem, warm_start) -> QpSolution``, never raising."""
+
+    name: str
+
+    def solve(self, problem: QpProblem, warm_start: FloatArray | None = None) -> QpSolution:
+        """Solve ``problem``; ``warm_start`` is an optional primal guess of shape (n,)."""
+        ...
+
+
+@njit(cache=True)
+def weighted_gram(
+    G: FloatArray,
+    weights: FloatArray,
+    error: FloatArray,
+    R: FloatArray,
+    work: FloatArray,
+    H: FloatArray,
+    f: FloatArray,
+) -> bool:
+    """Compiled core of :func:`quadratic_cost` writing into preallocated arrays.
+
+    ``work`` (same shape as ``G``) receives ``diag(w) G``. Returns whether ``H`` and ``f``
+    are finite (a non-finite input shows up here).
+    """
+    m, n = G.shape
+    for i in range(m):
+        wi = weights[i]
+        for j in range(n):
+            work[i, j] = G[i, j] * wi
+    np.dot(work.T, G, H)
+    np.dot(work.T, error, f)
+    finite = True
+    for i in range(n):
+        if not np.isfinite(f[i]):
+            finite = False
+        for j in range(n):
+            H[i, j] += R[i, j]
+            if not np.isfinite(H[i, j]):
+                finite = False
+    return finite
+
+
+def quadratic_cost(
+    Gamma: FloatArray, weights: FloatArray, error: FloatArray, R: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Return ``H = Gamma^T diag(w) Gamma + R`` and ``f = Gamma^T diag(w) error``.
+
+    With ``Y = free + Gamma z`` and ``error = free - target`` this is the QP form of
+    ``sum ||Y - target||^2_w + z^T R z`` halved, i.e. W and f of (32), (42) and (53).
+
+    Parameters
+    ----------
+    Gamma : ndarray, shape (m, n)
+    weights : ndarray, shape (m,)
+        Diagonal output weights.
+    error : ndarray, shape (m,)
+        Free response minus target.
+    R : ndarray, shape (n, n)
+        Decision weight (bar R of (32), or R on K of (52)).
+    """
+    G = np.ascontiguousarray(Gamma, dtype=float)
+    n = G.shape[1]
+    H = np.empty((n, n))
+    f = np.empty(n)
+    weighted_gram(
+        G,
+        np.ascontiguousarray(weights, dtype=float),
+        np.ascontiguousarray(error, dtype=float),
+        np.ascontiguousarray(R, dtype=float),
+        np.empty_like(G),
+        H,
+        f,
+    )
+    return H, f
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class SoftRows:
+    """Soft one-sided rows ``A z + s >= lower`` sharing one slack ``s >= 0``.
+
+    The slack costs ``penalty * s + weight * s^2 / 2``: an exact (L1) penalty, plus a
+    small quadratic term that keeps the Hessian positive definite. While the hard rows
+    are feasible with multipliers summing below ``penalty``, ``s = 0`` at the optimum.
+    """
+
+    A: FloatArray
+    """Row matrix, shape (r, n)."""
+    lower: FloatArray
+    """Right-hand sides, shape (r,)."""
+    penalty: float
+    """Linear penalty per unit of slack."""
+    weight: float
+    """Quadratic slack weight (> 0)."""
+
+
+@njit(cache=True)
+def _assemble_soft(
+    H: FloatArray,
+    f: FloatArray,
+    lb: FloatArray,
+    ub: FloatArray,
+    A: FloatArray,
+    bl: FloatArray,
+    bu: FloatArray,
+    soft_A: FloatArray,
+    soft_lower: FloatArray,
+    soft_slack: NDArray[np.int64],
+    slack_penalty: FloatArray,
+    slack_weight: FloatArray,
+    out_H: FloatArray,
+    out_f: FloatArray,
+    out_lb: FloatArray,
+    out_ub: FloatArray,
+    out_A: FloatArray,
+    out_bl: FloatArray,
+    out_bu: FloatArray,
+) -> None:
+    n = f.shape[0]
+    k = slack_penalty.shape[0]
+    m = A.shape[0]
+    out_H[:, :] = 0.0
+    out_H[:n, :n] = H
+    out_f[:n] = f
+    out_lb[:n] = lb
+    out_ub[:n] = ub
+    for s in range(k):
+        out_H[n + s, n + s] = slack_weight[s]
+        out_f[n + s] = slack_penalty[s]
+        out_lb[n + s] = 0.0
+        out_ub[n + s] = np.inf
+    out_A[:, :] = 0.0
+    out_A[:m, :n] = A
+    out_bl[:m] = bl
+    out_bu[:m] = bu
+    for r in range(soft_A.shape[0]):
+        out_A[m + r, :n] = soft_A[r]
+        out_A[m + r, n + soft_slack[r]] = 1.0
+        out_bl[m + r] = soft_lower[r]
+        out_bu[m + r] = np.inf
+
+
+def soft_problem(
+    H: FloatArray,
+    f: FloatArray,
+    lb: FloatArray,
+    ub: FloatArray,
+    A: FloatArray,
+    bl: FloatArray,
+    bu: FloatArray,
+    soft: tuple[SoftRows, ...],
+) -> tuple[QpProblem, tuple[int, ...]]:
+    """Append one slack variable per non-empty :class:`SoftRows` block to a QP.
+
+    Returns
+    -------
+    problem : QpProblem
+        Decision vector ``[z; s_1; ...]`` (slacks in the order of the non-empty blocks).
+    slack_index : tuple of int
+        For each block of ``soft``, the index of its slack in the decision vector, or -1
+        when the block has no rows (and no slack was added).
+    """
+    n = f.shape[0]
+    present = [block for block in soft if block.A.shape[0] > 0]
+    if not present:
+        return QpProblem(H, f, lb, ub, A, bl, bu), tuple(-1 for _ in soft)
+    index: list[int] = []
+    k = 0
+    for block in soft:
+        index.append(n + k if block.A.shape[0] > 0 else -1)
+        k += block.A.shape[0] > 0
+    n_total = n + k
+    m_total = A.shape[0] + sum(block.A.shape[0] for block in present)
+    if len(present) == 1:
+        soft_A, soft_lower = present[0].A, present[0].lower
+        soft_slack = np.zeros(soft_A.shape[0], dtype=np.int64)
+    else:
+        soft_A = np.concatenate([block.A for block in present])
+        soft_lower = np.concatenate([block.lower for block in present])
+        soft_slack = np.repeat(
+            np.arange(k, dtype=np.int64), [block.A.shape[0] for block in present]
+        )
+    out = QpProblem(
+        np.empty((n_total, n_total)),
+        np.empty(n_total),
+        np.empty(n_total),
+        np.empty(n_total),
+        np.empty((m_total, n_total)),
+        np.empty(m_total),
+        np.empty(m_total),
+    )
+    _assemble_soft(
+        H,
+        f,
+        lb,
+        ub,
+        A,
+        bl,
+        bu,
+        np.ascontiguousarray(soft_A, dtype=float),
+        np.ascontiguousarray(soft_lower, dtype=float),
+        soft_slack,
+        np.array([block.penalty for block in present]),
+        np.array([block.weight for block in present]),
+        out.H,
+        out.f,
+        out.lb,
+        out.ub,
+        out.A,
+        out.bl,
+        out.bu,
+    )
+    return out, tuple(index)
+
+
+def _failure(status: str, started: float) -> QpSolution:
+    return QpSolution(None, False, status, -1, time.perf_counter() - started, -1)
+
+
+class DaqpSolver:
+    """DAQP through a persistent ``daqp.Model`` (dual active set, warm-started).
+
+    The model keeps pointers to the arrays it was given, so the solver copies every
+    problem into buffers of its own, allocated once per problem size.
+
+    Parameters
+    ----------
+    max_iterations : int
+        DAQP ``iter_limit``.
+    tolerance : float
+        DAQP ``primal_tol`` (absolute constraint violation accepted).
+    """
+
+    name = "daqp"
+
+    def __init__(self, max_iterations: int = 1000, tolerance: float = 1e-9) -> None:
+        if int(max_iterations) < 1:
+            raise ValueError(f"max_iterations: expected >= 1, got {max_iterations}")
+        if not tolerance > 0:
+            raise ValueError(f"tolerance: expected > 0, got {tolerance}")
+        self._settings = {"iter_limit": int(max_iterations), "primal_tol": float(tolerance)}
+        self._model: daqp.Model | None = None
+        self._shape: tuple[int, int] = (-1, -1)
+        self._H = np.empty((0, 0))
+        self._f = np.empty(0)
+        self._A = np.empty((0, 0))
+        self._bu = np.empty(0)
+        self._bl = np.empty(0)
+        #: Number of full setups performed (dimension changes, or recovery after failure).
+        self.setups = 0
+
+    def _allocate(self, n: int, m: int) -> None:
+        self._H = np.empty((n, n))
+        self._f = np.empty(n)
+        self._A = np.empty((m, n))
+        self._bu = np.empty(n + m)
+        self._bl = np.empty(n + m)
+        self._shape = (n, m)
+
+    def _load(self, problem: QpProblem) -> None:
+        n = problem.n_variables
+        self._H[...] = problem.H
+        self._f[...] = problem.f
+        self._A[...] = problem.A
+        self._bu[:n] = problem.ub
+        self._bu[n:] = problem.bu
+        self._bl[:n] = problem.lb
+        self._bl[n:] = problem.bl
+
+    def solve(self, problem: QpProblem, warm_start: FloatArray | None = None) -> QpSolution:
+        """Solve ``problem`` (see :class:`QPSolver`); a failure is returned, not raised."""
+        started = time.perf_counter()
+        try:
+            n, m = problem.n_variables, problem.n_rows
+            if self._model is None or self._shape != (n, m):
+                self._allocate(n, m)
+                self._load(problem)
+                self._model = daqp.Model()
+                self._model.settings = self._settings
+                sense = np.zeros(n + m, dtype=np.int32)
+                if warm_start is not None and warm_start.shape == (n,):
+                    flag = self._model.setup(
+                        self._H, self._f, self._A, self._bu, self._bl, sense,
+                        primal_start=np.ascontiguousarray(warm_start, dtype=float),
+                    )[0]  # fmt: skip
+                else:
+                    flag = self._model.setup(self._H, self._f, self._A, self._bu, self._bl, sense)[
+                        0
+                    ]
+                self.setups += 1
+            else:
+                self._load(problem)
+                flag = self._model.update(
+                    H=self._H, f=self._f, A=self._A, bupper=self._bu, blower=self._bl
+                )
+            if flag < 0:
+                self._model = None
+                return _failure(f"setup_failed ({flag})", started)
+            x, _fval, exitflag, info = self._model.solve()
+        except Exception as exc:  # a backend failure must never escape a controller
+            self._model = None
+            return _failure(f"error: {type(exc).__name__}: {exc}", started)
+        status = _DAQP_STATUS.get(int(exitflag), f"exitflag {int(exitflag)}")
+        ok = int(exitflag) == 1 and bool(np.all(np.isfinite(x)))
+        if not ok:
+            # Start from scratch next time: a failed working set is a poor warm start.
+            self._model = None
+        active = int(np.count_nonzero(info["lam"]))
+        return QpSolution(
+            np.array(x) if ok else None,
+            ok,
+            status,
+            int(info["iterations"]),
+            float(info["solve_time"]),
+            active,
+        )
+
+
+def _stacked_inequalities(problem: QpProblem) -> tuple[FloatArray | None, FloatArray | None]:
+    """Rows ``bl <= A z <= bu`` as ``G z <= h`` with the infinite sides dropped."""
+    up = np.isfinite(problem.bu)
+    lo = np.isfinite(problem.bl)
+    G = np.vstack([problem.A[up], -problem.A[lo]])
+    h = np.concatenate([problem.bu[up], -problem.bl[lo]])
+    if G.shape[0] == 0:
+        return None, None
+    return G, h
+
+
+class QpsolversSolver:
+    """Any backend of the ``qpsolvers`` package (``'qpsolvers:<name>'``).
+
+    ``solve_time`` is the wall time of the call (the package has no common timing) and
+    iterations and active-set size are not reported (-1).
+
+    Parameters
+    ----------
+    solver : str
+        A name in ``qpsolvers.available_solvers``.
+    max_iterations, tolerance : int, float
+        Passed on where the backend understands them (not every backend does).
+    """
+
+    def __init__(self, solver: str, max_iterations: int = 1000, tolerance: float = 1e-9) -> None:
+        import qpsolvers
+
+        if solver not in qpsolvers.available_solvers:
+            raise ValueError(
+                f"solver: expected one of {sorted(qpsolvers.available_solvers)}, got {solver!r}"
+            )
+        self._solver = solver
+        self.name = f"qpsolvers:{solver}"
+        self._options: dict[str, float | int] = {}
+        if solver == "daqp":
+            self._options = {"iter_limit": int(max_iterations), "primal_tol": float(tolerance)}
+        elif solver in ("osqp",):
+            self._options = {
+                "max_iter": int(max(max_iterations, 4000)),
+                "eps_abs": float(tolerance),
+                "eps_rel": float(tolerance),
+                "polish": True,
+            }
+        elif solver == "clarabel":
+            self._options = {"tol_gap_abs": float(tolerance), "tol_feas": float(tolerance)}
+
+    def solve(self, problem: QpProblem, warm_start: FloatArray | None = None) -> QpSolution:
+        """Solve ``problem``; a failure is returned, not raised."""
+        import qpsolvers
+
+        started = time.perf_counter()
+        try:
+            G, h = _stacked_inequalities(problem)
+            lb = np.where(np.isfinite(problem.lb), problem.lb, -np.inf)
+            ub = np.where(np.isfinite(problem.ub), problem.ub, np.inf)
+            x = qpsolvers.solve_qp(
+                problem.H,
+                problem.f,
+                G,
+                h,
+                lb=lb,
+                ub=ub,
+                solver=self._solver,
+                initvals=warm_start,
+                **self._options,
+            )
+        except Exception as exc:  # never escape a controller
+            return _failure(f"error: {type(exc).__name__}: {exc}", started)
+        elapsed = time.perf_counter() - started
+        if x is None or not np.all(np.isfinite(x)):
+            return QpSolution(None, False, "failed", -1, elapsed, -1)
+        return QpSolution(np.asarray(x, dtype=float), True, "optimal", -1, elapsed, -1)
+
+
+class CvxpyReference:
+    """The QP written in cvxpy (readable reference; rebuilt on every call, slow).
+
+    Solved by Clarabel (interior point) with tight tolerances so that the answer is
+    accurate to about 1e-8 on the controllers' problems.
+    """
+
+    name = "cvxpy"
+
+    def __init__(self, tolerance: float = 1e-10) -> None:
+        self._tolerance = float(tolerance)
+
+    def solve(self, problem: QpProblem, warm_start: FloatArray | None = None) -> QpSolution:
+        """Solve ``problem`` with cvxpy; a failure is returned, not raised."""
+        import cvxpy as cp
+
+        started = time.perf_counter()
+        try:
+            z = cp.Variable(problem.n_variables)
+            H = 0.5 * (problem.H + problem.H.T)
+            objective = 0.5 * cp.quad_form(z, cp.psd_wrap(H)) + problem.f @ z
+            constraints = []
+            for bound, is_lower in ((problem.lb, True), (problem.ub, False)):
+                idx = np.flatnonzero(np.isfinite(bound))
+                if idx.size:
+                    constraints.append(z[idx] >= bound[idx] if is_lower else z[idx] <= bound[idx])
+            for bound, is_lower in ((problem.bl, True), (problem.bu, False)):
+                idx = np.flatnonzero(np.isfinite(bound))
+                if idx.size:
+                    rows = problem.A[idx] @ z
+                    constraints.append(rows >= bound[idx] if is_lower else rows <= bound[idx])
+            qp = cp.Problem(cp.Minimize(objective), constraints)
+            qp.solve(
+                solver=cp.CLARABEL,
+                tol_gap_abs=self._tolerance,
+                tol_gap_rel=self._tolerance,
+                tol_feas=self._tolerance,
+                max_iter=500,
+            )
+        except Exception as exc:  # never escape a controller
+            return _failure(f"error: {type(exc).__name__}: {exc}", started)
+        elapsed = time.perf_counter() - started
+        if qp.status not in ("optimal", "optimal_inaccurate") or z.value is None:
+            return QpSolution(None, False, str(qp.status), -1, elapsed, -1)
+        iterations = int(getattr(qp.solver_stats, "num_iters", -1) or -1)
+        return QpSolution(
+            np.asarray(z.value, dtype=float), True, str(qp.status), iterations, elapsed, -1
+        )
+
+
+def make_solver(
+    backend: str = "daqp", max_iterations: int = 1000, tolerance: float = 1e-9
+) -> QPSolver:
+    """Return a QP backend by name.
+
+    Parameters
+    ----------
+    backend : str
+        ``'daqp'``, ``'qpsolvers:<name>'`` or ``'cvxpy'``.
+    max_iterations : int
+        Iteration limit (DAQP ``iter_limit``; passed on to other backends where possible).
+    tolerance : float
+        Feasibility tolerance.
+
+    Raises
+    ------
+    ValueError
+        For an unknown backend name.
+    """
+    if backend == "daqp":
+        return DaqpSolver(max_iterations, tolerance)
+    if backend == "cvxpy":
+        return CvxpyReference(min(tolerance, 1e-8))
+    if backend.startswith("qpsolvers:"):
+        return QpsolversSolver(backend.split(":", 1)[1], max_iterations, tolerance)
+    raise ValueError(f"backend: expected 'daqp', 'qpsolvers:<name>' or 'cvxpy', got {backend!r}")

@@ -1,0 +1,94 @@
+"""The third-order fast finite-time ESO of eq. (7) (the paper's proposed observer).
+
+With ``e1 = z1_hat - z1`` (per DOF, gains diagonal):
+
+* ``z1_hat' = z2_hat - beta1 (sig^a1(e1) + e1) + G + tau``
+* ``z2_hat' = z3_hat - beta2 (sig^a2(e1) + 2 sig^a1(e1) + e1)``
+* ``z3_hat' = -beta3 (sig^a3(e1) + 2 sig^a2(e1) + sig^a1(e1))``
+
+with ``a2 = 2 a1 - 1``, ``a3 = 3 a1 - 2``, ``a1`` in (2/3, 1) (Table 1: 0.75), giving the
+error dynamics (8). Discretised with forward Euler at the plant step; see
+:mod:`auvdmpc.observers.base` for the timing convention and the integral of ``nu``.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+from numba import njit
+
+from auvdmpc.observers.base import (
+    ROW_INTEGRAL,
+    ROW_W,
+    ROW_Z2,
+    ROW_Z3,
+    BlockKernel,
+    DisturbanceObserver,
+    FloatArray,
+    ObserverGains,
+    nominal_forces,
+    sig_scalar,
+)
+from auvdmpc.vehicle.parameters import PACK_INERTIA
+
+_I0 = PACK_INERTIA.start
+
+
+@njit(cache=True)
+def fteso_block(
+    p: FloatArray,
+    form: int,
+    gains: FloatArray,
+    exponents: FloatArray,
+    state: FloatArray,
+    nu_seq: FloatArray,
+    eta_seq: FloatArray,
+    tau: FloatArray,
+    dt: float,
+    out: FloatArray,
+) -> None:
+    """Forward-Euler steps of eq. (7); ``gains`` rows beta1..3, ``exponents`` alpha1..3.
+
+    ``state`` rows (w_hat = z1_hat - integral(nu), z2_hat, z3_hat, integral(nu)) are
+    advanced in place; ``out[k]`` receives z2_hat after step ``k``. ``eta_seq`` has one row
+    per step, or a single row used for every step.
+    """
+    a1 = exponents[0]
+    a2 = exponents[1]
+    a3 = exponents[2]
+    single_pose = eta_seq.shape[0] == 1
+    forces = np.empty(5)
+    for k in range(nu_seq.shape[0]):
+        nu = nu_seq[k]
+        nominal_forces(p, form, eta_seq[0 if single_pose else k], nu, forces)
+        for i in range(5):
+            e1 = state[ROW_W, i] - p[_I0 + i] * nu[i]
+            s1 = sig_scalar(e1, a1)
+            s2 = sig_scalar(e1, a2)
+            s3 = sig_scalar(e1, a3)
+            z2 = state[ROW_Z2, i]
+            z3 = state[ROW_Z3, i]
+            state[ROW_W, i] += dt * (z2 - gains[0, i] * (s1 + e1) + forces[i] + tau[i])
+            state[ROW_Z2, i] = z2 + dt * (z3 - gains[1, i] * (s2 + 2.0 * s1 + e1))
+            state[ROW_Z3, i] = z3 - dt * gains[2, i] * (s3 + 2.0 * s2 + s1)
+            state[ROW_INTEGRAL, i] += dt * nu[i]
+            out[k, i] = state[ROW_Z2, i]
+
+
+class FTESO(DisturbanceObserver):
+    """Third-order fast finite-time ESO, eq. (7), with gains ``alpha1``, ``beta1..3``.
+
+    Initial state (PAPER_NOTES "Observers"): ``z1_hat = z1(0)``, ``z2_hat = z3_hat = 0``.
+    """
+
+    kind: ClassVar[str] = "fteso"
+    _kernel: ClassVar[BlockKernel] = staticmethod(fteso_block)
+
+    @staticmethod
+    def _gain_rows(gains: ObserverGains) -> FloatArray:
+        return np.array([gains.beta1, gains.beta2, gains.beta3])
+
+    @staticmethod
+    def _exponent_values(gains: ObserverGains) -> FloatArray:
+        return np.array([gains.alpha1, gains.alpha2, gains.alpha3])

@@ -1,0 +1,589 @@
+"""The reproduction report: ``report.md`` and a self-contained ``report.html``.
+
+:func:`write_report` renders a :class:`ReportInputs` twice from the same Markdown: once
+as ``report.md`` (figures linked by relative path) and once as ``report.html``, in which
+the figures are embedded as base64 PNG, the CSS is inline, and an interactive 3-D view of
+the trajectories (plotly, with plotly.js inline) is added, so the file opens offline.
+A Content-Security-Policy forbids every external request; a small inline script records
+script errors and blocked requests in ``document.body.dataset.errors`` and sets
+``document.body.dataset.rendered = "1"`` once plotly has drawn, so a headless browser can
+check the page.
+
+The report reads result Datasets and metric dicts only, never a controller (layer 5 of
+docs/architecture.md).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import math
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path, PurePosixPath
+from typing import Any
+
+import numpy as np
+import plotly.colors
+import plotly.graph_objects as go
+import plotly.io as pio
+import xarray as xr
+from markdown_it import MarkdownIt
+
+from auvdmpc import __version__
+from auvdmpc.results import atomic_write_text
+
+#: The paper's MATLAB run times for 600 s of simulation (Zhang et al. 2023, Table 2) [s].
+PAPER_RUN_TIME_S = {"a": 11.75, "b": 57.91, "c": 43.62}
+
+#: Keys of each per-scheme entry of :attr:`ReportInputs.ca_check` ``["schemes"]``.
+CA_SCHEME_KEYS = (
+    "seeds_below_r_s_without",
+    "seeds_below_r_s_with",
+    "worst_min_distance_without_m",
+    "worst_min_distance_with_m",
+)
+
+#: Most samples per trace of the interactive 3-D view (longer runs are strided).
+MAX_TRACE_POINTS = 1500
+
+# Colour per AUV (plotly's D3 is matplotlib's tab10, as in auvdmpc.plots), dash per run.
+_AUV_COLOURS = plotly.colors.qualitative.D3
+_RUN_DASHES = ("solid", "dash", "dot", "longdash", "dashdot", "longdashdot")
+
+_MIME = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".svg": "image/svg+xml"}
+
+# Only inline scripts and styles and data: images may load: no request leaves the page.
+_CSP = (
+    "default-src 'none'; img-src data:; style-src 'unsafe-inline'; "
+    "script-src 'unsafe-inline'; font-src data:"
+)
+
+# Installed before any other script, so errors of plotly.js are caught as well.
+_ERROR_COLLECTOR = """<script>
+(function () {
+  var errors = [];
+  function record(message) {
+    errors.push(String(message));
+    document.body.dataset.errors = errors.join(" | ");
+  }
+  window.onerror = function (message, source, line) {
+    record(message + " (" + source + ":" + line + ")");
+  };
+  window.addEventListener("unhandledrejection", function (event) {
+    record("unhandled rejection: " + event.reason);
+  });
+  document.addEventListener("securitypolicyviolation", function (event) {
+    record("blocked " + event.blockedURI + " (" + event.violatedDirective + ")");
+  });
+})();
+</script>"""
+
+_CSS = """
+body { font-family: system-ui, sans-serif; max-width: 1250px; margin: 2em auto;
+       padding: 0 1em; line-height: 1.45; color: #1d1d1f; }
+table { border-collapse: collapse; margin: 0.8em 0; font-size: 0.9em; }
+th, td { border: 1px solid #c8c8cc; padding: 0.25em 0.6em; text-align: left;
+         vertical-align: top; }
+th { background: #f0f0f3; }
+tr:nth-child(even) td { background: #fafafc; }
+code, pre { font-family: ui-monospace, monospace; font-size: 0.9em; }
+pre { background: #f6f6f8; padding: 0.8em; overflow-x: auto; }
+details summary { cursor: pointer; font-weight: 600; }
+figure { margin: 1.2em 0; }
+figure img { max-width: 100%; border: 1px solid #e0e0e4; }
+figcaption { font-size: 0.9em; color: #555; }
+"""
+
+
+def _check_relative(argument: str, value: object) -> str:
+    """A relative POSIX-style path inside the report directory."""
+    if not isinstance(value, str) or not value:
+        raise ValueError(f"{argument}: expected a non-empty relative path, got {value!r}")
+    path = PurePosixPath(value)
+    if path.is_absolute() or ".." in path.parts or re.match(r"^[A-Za-z]:", value):
+        raise ValueError(
+            f"{argument}: expected a path relative to the report directory, got {value!r}"
+        )
+    return value
+
+
+@dataclass(frozen=True)
+class RunArtifacts:
+    """One run as the report shows it."""
+
+    label: str
+    """Display name, the column heading of the run in every table."""
+    dataset: xr.Dataset
+    """The run's result Dataset (docs/results.md)."""
+    metrics: Mapping[str, Any]
+    """The run's metrics (``metrics.json``); nested mappings are flattened as ``a.b``."""
+    result_path: str
+    """Path of the run's ``result.nc``, relative to the report directory."""
+    metrics_path: str
+    """Path of the run's ``metrics.json``, relative to the report directory."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.label, str) or not self.label.strip():
+            raise ValueError(f"label: expected a non-empty string, got {self.label!r}")
+        if not isinstance(self.dataset, xr.Dataset):
+            raise ValueError(
+                f"dataset: expected an xarray.Dataset, got {type(self.dataset).__name__}"
+            )
+        if not isinstance(self.metrics, Mapping):
+            raise ValueError(f"metrics: expected a mapping, got {type(self.metrics).__name__}")
+        _check_relative("result_path", self.result_path)
+        _check_relative("metrics_path", self.metrics_path)
+
+
+@dataclass(frozen=True)
+class ReportInputs:
+    """Everything :func:`write_report` puts into the report (results and metrics only)."""
+
+    title: str
+    """Title of the report (first heading and HTML title)."""
+    scenario_yaml: str
+    """The scenario used, as YAML text (shown collapsed)."""
+    runs: Mapping[str, RunArtifacts]
+    """Run id -> run; one column per run in the metrics table, in this order."""
+    observer_table: Sequence[Mapping[str, Any]] = ()
+    """Rows of the observer comparison (Figure 4): one dict per observer (and AUV)."""
+    timing_table: Sequence[Mapping[str, Any]] = ()
+    """Rows of the Table 2 analogue, one dict per scheme with a ``"scheme"`` key (a, b or c),
+    e.g. simulated time, wall time, controller time, QP count, mean and p99 solve time; the
+    paper's MATLAB run time (:data:`PAPER_RUN_TIME_S`) is added beside them."""
+    ca_check: Mapping[str, Any] | None = None
+    """Collision-avoidance check over random seeds, or None: ``{"n_seeds": int,
+    "duration": float [s], "r_s": float [m] (optional), "schemes": {scheme: {key: value}}}``
+    with the keys :data:`CA_SCHEME_KEYS` (seeds with a pair closer than r_s without and
+    with collision avoidance, worst minimum pair distance without and with it [m])."""
+    claims: Sequence[tuple[str, str, str]] = ()
+    """Comparison with the paper's claims: ``(claim, what we measured, verdict)``."""
+    figures: Sequence[tuple[str, str]] = ()
+    """``(title, path relative to the report directory)`` of every figure, in order."""
+    notes: Sequence[str] = ()
+    """Free notes, each a Markdown string (e.g. the PAPER_NOTES deviations)."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.title, str) or not self.title.strip():
+            raise ValueError(f"title: expected a non-empty string, got {self.title!r}")
+        if not isinstance(self.scenario_yaml, str):
+            raise ValueError(
+                f"scenario_yaml: expected YAML text, got {type(self.scenario_yaml).__name__}"
+            )
+        if not isinstance(self.runs, Mapping) or not self.runs:
+            raise ValueError(
+                "runs: expected a non-empty mapping id -> RunArtifacts, got "
+                f"{type(self.runs).__name__} of length {len(self.runs) if self.runs else 0}"
+            )
+        for key, run in self.runs.items():
+            if not isinstance(run, RunArtifacts):
+                raise ValueError(f"runs[{key!r}]: expected RunArtifacts, got {type(run).__name__}")
+        for name in ("observer_table", "timing_table"):
+            for n, row in enumerate(getattr(self, name)):
+                if not isinstance(row, Mapping):
+                    raise ValueError(f"{name}[{n}]: expected a dict, got {type(row).__name__}")
+        if self.ca_check is not None:
+            _check_ca(self.ca_check)
+        for n, claim in enumerate(self.claims):
+            if len(claim) != 3 or not all(isinstance(part, str) for part in claim):
+                raise ValueError(
+                    f"claims[{n}]: expected (claim, measured, verdict) strings, got {claim!r}"
+                )
+        for n, figure in enumerate(self.figures):
+            if len(figure) != 2 or not isinstance(figure[0], str):
+                raise ValueError(f"figures[{n}]: expected (title, relative path), got {figure!r}")
+            _check_relative(f"figures[{n}]", figure[1])
+        for n, note in enumerate(self.notes):
+            if not isinstance(note, str):
+                raise ValueError(
+                    f"notes[{n}]: expected a Markdown string, got {type(note).__name__}"
+                )
+
+
+def _check_ca(ca: Mapping[str, Any]) -> None:
+    """Validate the structure of :attr:`ReportInputs.ca_check`."""
+    if not isinstance(ca, Mapping):
+        raise ValueError(f"ca_check: expected a dict or None, got {type(ca).__name__}")
+    for key in ("n_seeds", "duration", "schemes"):
+        if key not in ca:
+            raise ValueError(f"ca_check: key {key!r} missing; expected n_seeds, duration, schemes")
+    schemes = ca["schemes"]
+    if not isinstance(schemes, Mapping) or not schemes:
+        raise ValueError(
+            f"ca_check['schemes']: expected a non-empty dict per scheme, got {schemes!r}"
+        )
+    for scheme, entry in schemes.items():
+        missing = [key for key in CA_SCHEME_KEYS if key not in entry]
+        if missing:
+            raise ValueError(f"ca_check['schemes'][{scheme!r}]: keys {missing} missing")
+
+
+def _format(value: Any) -> str:
+    """A table cell for a metric value: 4 significant digits, '—' for missing."""
+    if value is None:
+        return "—"
+    if isinstance(value, bool | np.bool_):
+        return "yes" if value else "no"
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    if isinstance(value, float | np.floating):
+        number = float(value)
+        return f"{number:.4g}" if math.isfinite(number) else str(number)
+    if isinstance(value, np.ndarray):
+        return _format(value.tolist())
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_format(item) for item in value) + "]"
+    return str(value)
+
+
+_MD_SPECIAL = re.compile(r"([\\`*|<])")
+
+
+def _md_text(text: str) -> str:
+    """Caller text made literal inside a Markdown table cell (one line)."""
+    return _MD_SPECIAL.sub(r"\\\1", str(text)).replace("\n", " ")
+
+
+def _md_code(text: str) -> str:
+    """Inline code span holding ``text`` literally (table-safe)."""
+    longest = max((len(run) for run in re.findall(r"`+", text)), default=0)
+    fence = "`" * (longest + 1)
+    # Inside a table cell a pipe in a code span is escaped like anywhere else (GFM).
+    escaped = text.replace("|", "\\|")
+    return f"{fence}{escaped}{fence}"
+
+
+def _md_table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    """A GitHub-flavoured Markdown table from already-escaped cells."""
+    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+    lines.extend("| " + " | ".join(row) + " |" for row in rows)
+    return "\n".join(lines)
+
+
+def _flatten(metrics: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested metric mappings as one level with dotted names, in order."""
+    flat: dict[str, Any] = {}
+    for key, value in metrics.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            flat.update(_flatten(value, f"{name}."))
+        else:
+            flat[name] = value
+    return flat
+
+
+def _dict_table(rows: Sequence[Mapping[str, Any]]) -> str:
+    """A table whose columns are the union of the rows' keys, in first-seen order."""
+    columns: dict[str, None] = {}
+    for row in rows:
+        columns.update(dict.fromkeys(str(key) for key in row))
+    body = [[_md_text(_format(row.get(column))) for column in columns] for row in rows]
+    return _md_table([_md_text(column) for column in columns], body)
+
+
+@dataclass(frozen=True)
+class _Section:
+    """A piece of the report: Markdown, and HTML when it is not rendered from the Markdown."""
+
+    markdown: str
+    html: str | None = None
+
+
+def _runs_section(inputs: ReportInputs) -> _Section:
+    rows = []
+    for run in inputs.runs.values():
+        attrs = run.dataset.attrs
+        ca = attrs.get("collision_avoidance")
+        rows.append(
+            [
+                _md_text(run.label),
+                _md_text(str(attrs.get("scheme", "—"))),
+                _md_text(_format(attrs.get("seed"))),
+                "—" if ca is None else ("on" if int(ca) else "off"),
+                "yes" if int(attrs.get("complete", 1)) else "no",
+                _md_text(str(attrs.get("reason", "")) or "—"),
+                f"[result.nc]({run.result_path})",
+                f"[metrics.json]({run.metrics_path})",
+            ]
+        )
+    headers = ["run", "scheme", "seed", "collision avoidance", "complete", "reason"]
+    table = _md_table([*headers, "result", "metrics"], rows)
+    return _Section(f"## Runs\n\n{table}\n")
+
+
+def _scenario_section(scenario_yaml: str) -> _Section:
+    longest = max((len(run) for run in re.findall(r"`+", scenario_yaml)), default=0)
+    fence = "`" * max(3, longest + 1)
+    summary = "Scenario (YAML, click to expand)"
+    markdown = (
+        f"## Scenario\n\n<details><summary>{summary}</summary>\n\n"
+        f"{fence}yaml\n{scenario_yaml.rstrip()}\n{fence}\n\n</details>\n"
+    )
+    page = (
+        f"<h2>Scenario</h2>\n<details><summary>{summary}</summary>\n"
+        f'<pre><code class="language-yaml">{html.escape(scenario_yaml.rstrip())}</code></pre>\n'
+        "</details>\n"
+    )
+    return _Section(markdown, page)
+
+
+def _metrics_section(inputs: ReportInputs) -> _Section:
+    flat = [_flatten(run.metrics) for run in inputs.runs.values()]
+    names: dict[str, None] = {}
+    for metrics in flat:
+        names.update(dict.fromkeys(metrics))
+    rows = [[_md_code(name)] + [_md_text(_format(m.get(name))) for m in flat] for name in names]
+    headers = ["metric"] + [_md_text(run.label) for run in inputs.runs.values()]
+    text = (
+        "## Metrics of every run\n\nDefinitions: docs/metrics.md. '—': not defined for the run.\n\n"
+    )
+    return _Section(text + _md_table(headers, rows) + "\n")
+
+
+def _observer_section(rows: Sequence[Mapping[str, Any]]) -> _Section:
+    text = "## Observer comparison (Figure 4)\n\n"
+    if not rows:
+        return _Section(text + "No observer comparison in these runs.\n")
+    return _Section(text + _dict_table(rows) + "\n")
+
+
+def _timing_section(rows: Sequence[Mapping[str, Any]]) -> _Section:
+    text = (
+        "## Computation time (Table 2 analogue)\n\n"
+        "Our times are measured on this machine (Python); the paper's are MATLAB run times "
+        "for 600 s of simulation (Table 2), shown for reference, not copied.\n\n"
+    )
+    if not rows:
+        return _Section(text + "No timing measurements.\n")
+    with_paper = [
+        {**row, "paper run time, MATLAB [s]": PAPER_RUN_TIME_S.get(str(row.get("scheme")))}
+        for row in rows
+    ]
+    return _Section(text + _dict_table(with_paper) + "\n")
+
+
+def _ca_section(ca: Mapping[str, Any] | None) -> _Section:
+    text = "## Collision avoidance over random seeds\n\n"
+    if ca is None:
+        return _Section(text + "Not run.\n")
+    r_s = f"{float(ca['r_s']):g} m" if "r_s" in ca else "r_s"
+    headers = [
+        "scheme",
+        f"seeds below {r_s} without CA",
+        f"seeds below {r_s} with CA",
+        "worst min. distance without CA [m]",
+        "worst min. distance with CA [m]",
+    ]
+    rows = [
+        [_md_text(str(scheme))] + [_md_text(_format(entry[key])) for key in CA_SCHEME_KEYS]
+        for scheme, entry in ca["schemes"].items()
+    ]
+    failed = [str(s) for s, e in ca["schemes"].items() if int(e["seeds_below_r_s_with"]) > 0]
+    seeds = f"{_format(ca['n_seeds'])} seeds of {_format(ca['duration'])} s"
+    if failed:
+        verdict = "**Verdict: collision avoidance failed** " + _md_text(
+            f"in scheme(s) {', '.join(failed)}: some seed came closer than {r_s} with the "
+            f"constraints ({seeds})."
+        )
+    else:
+        verdict = "**Verdict: collision avoidance held**: " + _md_text(
+            f"with the constraints no pair came closer than {r_s} in any seed or scheme ({seeds})."
+        )
+    return _Section(f"{text}{_md_table(headers, rows)}\n\n{verdict}\n")
+
+
+def _claims_section(claims: Sequence[tuple[str, str, str]]) -> _Section:
+    text = "## Comparison with the paper's claims\n\n"
+    if not claims:
+        return _Section(text + "No claims compared.\n")
+    rows = [[_md_text(part) for part in claim] for claim in claims]
+    return _Section(text + _md_table(["claim", "what we measured", "verdict"], rows) + "\n")
+
+
+def _notes_section(notes: Sequence[str]) -> _Section:
+    if not notes:
+        return _Section("## Notes\n\nNone.\n")
+    return _Section("## Notes\n\n" + "\n\n".join(note.strip() for note in notes) + "\n")
+
+
+def _figure_sections(out_dir: Path, figures: Sequence[tuple[str, str]]) -> list[_Section]:
+    sections = [_Section("## Figures\n")]
+    for n, (title, relative) in enumerate(figures):
+        file = out_dir / relative
+        if not file.is_file():
+            raise ValueError(f"figures[{n}]: {relative!r} is not a file in the report directory")
+        mime = _MIME.get(file.suffix.lower())
+        if mime is None:
+            raise ValueError(
+                f"figures[{n}]: {relative!r} has suffix {file.suffix!r}, expected {list(_MIME)}"
+            )
+        data = base64.b64encode(file.read_bytes()).decode("ascii")
+        heading = html.escape(title)
+        page = (
+            f'<h3>{heading}</h3>\n<figure><img src="data:{mime};base64,{data}" '
+            f'alt="{heading}"><figcaption>{heading} ({html.escape(relative)})</figcaption>'
+            "</figure>\n"
+        )
+        sections.append(
+            _Section(f"### {_md_text(title)}\n\n![{_md_text(title)}]({relative})\n", page)
+        )
+    return sections
+
+
+def _strided(n: int) -> slice:
+    """Every k-th sample so a trace holds at most :data:`MAX_TRACE_POINTS`, plus the last."""
+    return slice(None, None, max(1, math.ceil(n / MAX_TRACE_POINTS)))
+
+
+def trajectory_figure(runs: Mapping[str, RunArtifacts]) -> go.Figure:
+    """Interactive 3-D trajectories: one trace per AUV per run, a run selector, the reference.
+
+    Traces of one run share a legend group (click the group title to hide the run) and a
+    dash pattern; an AUV has the same colour in every run (and in the PNG figures, whose
+    matplotlib tab10 palette is plotly's D3); the dropdown shows one run or all.
+    """
+    fig = go.Figure()
+    owners: list[int] = []
+    for n, run in enumerate(runs.values()):
+        ds = run.dataset
+        eta = ds["eta"].values
+        keep = _strided(eta.shape[0])
+        for i, auv in enumerate(ds["auv"].values):
+            path = np.vstack([eta[keep, i, :3], eta[-1:, i, :3]])
+            fig.add_trace(
+                go.Scatter3d(
+                    x=path[:, 0],
+                    y=path[:, 1],
+                    z=path[:, 2],
+                    mode="lines",
+                    name=f"AUV{auv}",
+                    legendgroup=run.label,
+                    legendgrouptitle_text=run.label,
+                    line={
+                        "width": 4,
+                        "color": _AUV_COLOURS[i % len(_AUV_COLOURS)],
+                        "dash": _RUN_DASHES[n % len(_RUN_DASHES)],
+                    },
+                )
+            )
+            owners.append(n)
+    first = next(iter(runs.values())).dataset
+    if "eta_ref" in first:
+        ref = first["eta_ref"].values[_strided(first.sizes["time"])]
+        fig.add_trace(
+            go.Scatter3d(
+                x=ref[:, 0],
+                y=ref[:, 1],
+                z=ref[:, 2],
+                mode="lines",
+                name="reference (eq. 66)",
+                legendgroup="reference",
+                line={"width": 2, "dash": "dash", "color": "black"},
+            )
+        )
+        owners.append(-1)
+    buttons = [
+        {"label": "all runs", "method": "update", "args": [{"visible": [True] * len(owners)}]}
+    ]
+    for n, run in enumerate(runs.values()):
+        visible = [owner in (n, -1) for owner in owners]
+        buttons.append({"label": run.label, "method": "update", "args": [{"visible": visible}]})
+    fig.update_layout(
+        title="3-D trajectories of every run (drag to rotate)",
+        height=650,
+        margin={"l": 0, "r": 0, "t": 50, "b": 0},
+        scene={
+            "xaxis_title": "x [m]",
+            "yaxis_title": "y [m]",
+            "zaxis_title": "z [m] (NED)",
+            "aspectmode": "data",
+        },
+        updatemenus=[{"buttons": buttons, "x": 0.0, "y": 1.0, "xanchor": "left", "yanchor": "top"}],
+        legend={"groupclick": "togglegroup"},
+    )
+    return fig
+
+
+def _interactive_section(runs: Mapping[str, RunArtifacts]) -> _Section:
+    heading = "## Interactive 3-D view\n\n"
+    markdown = (
+        heading + "report.html holds an interactive 3-D view of these trajectories: one trace "
+        "per AUV per run, selectable by run (dropdown) or legend group.\n"
+    )
+    plot = pio.to_html(
+        trajectory_figure(runs),
+        include_plotlyjs=True,
+        full_html=False,
+        config={"displaylogo": False, "responsive": True},
+        post_script='document.body.dataset.rendered = "1";',
+    )
+    return _Section(markdown, f"<h2>Interactive 3-D view</h2>\n{plot}\n")
+
+
+def _header_section(inputs: ReportInputs) -> _Section:
+    return _Section(
+        f"# {_md_text(inputs.title)}\n\n"
+        'Reproduction of Zhang, Yan, Zhou and Yue, "Distributed Dual Closed-Loop Model '
+        "Predictive Formation Control for Collision-Free Multi-AUV System Subject to Compound "
+        f'Disturbances", J. Mar. Sci. Eng. 2023, 11(10), 1897 (doi 10.3390/jmse11101897). '
+        f"Generated by auvdmpc {_md_text(__version__)}.\n"
+    )
+
+
+def write_report(out_dir: Path, inputs: ReportInputs) -> tuple[Path, Path]:
+    """Write ``report.md`` and a self-contained ``report.html`` into ``out_dir``.
+
+    Both carry the same sections, in order: header, runs, scenario (YAML, collapsible),
+    metrics of every run (rows metrics, columns runs), observer comparison, Table 2
+    analogue with the paper's MATLAB times, collision-avoidance check with its verdict,
+    comparison with the paper's claims, notes, the interactive 3-D view (HTML; the Markdown
+    points to it) and every figure. Both files are written atomically.
+
+    Parameters
+    ----------
+    out_dir
+        Report directory; figure, result and metrics paths of ``inputs`` are relative to it.
+    inputs
+        What to report.
+
+    Returns
+    -------
+    tuple of Path
+        ``(report.md, report.html)``.
+    """
+    if not isinstance(inputs, ReportInputs):
+        raise ValueError(f"inputs: expected ReportInputs, got {type(inputs).__name__}")
+    out = Path(out_dir)
+    # The figures are read first: a missing one fails before the slow plotly rendering.
+    figures = _figure_sections(out, inputs.figures)
+    sections = [
+        _header_section(inputs),
+        _runs_section(inputs),
+        _scenario_section(inputs.scenario_yaml),
+        _metrics_section(inputs),
+        _observer_section(inputs.observer_table),
+        _timing_section(inputs.timing_table),
+        _ca_section(inputs.ca_check),
+        _claims_section(inputs.claims),
+        _notes_section(inputs.notes),
+        _interactive_section(inputs.runs),
+        *figures,
+    ]
+    markdown = "\n".join(section.markdown for section in sections)
+    renderer = MarkdownIt("commonmark", {"html": False}).enable("table")
+    body = "\n".join(
+        section.html if section.html is not None else renderer.render(section.markdown)
+        for section in sections
+    )
+    page = (
+        '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
+        f'<meta http-equiv="Content-Security-Policy" content="{_CSP}">\n'
+        '<meta name="viewport" content="width=device-width, initial-scale=1">\n'
+        f"<title>{html.escape(inputs.title)}</title>\n<style>{_CSS}</style>\n</head>\n"
+        f"<body>\n{_ERROR_COLLECTOR}\n{body}\n</body>\n</html>\n"
+    )
+    md_path = atomic_write_text(out / "report.md", markdown)
+    html_path = atomic_write_text(out / "report.html", page)
+    return md_path, html_path

@@ -1,0 +1,1 @@
+"""Simulation layer: the true plant (:mod:`auvdmpc.sim.plant`) and the closed loop."""

@@ -1,0 +1,3 @@
+# unknown solver backend
+name: bad-backend
+solver: {backend: osqp}

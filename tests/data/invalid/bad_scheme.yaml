@@ -1,0 +1,3 @@
+# schemes are a, b and c
+name: bad-scheme
+scheme: d

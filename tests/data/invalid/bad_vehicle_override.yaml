@@ -1,0 +1,4 @@
+# the mass must be positive
+name: bad-vehicle-override
+vehicle:
+  overrides: {mass: -185.0}

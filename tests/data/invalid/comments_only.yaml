@@ -1,0 +1,3 @@
+# only comments
+
+# nothing else

@@ -1,0 +1,3 @@
+# the duration must be finite
+name: inf-duration
+duration: .inf

@@ -1,0 +1,2 @@
+# every scenario has a name
+seed: 3

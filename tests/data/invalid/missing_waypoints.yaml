@@ -1,0 +1,3 @@
+# kind waypoints needs the waypoints block
+name: missing-waypoints
+reference: {kind: waypoints}

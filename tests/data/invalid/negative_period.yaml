@@ -1,0 +1,3 @@
+# periods are positive
+name: negative-period
+controller_period: -0.5

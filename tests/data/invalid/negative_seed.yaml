@@ -1,0 +1,3 @@
+# seeds are non-negative integers
+name: negative-seed
+seed: -1

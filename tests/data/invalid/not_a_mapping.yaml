@@ -1,0 +1,3 @@
+# a list is not a scenario
+- name: x
+- seed: 3

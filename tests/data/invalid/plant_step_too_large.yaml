@@ -1,0 +1,3 @@
+# observers are unstable above 0.02 s (PAPER_NOTES "Observers")
+name: plant-step-too-large
+plant_step: 0.05

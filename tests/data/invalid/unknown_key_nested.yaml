@@ -1,0 +1,4 @@
+# misspelt field inside a section
+name: unknown-key-nested
+outer:
+  Ncc: 5

@@ -1,0 +1,4 @@
+# misspelt section
+name: unknown-key-top
+outr:
+  Np: 20

@@ -1,0 +1,3 @@
+# a section must be a mapping
+name: wrong-type-section
+outer: 20

@@ -1,0 +1,69 @@
+"""Plan exchange: shifting (PAPER_NOTES "Communication") and the proximity search."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from auvdmpc.network import Message, PlanExchange, shift_plan
+
+
+def test_shift_plan_moves_forward_and_pads_with_last_sample() -> None:
+    plan = np.arange(20.0).reshape(4, 5)
+    shifted = shift_plan(plan, 1)
+    np.testing.assert_array_equal(shifted[:3], plan[1:])
+    np.testing.assert_array_equal(shifted[3], plan[3])
+    np.testing.assert_array_equal(shift_plan(plan, 10), np.repeat(plan[-1:], 4, axis=0))
+    np.testing.assert_array_equal(shift_plan(plan, 0), plan)
+    assert shift_plan(plan, 0) is not plan
+
+
+def test_shift_plan_rejects_negative_steps() -> None:
+    with pytest.raises(ValueError, match="steps"):
+        shift_plan(np.zeros((3, 5)), -1)
+
+
+def test_adjacency_shape_is_checked() -> None:
+    with pytest.raises(ValueError, match="adjacency"):
+        PlanExchange(3, np.zeros((2, 2)))
+
+
+def _brute_force(plans: np.ndarray, radius: float) -> list[set[int]]:
+    n = plans.shape[0]
+    out: list[set[int]] = [set() for _ in range(n)]
+    for i in range(n):
+        for j in range(n):
+            if i != j and np.min(np.linalg.norm(plans[i, :, :3] - plans[j, :, :3], axis=1)) < radius:
+                out[i].add(j)
+    return out
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_proximity_candidates_contain_every_close_pair(seed: int) -> None:
+    """The k-d tree search never misses a pair whose plans come within the radius."""
+    rng = np.random.default_rng(seed)
+    n, horizon = 60, 20
+    start = rng.uniform(0, 80, size=(n, 3))
+    vel = rng.uniform(-1.5, 1.5, size=(n, 3))
+    steps = np.arange(1, horizon + 1)[:, None] * 0.5
+    plans = np.zeros((n, horizon, 5))
+    plans[:, :, :3] = start[:, None, :] + vel[:, None, :] * steps[None]
+    ex = PlanExchange(n, np.zeros((n, n)))
+    ex.post([Message(i, 0, plans[i]) for i in range(n)])
+    cand = ex.proximity_candidates(6.0)
+    truth = _brute_force(plans, 6.0)
+    for i in range(n):
+        assert truth[i] <= set(cand[i].tolist())
+        assert i not in set(cand[i].tolist())
+    # and it prunes: far fewer candidates than all pairs
+    assert sum(len(c) for c in cand) < n * (n - 1) / 2
+
+
+def test_latest_message_replaces_older() -> None:
+    ex = PlanExchange(2, np.array([[0, 1], [1, 0]]))
+    assert ex.latest(1) is None
+    ex.post([Message(1, 0, np.zeros((3, 5)))])
+    ex.post([Message(1, 1, np.ones((3, 5)))])
+    msg = ex.latest(1)
+    assert msg is not None and msg.stamp == 1
+    assert ex.neighbours(0).tolist() == [1]
