@@ -159,8 +159,9 @@ def test_paper_scenario_is_section_4_and_table_1() -> None:
     # PAPER_NOTES "Inner loop": R_i2 = 1e-4 in the default, not Table 1's 0.1.
     assert s.inner.R == (1e-4,) * 5
     # PAPER_NOTES "Communication": a_21 = a_32 = a_43 = a_14 = 1, everyone hears the leader.
-    edges = {(i + 1, j + 1) for i, row in enumerate(s.topology.adjacency) for j, a in
-             enumerate(row) if a}
+    edges = {
+        (i + 1, j + 1) for i, row in enumerate(s.topology.adjacency) for j, a in enumerate(row) if a
+    }
     assert edges == {(2, 1), (3, 2), (4, 3), (1, 4)}
     assert s.topology.hears_leader == (True,) * 4
     assert (s.formation.kind, s.n_auv, s.scheme) == ("diamond", 4, "a")
@@ -301,17 +302,26 @@ def test_overrides_replace_fields_and_leave_the_base_alone() -> None:
 
 
 def test_overrides_of_fleet_size_redefault_the_ring() -> None:
-    new = with_overrides(builtin_scenario("paper"), {"formation.kind": "circle",
-                                                      "formation.n_auv": 7})
+    new = with_overrides(
+        builtin_scenario("paper"), {"formation.kind": "circle", "formation.n_auv": 7}
+    )
     assert new.n_auv == 7 and new.topology.adjacency == ring_adjacency(7)
 
 
 def test_overrides_keep_an_explicit_graph() -> None:
     base = load_scenario(RICH_SCENARIO)
     with pytest.raises(ScenarioError) as info:
-        with_overrides(base, {"formation.kind": "line", "formation.offsets": None,
-                              "formation.n_auv": 4, "initial.kind": "random",
-                              "initial.eta": None, "initial.nu": None})
+        with_overrides(
+            base,
+            {
+                "formation.kind": "line",
+                "formation.offsets": None,
+                "formation.n_auv": 4,
+                "initial.kind": "random",
+                "initial.eta": None,
+                "initial.nu": None,
+            },
+        )
     assert info.value.field == "topology.adjacency"
 
 
@@ -362,8 +372,8 @@ def test_every_float_rejects_nan_and_inf(bad: float) -> None:
 def test_memory_estimate_counts_the_result_schema() -> None:
     """Sizes of the docs/results.md variables built with numpy for a small run."""
     n, duration, ts, dt, log_every, n_obs = 6, 20.0, 0.5, 0.01, 10, 3
-    n_time = int(round(duration / (dt * log_every))) + 1
-    n_period = int(round(duration / ts))
+    n_time = round(duration / (dt * log_every)) + 1
+    n_period = round(duration / ts)
     per_time = [np.zeros((n_time, n, 5)) for _ in range(7)]  # eta nu tau tau_d hat des v_cmd
     per_time += [np.zeros((n_obs, n_time, n, 5)), np.zeros((n_time, 5))]
     per_period = [np.zeros((n_period, n, 2)) for _ in range(4)]  # qp time/iter/status/active
@@ -394,26 +404,25 @@ def test_memory_limit_boundary() -> None:
     assert f"{need / 1e9:.3g} GB" in str(info.value)
 
 
-def test_random_placement_density_limit() -> None:
-    """The accepted density can be filled by random sequential placement (the simulator's
-    redraw rule, PAPER_NOTES 'Simulation'); a density well above it is rejected."""
+@pytest.mark.parametrize("box", [(20.0, 20.0, 20.0), (10.0, 10.0, 5.0), (50.0, 50.0, 0.0)])
+def test_random_placement_density_limit(box: tuple[float, float, float]) -> None:
+    """At the accepted density, random sequential placement (the simulator's redraw rule,
+    PAPER_NOTES 'Simulation') fills the box quickly; twice as many AUVs are rejected."""
     rng = np.random.default_rng(1)
-    d, side = 4.0, 20.0
-    box = (side + d) ** 3
-    n = int(MAX_PLACEMENT_DENSITY * box / (math.pi / 6 * d**3))
+    d = 4.0
+    volume = math.prod(side + d for side in box)
+    n = int(MAX_PLACEMENT_DENSITY * volume / (math.pi / 6 * d**3))
     placed = np.empty((n, 3))
-    count, attempts = 0, 0
-    while count < n and attempts < 200_000:
-        attempts += 1
-        p = rng.uniform(0.0, side, 3)
+    count, draws = 0, 0
+    while count < n and draws < 100 * n:
+        draws += 1
+        p = rng.uniform(0.0, 1.0, 3) * np.array(box)
         if count == 0 or np.min(np.linalg.norm(placed[:count] - p, axis=1)) >= d:
             placed[count] = p
             count += 1
     assert count == n
-    text = (
-        f"name: x\nformation: {{kind: grid, n_auv: {n}}}\n"
-        f"initial: {{x: [0, {side}], y: [0, {side}], z: [0, {side}]}}"
-    )
+    ranges = f"x: [0, {box[0]}], y: [0, {box[1]}], z: [0, {box[2]}]"
+    text = f"name: x\nformation: {{kind: grid, n_auv: {n}}}\ninitial: {{{ranges}}}"
     assert load_scenario(text).n_auv == n
     with pytest.raises(ScenarioError) as info:
         load_scenario(text.replace(f"n_auv: {n}", f"n_auv: {2 * n}"))
@@ -431,8 +440,9 @@ def test_all_problems_are_named() -> None:
     with pytest.raises(ScenarioError) as info:
         load_scenario("name: x\nduration: -1\nouter: {R: [0, 1, 1, 1, 1]}\nseed: 1.5")
     message = str(info.value)
-    assert message.startswith("duration: ")
-    assert "also invalid: outer.R[0], seed" in message
+    # The first problem in the order of the file format, then the paths of the others.
+    assert message.startswith("seed: input should be a valid integer (got 1.5)")
+    assert message.endswith("(also invalid: duration, outer.R[0])")
 
 
 def test_alias_bomb_is_rejected() -> None:
@@ -449,7 +459,7 @@ def test_text_versus_path() -> None:
     assert load_scenario(path) == load_scenario(str(path)) == builtin_scenario("paper")
     with pytest.raises(FileNotFoundError):
         load_scenario("no-such-scenario.yaml")
-    with pytest.raises(ScenarioError, match="pathlib.Path"):
+    with pytest.raises(ScenarioError, match=r"pathlib\.Path"):
         load_scenario("no-such-scenario")
 
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from auvdmpc.mpc import InnerLoop, NeighbourPlan, OuterLoop, SingleLoop, SolveStats
+from auvdmpc.mpc import InnerLoop, OuterLoop, SingleLoop, SolveStats
 from auvdmpc.network import Message, shift_plan
 from auvdmpc.observers import DisturbanceObserver
 
@@ -164,11 +164,7 @@ class Agent:
             if age > 1:
                 stale.append(cfg.neighbours[n])
             plans.append(
-                NeighbourPlan(
-                    y=shift_plan(msg.y_plan, age),
-                    r_ij=cfg.neighbour_offsets[n],
-                    weight=cfg.neighbour_weights[n],
-                )
+                (shift_plan(msg.y_plan, age), cfg.neighbour_offsets[n], cfg.neighbour_weights[n])
             )
         return plans, tuple(stale)
 

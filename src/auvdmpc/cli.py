@@ -6,8 +6,9 @@ arguments returning the exit status). To add ``run``, write ``_register_run`` an
 ``_run`` and append ``_register_run`` to :data:`SUBCOMMANDS`.
 
 Exit status: 0 success; 2 invalid input (usage, scenario, unreadable file), with one line
-``error: <message>`` on stderr and never a traceback; 1 an unexpected internal error, also
-reported on one line; 130 interrupted.
+``error: <message>`` on stderr and never a traceback; 3 a run that stopped early (its
+partial results are written, marked incomplete, and the reason is printed); 1 an
+unexpected internal error, also reported on one line; 130 interrupted.
 """
 
 from __future__ import annotations
@@ -16,11 +17,13 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from auvdmpc import __version__
 from auvdmpc.config import (
+    Scenario,
     ScenarioError,
+    builtin_scenario,
     builtin_scenario_names,
     builtin_scenario_text,
     load_scenario,
@@ -29,6 +32,7 @@ from auvdmpc.config import (
 EXIT_OK = 0
 EXIT_INTERNAL = 1
 EXIT_INPUT = 2
+EXIT_INCOMPLETE = 3
 EXIT_INTERRUPTED = 130
 
 Handler = Callable[[argparse.Namespace], int]
@@ -106,8 +110,155 @@ def _register_scenario(subparsers: argparse._SubParsersAction[_Parser]) -> None:
     listing.set_defaults(handler=_scenario_list)
 
 
+# -- progress ------------------------------------------------------------------------------
+class _Progress:
+    """A rich progress bar on stderr (nothing at all with ``quiet``)."""
+
+    def __init__(self, quiet: bool) -> None:
+        self._quiet = quiet
+        self._bar: Any = None
+        self._tasks: dict[str, Any] = {}
+
+    def __enter__(self) -> _Progress:
+        if not self._quiet:
+            from rich.console import Console
+            from rich.progress import BarColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
+
+            self._bar = Progress(
+                "[progress.description]{task.description}",
+                BarColumn(),
+                "{task.completed}/{task.total}",
+                TimeElapsedColumn(),
+                TimeRemainingColumn(),
+                console=Console(stderr=True),
+                transient=False,
+            )
+            self._bar.__enter__()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._bar is not None:
+            self._bar.__exit__(*exc)
+
+    def update(self, stage: str, done: int, total: int) -> None:
+        if self._bar is None:
+            return
+        if stage not in self._tasks:
+            self._tasks[stage] = self._bar.add_task(stage, total=total)
+        self._bar.update(self._tasks[stage], completed=done, total=total)
+
+
+def _scenario_from(arg: str) -> Scenario:
+    """A scenario file, or the name of a builtin scenario."""
+    if arg in builtin_scenario_names() and not Path(arg).exists():
+        return builtin_scenario(arg)
+    return load_scenario(Path(arg))
+
+
+# -- run -----------------------------------------------------------------------------------
+def _run(args: argparse.Namespace) -> int:
+    from auvdmpc.experiments.runner import simulate, write_run
+
+    scenario = _scenario_from(args.scenario)
+    if args.duration is not None and not args.duration > 0:
+        raise _UsageError(f"--duration: expected a time > 0 s, got {args.duration}")
+    scheme = args.scheme or scenario.scheme
+    out = Path(args.out) if args.out else Path("results") / f"{scenario.name}-{scheme}"
+    with _Progress(args.quiet) as bar:
+        run = simulate(
+            scenario,
+            scheme=args.scheme,
+            seed=args.seed,
+            duration=args.duration,
+            collision=None if args.collision is None else args.collision == "on",
+            progress=lambda d, t: bar.update(f"scheme ({scheme})", d, t),
+        )
+    write_run(run, out)
+    m = run.metrics
+    if not args.quiet:
+        print(
+            f"{out}: {m['duration_s']:g} s simulated in {m['wall_time_s']:.2f} s; RMS formation "
+            f"error {m['rms_formation_error_m']:.4f} m, min pair distance "
+            f"{m['min_pair_distance_m']:.2f} m, QP fallbacks {m['qp_fallbacks']}"
+        )
+    if not run.complete:
+        sys.stderr.write(f"error: run incomplete: {m['reason']} (results written to {out})\n")
+        return EXIT_INCOMPLETE
+    return EXIT_OK
+
+
+def _register_run(subparsers: argparse._SubParsersAction[_Parser]) -> None:
+    parser = subparsers.add_parser(
+        "run",
+        help="run one closed-loop simulation",
+        description="Run a scenario (file, or builtin name such as 'paper') and write "
+        "DIR/result.nc and DIR/metrics.json.",
+    )
+    parser.add_argument("scenario", help="scenario YAML file or builtin scenario name")
+    parser.add_argument("--scheme", choices=("a", "b", "c"), help="override the scheme")
+    parser.add_argument("--seed", type=_non_negative_int, help="override the seed")
+    parser.add_argument("--duration", type=float, help="override the duration [s]")
+    parser.add_argument("--collision", choices=("on", "off"), help="collision avoidance")
+    parser.add_argument("--out", help="output directory (default results/<name>-<scheme>)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    parser.set_defaults(handler=_run)
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
+    return value
+
+
+# -- reproduce -----------------------------------------------------------------------------
+def _reproduce(args: argparse.Namespace) -> int:
+    from auvdmpc.experiments.reproduce import ReproduceOptions, reproduce
+
+    opts = ReproduceOptions.quick() if args.quick else ReproduceOptions()
+    if args.workers is not None:
+        opts = ReproduceOptions(
+            duration=opts.duration,
+            check_seeds=opts.check_seeds,
+            check_duration=opts.check_duration,
+            workers=args.workers,
+        )
+    with _Progress(args.quiet) as bar:
+        html = reproduce(Path(args.out), options=opts, progress=bar.update)
+    if not args.quiet:
+        print(f"report: {html}")
+    return EXIT_OK
+
+
+def _register_reproduce(subparsers: argparse._SubParsersAction[_Parser]) -> None:
+    parser = subparsers.add_parser(
+        "reproduce",
+        help="every experiment of the paper's Section 4, with figures and report",
+        description="Run schemes (a), (b), (c), the observer comparison, collision avoidance "
+        "on and off, the paper-literal scenario and the 50-seed collision check; write "
+        "figures, report.md and report.html.",
+    )
+    parser.add_argument("--out", default="results/paper", help="output directory")
+    parser.add_argument("--quick", action="store_true", help="short runs (a smoke test)")
+    parser.add_argument("--workers", type=_positive_int, help="worker processes (default 2)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(handler=_reproduce)
+
+
+def _positive_int(text: str) -> int:
+    value = _non_negative_int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
+    return value
+
+
 #: Every subcommand, in the order ``--help`` lists them.
 SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[_Parser]], None], ...] = (
+    _register_reproduce,
+    _register_run,
     _register_validate,
     _register_scenario,
 )

@@ -97,9 +97,15 @@ def join_path(*parts: object) -> str:
 
 
 def unknown_key_message(key: object, parent: str, valid_keys: Sequence[str]) -> str:
-    """``unknown key 'outr' at top level; did you mean 'outer'?`` (closest key by difflib)."""
-    where = f"in {parent}" if parent else "at top level"
-    message = f"unknown key {describe_value(key)} {where}"
+    """``unknown key 'outr' at top level; did you mean 'outer'?`` (closest key by difflib).
+
+    Below the top level the message starts with the key's path, like every other message:
+    ``outer.Ncc: unknown key 'Ncc' in outer; did you mean 'Nc'?``.
+    """
+    if parent:
+        message = f"{join_path(parent, str(key))}: unknown key {describe_value(key)} in {parent}"
+    else:
+        message = f"unknown key {describe_value(key)} at top level"
     close = difflib.get_close_matches(str(key), list(valid_keys), n=1, cutoff=0.6)
     if close:
         return f"{message}; did you mean {close[0]!r}?"

@@ -35,15 +35,15 @@ MAX_FILE_BYTES = 128 * 2**20
 #: of nested aliases cannot expand into billions of values).
 MAX_DOCUMENT_VALUES = 64 * 10**6
 
+_TOO_DEEP = "the document is nested too deeply; a scenario nests a few levels"
+
 _HEADER = "# auvdmpc scenario; every field is documented in docs/scenario.md\n"
 
 _PATH_PATTERN = re.compile(r"[A-Za-z_]\w*(\[\d+\])*(\.[A-Za-z_]\w*(\[\d+\])*)*")
 _PATH_PART = re.compile(r"([A-Za-z_]\w*)|\[(\d+)\]")
 
 # YAML 1.1 (PyYAML) reads 1e7 as text; scenario files follow YAML 1.2, where it is a float.
-_FLOAT_12 = re.compile(
-    r"^[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)[eE][-+]?[0-9]+$|^[-+]?\.(inf|Inf|INF)$|^\.(nan|NaN|NAN)$"
-)
+_FLOAT_12 = re.compile(r"^[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)[eE][-+]?[0-9]+$")
 
 
 class _ScenarioLoader(yaml.SafeLoader):
@@ -98,13 +98,19 @@ def _parse_yaml(text: str, source: str | None) -> object:
     except yaml.reader.ReaderError as exc:
         line = text[: exc.position].count("\n") + 1
         raise ScenarioError(
-            f"invalid YAML at line {line}: unacceptable character #x{ord(exc.character):04x} "
+            f"invalid YAML at line {line}: unacceptable character #x{exc.character:04x} "
             "(control characters are not allowed)",
             source=source,
         ) from None
     except yaml.YAMLError as exc:
         raise ScenarioError(f"invalid YAML: {exc}", source=source) from None
-    if _document_values(data, {}) > MAX_DOCUMENT_VALUES:
+    except RecursionError:
+        raise ScenarioError(_TOO_DEEP, source=source) from None
+    try:
+        size = _document_values(data, {})
+    except RecursionError:
+        raise ScenarioError(_TOO_DEEP, source=source) from None
+    if size > MAX_DOCUMENT_VALUES:
         raise ScenarioError(
             f"the document expands to more than {MAX_DOCUMENT_VALUES} values (YAML aliases?); "
             "allowed: a plain scenario",
@@ -280,51 +286,28 @@ def _set_path(data: dict[str, Any], path: str, value: object) -> None:
         name if name else int(index) for name, index in _PATH_PART.findall(path)
     ]
     node: Any = data
-    for depth, part in enumerate(parts[:-1]):
-        following = parts[depth + 1]
-        where = path if depth == 0 else _path_text(parts[: depth + 1])
+    for depth, part in enumerate(parts):
+        here = join_path(*parts[:depth])
+        last = depth == len(parts) - 1
         if isinstance(part, int):
-            node = _child_at_index(node, part, where, path)
-            continue
-        if not isinstance(node, dict):
-            raise ScenarioError(
-                f"override {path!r}: {where} is not a section", field=where, source="overrides"
-            )
-        if node.get(part) is None:
-            if isinstance(following, int):
+            if not isinstance(node, list) or part >= len(node):
+                size = len(node) if isinstance(node, list) else 0
                 raise ScenarioError(
-                    f"override {path!r}: {_path_text(parts[: depth + 1])} has no items",
-                    field=_path_text(parts[: depth + 1]),
+                    f"override {path!r}: index {part} is out of range ({here} has {size} items)",
+                    field=here,
                     source="overrides",
                 )
-            node[part] = {}
+        elif not isinstance(node, dict):
+            raise ScenarioError(
+                f"override {path!r}: {here} is not a section", field=here, source="overrides"
+            )
+        if last:
+            node[part] = value
+            return
+        if isinstance(part, str) and node.get(part) is None:
+            # A null section (e.g. laguerre: null) is created; a null list has no items.
+            node[part] = [] if isinstance(parts[depth + 1], int) else {}
         node = node[part]
-    last = parts[-1]
-    if isinstance(last, int):
-        _child_at_index(node, last, _path_text(parts), path)
-        node[last] = value
-    elif isinstance(node, dict):
-        node[last] = value
-    else:
-        where = _path_text(parts[:-1])
-        raise ScenarioError(
-            f"override {path!r}: {where} is not a section", field=where, source="overrides"
-        )
-
-
-def _path_text(parts: list[str | int]) -> str:
-    return join_path(*parts)
-
-
-def _child_at_index(node: object, index: int, where: str, path: str) -> Any:
-    if not isinstance(node, list) or index >= len(node):
-        size = len(node) if isinstance(node, list) else 0
-        raise ScenarioError(
-            f"override {path!r}: index {index} is out of range ({where} has {size} items)",
-            field=where,
-            source="overrides",
-        )
-    return node[index]
 
 
 def with_overrides(scenario: Scenario, overrides: Mapping[str, object]) -> Scenario:

@@ -15,7 +15,6 @@ translated to :class:`~auvdmpc.config.errors.ScenarioError` by the loader).
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import math
 import re
 import typing
@@ -35,9 +34,10 @@ from pydantic import (
 )
 from scipy.spatial import cKDTree
 
-from auvdmpc.config.errors import InvalidField, describe_value
+from auvdmpc.config.errors import InvalidField, describe_value, join_path
 from auvdmpc.formation import CommunicationGraph, formation_offsets
-from auvdmpc.vehicle import VehicleParameters, preset
+from auvdmpc.reference import Helix, Lemniscate, Line, Waypoints
+from auvdmpc.vehicle import PRESETS, VehicleParameters, preset
 
 # -- value types ---------------------------------------------------------------------------
 Real = Annotated[float, Strict(), Field(allow_inf_nan=False)]
@@ -59,7 +59,6 @@ Interval = tuple[Real, Real]
 ObserverKind = Literal["fteso", "eso", "fteso68"]
 
 #: Component names used in messages, in the order of the 5-vectors.
-ETA_COMPONENTS = ("x", "y", "z", "theta", "psi")
 NU_COMPONENTS = ("u", "v", "w", "q", "r")
 TAU_COMPONENTS = ("X", "Y", "Z", "M", "N")
 
@@ -70,13 +69,15 @@ MAX_PLANT_STEP = 0.02
 #: Relative tolerance of "the plant step divides the controller period".
 DIVISION_TOLERANCE = 1e-9
 
-#: Largest estimated memory of one run (result Dataset plus the N x N graph), bytes.
+#: Largest estimated memory of one run (result Dataset plus per-pair arrays), bytes.
 MEMORY_LIMIT_BYTES = 8 * 10**9
 
-#: Largest packing density (sphere volume over box volume) accepted for random initial
-#: positions. Random sequential placement of spheres jams near 0.38 in 3-D (and disks near
-#: 0.55 in 2-D, 0.37 in the slab measure used here), so redrawing would never finish.
-MAX_PLACEMENT_DENSITY = 0.3
+#: Largest packing density (N sphere volumes of diameter min_separation over the range box
+#: grown by min_separation) accepted for random initial positions. Measured with random
+#: sequential placement (the redraw rule of PAPER_NOTES 'Simulation', d = 4 m, boxes from
+#: 8 m to 100 m, flat ones included): placement jams at densities 0.23-0.35; at 0.15 every
+#: box filled within 12 draws per AUV, at 0.2 small boxes needed thousands.
+MAX_PLACEMENT_DENSITY = 0.15
 
 #: The diamond of Section 4 is defined for four vehicles.
 DIAMOND_SIZE = 4
@@ -102,20 +103,17 @@ class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
-def _section_error(exc: ValueError, section: str) -> InvalidField:
+def _field_error(exc: ValueError, strip: str = "") -> InvalidField:
     """An InvalidField from a layer-0 ValueError whose message starts with a field path.
 
-    The model modules name the scenario field in front of their messages
-    (``formation.offsets: ...``); ``section`` is the prefix the raising model already has.
+    The model modules name the field in front of their messages (``formation.offsets: ...``,
+    ``mass: ...``, ``helix.omega: ...``); ``strip`` removes the part of that path the raising
+    model already has in its location. A message without a path is reported at the model.
     """
     text = str(exc)
     head, sep, rest = text.partition(": ")
     if sep and re.fullmatch(r"[A-Za-z_][\w.\[\]]*", head):
-        prefix = f"{section}."
-        field = head.removeprefix(prefix) if section else head
-        if section and field == section:
-            field = ""
-        return InvalidField(field, rest)
+        return InvalidField(head.removeprefix(strip), rest)
     return InvalidField("", text)
 
 
@@ -179,7 +177,7 @@ def _override_value(key: str, value: object) -> object:
     except ValidationError as exc:
         first = exc.errors()[0]
         raise InvalidField(
-            key,
+            join_path(key, *first["loc"]),
             f"{first['msg'][0].lower()}{first['msg'][1:]} (got {describe_value(value)})",
         ) from None
 
@@ -187,16 +185,24 @@ def _override_value(key: str, value: object) -> object:
 class VehicleConfig(_Section):
     """The vehicle model, eqs. (1)-(4): a shipped preset with optional overrides."""
 
-    preset: Literal["torpedo", "remus100"] = Field(
+    preset: str = Field(
         default="torpedo",
-        description="Shipped parameter set (auvdmpc.vehicle.PRESETS); torpedo is the "
-        "default vehicle of PAPER_NOTES 'Vehicle'.",
+        description="Shipped parameter set, a key of auvdmpc.vehicle.PRESETS (torpedo, "
+        "remus100); torpedo is the default vehicle of PAPER_NOTES 'Vehicle'.",
     )
     overrides: dict[str, Any] = Field(
         default_factory=dict,
         description="Replacements of any auvdmpc.vehicle.VehicleParameters field, "
         "validated by building the parameters.",
     )
+
+    @field_validator("preset")
+    @classmethod
+    def _shipped(cls, name: str) -> str:
+        """Only the presets of auvdmpc.vehicle.PRESETS."""
+        if name not in PRESETS:
+            raise ValueError(f"unknown preset {name!r}; allowed: {', '.join(sorted(PRESETS))}")
+        return name
 
     @field_validator("overrides", mode="after")
     @classmethod
@@ -211,11 +217,7 @@ class VehicleConfig(_Section):
         try:
             params = preset(info.data["preset"]).with_changes(**typed)
         except ValueError as exc:
-            text = str(exc)
-            named = text.split(":", 1)[0]
-            if named in typed:
-                raise InvalidField(named, text.split(":", 1)[1].strip()) from None
-            raise InvalidField("", text) from None
+            raise _field_error(exc) from None
         return {key: getattr(params, key) for key in typed}
 
     def parameters(self) -> VehicleParameters:
@@ -288,91 +290,105 @@ class DisturbanceConfig(_Section):
 
 
 # -- reference -----------------------------------------------------------------------------
+# Each block is checked by building the auvdmpc.reference object it describes, so a block
+# that validates here is one the reference module accepts (vertical tangents, coinciding
+# waypoints, corner radii too large for a segment, ... are its rules).
 class HelixConfig(_Section):
-    """Helix of eq. (66): x = R cos(omega t), y = R sin(omega t), z = z0 + z_rate t."""
+    """Helix of eq. (66): x = x0 + R cos(omega t), y = y0 + R sin(omega t), z = z0 + z_rate t."""
 
     radius: PositiveReal = Field(default=30.0, description="Radius R [m].")
     omega: Real = Field(
         default=0.005 * math.pi,
-        description="Angular rate [rad/s], non-zero (sign: direction of turn).",
+        description="Angular rate [rad/s], non-zero (negative turns clockwise from above).",
     )
-    z0: Real = Field(default=-3.0, description="Depth at t = 0 [m].")
+    z0: Real = Field(default=-3.0, description="z at t = 0 [m].")
     z_rate: Real = Field(default=-0.05, description="Vertical rate dz/dt [m/s].")
+    x0: Real = Field(default=0.0, description="Centre x [m].")
+    y0: Real = Field(default=0.0, description="Centre y [m].")
 
-    @field_validator("omega")
-    @classmethod
-    def _turning(cls, omega: float) -> float:
-        """A helix needs a non-zero rate: otherwise the path is vertical and theta_r = pi/2."""
-        if omega == 0:
-            raise ValueError(
-                "0 gives a vertical path (theta_r = +-pi/2, where J(eta) of eq. (3) is "
-                "singular); allowed: any non-zero rate"
-            )
-        return omega
+    @model_validator(mode="after")
+    def _buildable(self) -> HelixConfig:
+        """Valid exactly when the reference module accepts the block."""
+        self.reference()
+        return self
 
-
-def _check_horizontal(field: str, dx: float, dy: float, what: str) -> None:
-    """Reject a vertical tangent: theta_r = +-pi/2 makes J(eta) of eq. (3) singular."""
-    if math.hypot(dx, dy) == 0:
-        raise InvalidField(
-            field,
-            f"{what} has no horizontal component, so theta_r = +-pi/2 where J(eta) of "
-            "eq. (3) is singular; allowed: a non-zero horizontal part",
-        )
+    def reference(self) -> Helix:
+        """The :class:`auvdmpc.reference.Helix` of this block."""
+        try:
+            return Helix(**self.model_dump())
+        except ValueError as exc:
+            raise _field_error(exc, strip="helix.") from None
 
 
 class LineConfig(_Section):
     """Straight line at constant velocity: p(t) = start + velocity t."""
 
     start: Vec3 = Field(description="Position at t = 0 [m], earth frame.")
-    velocity: Vec3 = Field(description="Constant earth-frame velocity [m/s].")
+    velocity: Vec3 = Field(
+        description="Constant earth-frame velocity [m/s], with a horizontal part."
+    )
 
     @model_validator(mode="after")
-    def _not_vertical(self) -> LineConfig:
-        """The line needs a horizontal direction (psi_r, theta_r from the tangent)."""
-        _check_horizontal(
-            "velocity", self.velocity[0], self.velocity[1], describe_value(list(self.velocity))
-        )
+    def _buildable(self) -> LineConfig:
+        """Valid exactly when the reference module accepts the block."""
+        self.reference()
         return self
+
+    def reference(self) -> Line:
+        """The :class:`auvdmpc.reference.Line` of this block."""
+        try:
+            return Line(start=self.start, velocity=self.velocity)
+        except ValueError as exc:
+            raise _field_error(exc, strip="line.") from None
 
 
 class LemniscateConfig(_Section):
-    """Horizontal figure-eight (lemniscate of Bernoulli) at constant depth."""
+    """Horizontal figure eight (lemniscate of Gerono) at constant depth.
 
-    a: PositiveReal = Field(description="Half-width of the figure eight [m].")
-    omega: Real = Field(description="Parameter rate [rad/s], non-zero.")
-    center: Vec3 = Field(description="Centre of the figure eight [m], earth frame.")
+    x = x_c + a sin(omega t), y = y_c + (a / 2) sin(2 omega t), z = z_c.
+    """
 
-    @field_validator("omega")
-    @classmethod
-    def _moving(cls, omega: float) -> float:
-        """A zero rate leaves the reference standing still without a tangent."""
-        if omega == 0:
-            raise ValueError("0 leaves the reference still; allowed: any non-zero rate")
-        return omega
+    a: PositiveReal = Field(description="Half-width along x [m].")
+    omega: Real = Field(description="Rate [rad/s], non-zero; period 2 pi / |omega|.")
+    center: Vec3 = Field(description="Centre [x_c, y_c, z_c] [m], earth frame.")
+
+    @model_validator(mode="after")
+    def _buildable(self) -> LemniscateConfig:
+        """Valid exactly when the reference module accepts the block."""
+        self.reference()
+        return self
+
+    def reference(self) -> Lemniscate:
+        """The :class:`auvdmpc.reference.Lemniscate` of this block."""
+        try:
+            return Lemniscate(a=self.a, omega=self.omega, center=self.center)
+        except ValueError as exc:
+            raise _field_error(exc, strip="lemniscate.") from None
 
 
 class WaypointsConfig(_Section):
-    """Waypoints joined by straight segments with rounded corners, at constant speed."""
+    """Waypoints joined by straight segments with blended corners, at constant speed."""
 
     points: tuple[Vec3, ...] = Field(
         description="Waypoints [[x, y, z], ...] [m], earth frame, at least two."
     )
     speed: PositiveReal = Field(default=0.5, description="Speed along the path [m/s].")
-    corner_radius: NonNegativeReal = Field(
-        default=5.0, description="Radius of the arcs joining the segments [m] (0: sharp corners)."
+    corner_radius: PositiveReal = Field(
+        default=5.0, description="Radius of the equivalent corner arcs [m]."
     )
 
     @model_validator(mode="after")
-    def _segments(self) -> WaypointsConfig:
-        """At least one segment; consecutive points distinct and not vertically stacked."""
-        if len(self.points) < 2:
-            raise InvalidField("points", f"{len(self.points)} point(s) given; allowed: at least 2")
-        for k, (p, q) in enumerate(itertools.pairwise(self.points)):
-            _check_horizontal(
-                f"points[{k + 1}]", q[0] - p[0], q[1] - p[1], f"segment {k} -> {k + 1}"
-            )
+    def _buildable(self) -> WaypointsConfig:
+        """Valid exactly when the reference module accepts the block."""
+        self.reference()
         return self
+
+    def reference(self) -> Waypoints:
+        """The :class:`auvdmpc.reference.Waypoints` of this block."""
+        try:
+            return Waypoints(points=self.points, speed=self.speed, corner_radius=self.corner_radius)
+        except ValueError as exc:
+            raise _field_error(exc, strip="waypoints.") from None
 
 
 class ReferenceConfig(_Section):
@@ -402,6 +418,15 @@ class ReferenceConfig(_Section):
                 self.kind, f"required when reference.kind is {self.kind!r}, got null/missing"
             )
         return self
+
+    def reference(self) -> Helix | Line | Lemniscate | Waypoints:
+        """The reference object (``auvdmpc.reference``) of the selected kind."""
+        block: HelixConfig | LineConfig | LemniscateConfig | WaypointsConfig | None = getattr(
+            self, self.kind
+        )
+        if block is None:  # model_construct skips the validator that requires the block
+            raise ValueError(f"reference.{self.kind}: required when kind is {self.kind!r}")
+        return block.reference()
 
 
 # -- formation and communication -----------------------------------------------------------
@@ -477,7 +502,7 @@ class FormationConfig(_Section):
         try:
             return formation_offsets(self.kind, self.n_auv, self.spacing, self.offsets)
         except ValueError as exc:
-            raise _section_error(exc, "") from None
+            raise _field_error(exc) from None
 
 
 def closest_pair(points: np.ndarray) -> tuple[int, int, float] | None:
@@ -541,7 +566,7 @@ class TopologyConfig(_Section):
         try:
             return CommunicationGraph(self.adjacency, self.hears_leader)
         except ValueError as exc:
-            raise _section_error(exc, "") from None
+            raise _field_error(exc) from None
 
 
 # -- initial states ------------------------------------------------------------------------

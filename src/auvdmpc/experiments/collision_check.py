@@ -67,10 +67,10 @@ def collision_check(
     Returns
     -------
     dict
-        ``rows`` (one dict per run), ``r_s``, ``n_seeds``, ``duration`` and ``summary``:
+        ``rows`` (one dict per run), ``r_s``, ``n_seeds``, ``duration`` and ``schemes``:
         per scheme, the number of seeds with some pair closer than r_s with CA
-        (``violations_with``) and without (``violations_without``), and the worst minimum
-        distance of each.
+        (``seeds_below_r_s_with``) and without (``seeds_below_r_s_without``), and the
+        worst minimum distance of each.
     """
     cases = [CheckCase(s, sch, ca) for sch in schemes for s in seeds for ca in (True, False)]
     text = scenario_to_yaml(scenario)
@@ -95,8 +95,8 @@ def collision_check(
         d_with = np.array([r["min_pair_distance_m"] for r in with_ca])
         d_without = np.array([r["min_pair_distance_m"] for r in without])
         summary[sch] = {
-            "violations_with": int((d_with < r_s).sum()),
-            "violations_without": int((d_without < r_s).sum()),
+            "seeds_below_r_s_with": int((d_with < r_s).sum()),
+            "seeds_below_r_s_without": int((d_without < r_s).sum()),
             "worst_min_distance_with_m": float(d_with.min()),
             "worst_min_distance_without_m": float(d_without.min()),
             "worst_seed_with": int(with_ca[int(d_with.argmin())]["seed"]),
@@ -108,7 +108,6 @@ def collision_check(
         "seeds": list(seeds),
         "duration": duration,
         "r_s": r_s,
-        "schemes": list(schemes),
-        "summary": summary,
+        "schemes": summary,
         "rows": rows,
     }

@@ -159,17 +159,17 @@ def _claims(metrics: Mapping[str, Mapping[str, Any]], ca: Mapping[str, Any] | No
             )
         )
     if ca is not None:
-        s = ca["summary"]
+        s = ca["schemes"]
         parts = []
         ok = True
         for sch, row in s.items():
             parts.append(
-                f"({sch}) with CA {row['violations_with']}/{ca['n_seeds']} seeds below r_s "
+                f"({sch}) with CA {row['seeds_below_r_s_with']}/{ca['n_seeds']} seeds below r_s "
                 f"(worst {f(row['worst_min_distance_with_m'], ' m')}); without CA "
-                f"{row['violations_without']}/{ca['n_seeds']} (worst "
+                f"{row['seeds_below_r_s_without']}/{ca['n_seeds']} (worst "
                 f"{f(row['worst_min_distance_without_m'], ' m')})"
             )
-            ok = ok and row["violations_with"] == 0
+            ok = ok and row["seeds_below_r_s_with"] == 0
         out.append(
             (
                 "With collision avoidance no pair comes closer than r_s = 3 m",

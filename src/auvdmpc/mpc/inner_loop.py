@@ -31,7 +31,12 @@ from auvdmpc.mpc.outer_loop import (
     solve_safely,
     warm_start_shift,
 )
-from auvdmpc.mpc.prediction import IncrementBasis, increment_constraints, lti_kernel
+from auvdmpc.mpc.prediction import (
+    IncrementBasis,
+    free_response_error,
+    increment_constraints,
+    lti_kernel,
+)
 from auvdmpc.mpc.qp import QpProblem, QPSolver, SoftRows, SolveStats, soft_problem, weighted_gram
 from auvdmpc.mpc.settings import InnerLoopSettings
 from auvdmpc.vehicle.model import FORM_M2C, FORM_OMEGA, coriolis_matrix, damping_matrix
@@ -66,30 +71,6 @@ def velocity_model(
         A[r, 5 + r] = scale
         A[5 + r, 5 + r] = 1.0
         D[r] = scale * tau_d_hat[r]
-
-
-@njit(cache=True)
-def _free_error(
-    phi: FloatArray,
-    offset: FloatArray,
-    x0: FloatArray,
-    reference: FloatArray,
-    Q: FloatArray,
-    free: FloatArray,
-    error: FloatArray,
-    row_weight: FloatArray,
-) -> None:
-    """Free response C A^l x0 + offset_l (l = 1..Np), its error to the reference, weights."""
-    Np, ny = reference.shape
-    nx = x0.shape[0]
-    for l in range(Np):
-        for r in range(ny):
-            val = offset[l + 1, r]
-            for c in range(nx):
-                val += phi[l + 1, r, c] * x0[c]
-            free[l, r] = val
-            error[l * ny + r] = val - reference[l, r]
-            row_weight[l * ny + r] = Q[r]
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -238,8 +219,8 @@ class InnerLoop:
         gamma2 = gamma[1:].reshape(Np * 5, n_z)
         x0 = np.concatenate([nu, tau_prev])
         free = np.empty((Np, 5))
-        _free_error(
-            self._phi, self._offset, x0, v_ref, self._Q, free, self._error, self._row_weight
+        free_response_error(
+            self._phi, self._offset, x0, v_ref, self._Q, 1, free, self._error, self._row_weight
         )
         H = np.empty((n_z, n_z))
         f = np.empty(n_z)

@@ -237,7 +237,7 @@ def integrator_chain_prediction(
 
 
 @njit(cache=True)
-def _lti_kernel(
+def lti_kernel(
     A: FloatArray,
     B: FloatArray,
     C: FloatArray,
@@ -248,7 +248,11 @@ def _lti_kernel(
     gamma: FloatArray,
     offset: FloatArray,
 ) -> None:
-    """Fill blocks l = 0..Np of C A^l, of the Toeplitz Gamma and of sum_{m<l} C A^m D."""
+    """Fill blocks ``l = 0..Np`` of ``C A^l``, of the Toeplitz Gamma and of ``sum_{m<l} C A^m D``.
+
+    Compiled core of :func:`lti_prediction`; output shapes (Np+1, n_y, n_x),
+    (Np+1, n_y, n_z) and (Np+1, n_y); block 0 is the current sample (``C``, 0, 0).
+    """
     Np = values.shape[0]
     ny, nx = C.shape
     n_z = columns.shape[0]
@@ -284,7 +288,7 @@ def _lti_blocks(
     phi = np.empty((Np + 1, ny, nx))
     gamma = np.empty((Np + 1, ny, basis.n_parameters))
     offset = np.empty((Np + 1, ny))
-    _lti_kernel(A, B, C, D, basis.input_of_column, basis.values, phi, gamma, offset)
+    lti_kernel(A, B, C, D, basis.input_of_column, basis.values, phi, gamma, offset)
     return phi, gamma, offset
 
 
@@ -316,15 +320,21 @@ def lti_prediction(
 
 
 @njit(cache=True)
-def _chain_over_velocity(
+def chain_over_velocity_kernel(
     nominal: FloatArray,
     Ts: float,
     vel_phi: FloatArray,
     vel_gamma: FloatArray,
-    phi: FloatArray,
-    gamma: FloatArray,
+    phi_eta: FloatArray,
+    gamma_eta: FloatArray,
 ) -> None:
-    """Accumulate eta(k+l) = eta(k) + Ts sum_{m<l} J_m nu(k+m) over the velocity blocks."""
+    """Accumulate ``eta(k+l) = eta(k) + Ts sum_{m<l} J_m nu(k+m)`` over velocity blocks.
+
+    ``vel_phi`` (Np+1, 5, n_v) and ``vel_gamma`` (Np+1, 5, n_z) are the velocity blocks of
+    :func:`lti_kernel` (block m is nu(k+m)); the outputs ``phi_eta`` (Np, 5, 5 + n_v) and
+    ``gamma_eta`` (Np, 5, n_z) are those of eta(k+l), l = 1..Np, for the state
+    ``[eta; x_v]``.
+    """
     Np = nominal.shape[0]
     nxv = vel_phi.shape[2]
     n_z = vel_gamma.shape[2]
@@ -341,22 +351,13 @@ def _chain_over_velocity(
                         acc_phi[r, c] += tj * vel_phi[m, s, c]
                     for c in range(n_z):
                         acc_gamma[r, c] += tj * vel_gamma[m, s, c]
-        # rows 0-4: eta(k+l); state order [eta; nu; tau_prev]
         for r in range(5):
             for c in range(5):
-                phi[m, r, c] = 1.0 if r == c else 0.0
+                phi_eta[m, r, c] = 1.0 if r == c else 0.0
             for c in range(nxv):
-                phi[m, r, 5 + c] = acc_phi[r, c]
+                phi_eta[m, r, 5 + c] = acc_phi[r, c]
             for c in range(n_z):
-                gamma[m, r, c] = acc_gamma[r, c]
-        # rows 5-9: nu(k+l)
-        for r in range(5):
-            for c in range(5):
-                phi[m, 5 + r, c] = 0.0
-            for c in range(nxv):
-                phi[m, 5 + r, 5 + c] = vel_phi[l, r, c]
-            for c in range(n_z):
-                gamma[m, 5 + r, c] = vel_gamma[l, r, c]
+                gamma_eta[m, r, c] = acc_gamma[r, c]
 
 
 def single_loop_prediction(
@@ -391,12 +392,47 @@ def single_loop_prediction(
     A, B = velocity_force_model(np.asarray(Ad, dtype=float), np.asarray(Bd, dtype=float))
     C = np.hstack([np.eye(5), np.zeros((5, 5))])
     vel_phi, vel_gamma, _ = _lti_blocks(A, B, C, np.zeros(10), basis)
-    phi = np.empty((Np, 10, 15))
-    gamma = np.empty((Np, 10, basis.n_parameters))
-    _chain_over_velocity(nominal, float(Ts), vel_phi, vel_gamma, phi, gamma)
+    n_z = basis.n_parameters
+    phi_eta = np.empty((Np, 5, 15))
+    gamma_eta = np.empty((Np, 5, n_z))
+    chain_over_velocity_kernel(nominal, float(Ts), vel_phi, vel_gamma, phi_eta, gamma_eta)
+    phi = np.zeros((Np, 10, 15))
+    phi[:, :5] = phi_eta
+    phi[:, 5:, 5:] = vel_phi[1:]
+    gamma = np.concatenate([gamma_eta, vel_gamma[1:]], axis=1)
     return Prediction(
-        phi.reshape(Np * 10, 15), gamma.reshape(Np * 10, -1), np.zeros(Np * 10), n_outputs=10
+        phi.reshape(Np * 10, 15), gamma.reshape(Np * 10, n_z), np.zeros(Np * 10), n_outputs=10
     )
+
+
+@njit(cache=True)
+def free_response_error(
+    phi: FloatArray,
+    offset: FloatArray,
+    x0: FloatArray,
+    reference: FloatArray,
+    weight: FloatArray,
+    first: int,
+    free: FloatArray,
+    error: FloatArray,
+    row_weight: FloatArray,
+) -> None:
+    """Free response ``phi[first+l] x0 + offset[first+l]``, its error and the row weights.
+
+    ``reference`` (Np, n_y) is the target of output block l; the error and weights are
+    stacked row-major (shape (Np * n_y,)) as the cost of :func:`auvdmpc.mpc.qp.quadratic_cost`
+    expects, with ``weight`` (n_y,) repeated on every block.
+    """
+    Np, ny = reference.shape
+    nx = x0.shape[0]
+    for l in range(Np):
+        for r in range(ny):
+            val = offset[first + l, r]
+            for c in range(nx):
+                val += phi[first + l, r, c] * x0[c]
+            free[l, r] = val
+            error[l * ny + r] = val - reference[l, r]
+            row_weight[l * ny + r] = weight[r]
 
 
 def velocity_force_model(Ad: FloatArray, Bd: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -443,19 +479,20 @@ class IncrementConstraints:
     """Row lower bounds for u(k-1) = 0, shape (m,)."""
     base_upper: FloatArray
     """Row upper bounds for u(k-1) = 0, shape (m,)."""
+    n_inputs: int
+    """Number of inputs n_u."""
     previous_map: FloatArray = field(init=False)
     """Shape (m, n_u): ``previous_map @ u(k-1)`` is what the amplitude rows subtract."""
 
     def __post_init__(self) -> None:
         m = self.row_input.shape[0]
-        n_u = int(self.row_input.max()) + 1 if m else 1
-        mapping = np.zeros((m, n_u))
+        mapping = np.zeros((m, self.n_inputs))
         mapping[np.arange(m), self.row_input] = self.row_cumulative
         object.__setattr__(self, "previous_map", _readonly(mapping))
 
     def row_bounds(self, previous: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Return ``(bl, bu)`` of the rows for the previous input ``u(k-1)`` (n_u,)."""
-        shift = self.previous_map @ previous[: self.previous_map.shape[1]]
+        shift = self.previous_map @ previous
         return self.base_lower - shift, self.base_upper - shift
 
 
@@ -527,4 +564,5 @@ def increment_constraints(
         _readonly(row_cum),
         _readonly(base_lower),
         _readonly(base_upper),
+        n_u,
     )

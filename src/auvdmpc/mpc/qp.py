@@ -30,6 +30,7 @@ No backend raises on a numerical failure: :meth:`QPSolver.solve` returns a
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -522,17 +523,20 @@ class QpsolversSolver:
             G, h = _stacked_inequalities(problem)
             lb = np.where(np.isfinite(problem.lb), problem.lb, -np.inf)
             ub = np.where(np.isfinite(problem.ub), problem.ub, np.inf)
-            x = qpsolvers.solve_qp(
-                problem.H,
-                problem.f,
-                G,
-                h,
-                lb=lb,
-                ub=ub,
-                solver=self._solver,
-                initvals=warm_start,
-                **self._options,
-            )
+            with warnings.catch_warnings():
+                # dense matrices are converted for sparse backends; that is expected here
+                warnings.filterwarnings("ignore", message="Converted matrix")
+                x = qpsolvers.solve_qp(
+                    problem.H,
+                    problem.f,
+                    G,
+                    h,
+                    lb=lb,
+                    ub=ub,
+                    solver=self._solver,
+                    initvals=warm_start,
+                    **self._options,
+                )
         except Exception as exc:  # never escape a controller
             return _failure(f"error: {type(exc).__name__}: {exc}", started)
         elapsed = time.perf_counter() - started
@@ -544,13 +548,14 @@ class QpsolversSolver:
 class CvxpyReference:
     """The QP written in cvxpy (readable reference; rebuilt on every call, slow).
 
-    Solved by Clarabel (interior point) with tight tolerances so that the answer is
-    accurate to about 1e-8 on the controllers' problems.
+    Solved by Clarabel (interior point) with very tight tolerances (default 1e-14): the
+    controllers' QPs are ill-conditioned (R = 0.01 against Q = 100 over 20 samples, an exact
+    penalty of 1e7), and at Clarabel's usual 1e-8 the solution is only good to about 1e-4.
     """
 
     name = "cvxpy"
 
-    def __init__(self, tolerance: float = 1e-10) -> None:
+    def __init__(self, tolerance: float = 1e-14) -> None:
         self._tolerance = float(tolerance)
 
     def solve(self, problem: QpProblem, warm_start: FloatArray | None = None) -> QpSolution:
@@ -613,7 +618,7 @@ def make_solver(
     if backend == "daqp":
         return DaqpSolver(max_iterations, tolerance)
     if backend == "cvxpy":
-        return CvxpyReference(min(tolerance, 1e-8))
+        return CvxpyReference(min(tolerance, 1e-14))
     if backend.startswith("qpsolvers:"):
         return QpsolversSolver(backend.split(":", 1)[1], max_iterations, tolerance)
     raise ValueError(f"backend: expected 'daqp', 'qpsolvers:<name>' or 'cvxpy', got {backend!r}")

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from auvdmpc.agent import Agent, AgentConfig
 from auvdmpc.config.scenario import LaguerreConfig, Scenario
 from auvdmpc.environment import SensorNoise, make_current
-from auvdmpc.formation import CommunicationGraph, relative_offsets
+from auvdmpc.formation import relative_offsets
 from auvdmpc.mpc import (
     CollisionSettings,
     InnerLoop,
@@ -35,7 +35,6 @@ from auvdmpc.mpc import (
 )
 from auvdmpc.network import PlanExchange
 from auvdmpc.observers import DisturbanceObserver, make_observer
-from auvdmpc.reference import make_reference
 from auvdmpc.sim.closed_loop import ClosedLoopSetup
 from auvdmpc.sim.plant import Plant
 from auvdmpc.vehicle import VehicleParameters
@@ -247,10 +246,8 @@ def build_setup(
     nominal = scenario.vehicle.parameters()
     offsets = scenario.formation.slots()
     rel = relative_offsets(offsets)
-    topo = scenario.topology
-    graph = CommunicationGraph(np.asarray(topo.adjacency, dtype=float), np.asarray(topo.hears_leader))
-    ref_cfg = scenario.reference
-    reference = make_reference(ref_cfg.kind, **getattr(ref_cfg, ref_cfg.kind).model_dump())
+    graph = scenario.topology.graph()
+    reference = scenario.reference.reference()
     outer_s, inner_s = controller_settings(scenario, scheme)
     horizon = outer_s.Np
     names = observer_names(scenario, scheme)
@@ -294,7 +291,7 @@ def build_setup(
 
     Ts = scenario.controller_period
     dt = scenario.plant_step
-    n_periods = round(scenario.duration / Ts)
+    n_periods = scenario.n_periods
     grid_t = np.arange(n_periods + horizon + 1) * Ts
     leader_grid = reference.evaluate(grid_t)[0]
 

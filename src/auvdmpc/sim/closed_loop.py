@@ -145,7 +145,7 @@ def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
     Ts = setup.controller_period
     dt = setup.plant_step
     n_sub = round(Ts / dt)
-    n_periods = round(setup.duration / Ts)
+    n_periods = int(np.floor(setup.duration / Ts + 1e-9))
     total_steps = n_periods * n_sub
     L = setup.log_every
     n_log = -(-total_steps // L)

@@ -1,0 +1,2 @@
+name: control-character
+seed: 3

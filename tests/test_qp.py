@@ -1,0 +1,159 @@
+"""QP container, backends and the soft-row assembly."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from auvdmpc.mpc.qp import (
+    CvxpyReference,
+    DaqpSolver,
+    QpProblem,
+    QpsolversSolver,
+    SoftRows,
+    make_solver,
+    quadratic_cost,
+    soft_problem,
+)
+
+RNG = np.random.default_rng(7)
+
+
+def _random_problem(n: int = 12, m: int = 10, seed: int = 0) -> QpProblem:
+    rng = np.random.default_rng(seed)
+    G = rng.standard_normal((2 * n, n))
+    H = G.T @ G + 0.1 * np.eye(n)
+    f = 5 * rng.standard_normal(n)
+    lb = -rng.uniform(0.2, 1.0, n)
+    ub = rng.uniform(0.2, 1.0, n)
+    lb[0], ub[1] = -np.inf, np.inf
+    A = rng.standard_normal((m, n))
+    bl = -rng.uniform(0.1, 1.0, m)
+    bu = rng.uniform(0.1, 1.0, m)
+    bl[2], bu[3] = -np.inf, np.inf
+    return QpProblem(H, f, lb, ub, A, bl, bu)
+
+
+def _feasibility(problem: QpProblem, x: np.ndarray) -> float:
+    rows = problem.A @ x
+    return float(
+        max(
+            np.max(problem.lb - x),
+            np.max(x - problem.ub),
+            np.max(problem.bl - rows, initial=-np.inf),
+            np.max(rows - problem.bu, initial=-np.inf),
+        )
+    )
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_daqp_matches_cvxpy_reference(seed: int) -> None:
+    problem = _random_problem(seed=seed)
+    daqp_sol = DaqpSolver().solve(problem)
+    ref = CvxpyReference().solve(problem)
+    assert daqp_sol.success and ref.success
+    assert daqp_sol.x is not None and ref.x is not None
+    np.testing.assert_allclose(daqp_sol.x, ref.x, atol=1e-6)
+    assert _feasibility(problem, daqp_sol.x) < 1e-9
+    assert daqp_sol.active_set_size > 0  # the random bounds are tight enough to bind
+
+
+def test_qpsolvers_backend_agrees() -> None:
+    problem = _random_problem(seed=11)
+    a = QpsolversSolver("clarabel").solve(problem)
+    b = DaqpSolver().solve(problem)
+    assert a.success and a.x is not None and b.x is not None
+    np.testing.assert_allclose(a.x, b.x, atol=1e-6)
+
+
+def test_daqp_reuses_the_model_until_the_size_changes() -> None:
+    solver = DaqpSolver()
+    p1 = _random_problem(seed=1)
+    s1 = solver.solve(p1)
+    again = solver.solve(p1)
+    assert solver.setups == 1
+    assert again.iterations <= 1  # warm start: the previous working set is optimal
+    np.testing.assert_allclose(again.x, s1.x, atol=1e-12)  # type: ignore[arg-type]
+    solver.solve(_random_problem(m=7, seed=2))
+    assert solver.setups == 2
+
+
+def test_infeasible_problem_is_reported_not_raised() -> None:
+    H = np.eye(2)
+    A = np.array([[1.0, 0.0], [1.0, 0.0]])
+    problem = QpProblem(H, np.zeros(2), -np.ones(2), np.ones(2), A, np.array([0.5, -np.inf]), np.array([np.inf, 0.0]))
+    for solver in (DaqpSolver(), CvxpyReference()):
+        result = solver.solve(problem)
+        assert not result.success
+        assert result.x is None
+
+
+def test_solver_exception_is_reported_not_raised() -> None:
+    bad = QpProblem(np.full((2, 2), np.nan), np.zeros(2), -np.ones(2), np.ones(2), np.zeros((0, 2)), np.zeros(0), np.zeros(0))
+    result = DaqpSolver().solve(bad)
+    assert not result.success
+
+
+def test_soft_rows_are_exact_when_feasible_and_relaxed_when_not() -> None:
+    base = _random_problem(seed=5)
+    n = base.n_variables
+    # A feasible soft block: the exact penalty reproduces the hard solution with s = 0.
+    row = RNG.standard_normal((3, n))
+    hard = QpProblem(base.H, base.f, base.lb, base.ub, np.vstack([base.A, row]),
+                     np.concatenate([base.bl, [-0.3, -0.3, -0.3]]),
+                     np.concatenate([base.bu, [np.inf] * 3]))  # fmt: skip
+    soft, index = soft_problem(
+        base.H, base.f, base.lb, base.ub, base.A, base.bl, base.bu,
+        (SoftRows(row, np.full(3, -0.3), 1e7, 1.0),),
+    )  # fmt: skip
+    assert index == (n,)
+    x_soft = DaqpSolver().solve(soft).x
+    x_hard = CvxpyReference().solve(hard).x
+    assert x_soft is not None and x_hard is not None
+    assert abs(x_soft[n]) < 1e-9
+    np.testing.assert_allclose(x_soft[:n], x_hard, atol=1e-6)
+    # An impossible soft row (needs 100 beyond the box) is relaxed by exactly the gap.
+    big = np.zeros((1, n))
+    big[0, 2] = 1.0
+    soft2, _ = soft_problem(
+        base.H, base.f, base.lb, base.ub, base.A, base.bl, base.bu,
+        (SoftRows(big, np.array([base.ub[2] + 100.0]), 1e7, 1.0),),
+    )  # fmt: skip
+    x2 = DaqpSolver().solve(soft2).x
+    assert x2 is not None
+    assert x2[n] == pytest.approx(100.0, abs=1e-6)
+
+
+def test_empty_soft_blocks_add_no_variable() -> None:
+    base = _random_problem(seed=6)
+    empty = SoftRows(np.zeros((0, base.n_variables)), np.zeros(0), 1.0, 1.0)
+    problem, index = soft_problem(base.H, base.f, base.lb, base.ub, base.A, base.bl, base.bu, (empty,))
+    assert index == (-1,)
+    assert problem.n_variables == base.n_variables
+
+
+def test_quadratic_cost_matches_formula() -> None:
+    G = RNG.standard_normal((30, 8))
+    w = RNG.uniform(0.5, 2, 30)
+    e = RNG.standard_normal(30)
+    R = np.diag(RNG.uniform(0.1, 1, 8))
+    H, f = quadratic_cost(G, w, e, R)
+    np.testing.assert_allclose(H, G.T @ np.diag(w) @ G + R, atol=1e-12)
+    np.testing.assert_allclose(f, G.T @ (w * e), atol=1e-12)
+
+
+def test_problem_shapes_are_checked() -> None:
+    with pytest.raises(ValueError, match="QpProblem"):
+        QpProblem(np.eye(3), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros((0, 2)), np.zeros(0), np.zeros(0))
+
+
+def test_make_solver() -> None:
+    assert isinstance(make_solver("daqp"), DaqpSolver)
+    assert isinstance(make_solver("cvxpy"), CvxpyReference)
+    assert make_solver("qpsolvers:osqp").name == "qpsolvers:osqp"
+    with pytest.raises(ValueError, match="backend"):
+        make_solver("gurobi")
+    with pytest.raises(ValueError, match="solver"):
+        make_solver("qpsolvers:nonexistent")
+    with pytest.raises(ValueError, match="max_iterations"):
+        make_solver("daqp", max_iterations=0)
