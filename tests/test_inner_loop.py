@@ -67,7 +67,9 @@ def test_unconstrained_solution_is_the_closed_form(laguerre: LaguerreSettings | 
     f = pred.Gamma.T @ Q @ (pred.Phi @ x + pred.offset - state["v_ref"].ravel())
     z = -np.linalg.solve(W, f)
     result = ctrl.solve(**state)
-    np.testing.assert_allclose(result.tau, state["tau_prev"] + (ctrl.basis.matrix @ z)[:5], rtol=1e-9, atol=1e-8)
+    np.testing.assert_allclose(
+        result.tau, state["tau_prev"] + (ctrl.basis.matrix @ z)[:5], rtol=1e-9, atol=1e-8
+    )
     np.testing.assert_allclose(result.nu_plan, pred.outputs(x, z), rtol=1e-9, atol=1e-9)
 
 
@@ -141,7 +143,7 @@ def test_terminal_constraint_zeroes_the_terminal_velocity_error() -> None:
         "nu": nu,
         "tau_prev": (coriolis_matrix(p, nu, FORM_OMEGA) + damping_matrix(p, nu)) @ nu,
         "tau_d_hat": np.zeros(5),
-        "v_ref": np.tile(nu + [0.1, 0.0, 0.05, 0.0, 0.01], (base.Np, 1)),
+        "v_ref": np.tile(nu + np.array([0.1, 0.0, 0.05, 0.0, 0.01]), (base.Np, 1)),
     }
     free = InnerLoop(base, PARAMS, DaqpSolver()).solve(**state)
     held = InnerLoop(on, PARAMS, DaqpSolver()).solve(**state)
@@ -184,7 +186,7 @@ def test_settings_validation() -> None:
         InnerLoopSettings(tau_min=(400, -500, -500, -7, -10))
     with pytest.raises(ValueError, match="Q"):
         InnerLoopSettings(Q=(10, 10, 0, 10, 10))
-    with pytest.raises(ValueError, match="terminal.penalty"):
+    with pytest.raises(ValueError, match=r"terminal\.penalty"):
         TerminalSettings(enabled=True, penalty=-1.0)
     with pytest.raises(ValueError, match="params"):
         InnerLoop(InnerLoopSettings(), "torpedo", DaqpSolver())  # type: ignore[arg-type]

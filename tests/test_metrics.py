@@ -63,7 +63,12 @@ def _dataset(n_t: int = 101, dt: float = 0.1) -> dict:
         "complete": True,
     }
     ds = make_dataset(
-        time=t, period=np.arange(n_p) * 1.0, n_auv=n, observers=["fteso"], arrays=arrays, attrs=attrs
+        time=t,
+        period=np.arange(n_p) * 1.0,
+        n_auv=n,
+        observers=["fteso"],
+        arrays=arrays,
+        attrs=attrs,
     )
     return {"ds": ds, "t": t}
 

@@ -33,7 +33,10 @@ def _brute_force(plans: np.ndarray, radius: float) -> list[set[int]]:
     out: list[set[int]] = [set() for _ in range(n)]
     for i in range(n):
         for j in range(n):
-            if i != j and np.min(np.linalg.norm(plans[i, :, :3] - plans[j, :, :3], axis=1)) < radius:
+            if (
+                i != j
+                and np.min(np.linalg.norm(plans[i, :, :3] - plans[j, :, :3], axis=1)) < radius
+            ):
                 out[i].add(j)
     return out
 

@@ -48,7 +48,9 @@ def random_state(rng: np.random.Generator, s: OuterLoopSettings) -> dict[str, ob
     }
 
 
-def paper_cost(s: OuterLoopSettings, state: dict[str, object], nominal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def paper_cost(
+    s: OuterLoopSettings, state: dict[str, object], nominal: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """W and f of eq. (32) from H_ix, H_iu of (23), the weights of (30) and R_i1."""
     ctrl = OuterLoop(s, DaqpSolver())
     pred = integrator_chain_prediction(nominal, s.Ts, ctrl.basis)
@@ -81,7 +83,9 @@ def test_unconstrained_solution_is_the_closed_form(laguerre: LaguerreSettings | 
     result = ctrl.solve(**state)  # type: ignore[arg-type]
     du0 = (ctrl.basis.matrix @ z_star)[:5]
     # far from the reference the unconstrained moves are large (hundreds of m/s)
-    np.testing.assert_allclose(result.v_cmd, np.asarray(state["v_prev"]) + du0, rtol=1e-7, atol=1e-8)
+    np.testing.assert_allclose(
+        result.v_cmd, np.asarray(state["v_prev"]) + du0, rtol=1e-7, atol=1e-8
+    )
     problem = ctrl.last_problem
     assert problem is not None
     np.testing.assert_allclose(problem.H, W, rtol=1e-12, atol=1e-9)
@@ -108,12 +112,21 @@ def test_laguerre_with_zero_pole_equals_standard(wide: bool) -> None:
     extra = WIDE if wide else {}
     std = OuterLoopSettings(Nc=Nc, **extra)  # type: ignore[arg-type]
     lag = dataclasses.replace(std, laguerre=LaguerreSettings(a=(0.0,) * 5, M=(Nc,) * 5))
-    c_std, c_lag = OuterLoop(std, DaqpSolver(tolerance=1e-12)), OuterLoop(lag, DaqpSolver(tolerance=1e-12))
+    c_std, c_lag = (
+        OuterLoop(std, DaqpSolver(tolerance=1e-12)),
+        OuterLoop(lag, DaqpSolver(tolerance=1e-12)),
+    )
     for _ in range(6):
         state = random_state(rng, std)
         if wide:
             # near the reference, so the unconstrained moves are O(1) like in tracking
-            state["eta"] = np.asarray(state["y_f"])[0] + rng.normal(0, 0.5, 5) * [1, 1, 1, 0.05, 0.1]
+            state["eta"] = np.asarray(state["y_f"])[0] + rng.normal(0, 0.5, 5) * [
+                1,
+                1,
+                1,
+                0.05,
+                0.1,
+            ]
             state["v_prev"] = np.zeros(5)
         near = np.asarray(state["eta"])[:3] + rng.uniform(-3, 3, 3) + np.zeros((std.Np, 3))
         others = [] if wide else [near]
@@ -258,12 +271,19 @@ def _head_on(collision: CollisionSettings, steps: int = 40) -> tuple[float, floa
                 shifted.append(np.tile(eta[i][:3], (Np, 1)))
             else:
                 shifted.append(np.vstack([plan[1:, :3], plan[-1:, :3]]))
-        results = [ctrls[i].solve(eta[i], v_prev[i], refs[i], (), [shifted[1 - i]]) for i in range(2)]
+        results = [
+            ctrls[i].solve(eta[i], v_prev[i], refs[i], (), [shifted[1 - i]]) for i in range(2)
+        ]
         for i in range(2):
             plans[i] = results[i].y_plan
             v_prev[i] = results[i].v_cmd
             eta[i] = eta[i] + Ts * kinematics_matrix(eta[i]) @ results[i].v_cmd
-        predicted = min(predicted, float(np.min(np.linalg.norm(results[0].y_plan[:, :3] - results[1].y_plan[:, :3], axis=1))))
+        predicted = min(
+            predicted,
+            float(
+                np.min(np.linalg.norm(results[0].y_plan[:, :3] - results[1].y_plan[:, :3], axis=1))
+            ),
+        )
         realised = min(realised, float(np.linalg.norm(eta[0][:3] - eta[1][:3])))
     return realised, predicted
 
@@ -311,7 +331,7 @@ def test_collision_and_laguerre_validation() -> None:
         CollisionSettings(r_s=3.0, r_d=2.0)
     with pytest.raises(ValueError, match="form"):
         CollisionSettings(form="circle")  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="laguerre.a"):
+    with pytest.raises(ValueError, match=r"laguerre\.a"):
         LaguerreSettings(a=(0.7, 0.7, 1.0, 0.7, 0.7))
 
 

@@ -112,7 +112,9 @@ def test_move_blocking_increments_stop_after_nc() -> None:
     du = basis.increments(z)
     np.testing.assert_array_equal(du[:4].ravel(), z)
     assert not np.any(du[4:])
-    np.testing.assert_array_equal(basis.cumulative, np.cumsum(basis.matrix.reshape(10, 5, 20), 0).reshape(50, 20))
+    np.testing.assert_array_equal(
+        basis.cumulative, np.cumsum(basis.matrix.reshape(10, 5, 20), 0).reshape(50, 20)
+    )
 
 
 def test_increment_constraints_standard_form() -> None:
@@ -132,11 +134,15 @@ def test_increment_constraints_laguerre_rows() -> None:
     """(50)-(51): rows L(i)^T K and sum_{j<=i} L(j)^T K at every sample; a = 0 drops zeros."""
     Np = 10
     basis = laguerre_increment_basis([0.7] * 5, [3] * 5, Np)
-    cons = increment_constraints(basis, None, -np.ones(5), np.ones(5), -2 * np.ones(5), 2 * np.ones(5))
+    cons = increment_constraints(
+        basis, None, -np.ones(5), np.ones(5), -2 * np.ones(5), 2 * np.ones(5)
+    )
     assert cons.A.shape == (2 * 5 * Np, 15)
     assert np.all(np.isinf(cons.z_lower))
     impulses = laguerre_increment_basis([0.0] * 5, [3] * 5, Np)
-    cons0 = increment_constraints(impulses, (0, 4, 9), -np.ones(5), np.ones(5), -2 * np.ones(5), 2 * np.ones(5))
+    cons0 = increment_constraints(
+        impulses, (0, 4, 9), -np.ones(5), np.ones(5), -2 * np.ones(5), 2 * np.ones(5)
+    )
     # increments exist only at samples 0..2; sample 0 rows (du and cumulative) plus the
     # cumulative rows at 4 (sum of all three) and none new at 9 (same row as at 4)
     assert cons0.A.shape == (5 + 5 + 5, 15)

@@ -81,7 +81,15 @@ def test_daqp_reuses_the_model_until_the_size_changes() -> None:
 def test_infeasible_problem_is_reported_not_raised() -> None:
     H = np.eye(2)
     A = np.array([[1.0, 0.0], [1.0, 0.0]])
-    problem = QpProblem(H, np.zeros(2), -np.ones(2), np.ones(2), A, np.array([0.5, -np.inf]), np.array([np.inf, 0.0]))
+    problem = QpProblem(
+        H,
+        np.zeros(2),
+        -np.ones(2),
+        np.ones(2),
+        A,
+        np.array([0.5, -np.inf]),
+        np.array([np.inf, 0.0]),
+    )
     for solver in (DaqpSolver(), CvxpyReference()):
         result = solver.solve(problem)
         assert not result.success
@@ -89,7 +97,15 @@ def test_infeasible_problem_is_reported_not_raised() -> None:
 
 
 def test_solver_exception_is_reported_not_raised() -> None:
-    bad = QpProblem(np.full((2, 2), np.nan), np.zeros(2), -np.ones(2), np.ones(2), np.zeros((0, 2)), np.zeros(0), np.zeros(0))
+    bad = QpProblem(
+        np.full((2, 2), np.nan),
+        np.zeros(2),
+        -np.ones(2),
+        np.ones(2),
+        np.zeros((0, 2)),
+        np.zeros(0),
+        np.zeros(0),
+    )
     result = DaqpSolver().solve(bad)
     assert not result.success
 
@@ -127,7 +143,9 @@ def test_soft_rows_are_exact_when_feasible_and_relaxed_when_not() -> None:
 def test_empty_soft_blocks_add_no_variable() -> None:
     base = _random_problem(seed=6)
     empty = SoftRows(np.zeros((0, base.n_variables)), np.zeros(0), 1.0, 1.0)
-    problem, index = soft_problem(base.H, base.f, base.lb, base.ub, base.A, base.bl, base.bu, (empty,))
+    problem, index = soft_problem(
+        base.H, base.f, base.lb, base.ub, base.A, base.bl, base.bu, (empty,)
+    )
     assert index == (-1,)
     assert problem.n_variables == base.n_variables
 
@@ -144,7 +162,15 @@ def test_quadratic_cost_matches_formula() -> None:
 
 def test_problem_shapes_are_checked() -> None:
     with pytest.raises(ValueError, match="QpProblem"):
-        QpProblem(np.eye(3), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros((0, 2)), np.zeros(0), np.zeros(0))
+        QpProblem(
+            np.eye(3),
+            np.zeros(2),
+            np.zeros(2),
+            np.zeros(2),
+            np.zeros((0, 2)),
+            np.zeros(0),
+            np.zeros(0),
+        )
 
 
 def test_make_solver() -> None:

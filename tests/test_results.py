@@ -25,7 +25,9 @@ def test_dataset_round_trips_through_netcdf(tmp_path: Path) -> None:
     assert metrics == {"x": 1.0, "nan": None, "arr": [0, 1, 2]}
 
 
-def test_failed_write_leaves_nothing_behind(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_failed_write_leaves_nothing_behind(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     target = tmp_path / "result.nc"
     ds = synthetic_result("a", duration=5.0)
 

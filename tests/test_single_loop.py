@@ -28,7 +28,13 @@ NO_CA = CollisionSettings(enabled=False)
 def helix(t: np.ndarray) -> np.ndarray:
     w = 0.005 * np.pi
     return np.column_stack(
-        [30 * np.cos(w * t), 30 * np.sin(w * t), -0.05 * t - 3, np.full(t.size, 0.0106), w * t + np.pi / 2]
+        [
+            30 * np.cos(w * t),
+            30 * np.sin(w * t),
+            -0.05 * t - 3,
+            np.full(t.size, 0.0106),
+            w * t + np.pi / 2,
+        ]
     )
 
 
@@ -68,7 +74,9 @@ def test_unconstrained_solution_is_the_closed_form(laguerre: LaguerreSettings | 
     ctrl = SingleLoop(s, PARAMS, DaqpSolver())
     A, D = np.empty((10, 10)), np.empty(10)
     velocity_model(PARAMS.packed(), state["nu"], np.zeros(5), s.Ts, FORM_OMEGA, A, D)  # type: ignore[arg-type]
-    pred = single_loop_prediction(np.tile(state["eta"], (s.Np, 1)), s.Ts, A[:5, :5], A[:5, 5:], ctrl.basis)
+    pred = single_loop_prediction(
+        np.tile(state["eta"], (s.Np, 1)), s.Ts, A[:5, :5], A[:5, 5:], ctrl.basis
+    )
     rows = np.arange(s.Np * 10).reshape(s.Np, 10)[:, :5].ravel()
     G, Phi = pred.Gamma[rows], pred.Phi[rows]
     Qf, Qn = np.diag(np.tile(s.Q_f, s.Np)), np.diag(np.tile(s.Q_n, s.Np))
@@ -79,7 +87,9 @@ def test_unconstrained_solution_is_the_closed_form(laguerre: LaguerreSettings | 
     f = G.T @ Qf @ (Phi @ x - state["y_f"].ravel()) + G.T @ Qn @ (Phi @ x - y_j.ravel())  # type: ignore[union-attr]
     z = -np.linalg.solve(W, f)
     result = ctrl.solve(**state)  # type: ignore[arg-type]
-    np.testing.assert_allclose(result.tau, state["tau_prev"] + (ctrl.basis.matrix @ z)[:5], rtol=1e-7, atol=1e-6)  # type: ignore[operator]
+    np.testing.assert_allclose(
+        result.tau, state["tau_prev"] + (ctrl.basis.matrix @ z)[:5], rtol=1e-7, atol=1e-6
+    )  # type: ignore[operator]
     assert result.velocity_slack == 0.0
 
 
@@ -94,25 +104,33 @@ def test_daqp_matches_cvxpy_and_bounds_hold(laguerre: LaguerreSettings | None) -
         result = ctrl.solve(**state, others=others if k % 2 else [])  # type: ignore[arg-type]
         assert not result.stats.fallback
         tau_prev = np.asarray(state["tau_prev"])
-        assert np.all(result.tau >= np.array(s.tau_min) - 1e-9) and np.all(result.tau <= np.array(s.tau_max) + 1e-9)
+        assert np.all(result.tau >= np.array(s.tau_min) - 1e-9) and np.all(
+            result.tau <= np.array(s.tau_max) + 1e-9
+        )
         du = result.tau - tau_prev
         assert np.all(du >= np.array(s.du_min) - 1e-9) and np.all(du <= np.array(s.du_max) + 1e-9)
         problem = ctrl.last_problem
         assert problem is not None
         x_daqp, x_ref = DaqpSolver().solve(problem).x, CvxpyReference().solve(problem).x
         assert x_daqp is not None and x_ref is not None
-        np.testing.assert_allclose(x_daqp, x_ref, rtol=1e-7, atol=1e-6)
+        # R = 1e-4 on forces in N makes lambda_min(H) ~ 1e-4: an objective accurate to 1e-9
+        # leaves the minimiser uncertain by ~1e-3, so compare optimal values and feasibility.
+        scale = 1 + abs(problem.objective(x_ref))
+        assert problem.objective(x_daqp) <= problem.objective(x_ref) + 1e-9 * scale
+        rows = problem.A @ x_daqp
+        assert np.all(rows >= problem.bl - 1e-9) and np.all(rows <= problem.bu + 1e-9)
 
 
 def test_velocity_bounds_are_soft() -> None:
-    """A vehicle already above u_max cannot meet (24) at k+1: the slack absorbs it."""
+    """A pitch rate far above u_max cannot meet (24) at k+1: the slack absorbs it."""
     s = SingleLoopSettings(collision=NO_CA)
     state = random_state(np.random.default_rng(3), s)
-    state["nu"] = np.array([2.0, 0.0, 0.0, 0.0, 0.0])  # u_max = 1.5
+    # q = 0.5 rad/s against u_max = 0.05: damping and 7 N m remove at most ~0.35 per step
+    state["nu"] = np.array([0.5, 0.0, 0.0, 0.5, 0.0])
     result = SingleLoop(s, PARAMS, DaqpSolver()).solve(**state)  # type: ignore[arg-type]
     assert not result.stats.fallback
-    assert result.velocity_slack > 0.1
-    assert result.nu_plan[0, 0] - 1.5 <= result.velocity_slack + 1e-9
+    assert result.velocity_slack > 0.09
+    assert result.nu_plan[0, 3] - 0.05 <= result.velocity_slack + 1e-9
 
 
 def test_plan_follows_the_model() -> None:
@@ -141,7 +159,10 @@ def test_laguerre_with_zero_pole_equals_standard() -> None:
         a_ctrl.reset()
         b_ctrl.reset()
         np.testing.assert_allclose(
-            a_ctrl.solve(**state).tau, b_ctrl.solve(**state).tau, rtol=1e-9, atol=1e-6  # type: ignore[arg-type]
+            a_ctrl.solve(**state).tau,
+            b_ctrl.solve(**state).tau,
+            rtol=1e-9,
+            atol=1e-6,  # type: ignore[arg-type]
         )
 
 

@@ -1023,7 +1023,7 @@ class Scenario(_Section):
 
     name: str = Field(description="Name of the scenario (labels results and reports).")
     seed: NonNegativeInt = Field(
-        default=7,
+        default=47,
         description="Seed of every random draw (initial states, random uncertainty, noise).",
     )
     duration: PositiveReal = Field(default=600.0, description="Simulated time [s] (Section 4).")

@@ -22,9 +22,9 @@ from auvdmpc.mpc.qp import (
     CvxpyReference,
     DaqpSolver,
     QpProblem,
-    QpsolversSolver,
     QpSolution,
     QPSolver,
+    QpsolversSolver,
     SolveStats,
     make_solver,
 )

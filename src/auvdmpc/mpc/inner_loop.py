@@ -274,9 +274,7 @@ class InnerLoop:
         return InnerResult(tau_plan[0].copy(), tau_plan, nu_plan, stats)
 
     def _clip(self, value: FloatArray, tau_prev: FloatArray) -> FloatArray:
-        return clip_move(
-            value, tau_prev, self._du_min, self._du_max, self._tau_min, self._tau_max
-        )
+        return clip_move(value, tau_prev, self._du_min, self._du_max, self._tau_min, self._tau_max)
 
     def _fallback_plan(self, x0: FloatArray, tau_prev: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Shifted previous plan (tau(k) = previous tau_plan[1]), else tau(k-1) held.

@@ -26,15 +26,15 @@ from numpy.typing import ArrayLike, NDArray
 from auvdmpc.mpc.laguerre import laguerre_shift_matrix
 from auvdmpc.mpc.prediction import (
     IncrementBasis,
-    integrator_chain_kernel,
     increment_constraints,
+    integrator_chain_kernel,
     laguerre_increment_basis,
     move_blocking_basis,
 )
 from auvdmpc.mpc.qp import (
     QpProblem,
-    QPSolver,
     QpSolution,
+    QPSolver,
     SoftRows,
     SolveStats,
     soft_problem,
@@ -160,9 +160,7 @@ def collision_rows(
     lower = np.empty(n_o * Np)
     midpoint = settings.form == "midpoint"
     threshold = 0.5 * settings.r_s + settings.margin if midpoint else settings.r_s
-    count = _collision_kernel(
-        own, others, free, gamma, settings.r_d, threshold, midpoint, A, lower
-    )
+    count = _collision_kernel(own, others, free, gamma, settings.r_d, threshold, midpoint, A, lower)
     return A[:count], lower[:count]
 
 
@@ -233,7 +231,9 @@ def solve_safely(solver: QPSolver, *args: object) -> QpSolution:
     except Exception as exc:  # a solver failure never raises out of a controller
         return QpSolution(None, False, f"error: {type(exc).__name__}: {exc}", -1, 0.0, -1)
     if not isinstance(solution, QpSolution):
-        return QpSolution(None, False, f"error: solver returned {type(solution).__name__}", -1, 0.0, -1)
+        return QpSolution(
+            None, False, f"error: solver returned {type(solution).__name__}", -1, 0.0, -1
+        )
     return solution
 
 
@@ -379,7 +379,9 @@ class OuterLoop:
         accumulate_target(weighted, weight, y_f, self._zero5, self._Q_f, eta)
         for j, item in enumerate(neighbours):
             if len(item) != 3:
-                raise ValueError(f"neighbours[{j}]: expected (y_j, r_ij, a_ij), got {len(item)} items")
+                raise ValueError(
+                    f"neighbours[{j}]: expected (y_j, r_ij, a_ij), got {len(item)} items"
+                )
             y_j, r_ij, a_ij = item
             a = float(a_ij)
             if not math.isfinite(a) or a < 0:
@@ -400,7 +402,11 @@ class OuterLoop:
         """Poses at which J_m is evaluated, m = 0..Np-1 (PAPER_NOTES "Outer loop")."""
         nominal = np.empty((self.settings.Np, 5))
         nominal[0] = eta
-        if self.settings.jacobian == "plan" and self._plan_from_qp and self._prev_y_plan is not None:
+        if (
+            self.settings.jacobian == "plan"
+            and self._plan_from_qp
+            and self._prev_y_plan is not None
+        ):
             # previous row m is y(k+m|k-1)
             nominal[1:] = self._prev_y_plan[1:]
         else:

@@ -28,7 +28,7 @@ Structure used (the matrices are rebuilt every control period):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal, TypeVar
 
 import numpy as np
 from numba import njit
@@ -42,7 +42,10 @@ IntArray = NDArray[np.int64]
 BasisKind = Literal["blocking", "laguerre"]
 
 
-def _readonly(arr: NDArray[np.generic]) -> NDArray[np.generic]:
+ArrayT = TypeVar("ArrayT", bound=NDArray[Any])
+
+
+def _readonly(arr: ArrayT) -> ArrayT:
     arr.setflags(write=False)
     return arr
 
@@ -254,7 +257,7 @@ def lti_kernel(
     (Np+1, n_y, n_z) and (Np+1, n_y); block 0 is the current sample (``C``, 0, 0).
     """
     Np = values.shape[0]
-    ny, nx = C.shape
+    ny = C.shape[0]
     n_z = columns.shape[0]
     # markov[m] = C A^m B, the response of y(k+m+1) to an input at k.
     markov = np.empty((Np, ny, B.shape[1]))

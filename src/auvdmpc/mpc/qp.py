@@ -32,7 +32,7 @@ from __future__ import annotations
 import time
 import warnings
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import daqp
 import numpy as np
@@ -501,7 +501,7 @@ class QpsolversSolver:
             )
         self._solver = solver
         self.name = f"qpsolvers:{solver}"
-        self._options: dict[str, float | int] = {}
+        self._options: dict[str, Any] = {}
         if solver == "daqp":
             self._options = {"iter_limit": int(max_iterations), "primal_tol": float(tolerance)}
         elif solver in ("osqp",):
@@ -551,6 +551,9 @@ class CvxpyReference:
     Solved by Clarabel (interior point) with very tight tolerances (default 1e-14): the
     controllers' QPs are ill-conditioned (R = 0.01 against Q = 100 over 20 samples, an exact
     penalty of 1e7), and at Clarabel's usual 1e-8 the solution is only good to about 1e-4.
+    The interior-point answer is then refined by one KKT solve on the constraints it finds
+    active (kept only if feasible with correctly signed multipliers), which makes it exact
+    to rounding where Clarabel stops at ``optimal_inaccurate``.
     """
 
     name = "cvxpy"
@@ -578,22 +581,76 @@ class CvxpyReference:
                     rows = problem.A[idx] @ z
                     constraints.append(rows >= bound[idx] if is_lower else rows <= bound[idx])
             qp = cp.Problem(cp.Minimize(objective), constraints)
-            qp.solve(
-                solver=cp.CLARABEL,
-                tol_gap_abs=self._tolerance,
-                tol_gap_rel=self._tolerance,
-                tol_feas=self._tolerance,
-                max_iter=500,
-            )
+            with warnings.catch_warnings():
+                # an inaccurate status is reported in QpSolution.status and then polished
+                warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+                qp.solve(
+                    solver=cp.CLARABEL,
+                    tol_gap_abs=self._tolerance,
+                    tol_gap_rel=self._tolerance,
+                    tol_feas=self._tolerance,
+                    max_iter=500,
+                )
         except Exception as exc:  # never escape a controller
             return _failure(f"error: {type(exc).__name__}: {exc}", started)
         elapsed = time.perf_counter() - started
         if qp.status not in ("optimal", "optimal_inaccurate") or z.value is None:
             return QpSolution(None, False, str(qp.status), -1, elapsed, -1)
         iterations = int(getattr(qp.solver_stats, "num_iters", -1) or -1)
-        return QpSolution(
-            np.asarray(z.value, dtype=float), True, str(qp.status), iterations, elapsed, -1
+        x, active = _polish(problem, np.asarray(z.value, dtype=float))
+        return QpSolution(x, True, str(qp.status), iterations, elapsed, active)
+
+
+def _polish(problem: QpProblem, x: FloatArray) -> tuple[FloatArray, int]:
+    """Refine an interior-point solution on its active set (one KKT solve).
+
+    The constraints within ``1e-7`` of a bound are taken as equalities and the
+    equality-constrained QP is solved exactly; the refined point is kept only if it is
+    feasible and its multipliers have the right signs (else ``x`` is returned unchanged).
+    Returns the point and the size of the active set used (-1 if not refined).
+    """
+    n = problem.n_variables
+    rows_val = problem.A @ x
+    gap = 1e-7
+    eye = np.eye(n)
+    candidates = [
+        (eye, x, problem.lb, -1.0),
+        (eye, x, problem.ub, 1.0),
+        (problem.A, rows_val, problem.bl, -1.0),
+        (problem.A, rows_val, problem.bu, 1.0),
+    ]
+    C_parts, d_parts, signs = [], [], []
+    for matrix, value, bound, side in candidates:
+        idx = np.flatnonzero(
+            np.isfinite(bound) & (np.abs(value - bound) <= gap * (1 + np.abs(bound)))
         )
+        C_parts.append(matrix[idx])
+        d_parts.append(bound[idx])
+        signs.append(np.full(idx.size, side))
+    C = np.vstack(C_parts)
+    d = np.concatenate(d_parts)
+    sign = np.concatenate(signs)
+    k = C.shape[0]
+    if k >= n + 1 or (k and np.linalg.matrix_rank(C) < k):
+        return x, -1
+    kkt = np.block([[problem.H, C.T], [C, np.zeros((k, k))]])
+    try:
+        sol = np.linalg.solve(kkt, np.concatenate([-problem.f, d]))
+    except np.linalg.LinAlgError:
+        return x, -1
+    x_ref, lam = sol[:n], sol[n:]
+    rows_ref = problem.A @ x_ref
+    feasible = (
+        np.all(x_ref >= problem.lb - 1e-9)
+        and np.all(x_ref <= problem.ub + 1e-9)
+        and np.all(rows_ref >= problem.bl - 1e-9)
+        and np.all(rows_ref <= problem.bu + 1e-9)
+    )
+    # KKT of min 1/2 x'Hx + f'x: H x + f + C' lam = 0, lam >= 0 on upper, <= 0 on lower.
+    scale = 1e-8 * (1 + float(np.max(np.abs(lam), initial=0.0)))
+    if not feasible or np.any(sign * lam < -scale):
+        return x, -1
+    return x_ref, k
 
 
 def make_solver(

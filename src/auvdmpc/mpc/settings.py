@@ -28,8 +28,9 @@ PAPER_TAU_MIN: Vec5 = (-200.0, -500.0, -500.0, -7.0, -10.0)
 PAPER_TAU_MAX: Vec5 = (300.0, 500.0, 500.0, 7.0, 10.0)
 
 
-def _neg(v: Vec5) -> Vec5:
-    return (-v[0], -v[1], -v[2], -v[3], -v[4])
+PAPER_DU_V_MIN: Vec5 = (-0.2, -0.1, -0.2, -0.05, -0.05)
+PAPER_U_V_MIN: Vec5 = (-1.5, -1.0, -1.0, -0.05, -0.2)
+PAPER_DU_TAU_MIN: Vec5 = (-50.0, -50.0, -100.0, -5.0, -5.0)
 
 
 def as_vec5(
@@ -279,11 +280,11 @@ class OuterLoopSettings:
     """Diagonal of Q_ij, the weight on y - y_ij per neighbour, times a_ij (eq. 30), >= 0."""
     R: Vec5 = (0.01, 0.01, 0.01, 0.01, 0.01)
     """Diagonal of R_i1 on the velocity increments (eq. 30), or on K (eq. 52), > 0."""
-    du_min: Vec5 = _neg(PAPER_DU_V_MAX)
+    du_min: Vec5 = PAPER_DU_V_MIN
     """Lower bound of the velocity increments (eq. 25), <= 0."""
     du_max: Vec5 = PAPER_DU_V_MAX
     """Upper bound of the velocity increments (eq. 25), >= 0."""
-    u_min: Vec5 = _neg(PAPER_U_V_MAX)
+    u_min: Vec5 = PAPER_U_V_MIN
     """Lower bound of the commanded velocity (eq. 24)."""
     u_max: Vec5 = PAPER_U_V_MAX
     """Upper bound of the commanded velocity (eq. 24)."""
@@ -333,7 +334,7 @@ class InnerLoopSettings:
     R: Vec5 = (1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4)
     """Diagonal of R_i2 on the force increments (eq. 41) or on K (eq. 52), > 0.
     PAPER_NOTES "Inner loop": Table 1's 0.1 diverges in the cascade; 1e-4 is shipped."""
-    du_min: Vec5 = _neg(PAPER_DU_TAU_MAX)
+    du_min: Vec5 = PAPER_DU_TAU_MIN
     """Lower bound of the force increments (eq. 38), <= 0."""
     du_max: Vec5 = PAPER_DU_TAU_MAX
     """Upper bound of the force increments (eq. 38), >= 0."""
@@ -387,7 +388,7 @@ class SingleLoopSettings:
     """Diagonal of Q_ij on y - y_ij per neighbour (times a_ij), >= 0."""
     R: Vec5 = (1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4)
     """Diagonal of R_i2 on the force increments (or on K), > 0."""
-    du_min: Vec5 = _neg(PAPER_DU_TAU_MAX)
+    du_min: Vec5 = PAPER_DU_TAU_MIN
     """Lower bound of the force increments (eq. 38), <= 0."""
     du_max: Vec5 = PAPER_DU_TAU_MAX
     """Upper bound of the force increments (eq. 38), >= 0."""
@@ -395,7 +396,7 @@ class SingleLoopSettings:
     """Lower actuator limit (eq. 39)."""
     tau_max: Vec5 = PAPER_TAU_MAX
     """Upper actuator limit (eq. 39)."""
-    u_min: Vec5 = _neg(PAPER_U_V_MAX)
+    u_min: Vec5 = PAPER_U_V_MIN
     """Lower velocity bound (eq. 24), imposed softly on the predicted nu."""
     u_max: Vec5 = PAPER_U_V_MAX
     """Upper velocity bound (eq. 24), imposed softly on the predicted nu."""

@@ -83,7 +83,9 @@ class SingleLoop:
         self, settings: SingleLoopSettings, params: VehicleParameters, solver: QPSolver
     ) -> None:
         if not isinstance(settings, SingleLoopSettings):
-            raise ValueError(f"settings: expected SingleLoopSettings, got {type(settings).__name__}")
+            raise ValueError(
+                f"settings: expected SingleLoopSettings, got {type(settings).__name__}"
+            )
         if not isinstance(params, VehicleParameters):
             raise ValueError(f"params: expected VehicleParameters, got {type(params).__name__}")
         if not callable(getattr(solver, "solve", None)):
@@ -166,7 +168,9 @@ class SingleLoop:
         accumulate_target(weighted, weight, y_f, self._zero5, self._Q_f, eta)
         for j, item in enumerate(neighbours):
             if len(item) != 3:
-                raise ValueError(f"neighbours[{j}]: expected (y_j, r_ij, a_ij), got {len(item)} items")
+                raise ValueError(
+                    f"neighbours[{j}]: expected (y_j, r_ij, a_ij), got {len(item)} items"
+                )
             y_j, r_ij, a_ij = item
             a = float(a_ij)
             if not np.isfinite(a) or a < 0:
@@ -332,9 +336,7 @@ class SingleLoop:
         )
 
     def _clip(self, value: FloatArray, tau_prev: FloatArray) -> FloatArray:
-        return clip_move(
-            value, tau_prev, self._du_min, self._du_max, self._tau_min, self._tau_max
-        )
+        return clip_move(value, tau_prev, self._du_min, self._du_max, self._tau_min, self._tau_max)
 
     def _fallback_plan(
         self, eta: FloatArray, nu: FloatArray, tau_prev: FloatArray, nominal: FloatArray

@@ -9,7 +9,7 @@
 # (RMS 0.02 m). This scenario is shipped so anyone can reproduce the divergence.
 # Every field is documented in docs/scenario.md.
 name: paper-literal
-seed: 7                      # initial conditions drawn from the Section 4 ranges (see initial)
+seed: 47                     # Section 4 ranges; without CA a pair comes within 1.1 m (deepest of seeds 0-49)
 duration: 600.0              # s
 controller_period: 0.5       # s, T_s of both loops (Table 1)
 plant_step: 0.01             # s, RK4 step of the plant; the observers run at this step too
