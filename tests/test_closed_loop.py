@@ -127,7 +127,9 @@ def test_cli_run_writes_results(tmp_path: Path, capsys: pytest.CaptureFixture[st
     scen = tmp_path / "two.yaml"
     scen.write_text(TWO_AUV)
     out = tmp_path / "out"
-    code = main(["run", str(scen), "--scheme", "b", "--duration", "2", "--out", str(out), "--quiet"])
+    code = main(
+        ["run", str(scen), "--scheme", "b", "--duration", "2", "--out", str(out), "--quiet"]
+    )
     assert code == 0
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["scheme"] == "b" and metrics["n_auv"] == 2

@@ -152,9 +152,10 @@ class Agent:
     # -- controller rate ------------------------------------------------------------------
     def _neighbour_plans(
         self, k: int, inbox: Sequence[Message | None]
-    ) -> tuple[list[NeighbourPlan], tuple[int, ...]]:
+    ) -> tuple[list[tuple[FloatArray, FloatArray, float]], tuple[int, ...]]:
+        """(y_j shifted to k+1..k+Np, r_ij, a_ij) per neighbour heard, and the stale ones."""
         cfg = self.config
-        plans: list[NeighbourPlan] = []
+        plans: list[tuple[FloatArray, FloatArray, float]] = []
         stale: list[int] = []
         for n, msg in enumerate(inbox):
             if msg is None:
@@ -169,10 +170,8 @@ class Agent:
         return plans, tuple(stale)
 
     @staticmethod
-    def _others(k: int, proximity: Sequence[Message]) -> FloatArray:
-        if not proximity:
-            return np.empty((0, 0, 3))
-        return np.stack([shift_plan(m.y_plan, k - m.stamp)[:, :3] for m in proximity])
+    def _others(k: int, proximity: Sequence[Message]) -> list[FloatArray]:
+        return [shift_plan(m.y_plan, k - m.stamp)[:, :3] for m in proximity]
 
     def step(
         self,

@@ -82,7 +82,9 @@ def _run_spec(spec: RunSpec, scenario_yaml: str, duration: float) -> RunResult:
     return simulate(scenario, scheme=spec.scheme, duration=duration, collision=spec.collision)
 
 
-def _claims(metrics: Mapping[str, Mapping[str, Any]], ca: Mapping[str, Any] | None) -> list[tuple[str, str, str]]:
+def _claims(
+    metrics: Mapping[str, Mapping[str, Any]], ca: Mapping[str, Any] | None
+) -> list[tuple[str, str, str]]:
     """The paper's claims of Section 4 against what was measured (never tuned to agree)."""
 
     def f(x: Any, unit: str = "", digits: int = 3) -> str:
@@ -113,7 +115,8 @@ def _claims(metrics: Mapping[str, Mapping[str, Any]], ca: Mapping[str, Any] | No
         out.append(
             (
                 "The FTESO (7) estimates more accurately",
-                ", ".join(f"{k}: {f(rms[k], ' N')}" for k in names) + " (RMS of ||e2|| after settling)",
+                ", ".join(f"{k}: {f(rms[k], ' N')}" for k in names)
+                + " (RMS of ||e2|| after settling)",
                 "holds" if acc else "does not hold",
             )
         )
@@ -128,7 +131,12 @@ def _claims(metrics: Mapping[str, Mapping[str, Any]], ca: Mapping[str, Any] | No
         )
     if a is not None and b is not None:
         ta, tb = a["settling_time_s"], b["settling_time_s"]
-        ok = ta is not None and tb is not None and math.isfinite(ta) and (not math.isfinite(tb) or ta <= tb)
+        ok = (
+            ta is not None
+            and tb is not None
+            and math.isfinite(ta)
+            and (not math.isfinite(tb) or ta <= tb)
+        )
         out.append(
             (
                 "(a) settles within 200 s, faster than (b) (about 300 s)",
@@ -139,7 +147,7 @@ def _claims(metrics: Mapping[str, Mapping[str, Any]], ca: Mapping[str, Any] | No
     if a is not None and c is not None:
         out.append(
             (
-                "(c) tracks worse than (a), with oscillations, because it has no disturbance estimate",
+                "(c) tracks worse than (a), with oscillations (no disturbance estimate)",
                 f"RMS error over the last half: (a) {f(a['rms_formation_error_m'], ' m')}, "
                 f"(c) {f(c['rms_formation_error_m'], ' m')}; max: (a) "
                 f"{f(a['max_formation_error_m'], ' m')}, (c) {f(c['max_formation_error_m'], ' m')}",
@@ -195,7 +203,9 @@ def _timing_rows(metrics: Mapping[str, Mapping[str, Any]]) -> list[dict[str, Any
                 "qp_solves": m["qp_solves"],
                 "qp_time_mean_us": 1e6 * m["qp_time_mean_s"],
                 "qp_time_p99_us": 1e6 * m["qp_time_p99_s"],
-                "real_time_factor": m["duration_s"] / m["wall_time_s"] if m["wall_time_s"] else None,
+                "real_time_factor": m["duration_s"] / m["wall_time_s"]
+                if m["wall_time_s"]
+                else None,
                 "paper_matlab_run_time_s": PAPER_RUN_TIME_S[sch],
             }
         )
@@ -225,11 +235,16 @@ def _figures(out: Path, ds: Mapping[str, xr.Dataset]) -> list[tuple[str, str]]:
 
     schemes = {k: ds[k] for k in ("a", "b", "c") if k in ds}
     if "a" in ds:
-        add("Fig. 4: compound disturbance estimation errors", plots.observer_errors(ds["a"], fig_dir / "fig04_observer_errors.png"))
+        add(
+            "Fig. 4: compound disturbance estimation errors",
+            plots.observer_errors(ds["a"], fig_dir / "fig04_observer_errors.png"),
+        )
     if "a" in ds and "a_no_ca" in ds:
         add(
             "Fig. 5: 3-D trajectories without (top) and with (bottom) collision avoidance",
-            plots.trajectories_3d_collision(ds["a_no_ca"], ds["a"], fig_dir / "fig05_trajectories_ca.png"),
+            plots.trajectories_3d_collision(
+                ds["a_no_ca"], ds["a"], fig_dir / "fig05_trajectories_ca.png"
+            ),
         )
         add(
             "Fig. 6: pairwise distances without (top) and with (bottom) collision avoidance",
@@ -239,14 +254,25 @@ def _figures(out: Path, ds: Mapping[str, xr.Dataset]) -> list[tuple[str, str]]:
         names = ["x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r"]
         for n, path in enumerate(plots.all_state_figures(schemes, fig_dir)):
             add(f"Fig. {7 + n}: state {names[n]} under schemes (a), (b), (c)", path)
-        add("Fig. 17: 3-D trajectories per scheme", plots.trajectories_per_scheme(schemes, fig_dir / "fig17_trajectories.png"))
-        add("Fig. 18: forces and moments of AUV1 per scheme", plots.forces(schemes, fig_dir / "fig18_forces.png"))
-        add("Formation position errors", plots.formation_errors(schemes, fig_dir / "formation_errors.png"))
+        add(
+            "Fig. 17: 3-D trajectories per scheme",
+            plots.trajectories_per_scheme(schemes, fig_dir / "fig17_trajectories.png"),
+        )
+        add(
+            "Fig. 18: forces and moments of AUV1 per scheme",
+            plots.forces(schemes, fig_dir / "fig18_forces.png"),
+        )
+        add(
+            "Formation position errors",
+            plots.formation_errors(schemes, fig_dir / "formation_errors.png"),
+        )
         add("QP solve times", plots.solve_times(schemes, fig_dir / "solve_times.png"))
     if "literal" in ds and "a" in ds:
         add(
             "paper-literal (R_i2 = 0.1) beside the default: position errors",
-            plots.formation_errors({"a": ds["a"], "literal": ds["literal"]}, fig_dir / "literal_errors.png"),
+            plots.formation_errors(
+                {"a": ds["a"], "literal": ds["literal"]}, fig_dir / "literal_errors.png"
+            ),
         )
     return figs
 
@@ -294,7 +320,8 @@ def reproduce(
         progress("runs", done, total)
     with ProcessPoolExecutor(max_workers=max(1, opts.workers)) as pool:
         futures = {
-            spec.name: pool.submit(_run_spec, spec, texts[spec.scenario], opts.duration) for spec in todo
+            spec.name: pool.submit(_run_spec, spec, texts[spec.scenario], opts.duration)
+            for spec in todo
         }
         for spec in todo:
             run = futures[spec.name].result()

@@ -370,13 +370,14 @@ class OuterLoop:
         self._last_problem: QpProblem | None = None
 
     def _targets(
-        self, eta: FloatArray, y_f: FloatArray, neighbours: Sequence[Neighbour]
+        self, eta: FloatArray, y_f: FloatArray | None, neighbours: Sequence[Neighbour]
     ) -> tuple[FloatArray, FloatArray]:
         """Combined weight (5,) and weighted target sum (Np, 5) of the terms of (30)."""
         Np = self.settings.Np
         weight = np.zeros(5)
         weighted = np.zeros((Np, 5))
-        accumulate_target(weighted, weight, y_f, self._zero5, self._Q_f, eta)
+        if y_f is not None:  # a vehicle that does not hear the leader has no y_if term
+            accumulate_target(weighted, weight, y_f, self._zero5, self._Q_f, eta)
         for j, item in enumerate(neighbours):
             if len(item) != 3:
                 raise ValueError(
@@ -417,7 +418,7 @@ class OuterLoop:
         self,
         eta: ArrayLike,
         v_prev: ArrayLike,
-        y_f: ArrayLike,
+        y_f: ArrayLike | None,
         neighbours: Sequence[Neighbour] = (),
         others: Sequence[ArrayLike] = (),
     ) -> OuterResult:
@@ -429,8 +430,9 @@ class OuterLoop:
             Current pose eta(k).
         v_prev : array_like, shape (5,)
             Previous command v(k-1) (the x_ieta state); (24) holds for it in normal use.
-        y_f : array_like, shape (Np, 5)
-            ``eta_r + r_if`` at k+1..k+Np (psi unwrapped).
+        y_f : array_like, shape (Np, 5), or None
+            ``eta_r + r_if`` at k+1..k+Np (psi unwrapped); None when the vehicle does not
+            hear the virtual leader (no y_if term in (30)).
         neighbours : sequence of (y_j, r_ij, a_ij)
             Each neighbour's predicted outputs at k+1..k+Np (its previous plan, already
             shifted by the caller), the offset ``r_ij`` (5,) and the weight ``a_ij >= 0``.
@@ -452,7 +454,7 @@ class OuterLoop:
         n_z = self._basis.n_parameters
         eta = checked_shape("eta", eta, (5,))
         v_prev = checked_shape("v_prev", v_prev, (5,))
-        y_f = checked_shape("y_f", y_f, (Np, 5))
+        y_f = None if y_f is None else checked_shape("y_f", y_f, (Np, 5))
         weight, weighted = self._targets(eta, y_f, neighbours)
         others_arr = stack_others(others, Np)
 

@@ -160,12 +160,13 @@ class SingleLoop:
         self._last_problem: QpProblem | None = None
 
     def _targets(
-        self, eta: FloatArray, y_f: FloatArray, neighbours: Sequence[Neighbour]
+        self, eta: FloatArray, y_f: FloatArray | None, neighbours: Sequence[Neighbour]
     ) -> tuple[FloatArray, FloatArray]:
         Np = self.settings.Np
         weight = np.zeros(5)
         weighted = np.zeros((Np, 5))
-        accumulate_target(weighted, weight, y_f, self._zero5, self._Q_f, eta)
+        if y_f is not None:  # a vehicle that does not hear the leader has no y_if term
+            accumulate_target(weighted, weight, y_f, self._zero5, self._Q_f, eta)
         for j, item in enumerate(neighbours):
             if len(item) != 3:
                 raise ValueError(
@@ -192,7 +193,7 @@ class SingleLoop:
         eta: ArrayLike,
         nu: ArrayLike,
         tau_prev: ArrayLike,
-        y_f: ArrayLike,
+        y_f: ArrayLike | None,
         neighbours: Sequence[Neighbour] = (),
         others: Sequence[ArrayLike] = (),
     ) -> SingleResult:
@@ -202,8 +203,8 @@ class SingleLoop:
         ----------
         eta, nu, tau_prev : array_like, shape (5,)
             Current pose, body velocity and previous force tau(k-1).
-        y_f : array_like, shape (Np, 5)
-            ``eta_r + r_if`` at k+1..k+Np.
+        y_f : array_like, shape (Np, 5), or None
+            ``eta_r + r_if`` at k+1..k+Np; None without the leader's term.
         neighbours : sequence of (y_j, r_ij, a_ij)
             As :meth:`auvdmpc.mpc.outer_loop.OuterLoop.solve`.
         others : sequence of array_like, shape (Np, 3)
@@ -224,7 +225,7 @@ class SingleLoop:
         eta = checked_shape("eta", eta, (5,))
         nu = checked_shape("nu", nu, (5,))
         tau_prev = checked_shape("tau_prev", tau_prev, (5,))
-        y_f = checked_shape("y_f", y_f, (Np, 5))
+        y_f = None if y_f is None else checked_shape("y_f", y_f, (Np, 5))
         weight, target = self._targets(eta, y_f, neighbours)
         others_arr = stack_others(others, Np)
 

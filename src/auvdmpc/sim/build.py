@@ -79,7 +79,10 @@ def draw_initial_poses(scenario: Scenario, rng: np.random.Generator) -> FloatArr
     for i in range(n):
         for _ in range(max_tries):
             cand = rng.uniform(lo, hi)
-            if i == 0 or np.min(np.linalg.norm(eta[:i, :3] - cand[:3], axis=1)) >= ini.min_separation:
+            if (
+                i == 0
+                or np.min(np.linalg.norm(eta[:i, :3] - cand[:3], axis=1)) >= ini.min_separation
+            ):
                 eta[i] = cand
                 break
         else:
@@ -102,7 +105,7 @@ def _samples(n: int | None, Np: int) -> tuple[int, ...] | None:
     """``constraint_samples: n`` -> n sample indices spread evenly over the horizon."""
     if n is None or n >= Np:
         return None
-    return tuple(sorted({int(round(v)) for v in np.linspace(0, Np - 1, n)}))
+    return tuple(sorted({round(float(v)) for v in np.linspace(0, Np - 1, n)}))
 
 
 def controller_settings(
@@ -192,7 +195,7 @@ def plant_parameters(
 def observer_names(scenario: Scenario, scheme: str) -> list[str]:
     """Observers run per AUV: the active one (not in scheme c), then the compared ones."""
     obs = scenario.observer
-    names = [] if scheme == "c" else [obs.kind]
+    names: list[str] = [] if scheme == "c" else [obs.kind]
     if scenario.output.compare_observers:
         names += [k for k in obs.compare if k not in names]
         if scheme == "c" and obs.kind not in names:
@@ -200,9 +203,13 @@ def observer_names(scenario: Scenario, scheme: str) -> list[str]:
     return names
 
 
-def _make_observer(scenario: Scenario, kind: str, nominal: VehicleParameters) -> DisturbanceObserver:
+def _make_observer(
+    scenario: Scenario, kind: str, nominal: VehicleParameters
+) -> DisturbanceObserver:
     o = scenario.observer
-    return make_observer(kind, nominal, alpha1=o.alpha1, beta1=o.beta1, beta2=o.beta2, beta3=o.beta3)
+    return make_observer(
+        kind, nominal, alpha1=o.alpha1, beta1=o.beta1, beta2=o.beta2, beta3=o.beta3
+    )
 
 
 def build_setup(
@@ -278,7 +285,8 @@ def build_setup(
         else:
             assert isinstance(outer_s, OuterLoopSettings) and inner_s is not None
             outer = OuterLoop(
-                outer_s, make_solver(solver_cfg.backend, solver_cfg.max_iterations, solver_cfg.tolerance)
+                outer_s,
+                make_solver(solver_cfg.backend, solver_cfg.max_iterations, solver_cfg.tolerance),
             )
             inner = InnerLoop(
                 inner_s,
@@ -300,7 +308,9 @@ def build_setup(
 
     dist = scenario.disturbance
     true_params = plant_parameters(scenario, nominal, seeds)
-    plant = Plant(true_params, nominal, disturbance_gain=dist.paper_gain if dist.paper else 0.0, dt=dt)
+    plant = Plant(
+        true_params, nominal, disturbance_gain=dist.paper_gain if dist.paper else 0.0, dt=dt
+    )
     cur = dist.current
     current_model = make_current(
         cur.kind,
@@ -333,7 +343,11 @@ def build_setup(
                 ].reshape(nu_seq.shape)
 
     eta0 = draw_initial_poses(scenario, np.random.default_rng(seeds.initial))
-    nu0 = np.zeros((n, 5)) if scenario.initial.nu is None else np.array(scenario.initial.nu, dtype=float)
+    nu0 = (
+        np.zeros((n, 5))
+        if scenario.initial.nu is None
+        else np.array(scenario.initial.nu, dtype=float)
+    )
     # Candidates for collision avoidance: plans whose bounding spheres come within r_d.
     ca_radius = scenario.outer.collision.r_d
     return ClosedLoopSetup(

@@ -113,8 +113,8 @@ def _allocate(setup: ClosedLoopSetup, n_periods: int, n_log: int) -> ClosedLoopL
     }
     dt_log = setup.plant_step * setup.log_every
     return ClosedLoopLogs(
-        time=np.arange(n_log) * dt_log,
-        period=np.arange(n_periods) * setup.controller_period,
+        time=np.arange(n_log, dtype=np.float64) * dt_log,
+        period=np.arange(n_periods, dtype=np.float64) * setup.controller_period,
         arrays=arrays,
     )
 
@@ -212,7 +212,7 @@ def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
             p0 = time.perf_counter()
             current = None
             if setup.current is not None:
-                current = setup.current(t0 + dt * np.arange(n_sub + 1))
+                current = setup.current(t0 + dt * np.arange(n_sub + 1, dtype=np.float64))
             setup.plant.advance(
                 eta, nu, tau, t0, n_sub, current, buf_eta, buf_nu, buf_tau_d, buf_tau_c
             )
@@ -254,13 +254,15 @@ def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
             bad = ~np.isfinite(eta).all(axis=1) | ~np.isfinite(nu).all(axis=1)
             if bad.any():
                 raise SimulationAborted(
-                    f"state of AUV {int(np.flatnonzero(bad)[0]) + 1} became NaN at t = {t0 + Ts:.2f} s"
+                    f"state of AUV {int(np.flatnonzero(bad)[0]) + 1} became NaN "
+                    f"at t = {t0 + Ts:.2f} s"
                 )
             steep = np.abs(eta[:, 3]) >= np.deg2rad(80.0)
             if steep.any():
                 i = int(np.flatnonzero(steep)[0])
                 raise SimulationAborted(
-                    f"AUV {i + 1} pitched to {np.rad2deg(eta[i, 3]):.1f} deg at t = {t0 + Ts:.2f} s "
+                    f"AUV {i + 1} pitched to {np.rad2deg(eta[i, 3]):.1f} deg "
+                    f"at t = {t0 + Ts:.2f} s "
                     "(|theta| >= 80 deg: J of eq. (3) is near-singular)"
                 )
             if setup.progress is not None:
@@ -273,7 +275,7 @@ def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
         logs.reason = "interrupted (Ctrl-C)"
     # desired poses at the logged times (reference + offsets); cheap, vectorised
     ns = logs.samples_done
-    ref = setup.reference_at(logs.time[:ns])
+    ref = setup.reference_at(np.asarray(logs.time[:ns], dtype=np.float64))
     a["eta_ref"][:ns] = ref
     a["eta_des"][:ns] = ref[:, None, :] + setup.offsets[None, :, :]
     logs.wall_time = time.perf_counter() - wall_start

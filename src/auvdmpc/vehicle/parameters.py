@@ -58,6 +58,10 @@ def _vec5(name: str, value: object, *, positive: bool, allow_zero: bool) -> Vec5
     return (float(arr[0]), float(arr[1]), float(arr[2]), float(arr[3]), float(arr[4]))
 
 
+def _tuple5(arr: NDArray[np.float64]) -> Vec5:
+    return (float(arr[0]), float(arr[1]), float(arr[2]), float(arr[3]), float(arr[4]))
+
+
 @dataclass(frozen=True)
 class VehicleParameters:
     """Physical parameters of one 5-DOF AUV (eq. (2); roll removed, PAPER_NOTES "Vehicle").
@@ -100,7 +104,9 @@ class VehicleParameters:
                 raise ValueError(f"{fname}: expected a finite value > 0, got {val}")
         inertia = np.asarray(self.inertia, dtype=float)
         if inertia.shape != (2,) or not np.all(np.isfinite(inertia)) or np.any(inertia <= 0):
-            raise ValueError(f"inertia: expected two finite values > 0 (I_y, I_z), got {self.inertia}")
+            raise ValueError(
+                f"inertia: expected two finite values > 0 (I_y, I_z), got {self.inertia}"
+            )
         object.__setattr__(self, "inertia", (float(inertia[0]), float(inertia[1])))
         for fname in ("added_mass", "linear_damping", "quadratic_damping"):
             object.__setattr__(
@@ -112,9 +118,13 @@ class VehicleParameters:
                 raise ValueError(f"{fname}: expected a finite value, got {val}")
             object.__setattr__(self, fname, val)
         if self.weight < 0 or self.buoyancy < 0:
-            raise ValueError(f"weight, buoyancy: expected values >= 0, got {self.weight}, {self.buoyancy}")
+            raise ValueError(
+                f"weight, buoyancy: expected values >= 0, got {self.weight}, {self.buoyancy}"
+            )
         if self.coriolis_form not in ("omega", "m2c"):
-            raise ValueError(f"coriolis_form: expected 'omega' or 'm2c', got {self.coriolis_form!r}")
+            raise ValueError(
+                f"coriolis_form: expected 'omega' or 'm2c', got {self.coriolis_form!r}"
+            )
 
     # -- derived quantities -------------------------------------------------------------
     @property
@@ -181,7 +191,9 @@ class VehicleParameters:
     def perturbed(self, rng: np.random.Generator, relative: float) -> VehicleParameters:
         """Independent uniform relative errors within +-``relative`` on every coefficient."""
         if not math.isfinite(relative) or not 0 <= relative < 1:
-            raise ValueError(f"uncertainty.random_relative: expected 0 <= value < 1, got {relative}")
+            raise ValueError(
+                f"uncertainty.random_relative: expected 0 <= value < 1, got {relative}"
+            )
 
         def draw(n: int) -> NDArray[np.float64]:
             return 1.0 + rng.uniform(-relative, relative, size=n)
@@ -190,10 +202,10 @@ class VehicleParameters:
             self,
             name=f"{self.name} (+-{relative:.0%} random)",
             mass=self.mass * float(draw(1)[0]),
-            inertia=tuple(np.asarray(self.inertia) * draw(2)),  # type: ignore[arg-type]
-            added_mass=tuple(np.asarray(self.added_mass) * draw(5)),  # type: ignore[arg-type]
-            linear_damping=tuple(np.asarray(self.linear_damping) * draw(5)),  # type: ignore[arg-type]
-            quadratic_damping=tuple(np.asarray(self.quadratic_damping) * draw(5)),  # type: ignore[arg-type]
+            inertia=tuple(float(x) for x in np.asarray(self.inertia) * draw(2)),  # type: ignore[arg-type]
+            added_mass=_tuple5(np.asarray(self.added_mass) * draw(5)),
+            linear_damping=_tuple5(np.asarray(self.linear_damping) * draw(5)),
+            quadratic_damping=_tuple5(np.asarray(self.quadratic_damping) * draw(5)),
         )
 
 
@@ -243,7 +255,9 @@ def remus100() -> VehicleParameters:
         weight=299.0,
         buoyancy=306.0,
         bg_z=0.0196,
-        sources="Prestero (2001) MIT MSc thesis; diagonal linear damping as in Fossen's MSS remus100",
+        sources=(
+            "Prestero (2001) MIT MSc thesis; diagonal linear damping as in Fossen's MSS remus100"
+        ),
     )
 
 
