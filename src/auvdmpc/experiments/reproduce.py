@@ -101,9 +101,9 @@ def _claims(
         rms = {k: obs[k]["rms_e2"] for k in names}
         chat = {k: obs[k]["chattering_per_s"] for k in names}
         first = names[0]
-        faster = all(
-            (not math.isfinite(st[k])) or st[first] <= st[k] for k in names[1:]
-        ) and math.isfinite(st[first])
+        faster = math.isfinite(st[first]) and all(
+            (not math.isfinite(st[k])) or st[first] < st[k] for k in names[1:]
+        )
         out.append(
             (
                 "The FTESO (7) converges faster than the ESO (67) and the FTESO (68) (Fig. 4)",
@@ -111,7 +111,7 @@ def _claims(
                 "holds" if faster else "does not hold",
             )
         )
-        acc = all(rms[first] <= rms[k] for k in names[1:])
+        acc = all(rms[first] < rms[k] for k in names[1:])
         out.append(
             (
                 "The FTESO (7) estimates more accurately",
@@ -120,7 +120,7 @@ def _claims(
                 "holds" if acc else "does not hold",
             )
         )
-        calm = all(chat[first] <= chat[k] for k in names[1:])
+        calm = all(chat[first] < chat[k] for k in names[1:])
         out.append(
             (
                 "The FTESO (7) chatters less",
@@ -164,6 +164,21 @@ def _claims(
                 f"controller time (a) {f(ca_, ' s')}, (b) {f(cb, ' s')}, (c) {f(cc, ' s')}; "
                 f"(b)/(a) = {f(cb / ca_ if ca_ else float('nan'))}",
                 "holds" if ca_ <= cb and ca_ <= cc else "does not hold",
+            )
+        )
+    lit = metrics.get("literal")
+    if a is not None and lit is not None:
+        out.append(
+            (
+                "PAPER_NOTES: Table 1 as printed (R_i2 = 0.1) makes the cascade diverge",
+                f"paper-literal: complete {lit['complete']}, "
+                f"settling {f(lit['settling_time_s'], ' s')}, "
+                f"RMS error over the last half {f(lit['rms_formation_error_m'], ' m')}, max "
+                f"{f(lit['max_formation_error_m'], ' m')}; default (R_i2 = 1e-4): settling "
+                f"{f(a['settling_time_s'], ' s')}, RMS {f(a['rms_formation_error_m'], ' m')}",
+                "holds"
+                if (not lit["complete"]) or lit["max_formation_error_m"] > 1.0
+                else "does not hold here: it converges, more slowly",
             )
         )
     if ca is not None:
@@ -213,6 +228,7 @@ def _timing_rows(metrics: Mapping[str, Mapping[str, Any]]) -> list[dict[str, Any
 
 
 def _observer_rows(metrics: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """One row per observer; ``*_between_jumps``: end-of-period samples (docs/metrics.md)."""
     return [
         {
             "observer": name,
@@ -220,6 +236,8 @@ def _observer_rows(metrics: Mapping[str, Any]) -> list[dict[str, Any]]:
             "rms_e2_N": row["rms_e2"],
             "max_e2_after_settling_N": row["max_e2_after_settling"],
             "chattering_N_per_s": row["chattering_per_s"],
+            "settling_time_between_jumps_s": row.get("settling_time_s_between_jumps"),
+            "rms_e2_between_jumps_N": row.get("rms_e2_between_jumps"),
         }
         for name, row in metrics.get("observers", {}).items()
     ]
@@ -355,9 +373,9 @@ def reproduce(
         if spec.name in datasets
     }
     notes = [
-        "Scenario `paper` follows PAPER_NOTES.md: inner weight R_i2 = 1e-4 (Table 1's 0.1 makes "
-        "the inner loop about 7 times slower than the open-loop vehicle and the cascade diverges; "
-        "the `literal` run shows it), J along the previous plan, mutual-midpoint collision "
+        "Scenario `paper` follows PAPER_NOTES.md: inner weight R_i2 = 1e-4 instead of Table 1's "
+        "0.1 (PAPER_NOTES reports that 0.1 made a prototype's cascade diverge; the `literal` run "
+        "shows what it does here), J along the previous plan, mutual-midpoint collision "
         "half-planes with a 0.2 m margin, C(nu) frozen in Fossen's omega form.",
         f"Main runs: {opts.duration:g} s each, {opts.workers} at a time on this machine, each "
         "single-threaded; the wall and controller times are therefore per-core figures.",

@@ -8,7 +8,12 @@ import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
 
-from auvdmpc.metrics.observer import chattering, error_statistics, settling_time
+from auvdmpc.metrics.observer import (
+    chattering,
+    error_statistics,
+    settling_time,
+    settling_time_absolute,
+)
 
 #: Default position-error threshold of ``settling_time_s`` [m] (issue acceptance: 0.5 m).
 SETTLING_THRESHOLD_M = 0.5
@@ -124,30 +129,80 @@ def compute_metrics(
     return m
 
 
+def end_of_period_mask(t: NDArray[np.float64], period: float) -> NDArray[np.bool_]:
+    """Samples that are the last logged ones before a controller period boundary.
+
+    With a uniform plant scale, tau_d jumps with tau at every period boundary
+    (PAPER_NOTES "Observers"), and every observer's error spikes for a few plant steps.
+    The samples just before the next jump show the observer's own convergence.
+    """
+    if t.size < 2:
+        return np.zeros(t.size, dtype=bool)
+    dt_log = float(t[1] - t[0])
+    eps = 1e-9 * max(period, 1.0)
+    here = np.floor((t + eps) / period)
+    nxt = np.floor((t + dt_log + eps) / period)
+    return np.asarray(nxt > here)
+
+
+def _observer_summary(
+    t: NDArray[np.float64], e2: NDArray[np.float64], est: NDArray[np.float64], steady: bool
+) -> dict[str, float]:
+    """``steady``: settle into 1.1 times the largest error of the last half (the steady
+    band) instead of 5 % of the peak (the end-of-period error may never get within 5 % of
+    a small peak)."""
+    if steady:
+        late = t >= (t[0] + t[-1]) / 2
+        settle = np.array(
+            [
+                float(
+                    settling_time_absolute(
+                        t, e2[:, i], max(1.1 * float(np.max(e2[late, i])), 1e-12)
+                    )
+                )
+                for i in range(e2.shape[1])
+            ]
+        )
+    else:
+        settle = np.array([float(settling_time(t, e2[:, i])) for i in range(e2.shape[1])])
+    rms_list = []
+    max_list = []
+    for i in range(e2.shape[1]):
+        start = settle[i] if np.isfinite(settle[i]) else t[-1]
+        stats = error_statistics(t, e2[:, i], start)
+        rms_list.append(float(stats["rms"]))
+        max_list.append(float(stats["max"]))
+    return {
+        "settling_time_s": float(np.nanmax(settle)) if np.isfinite(settle).any() else float("nan"),
+        "rms_e2": float(np.sqrt(np.nanmean(np.square(rms_list)))),
+        "max_e2_after_settling": float(np.nanmax(max_list)),
+        "chattering_per_s": float(
+            np.mean([float(np.sum(chattering(t, est[:, i]))) for i in range(est.shape[1])])
+        ),
+    }
+
+
 def observer_metrics(ds: xr.Dataset) -> dict[str, dict[str, float]]:
-    """Per observer: settling time (5 % of peak band), RMS/max of ||e2|| after it, chattering."""
+    """Per observer: settling time (5 % of peak band), RMS/max of ||e2|| after it, chattering.
+
+    Each is computed twice: on every logged sample, and on the end-of-period samples only
+    (keys with ``_between_jumps``; see :func:`end_of_period_mask`), where the settling time
+    is the first time after which ||e2|| stays below 1.1 times its maximum over the last
+    half of the run (its steady band).
+    """
     if "tau_d_hat_all" not in ds or ds.sizes.get("observer", 0) == 0:
         return {}
     t = ds["time"].values
     tau_d = ds["tau_d"].values
+    period = float(ds.attrs.get("controller_period", np.nan))
+    mask = end_of_period_mask(t, period) if np.isfinite(period) else np.zeros(t.size, bool)
     out: dict[str, dict[str, float]] = {}
     for o, name in enumerate(ds["observer"].values):
         est = ds["tau_d_hat_all"].values[o]
         e2 = np.linalg.norm(est - tau_d, axis=-1)  # (time, auv)
-        settle = np.array([settling_time(t, e2[:, i]) for i in range(e2.shape[1])])
-        ts = float(np.nanmax(settle)) if np.isfinite(settle).any() else float("nan")
-        rms_list = []
-        max_list = []
-        for i in range(e2.shape[1]):
-            stats = error_statistics(t, e2[:, i], settle[i] if np.isfinite(settle[i]) else t[-1])
-            rms_list.append(stats["rms"])
-            max_list.append(stats["max"])
-        out[str(name)] = {
-            "settling_time_s": ts,
-            "rms_e2": float(np.sqrt(np.nanmean(np.square(rms_list)))),
-            "max_e2_after_settling": float(np.nanmax(max_list)),
-            "chattering_per_s": float(
-                np.mean([chattering(t, est[:, i]) for i in range(est.shape[1])])
-            ),
-        }
+        row = _observer_summary(t, e2, est, steady=False)
+        if mask.sum() > 2:
+            between = _observer_summary(t[mask], e2[mask], est[mask], steady=True)
+            row.update({f"{k}_between_jumps": v for k, v in between.items()})
+        out[str(name)] = row
     return out
