@@ -48,3 +48,36 @@ def test_rerun_reuses_finished_runs(reproduced: Path) -> None:
         for spec in RUNS
     }
     assert before == after
+
+
+def test_real_report_renders_in_headless_chromium(reproduced: Path, tmp_path: Path) -> None:
+    """The report of real runs (not only the synthetic one) renders with no script error."""
+    import os
+    import subprocess
+
+    from test_report import _chromium, parse
+
+    browser = _chromium()
+    if browser is None:
+        if os.environ.get("CI"):
+            pytest.fail("chromium is required in CI (apt-get install -y chromium)")
+        pytest.skip("chromium not installed (apt-get install -y chromium); CI runs this test")
+    command = [
+        browser,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+        f"--user-data-dir={tmp_path / 'profile'}",
+        "--virtual-time-budget=10000",
+        "--dump-dom",
+        (reproduced / "report.html").as_uri(),
+    ]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=120, check=False)
+    assert done.returncode == 0, done.stderr[-2000:]
+    body = next(attrs for tag, attrs, _ in parse(done.stdout).elements if tag == "body")
+    assert "data-errors" not in body, body.get("data-errors")
+    assert body.get("data-rendered") == "1"

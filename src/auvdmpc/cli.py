@@ -8,7 +8,8 @@ arguments returning the exit status). To add ``run``, write ``_register_run`` an
 Exit status: 0 success; 2 invalid input (usage, scenario, unreadable file), with one line
 ``error: <message>`` on stderr and never a traceback; 3 a run that stopped early (its
 partial results are written, marked incomplete, and the reason is printed); 1 an
-unexpected internal error, also reported on one line; 130 interrupted.
+unexpected internal error, also reported on one line; 4 ``check-collisions`` found a
+run with collision avoidance closer than r_s; 130 interrupted.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ EXIT_OK = 0
 EXIT_INTERNAL = 1
 EXIT_INPUT = 2
 EXIT_INCOMPLETE = 3
+EXIT_CHECK_FAILED = 4
 EXIT_INTERRUPTED = 130
 
 Handler = Callable[[argparse.Namespace], int]
@@ -255,10 +257,59 @@ def _positive_int(text: str) -> int:
     return value
 
 
+# -- check-collisions ----------------------------------------------------------------------
+def _check_collisions(args: argparse.Namespace) -> int:
+    from auvdmpc.experiments.collision_check import collision_check
+    from auvdmpc.results import write_json
+
+    scenario = _scenario_from(args.scenario)
+    with _Progress(args.quiet) as bar:
+        result = collision_check(
+            scenario,
+            seeds=tuple(range(args.seeds)),
+            duration=args.duration,
+            schemes=tuple(args.schemes),
+            workers=args.workers,
+            progress=lambda d, t: bar.update("collision check", d, t),
+        )
+    if args.out:
+        write_json(Path(args.out), result)
+    r_s = result["r_s"]
+    failed = False
+    for sch, row in result["schemes"].items():
+        print(
+            f"scheme ({sch}): with CA {row['seeds_below_r_s_with']}/{result['n_seeds']} seeds "
+            f"below r_s = {r_s:g} m (worst {row['worst_min_distance_with_m']:.2f} m); without CA "
+            f"{row['seeds_below_r_s_without']}/{result['n_seeds']} "
+            f"(worst {row['worst_min_distance_without_m']:.2f} m)"
+        )
+        failed = failed or row["seeds_below_r_s_with"] > 0
+    return EXIT_CHECK_FAILED if failed else EXIT_OK
+
+
+def _register_check_collisions(subparsers: argparse._SubParsersAction[_Parser]) -> None:
+    parser = subparsers.add_parser(
+        "check-collisions",
+        help="collision avoidance over many random initial conditions",
+        description="Run seeds 0..N-1 of a scenario with and without collision avoidance "
+        "and count the seeds in which some pair comes closer than r_s. Exit status 4 if any "
+        "run WITH collision avoidance does.",
+    )
+    parser.add_argument("scenario", nargs="?", default="paper", help="file or builtin name")
+    parser.add_argument("--seeds", type=_positive_int, default=50, help="number of seeds")
+    parser.add_argument("--duration", type=float, default=80.0, help="seconds per run")
+    parser.add_argument("--schemes", nargs="+", choices=("a", "b", "c"), default=["a", "b"])
+    parser.add_argument("--workers", type=_positive_int, default=2, help="worker processes")
+    parser.add_argument("--out", help="write every run's numbers to this JSON file")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(handler=_check_collisions)
+
+
 #: Every subcommand, in the order ``--help`` lists them.
 SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[_Parser]], None], ...] = (
     _register_reproduce,
     _register_run,
+    _register_check_collisions,
     _register_validate,
     _register_scenario,
 )

@@ -2,7 +2,8 @@
 
 PAPER_NOTES "Communication": each AUV broadcasts its predicted output sequence from its
 last solve; at period k a vehicle uses its neighbours' sequences from period k-1, shifted
-by one sample and padded with the last sample (Jacobi, one exchange per period).
+by one sample and padded with the last sample (Jacobi, one exchange per period). The
+virtual leader "broadcasts" eta_r(k+1..k+Np) at period k (eq. (30)'s y_if term).
 
 Two channels are modelled:
 
@@ -13,18 +14,34 @@ Two channels are modelled:
   PAPER_NOTES "Outer loop"). Candidates are found with a k-d tree over the plans'
   bounding spheres, so the search is O(N log N), not O(N^2).
 
-Faults (loss, delay, links down) are applied here, never inside a controller.
+Faults (issue "Faults and bad input"; :class:`LinkFaults`) are applied here, when a
+message is delivered, never inside a controller: every directed link (receiver, sender),
+the leader's included, loses messages independently or in bursts, every message is
+delayed by a whole number of periods, and a link may go down for good. Without faults
+every receiver holds the sender's newest broadcast (no per-link state, no random draw).
 """
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+#: ``Message.sender`` of the virtual leader's reference broadcast.
+LEADER = -1
+
+#: How a plan is continued past its last sample when it is shifted (see :func:`shift_plan`).
+Extrapolation = Literal["hold", "linear"]
+
+#: Period index used for "never" (a link that never goes down).
+NEVER = np.iinfo(np.int64).max
 
 
 @dataclass(frozen=True)
@@ -34,26 +51,41 @@ class Message:
     Attributes
     ----------
     sender
-        0-based index of the sending AUV.
+        0-based index of the sending AUV, or :data:`LEADER`.
     stamp
         Controller period k at which the plan was computed.
     y_plan
         Predicted outputs y(k+l|k), l = 1..Np, shape (Np, 5) (eq. (23)); read-only.
+    active
+        False when the sender's actuators have stopped: ``y_plan`` is then its sensed pose
+        held constant, for collision avoidance only (a receiver drops it from its
+        formation cost, eq. (30)).
     """
 
     sender: int
     stamp: int
     y_plan: FloatArray
+    active: bool = True
 
 
-def shift_plan(y_plan: FloatArray, steps: int) -> FloatArray:
-    """Shift a plan forward by ``steps`` samples, padding with its last sample.
+def shift_plan(y_plan: FloatArray, steps: int, extrapolation: Extrapolation = "hold") -> FloatArray:
+    """Shift a plan forward by ``steps`` samples and continue it past its last sample.
 
     A plan computed at period s holds y(s+1..s+Np); at period k = s + steps the receiver
-    needs y(k+1..k+Np) (PAPER_NOTES "Communication").
+    needs y(k+1..k+Np) (PAPER_NOTES "Communication"). The ``steps`` samples past the end
+    are the last sample repeated (``"hold"``, PAPER_NOTES' rule, a constant
+    extrapolation) or the last sample plus m times the last increment, m = 1, 2, ...
+    (``"linear"``: the sender keeps its final planned velocity; a one-sample plan is held).
+
+    Raises
+    ------
+    ValueError
+        For ``steps < 0`` or an unknown ``extrapolation``.
     """
     if steps < 0:
         raise ValueError(f"steps: expected >= 0, got {steps}")
+    if extrapolation not in ("hold", "linear"):
+        raise ValueError(f"extrapolation: expected 'hold' or 'linear', got {extrapolation!r}")
     n = y_plan.shape[0]
     if steps == 0:
         return y_plan.copy()
@@ -61,11 +93,68 @@ def shift_plan(y_plan: FloatArray, steps: int) -> FloatArray:
     keep = max(n - steps, 0)
     out[:keep] = y_plan[steps:]
     out[keep:] = y_plan[-1]
+    if extrapolation == "linear" and n >= 2:
+        # sample keep + m lies (steps - n + keep + m + 1) samples past the plan's end
+        past = np.arange(keep, n) + steps - n + 1
+        out[keep:] += past[:, None] * (y_plan[-1] - y_plan[-2])
     return out
 
 
+@dataclass(frozen=True)
+class LinkFaults:
+    """Communication faults applied by :class:`PlanExchange` (issue "Faults").
+
+    Attributes
+    ----------
+    loss_probability
+        Long-run fraction p of the messages lost on every directed link, in [0, 1].
+    burst_length
+        Messages lost in a row once a loss starts (L >= 1); L = 1 is independent losses.
+        A burst starts with probability q = p / (p + L (1 - p)) on a link not in a burst,
+        which makes the lost fraction p (a renewal cycle of L lost messages and a
+        geometric number of received ones with mean L (1 - p) / p).
+    delay_periods
+        Whole controller periods d every message spends in transit.
+    down_from
+        (N, N + 1) period index from which link (receiver i, sender j) delivers nothing;
+        column N is the virtual leader; :data:`NEVER` for a link that stays up.
+    seed
+        Seed of the loss draws (the scenario's ``faults`` stream).
+    """
+
+    loss_probability: float = 0.0
+    burst_length: int = 1
+    delay_periods: int = 0
+    down_from: IntArray | None = None
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.loss_probability <= 1.0:
+            raise ValueError(
+                f"loss_probability: expected a value in [0, 1], got {self.loss_probability!r}"
+            )
+        if self.burst_length < 1:
+            raise ValueError(f"burst_length: expected an integer >= 1, got {self.burst_length}")
+        if self.delay_periods < 0:
+            raise ValueError(f"delay_periods: expected an integer >= 0, got {self.delay_periods}")
+
+    @property
+    def burst_start_probability(self) -> float:
+        """q = p / (p + L (1 - p)): the chance that a loss burst starts on an idle link."""
+        p, L = self.loss_probability, self.burst_length
+        return p / (p + L * (1.0 - p)) if p > 0 else 0.0
+
+
+@dataclass(frozen=True)
+class _Transit:
+    """Messages on their way: readable from period ``due`` on."""
+
+    due: int
+    messages: list[Message]
+
+
 class PlanExchange:
-    """Mailboxes of the fleet: the latest plan of every AUV, and who may hear whom.
+    """Mailboxes of the fleet: what every AUV holds from every other and from the leader.
 
     Parameters
     ----------
@@ -73,9 +162,19 @@ class PlanExchange:
         Number of vehicles.
     adjacency
         (N, N) weights, ``adjacency[i, j] > 0`` if AUV i hears AUV j.
+    faults
+        Communication faults; None (or all off) delivers every message at once.
+
+    Notes
+    -----
+    Timing: a plan an AUV posts at the end of period k (stamp k) is readable from period
+    k + 1 + d; the leader's plan of period k (stamp k) from period k + d, where d is
+    ``faults.delay_periods``. Each post delivers every message due by the next read (the
+    next period for :meth:`post`, this one for :meth:`post_leader`), so the mailboxes are
+    up to date whenever a controller reads them.
     """
 
-    def __init__(self, n_auv: int, adjacency: FloatArray) -> None:
+    def __init__(self, n_auv: int, adjacency: FloatArray, faults: LinkFaults | None = None) -> None:
         adjacency = np.asarray(adjacency, dtype=float)
         if adjacency.shape != (n_auv, n_auv):
             raise ValueError(f"adjacency: expected shape ({n_auv}, {n_auv}), got {adjacency.shape}")
@@ -83,15 +182,106 @@ class PlanExchange:
         self.adjacency = adjacency.copy()
         self._neighbours = [np.flatnonzero(adjacency[i] > 0) for i in range(n_auv)]
         self._latest: list[Message | None] = [None] * n_auv
+        self._leader: Message | None = None
+        self._transit: deque[_Transit] = deque()
+        self.messages_lost = 0
+        """Link deliveries lost so far (receiver-sender pairs, the leader's included)."""
+        self.messages_delivered = 0
+        """Link deliveries that arrived so far (counted only when faults are on)."""
+        self.faults = faults
+        self._faulty = faults is not None and (
+            faults.loss_probability > 0
+            or faults.delay_periods > 0
+            or (faults.down_from is not None and bool(np.any(faults.down_from < NEVER)))
+        )
+        if faults is not None and faults.down_from is not None:
+            if faults.down_from.shape != (n_auv, n_auv + 1):
+                raise ValueError(
+                    f"faults.down_from: expected shape ({n_auv}, {n_auv + 1}), "
+                    f"got {faults.down_from.shape}"
+                )
+        if self._faulty:
+            assert faults is not None
+            self._delay = faults.delay_periods
+            self._held = np.full((n_auv, n_auv + 1), None, dtype=object)
+            self._burst_left = np.zeros((n_auv, n_auv + 1), dtype=np.int64)
+            self._down_from = (
+                np.full((n_auv, n_auv + 1), NEVER, dtype=np.int64)
+                if faults.down_from is None
+                else faults.down_from.astype(np.int64)
+            )
+            self._rng = np.random.default_rng(faults.seed)
+        else:
+            self._delay = 0
 
+    # -- sending ---------------------------------------------------------------------------
     def post(self, messages: list[Message]) -> None:
-        """Deliver this period's broadcasts (they are read from the next period on)."""
-        for msg in messages:
-            self._latest[msg.sender] = msg
+        """Broadcast this period's AUV plans (readable from the next period, plus delay)."""
+        if not messages:
+            return
+        stamp = max(m.stamp for m in messages)
+        self._transit.append(_Transit(stamp + 1 + self._delay, list(messages)))
+        self._deliver_due(stamp + 1)
 
+    def post_leader(self, message: Message) -> None:
+        """Broadcast the virtual leader's plan of this period (readable now, plus delay)."""
+        if message.sender != LEADER:
+            raise ValueError(f"message.sender: expected LEADER ({LEADER}), got {message.sender}")
+        self._transit.append(_Transit(message.stamp + self._delay, [message]))
+        self._deliver_due(message.stamp)
+
+    # -- delivery --------------------------------------------------------------------------
+    def _deliver_due(self, k: int) -> None:
+        """Move every message readable at period ``k`` into the mailboxes.
+
+        Posts arrive in period order with a constant delay, so the queue is sorted by due
+        period and only its front needs checking.
+        """
+        while self._transit and self._transit[0].due <= k:
+            item = self._transit.popleft()
+            for msg in item.messages:
+                if msg.sender == LEADER:
+                    self._leader = msg
+                else:
+                    self._latest[msg.sender] = msg
+            if self._faulty:
+                self._deliver_links(item.due, item.messages)
+
+    def _deliver_links(self, due: int, messages: list[Message]) -> None:
+        """Per-link loss and link-down decisions for one batch arriving at period ``due``."""
+        assert self.faults is not None
+        n = self.n_auv
+        cols = np.array([n if m.sender == LEADER else m.sender for m in messages], dtype=np.intp)
+        lost = self._down_from[:, cols] <= due
+        q = self.faults.burst_start_probability
+        if q > 0:
+            left = self._burst_left[:, cols]
+            in_burst = left > 0
+            start = ~in_burst & (self._rng.random(left.shape) < q)
+            lost |= in_burst | start
+            self._burst_left[:, cols] = np.where(
+                in_burst, left - 1, np.where(start, self.faults.burst_length - 1, 0)
+            )
+        own = cols[None, :] == np.arange(n)[:, None]  # a sender does not receive itself
+        arrived = ~lost & ~own
+        # stamps grow with the period and the delay is constant: an arrival is never older
+        batch = np.empty(len(messages), dtype=object)
+        batch[:] = messages
+        self._held[:, cols] = np.where(arrived, batch[None, :], self._held[:, cols])
+        n_arrived = int(arrived.sum())
+        self.messages_delivered += n_arrived
+        self.messages_lost += int((~own).sum()) - n_arrived
+
+    # -- reading ---------------------------------------------------------------------------
     def latest(self, j: int) -> Message | None:
-        """The newest plan received from AUV j, or None before its first broadcast."""
+        """The newest plan AUV j has broadcast that has arrived (before any link loss)."""
         return self._latest[j]
+
+    def received(self, i: int, j: int) -> Message | None:
+        """The newest plan AUV i holds from AUV j (j = :data:`LEADER`: the leader's), or None."""
+        if not self._faulty:
+            return self._leader if j == LEADER else self._latest[j]
+        return self._held[i, self.n_auv if j == LEADER else j]  # type: ignore[no-any-return]
 
     def neighbours(self, i: int) -> NDArray[np.intp]:
         """Indices j with a_ij > 0 (the graph neighbours N_i of Section 2.2)."""
@@ -101,7 +291,9 @@ class PlanExchange:
         """For every AUV, the other AUVs whose plans may come within ``radius`` of its own.
 
         Each plan is bounded by a sphere (centre, radius); two plans can only come within
-        ``radius`` if their spheres do, which a k-d tree over the centres finds.
+        ``radius`` if their spheres do, which a k-d tree over the centres finds. The newest
+        arrived broadcasts are searched (who is within acoustic range); each receiver then
+        reads its own copy with :meth:`received`.
         """
         centres = np.zeros((self.n_auv, 3))
         spans = np.zeros(self.n_auv)

@@ -146,30 +146,60 @@ def restoring_forces(p: FloatArray, eta: FloatArray) -> FloatArray:
 
 
 @njit(cache=True)
+def coriolis_force(
+    p: FloatArray, u: float, v: float, w: float, q: float, r: float
+) -> tuple[float, float, float, float, float]:
+    """The vector C(nu) nu of eq. (2) as five scalars (allocation-free, for compiled loops).
+
+    The product is the same in both C_RB forms (module docstring), so no form is needed.
+    """
+    m = p[PACK_MASS]
+    c0 = m * (q * w - r * v)
+    c1 = m * r * u
+    c2 = -m * q * u
+    c3 = 0.0
+    c4 = 0.0
+    if p[PACK_MUNK] != 0.0:
+        a1 = p[_A0 + 0] * u
+        a2 = p[_A0 + 1] * v
+        a3 = p[_A0 + 2] * w
+        c0 += a3 * q - a2 * r
+        c1 += a1 * r
+        c2 += -a1 * q
+        c3 += -a3 * u + a1 * w
+        c4 += a2 * u - a1 * v
+    return c0, c1, c2, c3, c4
+
+
+@njit(cache=True)
+def acceleration_into(
+    p: FloatArray, cth: float, sth: float, nu: FloatArray, force: FloatArray, out: FloatArray
+) -> None:
+    """nu_dot of eq. (2) written into ``out`` (5,), with ``cos(theta)``, ``sin(theta)`` given.
+
+    Allocation-free core of :func:`acceleration` for the plant's RK4 loop, which has the
+    trigonometric values of theta already (eq. (3)); g(eta) is that of
+    :func:`restoring_forces`.
+    """
+    c0, c1, c2, c3, c4 = coriolis_force(p, nu[0], nu[1], nu[2], nu[3], nu[4])
+    W = p[PACK_WEIGHT]
+    net = W - p[PACK_BUOYANCY]
+    g0 = net * sth
+    g2 = -net * cth
+    g3 = p[PACK_BG_Z] * W * sth
+    out[0] = (force[0] - c0 - (p[_DL0] + p[_DQ0] * abs(nu[0])) * nu[0] - g0) / p[_I0]
+    out[1] = (force[1] - c1 - (p[_DL0 + 1] + p[_DQ0 + 1] * abs(nu[1])) * nu[1]) / p[_I0 + 1]
+    out[2] = (force[2] - c2 - (p[_DL0 + 2] + p[_DQ0 + 2] * abs(nu[2])) * nu[2] - g2) / p[_I0 + 2]
+    out[3] = (force[3] - c3 - (p[_DL0 + 3] + p[_DQ0 + 3] * abs(nu[3])) * nu[3] - g3) / p[_I0 + 3]
+    out[4] = (force[4] - c4 - (p[_DL0 + 4] + p[_DQ0 + 4] * abs(nu[4])) * nu[4]) / p[_I0 + 4]
+
+
+@njit(cache=True)
 def acceleration(p: FloatArray, eta: FloatArray, nu: FloatArray, force: FloatArray) -> FloatArray:
     """nu_dot solving eq. (2): M nu_dot = force - C(nu) nu - D(nu) nu - g(eta).
 
     ``force`` is the sum of the control input and any external force (tau + tau_c).
     """
-    m = p[PACK_MASS]
-    u, v, w, q, r = nu[0], nu[1], nu[2], nu[3], nu[4]
-    # C(nu) nu is the same vector in both forms; write it out to avoid a matrix product.
-    cn = np.zeros(5)
-    cn[0] = m * (q * w - r * v)
-    cn[1] = m * r * u
-    cn[2] = -m * q * u
-    if p[PACK_MUNK] != 0.0:
-        a1 = p[_A0 + 0] * u
-        a2 = p[_A0 + 1] * v
-        a3 = p[_A0 + 2] * w
-        cn[0] += a3 * q - a2 * r
-        cn[1] += a1 * r
-        cn[2] += -a1 * q
-        cn[3] += -a3 * u + a1 * w
-        cn[4] += a2 * u - a1 * v
-    g = restoring_forces(p, eta)
     out = np.empty(5)
-    for i in range(5):
-        d = p[_DL0 + i] + p[_DQ0 + i] * abs(nu[i])
-        out[i] = (force[i] - cn[i] - d * nu[i] - g[i]) / p[_I0 + i]
+    acceleration_into(p, np.cos(eta[3]), np.sin(eta[3]), nu, force, out)
     return out
