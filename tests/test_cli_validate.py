@@ -36,15 +36,35 @@ INVALID_CASES: dict[str, tuple[str | None, str]] = {
     "diamond_five.yaml": ("formation.n_auv", "exactly 4"),
     "duplicate_key.yaml": (None, "line 5, column 1: duplicate key 'outer'"),
     "empty.yaml": (None, "empty"),
+    "fault_bad_extrapolation.yaml": ("faults.comm.stale_extrapolation", "'hold' or 'linear'"),
+    "fault_degrade_dof.yaml": ("faults.actuation.degrade[0].dof", "less than or equal to 4"),
+    "fault_degrade_fraction.yaml": (
+        "faults.actuation.degrade[0].fraction",
+        "less than or equal to 1",
+    ),
+    "fault_dropout_reversed.yaml": ("faults.sensing.dropout.end", "not after start = 50"),
+    "fault_dropout_unknown_auv.yaml": ("faults.sensing.dropout.auv", "AUV 9; allowed: 1..4"),
+    "fault_loss_above_one.yaml": ("faults.comm.loss_probability", "less than or equal to 1"),
+    "fault_missing_field.yaml": ("faults.comm.link_down[0].at", "required"),
     "fault_missing_link.yaml": ("faults.comm.link_down[0]", "AUV 3 does not hear AUV 1"),
+    "fault_negative_delay.yaml": ("faults.comm.delay_periods", "greater than or equal to 0"),
+    "fault_qp_period_out_of_range.yaml": (
+        "faults.numerical.fail_qp_at[0].period",
+        "allowed: 0..19",
+    ),
+    "fault_stop_after_end.yaml": ("faults.actuation.stop[0].at", "allowed: 0..duration = 100 s"),
     "fault_unknown_auv.yaml": ("faults.actuation.degrade[0].auv", "AUV 7; allowed: 1..4"),
+    "fault_unknown_key.yaml": ("faults.comm.loss_probabilty", "did you mean 'loss_probability'?"),
     "hears_leader_length.yaml": ("topology.hears_leader", "3 entries"),
     "huge_fleet.yaml": ("formation.n_auv", "GB"),
+    "inf_bound.yaml": ("inner.tau_max[2]", "finite number (got inf)"),
     "inf_duration.yaml": ("duration", "finite"),
     "initial_count.yaml": ("initial.eta", "2 states"),
     "initial_too_close.yaml": ("initial.eta", "AUVs 2 and 3 start 2 m apart"),
+    "inner_nc_above_np.yaml": ("inner.Nc", "12 is larger than Np = 10"),
     "invalid_yaml.yaml": (None, "invalid YAML at line 5"),
     "laguerre_M_zero.yaml": ("inner.laguerre.M[1]", "greater than or equal to 1"),
+    "laguerre_a_negative.yaml": ("inner.laguerre.a[2]", "greater than or equal to 0"),
     "laguerre_a_one.yaml": ("outer.laguerre.a[1]", "less than 1"),
     "long_run_many_auvs.yaml": ("formation.n_auv", "would need about 24.2 GB"),
     "min_above_max.yaml": ("inner.tau_min", "above tau_max[0] (X) = 300"),
@@ -53,6 +73,7 @@ INVALID_CASES: dict[str, tuple[str | None, str]] = {
     "missing_waypoints.yaml": ("reference.waypoints", "required"),
     "nan_weight.yaml": ("outer.Q_f[1]", "finite"),
     "nc_above_np.yaml": ("outer.Nc", "30 is larger than Np = 20"),
+    "negative_duration.yaml": ("duration", "greater than 0 (got -60.0)"),
     "negative_period.yaml": ("controller_period", "greater than 0"),
     "negative_seed.yaml": ("seed", "greater than or equal to 0"),
     "negative_weight.yaml": ("outer.Q_n[2]", "greater than 0"),
@@ -63,10 +84,14 @@ INVALID_CASES: dict[str, tuple[str | None, str]] = {
     "offsets_count.yaml": ("formation.offsets", "3 offsets for n_auv = 4"),
     "offsets_same_slot.yaml": ("formation.offsets", "AUVs 2 and 4 share the slot"),
     "offsets_too_close.yaml": ("formation.offsets", "AUVs 1 and 2 are 2 m apart"),
+    "output_stream_zero.yaml": ("output.stream_above_mb", "greater than 0"),
+    "output_timings_text.yaml": ("output.timings", "valid boolean (got 'no')"),
     "plant_step_not_dividing.yaml": ("plant_step", "does not divide"),
     "plant_step_too_large.yaml": ("plant_step", "0.02"),
     "random_range_reversed.yaml": ("initial.y", "lo > hi"),
+    "rs_above_rd.yaml": ("outer.collision.r_d", "6 is not larger than r_s = 7"),
     "rs_equals_rd.yaml": ("outer.collision.r_d", "r_d > r_s"),
+    "short_vector.yaml": ("outer.u_max", "expected 5 values, got 4"),
     "unknown_key_nested.yaml": ("outer.Ncc", "unknown key 'Ncc' in outer; did you mean 'Nc'?"),
     "unknown_key_top.yaml": ("outr", "unknown key 'outr' at top level; did you mean 'outer'?"),
     "unknown_vehicle_override.yaml": ("vehicle.overrides.mas", "did you mean 'mass'?"),
@@ -75,13 +100,15 @@ INVALID_CASES: dict[str, tuple[str | None, str]] = {
     "wrong_type_duration.yaml": ("duration", "valid number (got 'long')"),
     "wrong_type_n_auv.yaml": ("formation.n_auv", "valid integer (got 4.5)"),
     "wrong_type_section.yaml": ("outer", "mapping"),
+    "wrong_type_vector.yaml": ("outer.Q_f", "expected a list of values"),
+    "zero_controller_period.yaml": ("controller_period", "greater than 0 (got 0.0)"),
     "zero_plant_step.yaml": ("plant_step", "greater than 0"),
 }
 
 
 def test_every_invalid_file_has_an_expectation() -> None:
     assert sorted(p.name for p in INVALID.iterdir()) == sorted(INVALID_CASES)
-    assert len(INVALID_CASES) >= 20
+    assert len(INVALID_CASES) >= 40
 
 
 @pytest.mark.parametrize("name", sorted(INVALID_CASES))
@@ -104,6 +131,19 @@ def test_validate_exits_2_with_one_line(name: str, capsys: pytest.CaptureFixture
     assert err.startswith("error: ") and err.endswith("\n") and err.count("\n") == 1
     assert text in err and (field is None or field in err)
     assert name in err  # the file is named
+
+
+@pytest.mark.parametrize("name", sorted(INVALID_CASES))
+def test_run_exits_2_and_writes_nothing(
+    name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    field, text = INVALID_CASES[name]
+    out = tmp_path / "out"
+    assert cli.main(["run", str(INVALID / name), "--out", str(out), "--quiet"]) == 2
+    stdout, err = capsys.readouterr()
+    assert stdout == "" and err.startswith("error: ") and err.count("\n") == 1
+    assert text in err and (field is None or field in err)
+    assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
 def test_validate_paper(capsys: pytest.CaptureFixture[str]) -> None:

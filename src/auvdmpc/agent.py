@@ -11,6 +11,21 @@ Schemes (PAPER_NOTES "Simulation"):
   loop (eqs. 34-42) plans tau with the disturbance estimate fed forward. Scheme (a) uses
   Laguerre parameterisation (eqs. 43-53) in both loops, (b) standard increments.
 * ``c``: the standard single-loop DMPC (no observer).
+
+Under faults (issue "Faults and bad input") the agent works with what it has:
+
+* a neighbour's or the leader's plan that is older than usual is shifted by its age and
+  continued past its end (``AgentConfig.stale_extrapolation``); a plan older than its
+  own length (nothing of it was predicted for now) is dropped; the step reports which
+  plans were stale and how old they were;
+* a neighbour whose actuators stopped is dropped from the formation cost (30) but kept
+  for collision avoidance (26)-(28);
+* with no leader plan and no neighbour plan left, the vehicle tracks its own previous
+  plan, shifted and held at its end (it finishes what it planned and keeps station
+  there), instead of having no target at all;
+* a stopped agent applies no force and broadcasts its sensed pose;
+* told of a degraded actuator, it takes a controller with the new bounds
+  (:meth:`Agent.replace_controller`).
 """
 
 from __future__ import annotations
@@ -23,7 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvdmpc.mpc import InnerLoop, OuterLoop, SingleLoop, SolveStats
-from auvdmpc.network import Message, shift_plan
+from auvdmpc.network import LEADER, Extrapolation, Message, shift_plan
 from auvdmpc.observers import DisturbanceObserver
 
 FloatArray = NDArray[np.float64]
@@ -47,6 +62,10 @@ class AgentConfig:
     """Whether the y_if term of (30) is present (the vehicle hears the virtual leader)."""
     scheme: str
     """``a``, ``b`` or ``c``."""
+    stale_extrapolation: Extrapolation = "linear"
+    """How a stale plan (a neighbour's older than one period, the leader's older than this
+    period) is continued past its last sample; fresh plans follow PAPER_NOTES
+    "Communication" (hold the last sample)."""
 
 
 @dataclass
@@ -56,12 +75,19 @@ class AgentStep:
     tau: FloatArray
     message: Message
     v_cmd: FloatArray
-    outer_stats: SolveStats
+    outer_stats: SolveStats | None
+    """Outer (or single-loop) QP statistics; None when no QP ran (a stopped vehicle)."""
     inner_stats: SolveStats | None
     slack: float
     n_ca_rows: int
     compute_time: float
     stale_neighbours: tuple[int, ...] = field(default=())
+    """Graph neighbours whose plan was missing, stopped or older than one period."""
+    plan_age: int = 0
+    """Age k - stamp of the oldest neighbour or proximity plan used (periods; 0: none)."""
+    leader_age: int = 0
+    """Age of the leader's plan used (0 fresh; -1 none: not heard, none arrived or expired,
+    and the y_if term of (30) is dropped)."""
 
 
 class Agent:
@@ -111,6 +137,45 @@ class Agent:
         self.single = single
         self.tau_prev = np.zeros(5) if tau0 is None else np.array(tau0, dtype=float)
         self.v_prev = np.zeros(5)
+        self.stopped = False
+        """Whether the actuators have stopped (see :meth:`stop`)."""
+        self._own_plan: Message | None = None
+
+    # -- faults ---------------------------------------------------------------------------
+    def stop(self) -> None:
+        """The actuators stop for good: tau = 0 from now on, and no more QPs.
+
+        The vehicle still measures its pose and broadcasts it as a constant plan marked
+        inactive, so the others keep clear of it (collision avoidance) without following
+        it (formation cost).
+        """
+        self.stopped = True
+        self.tau_prev = np.zeros(5)
+        self.v_prev = np.zeros(5)
+
+    def replace_controller(self, controller: InnerLoop | SingleLoop) -> None:
+        """Use ``controller`` (the same loop with new force bounds) from the next period on.
+
+        For an actuator fault the controller is told about: the force bounds (39) shrink,
+        and tau(k-1) is clipped into them, since the plant delivered at most the new bound.
+
+        Raises
+        ------
+        ValueError
+            When ``controller`` is not the kind of loop this agent's scheme uses.
+        """
+        expected = SingleLoop if self.config.scheme == "c" else InnerLoop
+        if not isinstance(controller, expected):
+            raise ValueError(
+                f"controller: expected {expected.__name__} for scheme {self.config.scheme!r}, "
+                f"got {type(controller).__name__}"
+            )
+        s = controller.settings
+        self.tau_prev = np.clip(self.tau_prev, np.array(s.tau_min), np.array(s.tau_max))
+        if isinstance(controller, SingleLoop):
+            self.single = controller
+        else:
+            self.inner = controller
 
     # -- plant rate -----------------------------------------------------------------------
     @property
@@ -150,35 +215,57 @@ class Agent:
         return self.observer.tau_d_hat
 
     # -- controller rate ------------------------------------------------------------------
+    def _shifted(self, k: int, msg: Message, fresh_age: int) -> FloatArray:
+        """A received plan at period k: fresh ones held past the end, stale ones extrapolated."""
+        age = k - msg.stamp
+        how: Extrapolation = "hold" if age <= fresh_age else self.config.stale_extrapolation
+        return shift_plan(msg.y_plan, age, how)
+
+    @staticmethod
+    def _expired(k: int, msg: Message) -> bool:
+        """Whether a plan is older than its length: none of it was predicted for k+1 on."""
+        return k - msg.stamp > msg.y_plan.shape[0]
+
     def _neighbour_plans(
         self, k: int, inbox: Sequence[Message | None]
-    ) -> tuple[list[tuple[FloatArray, FloatArray, float]], tuple[int, ...]]:
-        """(y_j shifted to k+1..k+Np, r_ij, a_ij) per neighbour heard, and the stale ones."""
+    ) -> tuple[list[tuple[FloatArray, FloatArray, float]], tuple[int, ...], int]:
+        """(y_j shifted to k+1..k+Np, r_ij, a_ij) per neighbour heard, the stale ones and the
+        oldest age used."""
         cfg = self.config
         plans: list[tuple[FloatArray, FloatArray, float]] = []
         stale: list[int] = []
+        oldest = 0
         for n, msg in enumerate(inbox):
-            if msg is None:
+            if msg is None or not msg.active or self._expired(k, msg):
                 stale.append(cfg.neighbours[n])
                 continue
             age = k - msg.stamp
             if age > 1:
                 stale.append(cfg.neighbours[n])
+            oldest = max(oldest, age)
             plans.append(
-                (shift_plan(msg.y_plan, age), cfg.neighbour_offsets[n], cfg.neighbour_weights[n])
+                (self._shifted(k, msg, 1), cfg.neighbour_offsets[n], cfg.neighbour_weights[n])
             )
-        return plans, tuple(stale)
+        return plans, tuple(stale), oldest
 
-    @staticmethod
-    def _others(k: int, proximity: Sequence[Message]) -> list[FloatArray]:
-        return [shift_plan(m.y_plan, k - m.stamp)[:, :3] for m in proximity]
+    def _others(self, k: int, proximity: Sequence[Message]) -> tuple[list[FloatArray], int]:
+        usable = [m for m in proximity if not self._expired(k, m)]
+        others = [self._shifted(k, m, 1)[:, :3] for m in usable]
+        oldest = max((k - m.stamp for m in usable), default=0)
+        return others, oldest
+
+    def _own_target(self, k: int, eta: FloatArray) -> FloatArray:
+        """Own previous plan shifted to k+1..k+Np and held (the pose now before any plan)."""
+        if self._own_plan is None:
+            return np.repeat(np.asarray(eta, dtype=float)[None, :], self._horizon(), axis=0)
+        return shift_plan(self._own_plan.y_plan, k - self._own_plan.stamp, "hold")
 
     def step(
         self,
         k: int,
         eta: FloatArray,
         nu: FloatArray,
-        leader_plan: FloatArray | None,
+        leader_plan: Message | FloatArray | None,
         inbox: Sequence[Message | None],
         proximity: Sequence[Message],
     ) -> AgentStep:
@@ -191,18 +278,33 @@ class Agent:
         eta, nu
             This vehicle's measured pose and velocity.
         leader_plan
-            The virtual leader's eta_r(k+1..k+Np), (Np, 5), or None if not heard.
+            The newest plan received from the virtual leader (eta_r(s+1..s+Np) sent at
+            period s), or None if none arrived or the vehicle does not hear the leader; an
+            (Np, 5) array is this period's plan eta_r(k+1..k+Np).
         inbox
-            Latest message from each graph neighbour (None if never received), in the
-            order of ``config.neighbours``.
+            Newest message received from each graph neighbour (None if never received), in
+            the order of ``config.neighbours``.
         proximity
-            Latest messages of the vehicles that may come within r_d (collision avoidance).
+            Newest messages of the vehicles that may come within r_d (collision avoidance).
         """
         start = time.perf_counter()
         cfg = self.config
-        y_f = None if leader_plan is None or not cfg.hears_leader else leader_plan + cfg.offset
-        neighbours, stale = self._neighbour_plans(k, inbox)
-        others = self._others(k, proximity)
+        if self.stopped:
+            return self._stopped_step(k, eta, start)
+        leader = (
+            Message(sender=LEADER, stamp=k, y_plan=np.asarray(leader_plan, dtype=float))
+            if isinstance(leader_plan, np.ndarray)
+            else leader_plan
+        )
+        leader_age = -1
+        y_f = None
+        if leader is not None and cfg.hears_leader and not self._expired(k, leader):
+            leader_age = k - leader.stamp
+            y_f = self._shifted(k, leader, 0) + cfg.offset
+        neighbours, stale, plan_age = self._neighbour_plans(k, inbox)
+        if y_f is None and not neighbours:
+            y_f = self._own_target(k, eta)
+        others, others_age = self._others(k, proximity)
         inner_stats: SolveStats | None = None
         if cfg.scheme == "c":
             assert self.single is not None
@@ -232,6 +334,7 @@ class Agent:
             self.v_prev = v_cmd.copy()
         self.tau_prev = tau.copy()
         msg = Message(sender=cfg.index, stamp=k, y_plan=y_plan)
+        self._own_plan = msg
         return AgentStep(
             tau=tau,
             message=msg,
@@ -242,4 +345,30 @@ class Agent:
             n_ca_rows=int(n_ca),
             compute_time=time.perf_counter() - start,
             stale_neighbours=stale,
+            plan_age=max(plan_age, others_age),
+            leader_age=leader_age,
         )
+
+    def _stopped_step(self, k: int, eta: FloatArray, start: float) -> AgentStep:
+        """No force; the sensed pose broadcast as a constant, inactive plan."""
+        horizon = self._horizon()
+        plan = np.repeat(np.asarray(eta, dtype=float)[None, :], horizon, axis=0)
+        return AgentStep(
+            tau=np.zeros(5),
+            message=Message(sender=self.config.index, stamp=k, y_plan=plan, active=False),
+            v_cmd=np.full(5, np.nan),
+            outer_stats=None,
+            inner_stats=None,
+            slack=0.0,
+            n_ca_rows=0,
+            compute_time=time.perf_counter() - start,
+            stale_neighbours=(),
+            plan_age=0,
+            leader_age=-1,
+        )
+
+    def _horizon(self) -> int:
+        """Length Np of the broadcast plans (the outer or single loop's horizon)."""
+        loop = self.single if self.config.scheme == "c" else self.outer
+        assert loop is not None
+        return int(loop.settings.Np)

@@ -15,6 +15,7 @@ run with collision avoidance closer than r_s; 130 interrupted.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -185,7 +186,9 @@ def _run(args: argparse.Namespace) -> int:
         )
     if not run.complete:
         sys.stderr.write(f"error: run incomplete: {m['reason']} (results written to {out})\n")
-        return EXIT_INCOMPLETE
+        # Ctrl-C: the partial results are written (marked incomplete) and the status says so
+        interrupted = str(m["reason"]).startswith("interrupted")
+        return EXIT_INTERRUPTED if interrupted else EXIT_INCOMPLETE
     return EXIT_OK
 
 
@@ -305,6 +308,112 @@ def _register_check_collisions(subparsers: argparse._SubParsersAction[_Parser]) 
     parser.set_defaults(handler=_check_collisions)
 
 
+# -- sweep ---------------------------------------------------------------------------------
+def _register_sweep(subparsers: argparse._SubParsersAction[_Parser]) -> None:
+    """``auvdmpc sweep SWEEP.yaml --out DIR [--workers N | --scheduler ADDRESS]`` (docs/sweeps.md).
+
+    Exit status 0 when every run has results (runs that stopped early are results), 3 when
+    some runs failed (each recorded in ``DIR/runs/<id>/failed.json``), 2 for an invalid
+    sweep file or an output folder the workers cannot share.
+    """
+
+    def sweep(args: argparse.Namespace) -> int:
+        from auvdmpc.config.sweep import load_sweep
+        from auvdmpc.experiments.sweep import SweepError, run_sweep
+
+        plan = load_sweep(Path(args.file))
+        try:
+            with _Progress(args.quiet) as bar:
+                outcome = run_sweep(
+                    plan,
+                    Path(args.out),
+                    workers=args.workers,
+                    scheduler=args.scheduler,
+                    retry_failed=args.retry_failed,
+                    progress=lambda d, t: bar.update(f"sweep {plan.name}", d, t),
+                )
+        except SweepError as exc:
+            sys.stderr.write(f"error: {_one_line(str(exc))}\n")
+            return EXIT_INPUT
+        if not args.quiet:
+            print(
+                f"{outcome.directory}: {outcome.planned} runs ({outcome.skipped} already done, "
+                f"{outcome.executed} run now): {outcome.ok} complete, {outcome.incomplete} "
+                f"stopped early, {outcome.failed} failed; summary {outcome.summary_html}"
+            )
+        if outcome.failed:
+            sys.stderr.write(
+                f"error: {outcome.failed} of {outcome.planned} runs failed (reasons in "
+                "summary.html and runs/<id>/failed.json)\n"
+            )
+            return EXIT_INCOMPLETE
+        return EXIT_OK
+
+    parser = subparsers.add_parser(
+        "sweep",
+        help="many runs (grid and random draws) on Dask, restartable",
+        description="Run a sweep file (docs/sweeps.md) on Dask distributed: a local cluster "
+        "by default, or a running scheduler. Writes DIR/runs/<id>/ per run and "
+        "DIR/summary.{parquet,csv,html}; started again, it skips finished runs.",
+    )
+    parser.add_argument("file", help="sweep YAML file")
+    parser.add_argument("--out", required=True, help="output folder DIR")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers", type=_positive_int, help="local worker processes (default: one per core)"
+    )
+    where.add_argument(
+        "--scheduler", metavar="ADDRESS", help="running Dask scheduler, e.g. tcp://host:8786"
+    )
+    parser.add_argument(
+        "--retry-failed", action="store_true", help="run the runs recorded as failed again"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
+    parser.set_defaults(handler=sweep)
+
+
+# -- bench ---------------------------------------------------------------------------------
+def _register_bench(subparsers: argparse._SubParsersAction[_Parser]) -> None:
+    """``auvdmpc bench [--quick] [--out FILE]``: the speed benchmark (BENCHMARKS.md).
+
+    Prints one table and writes the whole result as JSON; never asserts a time.
+    """
+
+    def bench(args: argparse.Namespace) -> int:
+        from auvdmpc.experiments.bench import BenchOptions, format_table, run_bench, write_bench
+
+        opts = BenchOptions.quick_run() if args.quick else BenchOptions()
+        if args.repeats is not None:
+            opts = dataclasses.replace(opts, repeats=args.repeats)
+        if args.no_cold_start:
+            opts = dataclasses.replace(opts, cold_start=False)
+        with _Progress(args.quiet) as bar:
+            result = run_bench(opts, progress=bar.update)
+        path = write_bench(result, Path(args.out))
+        print(format_table(result))
+        print(f"written to {path}")
+        return EXIT_OK
+
+    parser = subparsers.add_parser(
+        "bench",
+        help="speed benchmark: schemes, cvxpy reference, solver floor, scaling, cold start",
+        description="Time schemes (a), (b), (c) on the paper scenario, the controllers "
+        "against the cvxpy reference on the same states, the time inside the QP solver, "
+        "fleets of 4 to 256 AUVs and the first run in a fresh process; print one table "
+        "and write it as JSON.",
+    )
+    parser.add_argument("--quick", action="store_true", help="short runs (checks that it works)")
+    parser.add_argument(
+        "--out", default="results/bench.json", help="JSON file (default results/bench.json)"
+    )
+    parser.add_argument("--repeats", type=_positive_int, help="repeats per timing (default 3)")
+    parser.add_argument(
+        "--no-cold-start", action="store_true", help="skip the fresh-process timings"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(handler=bench)
+
+
 #: Every subcommand, in the order ``--help`` lists them.
 SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[_Parser]], None], ...] = (
     _register_reproduce,
@@ -312,6 +421,8 @@ SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[_Parser]], None], ...] =
     _register_check_collisions,
     _register_validate,
     _register_scenario,
+    _register_sweep,
+    _register_bench,
 )
 
 

@@ -281,7 +281,8 @@ class PlanExchange:
         """The newest plan AUV i holds from AUV j (j = :data:`LEADER`: the leader's), or None."""
         if not self._faulty:
             return self._leader if j == LEADER else self._latest[j]
-        return self._held[i, self.n_auv if j == LEADER else j]  # type: ignore[no-any-return]
+        held: Message | None = self._held[i, self.n_auv if j == LEADER else j]
+        return held
 
     def neighbours(self, i: int) -> NDArray[np.intp]:
         """Indices j with a_ij > 0 (the graph neighbours N_i of Section 2.2)."""

@@ -2,6 +2,16 @@
 
 Everything downstream (metrics, figures, reports, sweeps) reads only these files, never
 live simulator objects.
+
+Determinism: the NetCDF-4 files are written through h5netcdf without HDF5 object
+timestamps, so writing the same Dataset twice gives the same bytes; the only run-to-run
+differences are the wall times (``qp_time``, ``controller_time`` and the ``*_time``
+attributes), which ``output.timings: false`` records as 0 (docs/results.md).
+
+Large runs: :class:`ResultStream` receives the logs block by block and appends them to a
+NetCDF file with unlimited ``time`` and ``period`` dimensions, so a run's memory does not
+grow with its duration; its Dataset then reads that file lazily, and
+:func:`write_dataset` copies the file instead of rewriting it.
 """
 
 from __future__ import annotations
@@ -9,11 +19,14 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import tempfile
+import weakref
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import h5netcdf
 import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
@@ -53,8 +66,44 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str, str]] = {
     "slack": (("period", "auv"), "m", "", "collision-avoidance slack used"),
     "controller_time": (("period", "auv"), "s", "", "wall time of the controller step"),
     "n_ca_constraints": (("period", "auv"), "1", "", "collision-avoidance rows in the QP"),
-    "stale_neighbours": (("period", "auv"), "1", "", "neighbour plans older than one period"),
+    "stale_neighbours": (
+        ("period", "auv"),
+        "1",
+        "",
+        "graph neighbours whose plan was missing, stopped or older than one period",
+    ),
+    "plan_age": (
+        ("period", "auv"),
+        "1",
+        "",
+        "age in periods of the oldest neighbour or proximity plan used (1 without faults)",
+    ),
+    "leader_age": (
+        ("period", "auv"),
+        "1",
+        "",
+        "age in periods of the leader plan used (0 fresh, -1 none)",
+    ),
+    "position_fix_age": (
+        ("period", "auv"),
+        "1",
+        "",
+        "periods since the last position fix (0 unless in a sensor dropout)",
+    ),
+    "tau_cmd": (
+        ("time", "auv", "dof"),
+        TAU_UNITS,
+        TAU_COMPONENTS,
+        "force commanded by the controller (present with actuator faults)",
+    ),
 }
+
+#: Variables and attributes that hold wall times (the only run-to-run differences).
+TIMING_VARIABLES = ("qp_time", "controller_time")
+TIMING_ATTRIBUTES = ("wall_time", "plant_time", "observer_time", "logging_time")
+
+#: Streamed Datasets (by id) and the temporary file each reads (see :class:`ResultStream`).
+_STREAMED: dict[int, Path] = {}
 
 
 def make_dataset(
@@ -150,22 +199,144 @@ def write_json(path: Path, obj: Mapping[str, Any]) -> Path:
     return atomic_write_text(path, text + "\n")
 
 
+def _encoding(ds: xr.Dataset, chunk_rows: int | None = None) -> dict[str, dict[str, Any]]:
+    """Compression (and, for streaming, chunks along time/period) of every numeric variable."""
+    encoding: dict[str, dict[str, Any]] = {}
+    for name, var in ds.data_vars.items():
+        if var.dtype.kind not in "fiu":
+            continue
+        enc: dict[str, Any] = {"zlib": True, "complevel": 4}
+        if chunk_rows is not None:
+            enc["chunksizes"] = tuple(
+                max(1, chunk_rows) if dim in ("time", "period") else max(1, size)
+                for dim, size in zip(var.dims, var.shape, strict=True)
+            )
+        encoding[str(name)] = enc
+    return encoding
+
+
 def write_dataset(path: Path, ds: xr.Dataset) -> Path:
-    """Save ``ds`` as NetCDF-4 (h5netcdf, compressed) atomically."""
-    encoding = {
-        name: {"zlib": True, "complevel": 4}
-        for name, var in ds.data_vars.items()
-        if var.dtype.kind in "fiu"
-    }
+    """Save ``ds`` as NetCDF-4 (h5netcdf, compressed) atomically.
+
+    A Dataset returned by :meth:`ResultStream.finish` is written by copying the file it
+    reads (the same content, without loading it into memory).
+    """
     fd, tmp = _atomic_target(path)
     os.close(fd)
     try:
-        ds.to_netcdf(tmp, engine="h5netcdf", encoding=encoding, invalid_netcdf=False)
+        source = _STREAMED.get(id(ds))
+        if source is not None:
+            shutil.copyfile(source, tmp)
+        else:
+            ds.to_netcdf(tmp, engine="h5netcdf", encoding=_encoding(ds), invalid_netcdf=False)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def _forget_stream(key: int, directory: Path) -> None:
+    _STREAMED.pop(key, None)
+    shutil.rmtree(directory, ignore_errors=True)
+
+
+class ResultStream:
+    """A run's logs appended block by block to a temporary NetCDF-4 file.
+
+    Implements the closed loop's ``LogSink``: :meth:`append` receives each block of
+    ``block_periods`` controller periods (the logged samples and the per-period arrays of
+    docs/results.md); :meth:`finish` writes the attributes and returns the Dataset, read
+    lazily from the file. The file is removed when that Dataset is garbage collected; write
+    it with :func:`write_dataset` (``auvdmpc.write_run``) before that.
+
+    Parameters
+    ----------
+    n_auv
+        Number of vehicles.
+    observers
+        Observer names (the ``observer`` coordinate).
+    block_periods
+        Controller periods per block, >= 1.
+    """
+
+    def __init__(self, n_auv: int, observers: list[str], block_periods: int) -> None:
+        if n_auv < 1:
+            raise ValueError(f"n_auv: expected >= 1, got {n_auv}")
+        if block_periods < 1:
+            raise ValueError(f"block_periods: expected >= 1, got {block_periods}")
+        self.n_auv = n_auv
+        self.observers = list(observers)
+        self.block_periods = int(block_periods)
+        self._directory = Path(tempfile.mkdtemp(prefix="auvdmpc-stream-"))
+        self.path = self._directory / "result.nc"
+        self._started = False
+        self._finished = False
+        self._file: h5netcdf.File | None = None
+        # an unfinished stream (a run that raised) removes its file when dropped
+        self._cleanup = weakref.finalize(self, shutil.rmtree, self._directory, True)
+
+    def append(
+        self,
+        time: NDArray[np.float64],
+        period: NDArray[np.float64],
+        arrays: Mapping[str, NDArray[Any]],
+    ) -> None:
+        """Append one block: samples at ``time``, periods starting at ``period``."""
+        if self._finished:
+            raise ValueError("append: the stream is finished")
+        if not self._started:
+            block = make_dataset(
+                time=time,
+                period=period,
+                n_auv=self.n_auv,
+                observers=self.observers,
+                arrays=arrays,
+                attrs={},
+            )
+            rows = max(int(time.size), int(period.size), 1)
+            block.to_netcdf(
+                self.path,
+                engine="h5netcdf",
+                encoding=_encoding(block, chunk_rows=rows),
+                unlimited_dims=("time", "period"),
+                invalid_netcdf=False,
+            )
+            self._started = True
+            return
+        if self._file is None:
+            self._file = h5netcdf.File(self.path, "a")
+        f = self._file
+        starts = {}
+        for dim, values in (("time", time), ("period", period)):
+            start = int(f.dimensions[dim].size)
+            starts[dim] = start
+            f.resize_dimension(dim, start + int(values.size))
+            f.variables[dim][start:] = values
+        for name, arr in arrays.items():
+            var = f.variables[name]
+            index = tuple(
+                slice(starts[dim], None) if dim in starts else slice(None) for dim in var.dimensions
+            )
+            var[index] = arr
+
+    def finish(self, attrs: Mapping[str, Any]) -> xr.Dataset:
+        """Write the global attributes; return the whole run's Dataset (read lazily)."""
+        if not self._started:
+            raise ValueError("finish: nothing was appended")
+        if self._file is None:
+            self._file = h5netcdf.File(self.path, "a")
+        for key, value in attrs.items():
+            self._file.attrs[key] = _attr_value(value)
+        self._file.close()
+        self._file = None
+        self._finished = True
+        self._cleanup.detach()
+        ds = xr.open_dataset(self.path, engine="h5netcdf")
+        ds_id = id(ds)
+        _STREAMED[ds_id] = self.path
+        weakref.finalize(ds, _forget_stream, ds_id, self._directory)
+        return ds
 
 
 def load_result(directory: str | Path) -> tuple[xr.Dataset, dict[str, Any]]:

@@ -854,6 +854,16 @@ class OutputConfig(_Section):
     compare_observers: StrictBool = Field(
         default=True, description="Run and log the shadow observers of observer.compare."
     )
+    timings: StrictBool = Field(
+        default=True,
+        description="Record wall times (qp_time, controller_time, the *_time attributes); "
+        "false writes 0, so the same scenario and seed give byte-identical result files.",
+    )
+    stream_above_mb: PositiveReal = Field(
+        default=200.0,
+        description="Runs whose estimated logs exceed this many MB (10^6 bytes) stream them "
+        "to disk in blocks of about an eighth of it instead of holding them in memory.",
+    )
 
 
 # -- faults --------------------------------------------------------------------------------
@@ -870,13 +880,16 @@ class LinkDownFault(_Section):
 
 
 class CommFaults(_Section):
-    """Faults of the communication network (Section 2.2)."""
+    """Faults of the communication network (Section 2.2), applied to every directed link."""
 
     loss_probability: Probability = Field(
-        default=0.0, description="Probability that a message is lost, in [0, 1]."
+        default=0.0,
+        description="Long-run fraction of the messages lost on every link (the leader's "
+        "included), in [0, 1].",
     )
     burst_length: Count = Field(
-        default=1, description="Mean number of consecutive losses once one starts (1: independent)."
+        default=1,
+        description="Messages lost in a row once a loss starts (1: independent losses).",
     )
     delay_periods: NonNegativeInt = Field(
         default=0, description="Controller periods every message is delayed."
@@ -884,13 +897,27 @@ class CommFaults(_Section):
     link_down: tuple[LinkDownFault, ...] = Field(
         default=(), description="Links that stop: [{from, to, at}, ...]."
     )
+    stale_extrapolation: Literal["hold", "linear"] = Field(
+        default="linear",
+        description="How a receiver continues a stale plan (a neighbour's older than one "
+        "period, the leader's older than the current one) past its last sample: hold it, or "
+        "continue its last increment; fresh plans always hold (PAPER_NOTES 'Communication').",
+    )
 
 
 class DropoutFault(_Section):
-    """An interval without position measurements."""
+    """An interval without position fixes."""
 
     start: NonNegativeReal = Field(description="Start of the dropout [s].")
     end: NonNegativeReal = Field(description="End of the dropout [s], > start.")
+    auv: Count | None = Field(
+        default=None, description="AUV (1-based) that loses its fixes; null: every AUV."
+    )
+    mode: Literal["hold", "dead_reckoning"] = Field(
+        default="hold",
+        description="hold: the last valid fix is reported; dead_reckoning: it is propagated "
+        "with the measured velocity and attitude (eq. (3)).",
+    )
 
     @model_validator(mode="after")
     def _ordered(self) -> DropoutFault:
@@ -906,11 +933,14 @@ class SensingFaults(_Section):
     """Faults of the navigation sensors."""
 
     position_sigma: NonNegativeReal = Field(
-        default=0.0, description="Extra position noise [m] on top of disturbance.sensor_noise."
+        default=0.0,
+        description="Extra position noise [m] (USBL-like), added in quadrature to "
+        "disturbance.sensor_noise.",
     )
     velocity_sigma: NonNegativeReal = Field(
         default=0.0,
-        description="Extra velocity noise [m/s, rad/s] on top of disturbance.sensor_noise.",
+        description="Extra velocity noise [m/s, rad/s], added in quadrature to "
+        "disturbance.sensor_noise.",
     )
     dropout: DropoutFault | None = Field(default=None, description="Position dropout, or null.")
 
@@ -923,16 +953,19 @@ class DegradeFault(_Section):
         description="Index into tau = [X, Y, Z, M, N] (0..4, as the results' dof)."
     )
     fraction: Probability = Field(
-        description="Fraction of the commanded force still delivered, in [0, 1]."
+        description="Remaining fraction of both force bounds tau_min, tau_max of (39) for "
+        "this dof, in [0, 1]; the plant clips the commanded force to them."
     )
     at: NonNegativeReal = Field(description="Time of the degradation [s].")
     controller_told: StrictBool = Field(
-        default=False, description="Whether the controller's bounds are reduced accordingly."
+        default=False,
+        description="Whether the controller is given the reduced bounds (else it keeps "
+        "commanding up to the nominal ones).",
     )
 
 
 class StopFault(_Section):
-    """An AUV whose actuators all stop."""
+    """An AUV whose actuators all stop: it drifts, and broadcasts its sensed pose."""
 
     auv: Count = Field(description="AUV (1-based).")
     at: NonNegativeReal = Field(description="Time of the stop [s].")
@@ -1280,6 +1313,8 @@ class Scenario(_Section):
         dropout = faults.sensing.dropout
         if dropout is not None:
             check_time("faults.sensing.dropout.end", dropout.end)
+            if dropout.auv is not None:
+                check_auv("faults.sensing.dropout.auv", dropout.auv)
         for k, degrade in enumerate(faults.actuation.degrade):
             check_auv(f"faults.actuation.degrade[{k}].auv", degrade.auv)
             check_time(f"faults.actuation.degrade[{k}].at", degrade.at)

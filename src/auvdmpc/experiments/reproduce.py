@@ -20,10 +20,14 @@ ready, so an interrupted reproduce keeps everything it finished.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
-from concurrent.futures import ProcessPoolExecutor
+import signal
+import threading
+from collections.abc import Callable, Iterator, Mapping
+from concurrent.futures import Future, ProcessPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 import xarray as xr
@@ -75,6 +79,43 @@ class ReproduceOptions:
     @classmethod
     def quick(cls) -> ReproduceOptions:
         return cls(duration=40.0, check_seeds=2, check_duration=20.0, workers=2)
+
+
+@contextmanager
+def _interrupt_flag() -> Iterator[threading.Event]:
+    """An event set by Ctrl-C (SIGINT), which still raises KeyboardInterrupt as usual.
+
+    Python drops a KeyboardInterrupt raised inside a callback (a weakref or ctypes one, such
+    as numba's compiler uses), so the event tells that Ctrl-C was pressed even then.
+    """
+    hit = threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        yield hit  # signals reach only the main thread
+        return
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        hit.set()
+        signal.default_int_handler(signum, frame)
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield hit
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _interrupted(run: RunResult) -> bool:
+    """Whether a run stopped because of Ctrl-C (it is not a finished result)."""
+    return not run.complete and str(run.metrics.get("reason", "")).startswith("interrupted")
+
+
+def _write_if_finished(future: Future[RunResult], directory: Path) -> None:
+    """Write the run of ``future`` if it finished (complete, or stopped by the plant)."""
+    if not future.done() or future.cancelled() or future.exception() is not None:
+        return
+    run = future.result()
+    if not _interrupted(run):
+        write_run(run, directory)
 
 
 def _run_spec(spec: RunSpec, scenario_yaml: str, duration: float) -> RunResult:
@@ -336,18 +377,39 @@ def reproduce(
     done = total - len(todo)
     if progress is not None:
         progress("runs", done, total)
-    with ProcessPoolExecutor(max_workers=max(1, opts.workers)) as pool:
-        futures = {
-            spec.name: pool.submit(_run_spec, spec, texts[spec.scenario], opts.duration)
-            for spec in todo
-        }
-        for spec in todo:
-            run = futures[spec.name].result()
-            write_run(run, out / "runs" / spec.name)
-            datasets[spec.name], metrics[spec.name] = run.dataset, run.metrics
-            done += 1
-            if progress is not None:
-                progress("runs", done, total)
+    pool = ProcessPoolExecutor(max_workers=max(1, opts.workers))
+    futures = {
+        spec.name: pool.submit(_run_spec, spec, texts[spec.scenario], opts.duration)
+        for spec in todo
+    }
+    with _interrupt_flag() as interrupted:
+        try:
+            for spec in todo:
+                try:
+                    run = futures[spec.name].result()
+                except Exception:
+                    # a worker hit by the same Ctrl-C may fail in odd ways (e.g. inside numba)
+                    if interrupted.is_set():
+                        raise KeyboardInterrupt from None
+                    raise
+                if _interrupted(run):
+                    raise KeyboardInterrupt
+                write_run(run, out / "runs" / spec.name)
+                datasets[spec.name], metrics[spec.name] = run.dataset, run.metrics
+                done += 1
+                if progress is not None:
+                    progress("runs", done, total)
+                if interrupted.is_set():  # the KeyboardInterrupt was swallowed by a callback
+                    raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            # Ctrl-C: start nothing new, let the running runs end (a Ctrl-C reaches the
+            # workers too and stops them), keep every run that finished, and stop.
+            pool.shutdown(wait=True, cancel_futures=True)
+            for spec in todo:
+                if spec.name not in datasets:
+                    _write_if_finished(futures[spec.name], out / "runs" / spec.name)
+            raise
+    pool.shutdown()
 
     paper: Scenario = builtin_scenario("paper")
     ca_path = out / "collision_check.json"

@@ -20,7 +20,7 @@ import xarray as xr
 from auvdmpc import __version__
 from auvdmpc.config import Scenario, scenario_to_yaml
 from auvdmpc.metrics.run import compute_metrics
-from auvdmpc.results import make_dataset, write_dataset, write_json
+from auvdmpc.results import ResultStream, make_dataset, write_dataset, write_json
 from auvdmpc.sim.build import build_setup
 from auvdmpc.sim.closed_loop import run_closed_loop, trim
 
@@ -68,6 +68,10 @@ def simulate(
     A run whose state diverges (NaN, pitch beyond 80 degrees) or that is interrupted is
     not an exception: its result holds everything up to that point, with
     ``metrics["complete"] = False`` and the reason.
+
+    A run whose estimated logs exceed ``output.stream_above_mb`` streams them to a
+    temporary file in blocks (:class:`auvdmpc.results.ResultStream`); its Dataset reads
+    that file lazily until :func:`write_run` copies it.
     """
     updates: dict[str, Any] = {}
     if seed is not None:
@@ -80,8 +84,13 @@ def simulate(
         # validate again: a new duration must still be a multiple of the period, etc.
         scenario = type(scenario).model_validate({**scenario.model_dump(), **updates})
     setup = build_setup(scenario, collision=collision, progress=progress, should_stop=should_stop)
+    limit = scenario.output.stream_above_mb * 1e6
+    if scenario.memory_bytes() > limit:
+        per_period = scenario.memory_bytes() / max(scenario.n_periods, 1)
+        setup.sink = ResultStream(
+            len(setup.agents), setup.observer_names, max(1, int(limit / 8 / per_period))
+        )
     logs = run_closed_loop(setup)
-    time_s, period_s, arrays = trim(logs)
     col = scenario.outer.collision
     ca_on = col.enabled if collision is None else collision
     attrs = {
@@ -109,15 +118,20 @@ def simulate(
         "observer_time": logs.observer_time,
         "logging_time": logs.logging_time,
         "stale_neighbour_events": logs.stale_events,
+        **logs.counters,
     }
-    ds = make_dataset(
-        time=time_s,
-        period=period_s,
-        n_auv=len(setup.agents),
-        observers=setup.observer_names,
-        arrays=arrays,
-        attrs=attrs,
-    )
+    if isinstance(setup.sink, ResultStream):
+        ds = setup.sink.finish(attrs)
+    else:
+        time_s, period_s, arrays = trim(logs)
+        ds = make_dataset(
+            time=time_s,
+            period=period_s,
+            n_auv=len(setup.agents),
+            observers=setup.observer_names,
+            arrays=arrays,
+            attrs=attrs,
+        )
     return RunResult(dataset=ds, metrics=compute_metrics(ds))
 
 

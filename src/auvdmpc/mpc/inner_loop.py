@@ -23,11 +23,23 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from auvdmpc.mpc.blocks import (
+    TRANSLATION_ROTATION,
+    BlockLayout,
+    BlockSolver,
+    block_layout,
+    fill_blocks,
+)
 from auvdmpc.mpc.outer_loop import (
+    BLOCKS_FILLED,
+    NOT_FINITE,
+    WHOLE_QP,
     checked_shape,
     clip_move,
+    fill_arguments,
     increment_weight,
     make_basis,
+    plans_from_decision,
     solve_safely,
     warm_start_shift,
 )
@@ -35,9 +47,16 @@ from auvdmpc.mpc.prediction import (
     IncrementBasis,
     free_response_error,
     increment_constraints,
-    lti_kernel,
 )
-from auvdmpc.mpc.qp import QpProblem, QPSolver, SoftRows, SolveStats, soft_problem, weighted_gram
+from auvdmpc.mpc.qp import (
+    DaqpSolver,
+    QpProblem,
+    QPSolver,
+    SoftRows,
+    SolveStats,
+    soft_problem,
+    weighted_gram,
+)
 from auvdmpc.mpc.settings import InnerLoopSettings
 from auvdmpc.vehicle.model import FORM_M2C, FORM_OMEGA, coriolis_matrix, damping_matrix
 from auvdmpc.vehicle.parameters import VehicleParameters
@@ -71,6 +90,137 @@ def velocity_model(
         A[r, 5 + r] = scale
         A[5 + r, 5 + r] = 1.0
         D[r] = scale * tau_d_hat[r]
+
+
+@njit(cache=True)
+def velocity_prediction_kernel(
+    A: FloatArray,
+    D: FloatArray,
+    columns: NDArray[np.int64],
+    values: FloatArray,
+    phi: FloatArray,
+    gamma: FloatArray,
+    offset: FloatArray,
+) -> None:
+    """:func:`~auvdmpc.mpc.prediction.lti_kernel` for the structure of (35), C = [I, 0].
+
+    With ``A = [[Ad, Bd], [0, I]]``, ``B = [Bd; I]`` and ``D = [dd; 0]`` the blocks are
+    ``C A^m = [Ad^m, S_m]`` with ``S_m = sum_{j<m} Ad^j Bd``, the Markov parameters
+    ``C A^m B = S_(m+1)`` and ``C A^m D = Ad^m dd``: 5 x 5 products instead of 10 x 10
+    ones, and the Toeplitz sum of Gamma skips the (output, input) pairs whose Markov
+    parameters are all zero (across the translation/rotation blocks). Same outputs
+    (shapes (Np+1, 5, 10), (Np+1, 5, n_z), (Np+1, 5)) as ``lti_kernel``.
+    """
+    Np = values.shape[0]
+    n_z = columns.shape[0]
+    power = np.eye(5)  # Ad^m
+    following = np.empty((5, 5))
+    total_b = np.zeros((5, 5))  # S_m
+    markov = np.empty((Np, 5, 5))
+    phi[0, :, :] = 0.0
+    for r in range(5):
+        phi[0, r, r] = 1.0
+        offset[0, r] = 0.0
+    for m in range(Np):
+        for r in range(5):
+            acc = offset[m, r]
+            for k in range(5):
+                acc += power[r, k] * D[k]
+            offset[m + 1, r] = acc
+            for c in range(5):
+                acc_b = 0.0
+                acc_a = 0.0
+                for k in range(5):
+                    acc_b += power[r, k] * A[k, 5 + c]
+                    acc_a += power[r, k] * A[k, c]
+                total_b[r, c] += acc_b
+                following[r, c] = acc_a
+        for r in range(5):
+            for c in range(5):
+                power[r, c] = following[r, c]
+                markov[m, r, c] = total_b[r, c]
+                phi[m + 1, r, c] = power[r, c]
+                phi[m + 1, r, 5 + c] = total_b[r, c]
+    gamma[0, :, :] = 0.0
+    for c in range(n_z):
+        p = columns[c]
+        for r in range(5):
+            coupled = False
+            for m in range(Np):
+                if markov[m, r, p] != 0.0:
+                    coupled = True
+                    break
+            for l in range(1, Np + 1):
+                total = 0.0
+                if coupled:
+                    for j in range(l):
+                        total += markov[l - 1 - j, r, p] * values[j, c]
+                gamma[l, r, c] = total
+
+
+@njit(cache=True)
+def _inner_prediction(
+    p: FloatArray,
+    form: int,
+    nu: FloatArray,
+    tau_prev: FloatArray,
+    tau_d_hat: FloatArray,
+    v_ref: FloatArray,
+    Ts: float,
+    Q: FloatArray,
+    columns: NDArray[np.int64],
+    values: FloatArray,
+    A: FloatArray,
+    D: FloatArray,
+    phi: FloatArray,
+    gamma: FloatArray,
+    offset: FloatArray,
+    free: FloatArray,
+    error: FloatArray,
+    row_weight: FloatArray,
+    fill: int,
+    index: NDArray[np.int64],
+    row_data: FloatArray,
+    R_flat: FloatArray,
+    H_flat: FloatArray,
+    f_flat: FloatArray,
+    lower_flat: FloatArray,
+    upper_flat: FloatArray,
+) -> int:
+    """Model (35), prediction (37), cost terms of (41) and, with ``fill``, the QP blocks.
+
+    ``phi`` ((Np + 1) * 5, 10) and ``gamma`` ((Np + 1) * 5, n_z) are stacked by sample
+    (sample 0 is the current one). Returns :data:`NOT_FINITE`, :data:`BLOCKS_FILLED` or
+    :data:`WHOLE_QP` as :func:`auvdmpc.mpc.outer_loop._outer_prediction` does.
+    """
+    Np = v_ref.shape[0]
+    n_z = columns.shape[0]
+    velocity_model(p, nu, tau_d_hat, Ts, form, A, D)
+    phi3 = phi.reshape(Np + 1, 5, 10)
+    velocity_prediction_kernel(A, D, columns, values, phi3, gamma.reshape(Np + 1, 5, n_z), offset)
+    x0 = np.empty(10)
+    for r in range(5):
+        x0[r] = nu[r]
+        x0[5 + r] = tau_prev[r]
+    free_response_error(phi3, offset, x0, v_ref, Q, 1, free, error, row_weight)
+    predicted = gamma[5:]
+    for i in range(error.shape[0]):
+        if not np.isfinite(error[i]):
+            return NOT_FINITE
+        for c in range(n_z):
+            if not np.isfinite(predicted[i, c]):
+                return NOT_FINITE
+    if fill and fill_blocks(
+        predicted, row_weight, error, tau_prev, index, row_data, R_flat, H_flat, f_flat,
+        lower_flat, upper_flat,
+    ):  # fmt: skip
+        return BLOCKS_FILLED
+    return WHOLE_QP
+
+
+def _copy_into(buffer: FloatArray, value: FloatArray) -> FloatArray:
+    buffer[...] = value
+    return buffer
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -128,17 +278,38 @@ class InnerLoop:
         self._tau_min = np.array(s.tau_min)
         self._tau_max = np.array(s.tau_max)
         n_z = self._basis.n_parameters
-        self._B = np.zeros((10, 5))
-        self._B[5:] = np.eye(5)
-        self._C = np.hstack([np.eye(5), np.zeros((5, 5))])
+        self._nu = np.empty(5)
+        self._tau_prev = np.empty(5)
+        self._tau_d_hat = np.empty(5)
+        self._v_ref = np.empty((Np, 5))
         self._A = np.empty((10, 10))
         self._D = np.empty(10)
-        self._phi = np.empty((Np + 1, 5, 10))
+        self._phi2 = np.empty(((Np + 1) * 5, 10))
+        self._phi = self._phi2.reshape(Np + 1, 5, 10)
+        self._gamma2 = np.empty(((Np + 1) * 5, n_z))
+        self._gamma = self._gamma2.reshape(Np + 1, 5, n_z)
+        # rows of nu(k+1|k) .. nu(k+Np|k) (the outputs of (37))
+        self._gamma_nu = self._gamma2[5:]
+        self._free = np.empty((Np, 5))
         self._offset = np.empty((Np + 1, 5))
         self._work = np.empty((Np * 5, n_z))
         self._error = np.empty(Np * 5)
         self._row_weight = np.empty(Np * 5)
         self._no_rows = SoftRows(np.zeros((0, n_z)), np.zeros(0), 0.0, 1.0)
+        self._layout: BlockLayout | None = None
+        self._blocks: BlockSolver | None = None
+        # Exact split (auvdmpc.mpc.blocks): C* in the omega form without Munk moments
+        # couples u, v, w among themselves only; the terminal rows share one slack.
+        separable = self._form == FORM_OMEGA and not params.munk_moment and not s.terminal.enabled
+        if isinstance(solver, DaqpSolver) and separable:
+            self._layout = block_layout(
+                self._basis.input_of_column, self._bounds, self._R, TRANSLATION_ROTATION, 5
+            )
+            if self._layout is not None:
+                self._blocks = BlockSolver(self._layout, solver)
+        self._fill_args = fill_arguments(self._layout)
+        self._last_problem: QpProblem | None = None
+        self._last_inputs: tuple[FloatArray, FloatArray] | None = None
         self.reset()
 
     @property
@@ -152,13 +323,22 @@ class InnerLoop:
         return self._basis
 
     @property
+    def blocks(self) -> BlockSolver | None:
+        """The block solver of the split QP (DAQP backend), None when the whole QP goes to
+        the backend; it counts its calls and their wall time."""
+        return self._blocks
+
+    @property
     def fallbacks(self) -> int:
         """Number of solves since construction/reset that used a fallback."""
         return self._fallbacks
 
     @property
     def last_problem(self) -> QpProblem | None:
-        """The QP of the last solve, for inspection and reference solvers."""
+        """The whole QP of the last solve (built on first access), for inspection and
+        reference solvers; a fresh copy that later solves do not change."""
+        if self._last_problem is None and self._last_inputs is not None:
+            self._last_problem = self._full_problem(*self._last_inputs)[0]
         return self._last_problem
 
     def reset(self) -> None:
@@ -166,7 +346,10 @@ class InnerLoop:
         self._prev_tau_plan: FloatArray | None = None
         self._prev_z: FloatArray | None = None
         self._fallbacks = 0
-        self._last_problem: QpProblem | None = None
+        self._last_problem = None
+        self._last_inputs = None
+        if self._blocks is not None:
+            self._blocks.reset()
 
     def solve(
         self, nu: ArrayLike, tau_prev: ArrayLike, tau_d_hat: ArrayLike, v_ref: ArrayLike
@@ -196,82 +379,109 @@ class InnerLoop:
         """
         s = self.settings
         Np = s.Np
-        n_z = self._basis.n_parameters
-        nu = checked_shape("nu", nu, (5,))
-        tau_prev = checked_shape("tau_prev", tau_prev, (5,))
-        tau_d_hat = checked_shape("tau_d_hat", tau_d_hat, (5,))
-        v_ref = checked_shape("v_ref", v_ref, (Np, 5))
-
-        velocity_model(self._packed, nu, tau_d_hat, s.Ts, self._form, self._A, self._D)
-        self._B[:5] = self._A[:5, 5:]
-        gamma = np.empty((Np + 1, 5, n_z))
-        lti_kernel(
-            self._A,
-            self._B,
-            self._C,
-            self._D,
-            self._basis.input_of_column,
-            self._basis.values,
-            self._phi,
-            gamma,
-            self._offset,
-        )
-        gamma2 = gamma[1:].reshape(Np * 5, n_z)
-        x0 = np.concatenate([nu, tau_prev])
-        free = np.empty((Np, 5))
-        free_response_error(
-            self._phi, self._offset, x0, v_ref, self._Q, 1, free, self._error, self._row_weight
-        )
-        H = np.empty((n_z, n_z))
-        f = np.empty(n_z)
-        if not weighted_gram(gamma2, self._row_weight, self._error, self._R, self._work, H, f):
+        # Copied into the controller's own arrays: the kernels then always see writeable
+        # C-contiguous inputs (an observer's read-only estimate would otherwise make numba
+        # compile a second version), and last_problem can be built from them later.
+        nu = _copy_into(self._nu, checked_shape("nu", nu, (5,)))
+        tau_prev = _copy_into(self._tau_prev, checked_shape("tau_prev", tau_prev, (5,)))
+        tau_d_hat = _copy_into(self._tau_d_hat, checked_shape("tau_d_hat", tau_d_hat, (5,)))
+        v_ref = _copy_into(self._v_ref, checked_shape("v_ref", v_ref, (Np, 5)))
+        outcome = _inner_prediction(
+            self._packed, self._form, nu, tau_prev, tau_d_hat, v_ref, s.Ts, self._Q,
+            self._basis.input_of_column, self._basis.values, self._A, self._D, self._phi2,
+            self._gamma2, self._offset, self._free, self._error, self._row_weight,
+            *self._fill_args,
+        )  # fmt: skip
+        if outcome == NOT_FINITE:
             raise ValueError("nu, tau_prev, tau_d_hat, v_ref: expected finite values")
-        bl, bu = self._bounds.row_bounds(tau_prev)
-
-        soft = self._no_rows
-        if s.terminal.enabled:
-            g_end = gamma[Np]
-            gap = v_ref[-1] - free[-1]
-            soft = SoftRows(
-                np.vstack([g_end, -g_end]),
-                np.concatenate([gap, -gap]),
-                s.terminal.penalty,
-                s.terminal.slack_weight,
+        self._last_problem = None
+        self._last_inputs = (tau_prev, v_ref)
+        if outcome == BLOCKS_FILLED:
+            assert self._blocks is not None
+            z = np.empty(self._basis.n_parameters)
+            ok, status, iterations, solve_time, active, _ = self._blocks.solve(z, self._warm_start)
+            slack = 0.0
+        else:
+            ok, status, iterations, solve_time, active, z, slack = self._solve_whole(
+                tau_prev, v_ref
             )
-        problem, slack_index = soft_problem(
-            H, f, self._bounds.z_lower, self._bounds.z_upper, self._bounds.A, bl, bu, (soft,)
-        )
-        self._last_problem = problem
-        warm = None
-        if self._prev_z is not None:
-            warm = np.zeros(problem.n_variables)
-            warm[:n_z] = self._shift @ self._prev_z
-        solution = solve_safely(self._solver, problem, warm)
-        x = solution.x
-        if solution.success and x is not None and x.shape == (problem.n_variables,):
-            z = x[:n_z]
-            slack = max(float(x[slack_index[0]]), 0.0) if slack_index[0] >= 0 else 0.0
-            tau_plan = tau_prev + (self._basis.cumulative @ z).reshape(Np, 5)
-            tau_plan[0] = self._clip(tau_plan[0], tau_prev)
-            nu_plan = free + (gamma2 @ z).reshape(Np, 5)
-            self._prev_z = z.copy()
+        if ok:
+            tau_plan = np.empty((Np, 5))
+            nu_plan = np.empty((Np, 5))
+            plans_from_decision(
+                z, tau_prev, self._basis.cumulative, self._free, self._gamma_nu, self._du_min,
+                self._du_max, self._tau_min, self._tau_max, tau_plan, nu_plan,
+            )  # fmt: skip
+            self._prev_z = z
             fallback = False
         else:
+            x0 = np.concatenate([nu, tau_prev])
             tau_plan, nu_plan = self._fallback_plan(x0, tau_prev)
             slack = 0.0
             self._prev_z = None
             self._fallbacks += 1
             fallback = True
         self._prev_tau_plan = tau_plan
-        stats = SolveStats(
+        stats = SolveStats(status, iterations, solve_time, active, slack, fallback)
+        return InnerResult(tau_plan[0].copy(), tau_plan, nu_plan, stats)
+
+    def _warm_start(self) -> FloatArray | None:
+        """The shifted previous decision (the candidate of Section 3.5), or None."""
+        return None if self._prev_z is None else self._shift @ self._prev_z
+
+    def _full_problem(
+        self, tau_prev: FloatArray, v_ref: FloatArray
+    ) -> tuple[QpProblem, tuple[int, ...]]:
+        """The whole QP (42)/(53) of the current buffers, with the terminal rows if enabled."""
+        s = self.settings
+        n_z = self._basis.n_parameters
+        H = np.empty((n_z, n_z))
+        f = np.empty(n_z)
+        weighted_gram(self._gamma_nu, self._row_weight, self._error, self._R, self._work, H, f)
+        bl, bu = self._bounds.row_bounds(tau_prev)
+        soft = self._no_rows
+        if s.terminal.enabled:
+            g_end = self._gamma[s.Np]
+            gap = v_ref[-1] - self._free[-1]
+            soft = SoftRows(
+                np.vstack([g_end, -g_end]),
+                np.concatenate([gap, -gap]),
+                s.terminal.penalty,
+                s.terminal.slack_weight,
+            )
+        return soft_problem(
+            H, f, self._bounds.z_lower, self._bounds.z_upper, self._bounds.A, bl, bu, (soft,)
+        )
+
+    def _solve_whole(
+        self, tau_prev: FloatArray, v_ref: FloatArray
+    ) -> tuple[bool, str, int, float, int, FloatArray, float]:
+        """Solve the whole QP with the controller's backend."""
+        n_z = self._basis.n_parameters
+        problem, slack_index = self._full_problem(tau_prev, v_ref)
+        self._last_problem = problem
+        shifted = self._warm_start()
+        warm = None
+        if shifted is not None:
+            warm = np.zeros(problem.n_variables)
+            warm[:n_z] = shifted
+        solution = solve_safely(self._solver, problem, warm)
+        x = solution.x
+        ok = solution.success and x is not None and x.shape == (problem.n_variables,)
+        z = np.empty(0)
+        slack = 0.0
+        if ok and x is not None:
+            z = x[:n_z].copy()
+            slack = max(float(x[slack_index[0]]), 0.0) if slack_index[0] >= 0 else 0.0
+        return (
+            ok,
             solution.status,
             solution.iterations,
             solution.solve_time,
             solution.active_set_size,
+            z,
             slack,
-            fallback,
         )
-        return InnerResult(tau_plan[0].copy(), tau_plan, nu_plan, stats)
 
     def _clip(self, value: FloatArray, tau_prev: FloatArray) -> FloatArray:
         return clip_move(value, tau_prev, self._du_min, self._du_max, self._tau_min, self._tau_max)

@@ -23,6 +23,13 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from auvdmpc.mpc.blocks import (
+    TRANSLATION_ROTATION,
+    BlockLayout,
+    BlockSolver,
+    block_layout,
+    fill_blocks,
+)
 from auvdmpc.mpc.laguerre import laguerre_shift_matrix
 from auvdmpc.mpc.prediction import (
     IncrementBasis,
@@ -32,6 +39,8 @@ from auvdmpc.mpc.prediction import (
     move_blocking_basis,
 )
 from auvdmpc.mpc.qp import (
+    DaqpSolver,
+    DaqpWorkspace,
     QpProblem,
     QpSolution,
     QPSolver,
@@ -289,13 +298,176 @@ def stack_others(others: Sequence[ArrayLike], Np: int) -> FloatArray:
 def checked_shape(name: str, value: ArrayLike, shape: tuple[int, ...]) -> FloatArray:
     """Return ``value`` as a float array of the given shape, or raise ValueError.
 
-    Finiteness is checked later, once, on the assembled QP (a compiled loop), so a NaN
+    A float64 array of the right shape is returned as it is (no copy: this runs several
+    times per solve). Finiteness is checked later, once, in the compiled kernels, so a NaN
     input is still rejected with a ValueError.
     """
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == shape:
+        return value
     arr = np.asarray(value, dtype=float)
     if arr.shape != shape:
         raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
     return arr
+
+
+#: Outcomes of :func:`_outer_prediction`.
+NOT_FINITE, BLOCKS_FILLED, WHOLE_QP = 0, 1, 2
+
+
+@njit(cache=True)
+def _outer_prediction(
+    eta: FloatArray,
+    v_prev: FloatArray,
+    weighted: FloatArray,
+    weight: FloatArray,
+    previous: FloatArray,
+    plan_use: int,
+    Ts: float,
+    columns: NDArray[np.int64],
+    values: FloatArray,
+    cum_jac: FloatArray,
+    gamma: FloatArray,
+    free: FloatArray,
+    error: FloatArray,
+    row_weight: FloatArray,
+    others: FloatArray,
+    collision: FloatArray,
+    A_ca: FloatArray,
+    lower_ca: FloatArray,
+    fill: int,
+    index: NDArray[np.int64],
+    row_data: FloatArray,
+    R_flat: FloatArray,
+    H_flat: FloatArray,
+    f_flat: FloatArray,
+    lower_flat: FloatArray,
+    upper_flat: FloatArray,
+) -> tuple[int, int]:
+    """Prediction (19)-(23), cost terms of (30), collision rows and, with ``fill``, the blocks.
+
+    ``previous`` is the previous plan (row m = y(k+m|k-1)); ``plan_use`` bit 0 says that
+    there is one, bit 1 that J_m is evaluated along it (PAPER_NOTES "Outer loop"; else at
+    eta(k) throughout). ``cum_jac`` ((Np + 1) * 5, 5) and ``gamma`` (Np * 5, n_z) are
+    stacked by sample. ``collision`` is ``[enabled, r_d, threshold, midpoint]``; the rows
+    of :func:`collision_rows` against ``others`` (n_o, Np, 3), linearised around the
+    previous plan shifted (or the free response before the first plan), go to ``A_ca``
+    and ``lower_ca`` (capacity n_o Np). Returns the outcome (:data:`NOT_FINITE`,
+    :data:`BLOCKS_FILLED` when :func:`auvdmpc.mpc.blocks.fill_blocks` wrote the blocks,
+    :data:`WHOLE_QP` otherwise) and the number of collision rows.
+    """
+    Np = free.shape[0]
+    n_z = columns.shape[0]
+    use_plan = plan_use & 2
+    nominal = np.empty((Np, 5))
+    for c in range(5):
+        nominal[0, c] = eta[c]
+    for m in range(1, Np):
+        for c in range(5):
+            nominal[m, c] = previous[m, c] if use_plan else eta[c]
+    jac = cum_jac.reshape(Np + 1, 5, 5)
+    gamma3 = gamma.reshape(Np, 5, n_z)
+    integrator_chain_kernel(nominal, Ts, columns, values, jac, gamma3)
+    _chain_free_error(eta, v_prev, jac, weighted, weight, free, error, row_weight)
+    for i in range(error.shape[0]):
+        if not np.isfinite(error[i]):
+            return NOT_FINITE, 0
+        for c in range(n_z):
+            if not np.isfinite(gamma[i, c]):
+                return NOT_FINITE, 0
+    n_ca = 0
+    if collision[0] != 0.0 and others.shape[0] > 0:
+        own = np.empty((Np, 3))
+        for l in range(Np):
+            for c in range(3):
+                if plan_use & 1:
+                    own[l, c] = previous[min(l + 1, Np - 1), c]
+                else:
+                    own[l, c] = free[l, c]
+        n_ca = _collision_kernel(
+            own, others, free, gamma3, collision[1], collision[2], collision[3] != 0.0, A_ca,
+            lower_ca,
+        )  # fmt: skip
+    if fill and fill_blocks(
+        gamma, row_weight, error, v_prev, index, row_data, R_flat, H_flat, f_flat, lower_flat,
+        upper_flat,
+    ):  # fmt: skip
+        return BLOCKS_FILLED, n_ca
+    return WHOLE_QP, n_ca
+
+
+@njit(cache=True)
+def plans_from_decision(
+    z: FloatArray,
+    previous: FloatArray,
+    cumulative: FloatArray,
+    free: FloatArray,
+    gamma: FloatArray,
+    increment_lower: FloatArray,
+    increment_upper: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    input_plan: FloatArray,
+    output_plan: FloatArray,
+) -> None:
+    """The plans of a solved QP: inputs ``u(k+l) = u(k-1) + sum_{j<=l} du(k+j)`` and outputs.
+
+    ``input_plan`` (Np, n_u) gets ``previous + cumulative @ z`` with row 0 clipped as
+    :func:`clip_move` does (the applied move always satisfies the bounds), ``output_plan``
+    (Np, n_y) gets ``free + gamma @ z`` (``gamma`` stacked, shape (Np * n_y, n_z)).
+    """
+    n_z = z.shape[0]
+    Np, n_u = input_plan.shape
+    n_y = output_plan.shape[1]
+    for l in range(Np):
+        for p in range(n_u):
+            total = previous[p]
+            row = l * n_u + p
+            for c in range(n_z):
+                total += cumulative[row, c] * z[c]
+            input_plan[l, p] = total
+        for r in range(n_y):
+            total = free[l, r]
+            row = l * n_y + r
+            for c in range(n_z):
+                total += gamma[row, c] * z[c]
+            output_plan[l, r] = total
+    for p in range(n_u):
+        inc_lo = previous[p] + increment_lower[p]
+        inc_hi = previous[p] + increment_upper[p]
+        v = min(max(input_plan[0, p], max(lower[p], inc_lo)), min(upper[p], inc_hi))
+        input_plan[0, p] = min(max(v, inc_lo), inc_hi)
+
+
+FillArguments = tuple[
+    int,
+    NDArray[np.int64],
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+]
+
+
+def fill_arguments(layout: BlockLayout | None) -> FillArguments:
+    """The trailing arguments of the prediction kernels: fill flag and the layout's arrays.
+
+    Without a layout the kernels get a zero flag and empty arrays (never read).
+    """
+    if layout is None:
+        empty = np.zeros(0)
+        return 0, np.zeros(0, dtype=np.int64), np.zeros((3, 0)), empty, empty, empty, empty, empty
+    return (
+        1,
+        layout.index,
+        layout.row_data,
+        layout.R_flat,
+        layout.H_flat,
+        layout.f_flat,
+        layout.lower_flat,
+        layout.upper_flat,
+    )
 
 
 class OuterLoop:
@@ -306,7 +478,10 @@ class OuterLoop:
     settings : OuterLoopSettings
     solver : QPSolver
         QP backend (:func:`auvdmpc.mpc.qp.make_solver`); one per controller, because a
-        persistent backend keeps the warm start of this controller's problem.
+        persistent backend keeps the warm start of this controller's problem. With a
+        :class:`~auvdmpc.mpc.qp.DaqpSolver` the QP is split exactly into its translation
+        and rotation blocks (:mod:`auvdmpc.mpc.blocks`), each a persistent DAQP model with
+        the solver's settings; any other backend gets the whole QP.
     """
 
     def __init__(self, settings: OuterLoopSettings, solver: QPSolver) -> None:
@@ -333,11 +508,37 @@ class OuterLoop:
         n_z = self._basis.n_parameters
         self._zero5 = np.zeros(5)
         # Work arrays of the compiled kernels, reused every period.
-        self._cum_jac = np.empty((Np + 1, 5, 5))
+        self._eta = np.empty(5)
+        self._v_prev = np.empty(5)
+        self._cum_jac2 = np.empty(((Np + 1) * 5, 5))
+        self._cum_jac = self._cum_jac2.reshape(Np + 1, 5, 5)
+        self._gamma2 = np.empty((Np * 5, n_z))
+        self._gamma = self._gamma2.reshape(Np, 5, n_z)
+        self._free = np.empty((Np, 5))
         self._work = np.empty((Np * 5, n_z))
         self._row_weight = np.empty(Np * 5)
         self._error = np.empty(Np * 5)
         self._no_rows = SoftRows(np.zeros((0, n_z)), np.zeros(0), 0.0, 1.0)
+        col = s.collision
+        midpoint = col.form == "midpoint"
+        threshold = 0.5 * col.r_s + col.margin if midpoint else col.r_s
+        self._collision = np.array([float(col.enabled), col.r_d, threshold, float(midpoint)])
+        # Collision rows of the last solve (capacity grows with the number of others).
+        self._ca_A = np.empty((0, n_z))
+        self._ca_lower = np.empty(0)
+        self._layout: BlockLayout | None = None
+        self._blocks: BlockSolver | None = None
+        self._soft: DaqpWorkspace | None = None
+        if isinstance(solver, DaqpSolver):
+            # J of eq. (3): (u, v, w) drive (x, y, z) only, (q, r) drive (theta, psi) only.
+            self._layout = block_layout(
+                self._basis.input_of_column, self._bounds, self._R, TRANSLATION_ROTATION, 5
+            )
+            if self._layout is not None:
+                self._blocks = BlockSolver(self._layout, solver)
+        self._fill_args = fill_arguments(self._layout)
+        self._last_problem: QpProblem | None = None
+        self._last_inputs: tuple[FloatArray, FloatArray, FloatArray] | None = None
         self.reset()
 
     @property
@@ -351,13 +552,22 @@ class OuterLoop:
         return self._basis
 
     @property
+    def blocks(self) -> BlockSolver | None:
+        """The block solver of the split QP (DAQP backend), None when the whole QP goes to
+        the backend; it counts its calls and their wall time."""
+        return self._blocks
+
+    @property
     def fallbacks(self) -> int:
         """Number of solves since construction/reset that used a fallback."""
         return self._fallbacks
 
     @property
     def last_problem(self) -> QpProblem | None:
-        """The QP of the last solve, for inspection and reference solvers."""
+        """The whole QP of the last solve (built on first access), for inspection and
+        reference solvers; a fresh copy that later solves do not change."""
+        if self._last_problem is None and self._last_inputs is not None:
+            self._last_problem = self._full_problem(*self._last_inputs)[0]
         return self._last_problem
 
     def reset(self) -> None:
@@ -367,7 +577,11 @@ class OuterLoop:
         self._prev_z: FloatArray | None = None
         self._plan_from_qp = False
         self._fallbacks = 0
-        self._last_problem: QpProblem | None = None
+        self._last_problem = None
+        self._last_inputs = None
+        if self._blocks is not None:
+            self._blocks.reset()
+        self._soft = None
 
     def _targets(
         self, eta: FloatArray, y_f: FloatArray | None, neighbours: Sequence[Neighbour]
@@ -398,21 +612,6 @@ class OuterLoop:
                 eta,
             )
         return weight, weighted
-
-    def _nominal(self, eta: FloatArray) -> FloatArray:
-        """Poses at which J_m is evaluated, m = 0..Np-1 (PAPER_NOTES "Outer loop")."""
-        nominal = np.empty((self.settings.Np, 5))
-        nominal[0] = eta
-        if (
-            self.settings.jacobian == "plan"
-            and self._plan_from_qp
-            and self._prev_y_plan is not None
-        ):
-            # previous row m is y(k+m|k-1)
-            nominal[1:] = self._prev_y_plan[1:]
-        else:
-            nominal[1:] = eta
-        return nominal
 
     def solve(
         self,
@@ -452,59 +651,51 @@ class OuterLoop:
         s = self.settings
         Np = s.Np
         n_z = self._basis.n_parameters
-        eta = checked_shape("eta", eta, (5,))
-        v_prev = checked_shape("v_prev", v_prev, (5,))
+        # Copied into the controller's own arrays: the kernels then always see writeable
+        # C-contiguous inputs (one compiled version), and last_problem can use v_prev later.
+        self._eta[...] = checked_shape("eta", eta, (5,))
+        eta = self._eta
+        self._v_prev[...] = checked_shape("v_prev", v_prev, (5,))
+        v_prev = self._v_prev
         y_f = None if y_f is None else checked_shape("y_f", y_f, (Np, 5))
         weight, weighted = self._targets(eta, y_f, neighbours)
         others_arr = stack_others(others, Np)
-
-        gamma = np.empty((Np, 5, n_z))
-        integrator_chain_kernel(
-            self._nominal(eta),
-            s.Ts,
-            self._basis.input_of_column,
-            self._basis.values,
-            self._cum_jac,
-            gamma,
-        )
-        gamma2 = gamma.reshape(Np * 5, n_z)
-        free = np.empty((Np, 5))
-        _chain_free_error(
-            eta, v_prev, self._cum_jac, weighted, weight, free, self._error, self._row_weight
-        )
-        H = np.empty((n_z, n_z))
-        f = np.empty(n_z)
-        if not weighted_gram(gamma2, self._row_weight, self._error, self._R, self._work, H, f):
+        previous = self._prev_y_plan
+        plan_use = 0
+        if previous is not None:
+            plan_use = 1 + 2 * (s.jacobian == "plan" and self._plan_from_qp)
+        else:
+            previous = self._free
+        capacity = others_arr.shape[0] * Np if s.collision.enabled else 0
+        if self._ca_A.shape[0] < capacity:
+            self._ca_A = np.empty((capacity, n_z))
+            self._ca_lower = np.empty(capacity)
+        outcome, n_ca = _outer_prediction(
+            eta, v_prev, weighted, weight, previous, plan_use, s.Ts,
+            self._basis.input_of_column, self._basis.values, self._cum_jac2, self._gamma2,
+            self._free, self._error, self._row_weight, others_arr, self._collision, self._ca_A,
+            self._ca_lower, *self._fill_args,
+        )  # fmt: skip
+        if outcome == NOT_FINITE:
             raise ValueError("eta, v_prev, y_f, neighbours: expected finite values")
-        bl, bu = self._bounds.row_bounds(v_prev)
-
-        soft = self._no_rows
-        if s.collision.enabled and others_arr.shape[0]:
-            if self._prev_y_plan is not None:
-                own = np.empty((Np, 3))
-                own[:-1] = self._prev_y_plan[1:, :3]
-                own[-1] = self._prev_y_plan[-1, :3]
-            else:
-                own = free[:, :3]
-            A_ca, lower = collision_rows(own, others_arr, free, gamma, s.collision)
-            soft = SoftRows(A_ca, lower, s.collision.penalty, s.collision.slack_weight)
-        problem, slack_index = soft_problem(
-            H, f, self._bounds.z_lower, self._bounds.z_upper, self._bounds.A, bl, bu, (soft,)
-        )
-        self._last_problem = problem
-        warm = None
-        if self._prev_z is not None:
-            warm = np.zeros(problem.n_variables)
-            warm[:n_z] = self._shift @ self._prev_z
-        solution = solve_safely(self._solver, problem, warm)
-        x = solution.x
-        if solution.success and x is not None and x.shape == (problem.n_variables,):
-            z = x[:n_z]
-            slack = max(float(x[slack_index[0]]), 0.0) if slack_index[0] >= 0 else 0.0
-            v_plan = v_prev + (self._basis.cumulative @ z).reshape(Np, 5)
-            v_plan[0] = self._clip(v_plan[0], v_prev)
-            y_plan = free + (gamma2 @ z).reshape(Np, 5)
-            self._prev_z = z.copy()
+        A_ca = self._ca_A[:n_ca]
+        lower = self._ca_lower[:n_ca]
+        self._last_problem = None
+        self._last_inputs = (v_prev, A_ca, lower)
+        if outcome == BLOCKS_FILLED:
+            ok, status, iterations, solve_time, active, z, slack = self._solve_blocks(A_ca, lower)
+        else:
+            ok, status, iterations, solve_time, active, z, slack = self._solve_whole(
+                v_prev, A_ca, lower
+            )
+        if ok:
+            v_plan = np.empty((Np, 5))
+            y_plan = np.empty((Np, 5))
+            plans_from_decision(
+                z, v_prev, self._basis.cumulative, self._free, self._gamma2, self._du_min,
+                self._du_max, self._u_min, self._u_max, v_plan, y_plan,
+            )  # fmt: skip
+            self._prev_z = z
             self._plan_from_qp = True
             fallback = False
         else:
@@ -516,15 +707,126 @@ class OuterLoop:
             fallback = True
         self._prev_v_plan = v_plan
         self._prev_y_plan = y_plan
-        stats = SolveStats(
+        stats = SolveStats(status, iterations, solve_time, active, slack, fallback)
+        return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, A_ca.shape[0])
+
+    def _soft_rows(self, A_ca: FloatArray, lower: FloatArray) -> SoftRows:
+        col = self.settings.collision
+        if A_ca.shape[0] == 0:
+            return self._no_rows
+        return SoftRows(A_ca, lower, col.penalty, col.slack_weight)
+
+    def _full_problem(
+        self, v_prev: FloatArray, A_ca: FloatArray, lower: FloatArray
+    ) -> tuple[QpProblem, tuple[int, ...]]:
+        """The whole QP (32) of the current buffers, with the collision slack if any."""
+        n_z = self._basis.n_parameters
+        H = np.empty((n_z, n_z))
+        f = np.empty(n_z)
+        weighted_gram(self._gamma2, self._row_weight, self._error, self._R, self._work, H, f)
+        bl, bu = self._bounds.row_bounds(v_prev)
+        return soft_problem(
+            H,
+            f,
+            self._bounds.z_lower,
+            self._bounds.z_upper,
+            self._bounds.A,
+            bl,
+            bu,
+            (self._soft_rows(A_ca, lower),),
+        )
+
+    def _warm_start(self) -> FloatArray | None:
+        """The shifted previous decision (the candidate of Section 3.5), or None."""
+        return None if self._prev_z is None else self._shift @ self._prev_z
+
+    def _solve_whole(
+        self, v_prev: FloatArray, A_ca: FloatArray, lower: FloatArray
+    ) -> tuple[bool, str, int, float, int, FloatArray, float]:
+        """Solve the whole QP with the controller's backend."""
+        n_z = self._basis.n_parameters
+        problem, slack_index = self._full_problem(v_prev, A_ca, lower)
+        self._last_problem = problem
+        shifted = self._warm_start()
+        warm = None
+        if shifted is not None:
+            warm = np.zeros(problem.n_variables)
+            warm[:n_z] = shifted
+        solution = solve_safely(self._solver, problem, warm)
+        x = solution.x
+        ok = solution.success and x is not None and x.shape == (problem.n_variables,)
+        z = np.empty(0)
+        slack = 0.0
+        if ok and x is not None:
+            z = x[:n_z].copy()
+            slack = max(float(x[slack_index[0]]), 0.0) if slack_index[0] >= 0 else 0.0
+        return (
+            ok,
             solution.status,
             solution.iterations,
             solution.solve_time,
             solution.active_set_size,
+            z,
             slack,
-            fallback,
         )
-        return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, soft.A.shape[0])
+
+    def _soft_block(self, A_ca: FloatArray, lower: FloatArray) -> DaqpWorkspace:
+        """The translation block with the collision rows and their slack (26)-(28).
+
+        Same construction as :func:`auvdmpc.mpc.qp.soft_problem` on the block: the slack is
+        the last variable, the soft rows follow the bound rows.
+        """
+        assert self._layout is not None
+        col = self.settings.collision
+        H_t, f_t, A_t, upper_t, lower_t = self._layout.views(0)
+        n, m, r = f_t.shape[0], A_t.shape[0], A_ca.shape[0]
+        ws = self._soft
+        if ws is None or ws.shape != (n + 1, m + r):
+            solver = self._solver
+            assert isinstance(solver, DaqpSolver)
+            ws = self._soft = solver.workspace(
+                np.zeros((n + 1, n + 1)),
+                np.zeros(n + 1),
+                np.zeros((m + r, n + 1)),
+                np.zeros(n + 1 + m + r),
+                np.zeros(n + 1 + m + r),
+            )
+            ws.A[:m, :n] = A_t
+            ws.A[m:, n] = 1.0
+        ws.H[:n, :n] = H_t
+        ws.H[n, n] = col.slack_weight
+        ws.f[:n] = f_t
+        ws.f[n] = col.penalty
+        ws.A[m:, :n] = A_ca[:, self._layout.cols[0]]
+        # DAQP bounds: the n simple bounds, the slack's, the m bound rows, the r soft rows
+        ws.bupper[:n] = upper_t[:n]
+        ws.bupper[n] = np.inf
+        ws.bupper[n + 1 : n + 1 + m] = upper_t[n:]
+        ws.bupper[n + 1 + m :] = np.inf
+        ws.blower[:n] = lower_t[:n]
+        ws.blower[n] = 0.0
+        ws.blower[n + 1 : n + 1 + m] = lower_t[n:]
+        ws.blower[n + 1 + m :] = lower
+        return ws
+
+    def _solve_blocks(
+        self, A_ca: FloatArray, lower: FloatArray
+    ) -> tuple[bool, str, int, float, int, FloatArray, float]:
+        """Solve the translation and rotation blocks (:class:`auvdmpc.mpc.blocks.BlockSolver`).
+
+        With collision rows the translation block carries them and their slack
+        (:meth:`_soft_block`).
+        """
+        assert self._blocks is not None
+        soft = self._soft_block(A_ca, lower) if A_ca.shape[0] else None
+        z = np.empty(self._basis.n_parameters)
+        ok, status, iterations, solve_time, active, first = self._blocks.solve(
+            z, self._warm_start, soft
+        )
+        slack = 0.0
+        if ok and first is not None:
+            slack = max(float(first[self._layout.cols[0].size]), 0.0)  # type: ignore[union-attr]
+        return ok, status, iterations, solve_time, active, z, slack
 
     def _clip(self, value: FloatArray, v_prev: FloatArray) -> FloatArray:
         return clip_move(value, v_prev, self._du_min, self._du_max, self._u_min, self._u_max)

@@ -35,7 +35,6 @@ from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from auvdmpc.mpc.laguerre import laguerre_block_basis
-from auvdmpc.vehicle.model import kinematics_matrix
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -167,6 +166,20 @@ class Prediction:
 
 
 @njit(cache=True)
+def kinematics_entries(theta: float, psi: float) -> tuple[float, ...]:
+    """The non-zero entries of J of eq. (3), row by row, as a tuple of scalars.
+
+    ``(J00, J01, J02, J10, J11, J12, J20, J22, J33, J44)``; scalars only, so the compiled
+    prediction loops call it without allocation or reference counting.
+    """
+    cth = np.cos(theta)
+    sth = np.sin(theta)
+    cps = np.cos(psi)
+    sps = np.sin(psi)
+    return (cps * cth, -sps, cps * sth, sps * cth, cps, sps * sth, -sth, cth, 1.0, 1.0 / cth)
+
+
+@njit(cache=True)
 def integrator_chain_kernel(
     nominal: FloatArray,
     Ts: float,
@@ -184,10 +197,20 @@ def integrator_chain_kernel(
     n_z = columns.shape[0]
     cum_jac[0, :, :] = 0.0
     for m in range(Np):
-        J = kinematics_matrix(nominal[m])
         for r in range(5):
             for s in range(5):
-                cum_jac[m + 1, r, s] = cum_jac[m, r, s] + Ts * J[r, s]
+                cum_jac[m + 1, r, s] = cum_jac[m, r, s]
+        entries = kinematics_entries(nominal[m, 3], nominal[m, 4])
+        cum_jac[m + 1, 0, 0] += Ts * entries[0]
+        cum_jac[m + 1, 0, 1] += Ts * entries[1]
+        cum_jac[m + 1, 0, 2] += Ts * entries[2]
+        cum_jac[m + 1, 1, 0] += Ts * entries[3]
+        cum_jac[m + 1, 1, 1] += Ts * entries[4]
+        cum_jac[m + 1, 1, 2] += Ts * entries[5]
+        cum_jac[m + 1, 2, 0] += Ts * entries[6]
+        cum_jac[m + 1, 2, 2] += Ts * entries[7]
+        cum_jac[m + 1, 3, 3] += Ts * entries[8]
+        cum_jac[m + 1, 4, 4] += Ts * entries[9]
     # Running sums over j < l of P_j e_p(c) values[j, c] and of values[j, c].
     acc = np.zeros((5, n_z))
     count = np.zeros(n_z)
@@ -259,14 +282,29 @@ def lti_kernel(
     Np = values.shape[0]
     ny = C.shape[0]
     n_z = columns.shape[0]
-    # markov[m] = C A^m B, the response of y(k+m+1) to an input at k.
-    markov = np.empty((Np, ny, B.shape[1]))
+    nx = A.shape[0]
+    nu = B.shape[1]
+    # markov[m] = C A^m B, the response of y(k+m+1) to an input at k. Explicit loops: the
+    # matrices are tiny and a matrix product would allocate at every step.
+    markov = np.empty((Np, ny, nu))
     phi[0, :, :] = C
     offset[0, :] = 0.0
     for m in range(Np):
-        markov[m] = phi[m] @ B
-        offset[m + 1] = offset[m] + phi[m] @ D
-        phi[m + 1] = phi[m] @ A
+        for r in range(ny):
+            for c in range(nu):
+                total = 0.0
+                for k in range(nx):
+                    total += phi[m, r, k] * B[k, c]
+                markov[m, r, c] = total
+            total = offset[m, r]
+            for k in range(nx):
+                total += phi[m, r, k] * D[k]
+            offset[m + 1, r] = total
+            for c in range(nx):
+                total = 0.0
+                for k in range(nx):
+                    total += phi[m, r, k] * A[k, c]
+                phi[m + 1, r, c] = total
     gamma[0, :, :] = 0.0
     for l in range(1, Np + 1):
         for c in range(n_z):
@@ -343,9 +381,14 @@ def chain_over_velocity_kernel(
     n_z = vel_gamma.shape[2]
     acc_phi = np.zeros((5, nxv))
     acc_gamma = np.zeros((5, n_z))
+    J = np.zeros((5, 5))
     for l in range(1, Np + 1):
         m = l - 1
-        J = kinematics_matrix(nominal[m])
+        e = kinematics_entries(nominal[m, 3], nominal[m, 4])
+        J[0, 0], J[0, 1], J[0, 2] = e[0], e[1], e[2]
+        J[1, 0], J[1, 1], J[1, 2] = e[3], e[4], e[5]
+        J[2, 0], J[2, 2] = e[6], e[7]
+        J[3, 3], J[4, 4] = e[8], e[9]
         for r in range(5):
             for s in range(5):
                 tj = Ts * J[r, s]

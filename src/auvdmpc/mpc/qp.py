@@ -368,11 +368,172 @@ def _failure(status: str, started: float) -> QpSolution:
     return QpSolution(None, False, status, -1, time.perf_counter() - started, -1)
 
 
+#: Exit flag reported by :class:`DaqpWorkspace` when DAQP raised an exception.
+DAQP_RAISED = -100
+
+
+def daqp_status(exitflag: int) -> str:
+    """The status string of a DAQP exit flag (``'optimal'``, ``'infeasible'``, ...)."""
+    return _DAQP_STATUS.get(int(exitflag), f"exitflag {int(exitflag)}")
+
+
+class DaqpWorkspace:
+    """One persistent ``daqp.Model`` over caller-owned arrays of fixed dimensions.
+
+    DAQP keeps pointers to the arrays it is set up with, so the caller writes each new
+    problem into ``H``, ``f``, ``A``, ``bupper``, ``blower`` in place (a compiled kernel can
+    fill them directly) and calls :meth:`solve`, which refreshes the model with
+    ``update`` (the previous working set is the warm start) or, the first time and after
+    a failure, sets it up (seeding the working set from an optional primal guess).
+
+    Parameters
+    ----------
+    H : ndarray, shape (n, n)
+    f : ndarray, shape (n,)
+    A : ndarray, shape (m, n)
+    bupper, blower : ndarray, shape (n + m,)
+        Simple bounds on the n variables first, then the m rows (DAQP's layout).
+    settings : dict
+        DAQP settings (``iter_limit``, ``primal_tol``).
+    """
+
+    def __init__(
+        self,
+        H: FloatArray,
+        f: FloatArray,
+        A: FloatArray,
+        bupper: FloatArray,
+        blower: FloatArray,
+        settings: dict[str, Any],
+    ) -> None:
+        n, m = f.shape[0], A.shape[0]
+        for name, arr, shape in (
+            ("H", H, (n, n)),
+            ("f", f, (n,)),
+            ("A", A, (m, n)),
+            ("bupper", bupper, (n + m,)),
+            ("blower", blower, (n + m,)),
+        ):
+            if arr.shape != shape or arr.dtype != np.float64 or not arr.flags.c_contiguous:
+                raise ValueError(
+                    f"{name}: expected a C-contiguous float64 array of shape {shape}, got "
+                    f"{arr.dtype} {arr.shape}"
+                )
+        self.H = H
+        self.f = f
+        self.A = A
+        self.bupper = bupper
+        self.blower = blower
+        self._settings = dict(settings)
+        self._sense = np.zeros(n + m, dtype=np.int32)
+        self._model: daqp.Model | None = None
+        #: Number of full setups (first solve, and recovery after a failure).
+        self.setups = 0
+        #: The message of the last exception DAQP raised (exit flag DAQP_RAISED).
+        self.last_error = ""
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(number of variables n, number of rows m)."""
+        return int(self.f.shape[0]), int(self.A.shape[0])
+
+    @property
+    def is_set_up(self) -> bool:
+        """Whether a model exists (else the next solve sets one up, using a warm start)."""
+        return self._model is not None
+
+    def invalidate(self) -> None:
+        """Drop the model (the next solve sets it up again, without the old working set)."""
+        self._model = None
+
+    def solve(
+        self, warm_start: FloatArray | None = None, rows_changed: bool = True
+    ) -> tuple[FloatArray | None, int, int, float, int]:
+        """Solve the problem now held by the arrays.
+
+        Parameters
+        ----------
+        warm_start : ndarray, shape (n,), optional
+            Primal guess, used only when the model is (re)built.
+        rows_changed : bool
+            Whether ``A`` changed since the last solve (H, f and the bounds are always
+            refreshed); passing False skips re-reading A.
+
+        Returns
+        -------
+        x : ndarray or None
+            The solution, None unless DAQP reports optimal with a finite point.
+        exitflag : int
+            DAQP's exit flag (see :func:`daqp_status`); :data:`DAQP_RAISED` when DAQP
+            raised (message in ``last_error``); the setup's flag when setup failed.
+        iterations : int
+        solve_time : float
+            DAQP's own ``solve_time`` [s].
+        active : int
+            Number of active constraints.
+        """
+        try:
+            if self._model is None:
+                model = daqp.Model()
+                model.settings = self._settings
+                if warm_start is not None:
+                    flag = model.setup(
+                        self.H, self.f, self.A, self.bupper, self.blower, self._sense,
+                        primal_start=warm_start,
+                    )[0]  # fmt: skip
+                else:
+                    flag = model.setup(
+                        self.H, self.f, self.A, self.bupper, self.blower, self._sense
+                    )[0]
+                self.setups += 1
+                self._model = model
+            elif rows_changed:
+                flag = self._model.update(
+                    H=self.H, f=self.f, A=self.A, bupper=self.bupper, blower=self.blower
+                )
+            else:
+                flag = self._model.update(
+                    H=self.H, f=self.f, bupper=self.bupper, blower=self.blower
+                )
+            if flag < 0:
+                self._model = None
+                return None, int(flag), -1, 0.0, -1
+            x, _fval, exitflag, info = self._model.solve()
+        except Exception as exc:  # a backend failure must never escape a controller
+            self._model = None
+            self.last_error = f"{type(exc).__name__}: {exc}"
+            return None, DAQP_RAISED, -1, 0.0, -1
+        exitflag = int(exitflag)
+        lam = info["lam"]
+        active = int(np.count_nonzero(lam))
+        iterations = int(info["iterations"])
+        solve_time = float(info["solve_time"])
+        if exitflag != 1 or not np.isfinite(x).all():
+            # Start from scratch next time: a failed working set is a poor warm start.
+            self._model = None
+            return None, exitflag, iterations, solve_time, active
+        return x, exitflag, iterations, solve_time, active
+
+
+def allocate_workspace(n: int, m: int, settings: dict[str, Any]) -> DaqpWorkspace:
+    """A :class:`DaqpWorkspace` over freshly allocated arrays for n variables and m rows."""
+    return DaqpWorkspace(
+        np.zeros((n, n)),
+        np.zeros(n),
+        np.zeros((m, n)),
+        np.zeros(n + m),
+        np.zeros(n + m),
+        settings,
+    )
+
+
 class DaqpSolver:
     """DAQP through a persistent ``daqp.Model`` (dual active set, warm-started).
 
     The model keeps pointers to the arrays it was given, so the solver copies every
-    problem into buffers of its own, allocated once per problem size.
+    problem into the buffers of a :class:`DaqpWorkspace`, allocated once per problem size.
+    Controllers that split their QP into independent blocks use :meth:`workspace` to get
+    further persistent models with the same settings.
 
     Parameters
     ----------
@@ -390,79 +551,65 @@ class DaqpSolver:
         if not tolerance > 0:
             raise ValueError(f"tolerance: expected > 0, got {tolerance}")
         self._settings = {"iter_limit": int(max_iterations), "primal_tol": float(tolerance)}
-        self._model: daqp.Model | None = None
-        self._shape: tuple[int, int] = (-1, -1)
-        self._H = np.empty((0, 0))
-        self._f = np.empty(0)
-        self._A = np.empty((0, 0))
-        self._bu = np.empty(0)
-        self._bl = np.empty(0)
-        #: Number of full setups performed (dimension changes, or recovery after failure).
-        self.setups = 0
+        self._workspace: DaqpWorkspace | None = None
+        self._setups_before = 0
 
-    def _allocate(self, n: int, m: int) -> None:
-        self._H = np.empty((n, n))
-        self._f = np.empty(n)
-        self._A = np.empty((m, n))
-        self._bu = np.empty(n + m)
-        self._bl = np.empty(n + m)
-        self._shape = (n, m)
+    @property
+    def settings(self) -> dict[str, Any]:
+        """A copy of the DAQP settings (``iter_limit``, ``primal_tol``)."""
+        return dict(self._settings)
 
-    def _load(self, problem: QpProblem) -> None:
-        n = problem.n_variables
-        self._H[...] = problem.H
-        self._f[...] = problem.f
-        self._A[...] = problem.A
-        self._bu[:n] = problem.ub
-        self._bu[n:] = problem.bu
-        self._bl[:n] = problem.lb
-        self._bl[n:] = problem.bl
+    @property
+    def setups(self) -> int:
+        """Number of full setups performed (dimension changes, or recovery after failure)."""
+        current = 0 if self._workspace is None else self._workspace.setups
+        return self._setups_before + current
+
+    def workspace(
+        self,
+        H: FloatArray,
+        f: FloatArray,
+        A: FloatArray,
+        bupper: FloatArray,
+        blower: FloatArray,
+    ) -> DaqpWorkspace:
+        """A new :class:`DaqpWorkspace` with this solver's settings over the given arrays."""
+        return DaqpWorkspace(H, f, A, bupper, blower, self._settings)
 
     def solve(self, problem: QpProblem, warm_start: FloatArray | None = None) -> QpSolution:
         """Solve ``problem`` (see :class:`QPSolver`); a failure is returned, not raised."""
         started = time.perf_counter()
+        n, m = problem.n_variables, problem.n_rows
+        ws = self._workspace
+        if ws is None or ws.shape != (n, m):
+            if ws is not None:
+                self._setups_before += ws.setups
+            ws = self._workspace = allocate_workspace(n, m, self._settings)
         try:
-            n, m = problem.n_variables, problem.n_rows
-            if self._model is None or self._shape != (n, m):
-                self._allocate(n, m)
-                self._load(problem)
-                self._model = daqp.Model()
-                self._model.settings = self._settings
-                sense = np.zeros(n + m, dtype=np.int32)
-                if warm_start is not None and warm_start.shape == (n,):
-                    flag = self._model.setup(
-                        self._H, self._f, self._A, self._bu, self._bl, sense,
-                        primal_start=np.ascontiguousarray(warm_start, dtype=float),
-                    )[0]  # fmt: skip
-                else:
-                    flag = self._model.setup(self._H, self._f, self._A, self._bu, self._bl, sense)[
-                        0
-                    ]
-                self.setups += 1
-            else:
-                self._load(problem)
-                flag = self._model.update(
-                    H=self._H, f=self._f, A=self._A, bupper=self._bu, blower=self._bl
-                )
-            if flag < 0:
-                self._model = None
-                return _failure(f"setup_failed ({flag})", started)
-            x, _fval, exitflag, info = self._model.solve()
-        except Exception as exc:  # a backend failure must never escape a controller
-            self._model = None
+            ws.H[...] = problem.H
+            ws.f[...] = problem.f
+            ws.A[...] = problem.A
+            ws.bupper[:n] = problem.ub
+            ws.bupper[n:] = problem.bu
+            ws.blower[:n] = problem.lb
+            ws.blower[n:] = problem.bl
+        except Exception as exc:  # a malformed problem is a failure, not an exception
+            ws.invalidate()
             return _failure(f"error: {type(exc).__name__}: {exc}", started)
-        status = _DAQP_STATUS.get(int(exitflag), f"exitflag {int(exitflag)}")
-        ok = int(exitflag) == 1 and bool(np.all(np.isfinite(x)))
-        if not ok:
-            # Start from scratch next time: a failed working set is a poor warm start.
-            self._model = None
-        active = int(np.count_nonzero(info["lam"]))
+        guess = None
+        if warm_start is not None and warm_start.shape == (n,):
+            guess = np.ascontiguousarray(warm_start, dtype=float)
+        x, exitflag, iterations, solve_time, active = ws.solve(guess)
+        if exitflag == DAQP_RAISED:
+            return _failure(f"error: {ws.last_error}", started)
+        if iterations < 0:  # the setup or update itself failed
+            return _failure(f"setup_failed ({exitflag})", started)
         return QpSolution(
-            np.array(x) if ok else None,
-            ok,
-            status,
-            int(info["iterations"]),
-            float(info["solve_time"]),
+            x,
+            x is not None,
+            daqp_status(exitflag),
+            iterations,
+            solve_time,
             active,
         )
 
@@ -553,19 +700,42 @@ class CvxpyReference:
     penalty of 1e7), and at Clarabel's usual 1e-8 the solution is only good to about 1e-4.
     The interior-point answer is then refined by one KKT solve on the constraints it finds
     active (kept only if feasible with correctly signed multipliers), which makes it exact
-    to rounding where Clarabel stops at ``optimal_inaccurate``.
+    to rounding where Clarabel stops at ``optimal_inaccurate``. At 1e-14 Clarabel fails
+    outright on about a quarter of the outer-loop QPs of a paper run (collision rows,
+    measured by ``auvdmpc bench``); the solve is then repeated at the looser tolerances of
+    :data:`RETRY_TOLERANCES` before a failure is reported, and the time reported covers
+    every attempt.
     """
 
     name = "cvxpy"
+
+    #: Tolerances tried, in order, after the first one fails (no optimal or inaccurate point).
+    RETRY_TOLERANCES = (1e-11, 1e-8)
 
     def __init__(self, tolerance: float = 1e-14) -> None:
         self._tolerance = float(tolerance)
 
     def solve(self, problem: QpProblem, warm_start: FloatArray | None = None) -> QpSolution:
         """Solve ``problem`` with cvxpy; a failure is returned, not raised."""
+        started = time.perf_counter()
+        failure = "not_run"
+        for tolerance in (self._tolerance, *self.RETRY_TOLERANCES):
+            if tolerance < self._tolerance:
+                continue
+            x, status, iterations = self._attempt(problem, tolerance)
+            if x is not None:
+                refined, active = _polish(problem, x)
+                return QpSolution(
+                    refined, True, status, iterations, time.perf_counter() - started, active
+                )
+            failure = status
+        return _failure(failure, started)
+
+    @staticmethod
+    def _attempt(problem: QpProblem, tolerance: float) -> tuple[FloatArray | None, str, int]:
+        """One Clarabel solve at ``tolerance``: (point or None, status, iterations)."""
         import cvxpy as cp
 
-        started = time.perf_counter()
         try:
             z = cp.Variable(problem.n_variables)
             H = 0.5 * (problem.H + problem.H.T)
@@ -586,19 +756,17 @@ class CvxpyReference:
                 warnings.filterwarnings("ignore", message="Solution may be inaccurate")
                 qp.solve(
                     solver=cp.CLARABEL,
-                    tol_gap_abs=self._tolerance,
-                    tol_gap_rel=self._tolerance,
-                    tol_feas=self._tolerance,
+                    tol_gap_abs=tolerance,
+                    tol_gap_rel=tolerance,
+                    tol_feas=tolerance,
                     max_iter=500,
                 )
         except Exception as exc:  # never escape a controller
-            return _failure(f"error: {type(exc).__name__}: {exc}", started)
-        elapsed = time.perf_counter() - started
+            return None, f"error: {type(exc).__name__}: {exc}", -1
         if qp.status not in ("optimal", "optimal_inaccurate") or z.value is None:
-            return QpSolution(None, False, str(qp.status), -1, elapsed, -1)
+            return None, str(qp.status), -1
         iterations = int(getattr(qp.solver_stats, "num_iters", -1) or -1)
-        x, active = _polish(problem, np.asarray(z.value, dtype=float))
-        return QpSolution(x, True, str(qp.status), iterations, elapsed, active)
+        return np.asarray(z.value, dtype=float), str(qp.status), iterations
 
 
 def _polish(problem: QpProblem, x: FloatArray) -> tuple[FloatArray, int]:

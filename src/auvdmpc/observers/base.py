@@ -50,13 +50,14 @@ from numpy.typing import ArrayLike, NDArray
 from auvdmpc.vehicle.model import (
     FORM_M2C,
     FORM_OMEGA,
-    coriolis_matrix,
-    damping_matrix,
-    restoring_forces,
+    ScalarModel,
+    hydrodynamic_force,
+    scalar_model,
 )
 from auvdmpc.vehicle.parameters import Vec5, VehicleParameters
 
 FloatArray = NDArray[np.float64]
+Vec3 = tuple[float, float, float]
 
 #: Largest accepted observer step [s] (PAPER_NOTES "Observers": reject steps above 0.02 s).
 MAX_OBSERVER_STEP = 0.02
@@ -99,16 +100,78 @@ def nominal_forces(
     """Write ``-C*(nu) nu - D*(nu) nu - g*(eta)`` (``G`` of eq. (5) without ``nu``) to ``out``.
 
     ``p`` is the packed nominal parameter vector and ``form`` the C_RB parametrisation of
-    the nominal parameters (the product ``C nu`` is the same in both forms).
+    the nominal parameters (the product ``C nu`` is the same in both forms, so ``form``
+    does not change the result).
     """
-    C = coriolis_matrix(p, nu, form)
-    D = damping_matrix(p, nu)
-    g = restoring_forces(p, eta)
+    h = hydrodynamic_force(
+        scalar_model(p), np.cos(eta[3]), np.sin(eta[3]), nu[0], nu[1], nu[2], nu[3], nu[4]
+    )
     for i in range(5):
-        acc = g[i]
-        for j in range(5):
-            acc += (C[i, j] + D[i, j]) * nu[j]
-        out[i] = -acc
+        out[i] = -h[i]
+
+
+@njit(cache=True)
+def sig_powers(x: float, a1: float, a2: float, a3: float, quarter: bool) -> Vec3:
+    """``(sig^a1(x), sig^a2(x), sig^a3(x))`` as :func:`sig_scalar` defines them.
+
+    With ``quarter`` (the caller's promise that ``(a1, a2, a3) = (3/4, 1/2, 1/4)``, Table 1's
+    alpha_1 = 0.75 in eq. (7)) the powers come from two square roots,
+    ``|x|^(1/4) = sqrt(sqrt|x|)``, ``|x|^(3/4) = |x|^(1/2) |x|^(1/4)``, about 7 times
+    cheaper than three ``pow`` calls and within 2 ulp of them.
+    """
+    if not quarter:
+        return sig_scalar(x, a1), sig_scalar(x, a2), sig_scalar(x, a3)
+    if x > 0.0:
+        half = np.sqrt(x)
+        fourth = np.sqrt(half)
+        return half * fourth, half, fourth
+    if x < 0.0:
+        half = np.sqrt(-x)
+        fourth = np.sqrt(half)
+        return -half * fourth, -half, -fourth
+    if x == 0.0:
+        return 0.0, 0.0, 0.0
+    return x, x, x
+
+
+@njit(cache=True)
+def finite_block(nu_seq: FloatArray, eta_seq: FloatArray, tau: FloatArray) -> bool:
+    """Whether every value of a block's inputs is finite (checked before any state changes)."""
+    for k in range(nu_seq.shape[0]):
+        for i in range(5):
+            if not np.isfinite(nu_seq[k, i]):
+                return False
+    for k in range(eta_seq.shape[0]):
+        for i in range(5):
+            if not np.isfinite(eta_seq[k, i]):
+                return False
+    for i in range(5):
+        if not np.isfinite(tau[i]):
+            return False
+    return True
+
+
+@njit(cache=True)
+def nominal_force_at(
+    sm: ScalarModel,
+    needs_pose: bool,
+    theta: float,
+    u: float,
+    v: float,
+    w: float,
+    q: float,
+    r: float,
+) -> Vec5:
+    """``C*(nu) nu + D*(nu) nu + g*(eta)`` (``nu - G`` of eq. (5)) from scalars.
+
+    ``theta`` is used only when g* does not vanish (``needs_pose``). Scalars only: the
+    block kernels call this every step, and an array argument would cost two atomic
+    reference-count updates per call.
+    """
+    cth, sth = 1.0, 0.0
+    if needs_pose:
+        cth, sth = np.cos(theta), np.sin(theta)
+    return hydrodynamic_force(sm, cth, sth, u, v, w, q, r)
 
 
 def _gain_vector(name: str, value: ArrayLike) -> Vec5:
@@ -188,8 +251,9 @@ class ObserverState(NamedTuple):
 
 #: Signature of the compiled block kernels:
 #: ``kernel(p, form, gains (3, 5), exponents (3,), state (4, 5), nu_seq (n, 5),
-#: eta_seq (n or 1, 5), tau (5,), dt, out (n, 5)) -> None``.
-BlockKernel = Callable[..., None]
+#: eta_seq (n or 1, 5), tau (5,), dt, out (n, 5)) -> bool``; False (nothing changed) when
+#: an input is not finite. ``nu_seq`` and ``eta_seq`` may be strided views.
+BlockKernel = Callable[..., bool]
 
 
 def _read_only(arr: FloatArray) -> FloatArray:
@@ -207,13 +271,20 @@ def _vector(name: str, value: ArrayLike) -> FloatArray:
     return arr
 
 
-def _sequence(name: str, value: ArrayLike, n: int | None = None) -> FloatArray:
-    arr = np.ascontiguousarray(value, dtype=np.float64)
+def _sequence(
+    name: str, value: ArrayLike, n: int | None = None, check_finite: bool = True
+) -> FloatArray:
+    """``value`` as an (n, 5) float64 array, a strided view where possible (no copy).
+
+    Finiteness is checked here unless the caller leaves it to the compiled kernel
+    (:func:`finite_block`), which checks before any state changes.
+    """
+    arr = np.asarray(value, dtype=np.float64)
     if arr.ndim != 2 or arr.shape[1] != 5 or arr.shape[0] < 1:
         raise ValueError(f"{name}: expected shape (n, 5) with n >= 1, got shape {arr.shape}")
     if n is not None and arr.shape[0] != n:
         raise ValueError(f"{name}: expected {n} rows (one per step), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if check_finite and not np.all(np.isfinite(arr)):
         raise ValueError(f"{name}: every value must be finite")
     return arr
 
@@ -274,6 +345,8 @@ class DisturbanceObserver(ABC):
         # CG = CB; only then may run() be called without poses.
         self._needs_pose = params.weight != params.buoyancy or params.bg_z != 0.0
         self._no_pose = np.zeros((1, 5))
+        # The last step accepted by validate_step (run() is called every period with one).
+        self._valid_step = math.nan
         self._state = np.zeros((4, 5))
 
     # -- subclass hooks ---------------------------------------------------------------------
@@ -345,7 +418,9 @@ class DisturbanceObserver(ABC):
         """
         eta_seq = _vector("eta", eta)[None, :]
         nu_seq = _vector("nu", nu)[None, :]
-        return self._advance(nu_seq, _vector("tau", tau), validate_step(dt), eta_seq, None)[0]
+        result = self._advance(nu_seq, _vector("tau", tau), validate_step(dt), eta_seq, None)
+        assert result is not None  # every input was checked finite above
+        return result[0]
 
     def run(
         self,
@@ -377,7 +452,7 @@ class DisturbanceObserver(ABC):
         ndarray
             Shape (n, 5): row ``j`` is ``tau_d_hat`` for ``t_0 + (j + 1) dt``.
         """
-        nu_arr = _sequence("nu_seq", nu_seq)
+        nu_arr = _sequence("nu_seq", nu_seq, check_finite=False)
         n = nu_arr.shape[0]
         if eta_seq is None:
             if self._needs_pose:
@@ -388,7 +463,12 @@ class DisturbanceObserver(ABC):
                 )
             eta_arr = self._no_pose
         else:
-            eta_arr = _sequence("eta_seq", eta_seq, n)
+            eta_arr = _sequence("eta_seq", eta_seq, n, check_finite=False)
+        tau_arr = np.asarray(tau, dtype=np.float64)
+        if tau_arr.shape != (5,):
+            raise ValueError(f"tau: expected shape (5,), got shape {tau_arr.shape}")
+        if dt != self._valid_step:
+            self._valid_step = validate_step(dt)
         if out is not None and (
             not isinstance(out, np.ndarray)
             or out.shape != (n, 5)
@@ -399,7 +479,14 @@ class DisturbanceObserver(ABC):
                 f"out: expected a C-contiguous float64 array of shape ({n}, 5), got "
                 f"{getattr(out, 'shape', type(out).__name__)}"
             )
-        return self._advance(nu_arr, _vector("tau", tau), validate_step(dt), eta_arr, out)
+        result = self._advance(nu_arr, tau_arr, self._valid_step, eta_arr, out)
+        if result is None:
+            # The kernel changed nothing; name the argument that is not finite.
+            _sequence("nu_seq", nu_arr)
+            _sequence("eta_seq", eta_arr)
+            _vector("tau", tau_arr)
+        assert result is not None
+        return result
 
     # -- internals --------------------------------------------------------------------------
     def _advance(
@@ -409,9 +496,10 @@ class DisturbanceObserver(ABC):
         dt: float,
         eta_seq: FloatArray,
         out: FloatArray | None,
-    ) -> FloatArray:
+    ) -> FloatArray | None:
+        """Run the compiled kernel; None (state unchanged) when an input is not finite."""
         result = np.empty((nu_seq.shape[0], 5)) if out is None else out
-        type(self)._kernel(
+        finite = type(self)._kernel(
             self._packed,
             self._form,
             self._gain_matrix,
@@ -423,7 +511,7 @@ class DisturbanceObserver(ABC):
             dt,
             result,
         )
-        return result
+        return result if finite else None
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(params={self._params.name!r}, gains={self._gains!r})"

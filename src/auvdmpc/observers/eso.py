@@ -26,11 +26,10 @@ from auvdmpc.observers.base import (
     DisturbanceObserver,
     FloatArray,
     ObserverGains,
-    nominal_forces,
+    finite_block,
+    nominal_force_at,
 )
-from auvdmpc.vehicle.parameters import PACK_INERTIA
-
-_I0 = PACK_INERTIA.start
+from auvdmpc.vehicle.model import scalar_model
 
 
 @njit(cache=True)
@@ -45,24 +44,31 @@ def linear_eso_block(
     tau: FloatArray,
     dt: float,
     out: FloatArray,
-) -> None:
+) -> bool:
     """Forward-Euler steps of eq. (67); ``gains`` rows ``(beta1 a1, beta1^2 a2, unused)``.
 
     Same state layout and conventions as :func:`auvdmpc.observers.fteso.fteso_block`;
     ``exponents`` is unused (the observer is linear) and kept for the common signature.
     """
-    single_pose = eta_seq.shape[0] == 1
-    forces = np.empty(5)
+    sm = scalar_model(p)
+    if not finite_block(nu_seq, eta_seq, tau):
+        return False
+    needs_pose = sm.net_weight != 0.0 or sm.righting != 0.0
+    pose_row = eta_seq.shape[0] > 1
     for k in range(nu_seq.shape[0]):
-        nu = nu_seq[k]
-        nominal_forces(p, form, eta_seq[0 if single_pose else k], nu, forces)
+        h = nominal_force_at(
+            sm, needs_pose, eta_seq[k if pose_row else 0, 3],
+            nu_seq[k, 0], nu_seq[k, 1], nu_seq[k, 2], nu_seq[k, 3], nu_seq[k, 4],
+        )  # fmt: skip
         for i in range(5):
-            e1 = state[ROW_W, i] - p[_I0 + i] * nu[i]
+            nu_i = nu_seq[k, i]
+            e1 = state[ROW_W, i] - sm.inertia[i] * nu_i
             z2 = state[ROW_Z2, i]
-            state[ROW_W, i] += dt * (z2 - gains[0, i] * e1 + forces[i] + tau[i])
+            state[ROW_W, i] += dt * (z2 - gains[0, i] * e1 - h[i] + tau[i])
             state[ROW_Z2, i] = z2 - dt * gains[1, i] * e1
-            state[ROW_INTEGRAL, i] += dt * nu[i]
+            state[ROW_INTEGRAL, i] += dt * nu_i
             out[k, i] = state[ROW_Z2, i]
+    return True
 
 
 class LinearESO(DisturbanceObserver):

@@ -24,12 +24,11 @@ from auvdmpc.observers.base import (
     DisturbanceObserver,
     FloatArray,
     ObserverGains,
-    nominal_forces,
-    sig_scalar,
+    finite_block,
+    nominal_force_at,
+    sig_powers,
 )
-from auvdmpc.vehicle.parameters import PACK_INERTIA
-
-_I0 = PACK_INERTIA.start
+from auvdmpc.vehicle.model import scalar_model
 
 #: The fixed powers of eq. (68).
 FTESO68_EXPONENTS = (0.75, 0.5)
@@ -47,26 +46,36 @@ def fteso68_block(
     tau: FloatArray,
     dt: float,
     out: FloatArray,
-) -> None:
+) -> bool:
     """Forward-Euler steps of eq. (68); ``gains`` rows (beta1, beta2, unused).
 
     ``exponents[:2]`` are the powers (3/4, 1/2). Same state layout and conventions as
     :func:`auvdmpc.observers.fteso.fteso_block`.
     """
+    sm = scalar_model(p)
+    if not finite_block(nu_seq, eta_seq, tau):
+        return False
+    needs_pose = sm.net_weight != 0.0 or sm.righting != 0.0
     p1 = exponents[0]
     p2 = exponents[1]
-    single_pose = eta_seq.shape[0] == 1
-    forces = np.empty(5)
+    # (3/4, 1/2) are the first two of the square-root triple of sig_powers
+    quarter = p1 == 0.75 and p2 == 0.5
+    pose_row = eta_seq.shape[0] > 1
     for k in range(nu_seq.shape[0]):
-        nu = nu_seq[k]
-        nominal_forces(p, form, eta_seq[0 if single_pose else k], nu, forces)
+        h = nominal_force_at(
+            sm, needs_pose, eta_seq[k if pose_row else 0, 3],
+            nu_seq[k, 0], nu_seq[k, 1], nu_seq[k, 2], nu_seq[k, 3], nu_seq[k, 4],
+        )  # fmt: skip
         for i in range(5):
-            e1 = state[ROW_W, i] - p[_I0 + i] * nu[i]
+            nu_i = nu_seq[k, i]
+            e1 = state[ROW_W, i] - sm.inertia[i] * nu_i
+            s1, s2, _ = sig_powers(e1, p1, p2, 0.25, quarter)
             z2 = state[ROW_Z2, i]
-            state[ROW_W, i] += dt * (z2 - gains[0, i] * sig_scalar(e1, p1) + forces[i] + tau[i])
-            state[ROW_Z2, i] = z2 - dt * gains[1, i] * sig_scalar(e1, p2)
-            state[ROW_INTEGRAL, i] += dt * nu[i]
+            state[ROW_W, i] += dt * (z2 - gains[0, i] * s1 - h[i] + tau[i])
+            state[ROW_Z2, i] = z2 - dt * gains[1, i] * s2
+            state[ROW_INTEGRAL, i] += dt * nu_i
             out[k, i] = state[ROW_Z2, i]
+    return True
 
 
 class FTESO68(DisturbanceObserver):

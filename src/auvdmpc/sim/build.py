@@ -5,14 +5,21 @@ maps the scenario's sections onto them, draws the seeded initial conditions and 
 errors, and assembles :class:`auvdmpc.sim.closed_loop.ClosedLoopSetup`.
 
 Seeds: one ``numpy.random.SeedSequence(seed)`` is split into independent streams for the
-initial conditions, the model errors, the current and the sensor noise, so changing one
-option never changes the draws of another.
+initial conditions, the model errors, the current, the sensor noise and the faults (message
+losses), so changing one option never changes the draws of another.
+
+Faults (the scenario's ``faults`` section, issue "Faults and bad input") are mapped onto
+:class:`auvdmpc.network.LinkFaults` (loss, delay, links down), :class:`auvdmpc.sim.faults.Sensors`
+(noise, position dropout) and :class:`auvdmpc.sim.faults.FaultSchedule` (degraded and
+stopped actuators, forced QP failures). A fault at time t acts from the first controller
+period starting at or after t.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,14 +35,23 @@ from auvdmpc.mpc import (
     LaguerreSettings,
     OuterLoop,
     OuterLoopSettings,
+    QPSolver,
     SingleLoop,
     SingleLoopSettings,
     TerminalSettings,
     make_solver,
 )
-from auvdmpc.network import PlanExchange
+from auvdmpc.network import NEVER, LinkFaults, PlanExchange
 from auvdmpc.observers import DisturbanceObserver, make_observer
-from auvdmpc.sim.closed_loop import ClosedLoopSetup
+from auvdmpc.sim.closed_loop import ClosedLoopSetup, LogSink
+from auvdmpc.sim.faults import (
+    Actuators,
+    Degradation,
+    FailingSolver,
+    FaultSchedule,
+    Sensors,
+    first_period_at,
+)
 from auvdmpc.sim.plant import Plant
 from auvdmpc.vehicle import VehicleParameters
 
@@ -212,6 +228,88 @@ def _make_observer(
     )
 
 
+def link_faults(scenario: Scenario, seeds: Seeds) -> LinkFaults | None:
+    """The network faults of ``scenario`` (None when it has none)."""
+    comm = scenario.faults.comm
+    if comm.loss_probability == 0 and comm.delay_periods == 0 and not comm.link_down:
+        return None
+    n = scenario.n_auv
+    down_from = np.full((n, n + 1), NEVER, dtype=np.int64)
+    for link in comm.link_down:
+        col = n if link.from_ == 0 else link.from_ - 1
+        row = link.to - 1
+        down_from[row, col] = min(
+            int(down_from[row, col]), first_period_at(link.at, scenario.controller_period)
+        )
+    return LinkFaults(
+        loss_probability=comm.loss_probability,
+        burst_length=comm.burst_length,
+        delay_periods=comm.delay_periods,
+        down_from=down_from,
+        seed=int(seeds.faults.generate_state(1)[0]),
+    )
+
+
+def sensors(scenario: Scenario, seeds: Seeds) -> Sensors | None:
+    """The sensor model: ``disturbance.sensor_noise`` and ``faults.sensing`` combined.
+
+    The noise of both sections adds in quadrature (independent errors); it is drawn from
+    the ``noise`` stream, the controller-rate pose and velocity from one generator and the
+    plant-rate velocities the observers see from a second one. None for perfect sensors.
+    """
+    noise_cfg = scenario.disturbance.sensor_noise
+    sensing = scenario.faults.sensing
+    position_sigma = math.hypot(noise_cfg.position_sigma, sensing.position_sigma)
+    velocity_sigma = math.hypot(noise_cfg.velocity_sigma, sensing.velocity_sigma)
+    noise_seed = int(seeds.noise.generate_state(1)[0])
+    noise = SensorNoise(position_sigma, noise_cfg.attitude_sigma, velocity_sigma, noise_seed)
+    fine = SensorNoise(0.0, 0.0, velocity_sigma, noise_seed + 1)
+    dropout = None
+    mask = None
+    if sensing.dropout is not None:
+        Ts = scenario.controller_period
+        first = first_period_at(sensing.dropout.start, Ts)
+        end = max(first + 1, first_period_at(sensing.dropout.end, Ts))
+        dropout = (first, end)
+        if sensing.dropout.auv is not None:
+            mask = np.arange(scenario.n_auv) == sensing.dropout.auv - 1
+    dead_reckoning = sensing.dropout is not None and sensing.dropout.mode == "dead_reckoning"
+    model = Sensors(
+        scenario.n_auv,
+        noise,
+        fine,
+        dropout,
+        mask,
+        dead_reckoning=dead_reckoning,
+        controller_period=scenario.controller_period,
+    )
+    return model if model.enabled else None
+
+
+def actuators(scenario: Scenario) -> Actuators | None:
+    """The degraded and stopped actuators of ``scenario`` (None when it has none)."""
+    act = scenario.faults.actuation
+    if not act.degrade and not act.stop:
+        return None
+    Ts = scenario.controller_period
+    return Actuators(
+        scenario.inner.tau_min,
+        scenario.inner.tau_max,
+        scenario.n_auv,
+        [
+            Degradation(
+                auv=d.auv - 1,
+                dof=d.dof,
+                fraction=d.fraction,
+                period=first_period_at(d.at, Ts),
+                controller_told=d.controller_told,
+            )
+            for d in act.degrade
+        ],
+        [(stop.auv - 1, first_period_at(stop.at, Ts)) for stop in act.stop],
+    )
+
+
 def build_setup(
     scenario: Scenario,
     *,
@@ -219,6 +317,7 @@ def build_setup(
     collision: bool | None = None,
     progress: Callable[[int, int], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
+    sink: LogSink | None = None,
 ) -> ClosedLoopSetup:
     """Assemble a closed-loop run of ``scenario``.
 
@@ -232,6 +331,8 @@ def build_setup(
         Override ``outer.collision.enabled``.
     progress, should_stop
         Callbacks of the closed loop (progress bar, interruption).
+    sink
+        Stream the logs there block by block (:class:`auvdmpc.results.ResultStream`).
     """
     scheme = scenario.scheme if scheme is None else scheme
     if scheme not in ("a", "b", "c"):
@@ -258,6 +359,22 @@ def build_setup(
     outer_s, inner_s = controller_settings(scenario, scheme)
     horizon = outer_s.Np
     names = observer_names(scenario, scheme)
+    solver_cfg = scenario.solver
+    failing_at: dict[int, set[int]] = {}
+    for failure in scenario.faults.numerical.fail_qp_at:
+        failing_at.setdefault(failure.auv - 1, set()).add(failure.period)
+    failing: list[FailingSolver] = []
+
+    def new_solver(i: int) -> QPSolver:
+        base = make_solver(solver_cfg.backend, solver_cfg.max_iterations, solver_cfg.tolerance)
+        if i not in failing_at:
+            return base
+        wrapped = FailingSolver(base, frozenset(failing_at[i]))
+        failing.append(wrapped)
+        return wrapped
+
+    force_solvers: list[QPSolver] = []
+    """Per AUV, the solver of the loop that plans tau (kept when that loop is rebuilt)."""
     agents: list[Agent] = []
     for i in range(n):
         nb = tuple(graph.neighbours(i))
@@ -269,33 +386,54 @@ def build_setup(
             neighbour_offsets=np.array([rel[i, j] for j in nb]).reshape(len(nb), 5),
             hears_leader=bool(graph.hears_leader[i]),
             scheme=scheme,
+            stale_extrapolation=scenario.faults.comm.stale_extrapolation,
         )
         observers = [_make_observer(scenario, k, nominal) for k in names]
         active = None if scheme == "c" else observers[0]
         shadows = observers if scheme == "c" else observers[1:]
-        solver_cfg = scenario.solver
         if scheme == "c":
             assert isinstance(outer_s, SingleLoopSettings)
-            single = SingleLoop(
-                outer_s,
-                nominal,
-                make_solver(solver_cfg.backend, solver_cfg.max_iterations, solver_cfg.tolerance),
-            )
+            force_solvers.append(new_solver(i))
+            single = SingleLoop(outer_s, nominal, force_solvers[i])
             agents.append(Agent(cfg, observer=None, single=single, shadow_observers=shadows))
         else:
             assert isinstance(outer_s, OuterLoopSettings) and inner_s is not None
-            outer = OuterLoop(
-                outer_s,
-                make_solver(solver_cfg.backend, solver_cfg.max_iterations, solver_cfg.tolerance),
-            )
-            inner = InnerLoop(
-                inner_s,
-                nominal,
-                make_solver(solver_cfg.backend, solver_cfg.max_iterations, solver_cfg.tolerance),
-            )
+            outer = OuterLoop(outer_s, new_solver(i))
+            force_solvers.append(new_solver(i))
+            inner = InnerLoop(inner_s, nominal, force_solvers[i])
             agents.append(
                 Agent(cfg, observer=active, outer=outer, inner=inner, shadow_observers=shadows)
             )
+
+    def rebuild(i: int, tau_min: FloatArray, tau_max: FloatArray) -> InnerLoop | SingleLoop:
+        """AUV i's force-planning loop with the bounds (39) of a degraded actuator."""
+        lo = (
+            float(tau_min[0]),
+            float(tau_min[1]),
+            float(tau_min[2]),
+            float(tau_min[3]),
+            float(tau_min[4]),
+        )
+        hi = (
+            float(tau_max[0]),
+            float(tau_max[1]),
+            float(tau_max[2]),
+            float(tau_max[3]),
+            float(tau_max[4]),
+        )
+        if isinstance(outer_s, SingleLoopSettings):
+            return SingleLoop(replace(outer_s, tau_min=lo, tau_max=hi), nominal, force_solvers[i])
+        assert inner_s is not None
+        return InnerLoop(replace(inner_s, tau_min=lo, tau_max=hi), nominal, force_solvers[i])
+
+    true_actuators = actuators(scenario)
+    schedule = None
+    if true_actuators is not None or failing:
+        schedule = FaultSchedule(
+            true_actuators or Actuators(scenario.inner.tau_min, scenario.inner.tau_max, n),
+            failing,
+            rebuild,
+        )
 
     Ts = scenario.controller_period
     dt = scenario.plant_step
@@ -322,26 +460,6 @@ def build_setup(
     )
     current = None if current_model is None else current_model.sample
 
-    noise_cfg = dist.sensor_noise
-    noise_seed = int(seeds.noise.generate_state(1)[0])
-    noise = SensorNoise(
-        noise_cfg.position_sigma, noise_cfg.attitude_sigma, noise_cfg.velocity_sigma, noise_seed
-    )
-    measure = None
-    measure_fine = None
-    if noise.enabled:
-
-        def measure(k: int, eta: FloatArray, nu: FloatArray) -> tuple[FloatArray, FloatArray]:
-            return noise.apply(eta, nu)
-
-        fine = SensorNoise(0.0, 0.0, noise_cfg.velocity_sigma, noise_seed + 1)
-        if fine.enabled:
-
-            def measure_fine(nu_seq: FloatArray) -> FloatArray:
-                return fine.apply(np.zeros_like(nu_seq).reshape(-1, 5), nu_seq.reshape(-1, 5))[
-                    1
-                ].reshape(nu_seq.shape)
-
     eta0 = draw_initial_poses(scenario, np.random.default_rng(seeds.initial))
     nu0 = (
         np.zeros((n, 5))
@@ -353,7 +471,7 @@ def build_setup(
     return ClosedLoopSetup(
         agents=agents,
         plant=plant,
-        exchange=PlanExchange(n, graph.adjacency),
+        exchange=PlanExchange(n, graph.adjacency, link_faults(scenario, seeds)),
         leader_grid=leader_grid,
         reference_at=reference_at,
         offsets=offsets,
@@ -366,9 +484,11 @@ def build_setup(
         horizon=horizon,
         ca_radius=ca_radius if scenario.outer.collision.enabled else 0.0,
         observer_names=names,
-        measure=measure,
-        measure_fine=measure_fine,
+        sensors=sensors(scenario, seeds),
+        faults=schedule,
         current=current,
+        record_timings=scenario.output.timings,
+        sink=sink,
         progress=progress,
         should_stop=should_stop,
     )

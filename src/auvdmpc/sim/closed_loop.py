@@ -2,36 +2,72 @@
 
 Per controller period k (PAPER_NOTES "Communication", issue "Closed loop"):
 
-1. every vehicle measures its state (with noise if configured);
+0. the faults due at k take effect (:class:`auvdmpc.sim.faults.FaultSchedule`), and the
+   virtual leader broadcasts eta_r(k+1..k+Np);
+1. every vehicle measures its state (with noise, or a held position fix, if configured);
 2. its observer has run at the plant step over the previous period;
-3. the outer loop plans the velocity using the neighbours' plans broadcast at k-1 and the
-   inner loop plans tau (or the single loop plans tau, scheme c);
-4. tau is held while the true plant is integrated over the period (RK4 substeps), and the
-   observers are fed the plant-rate measurements of the period;
-5. the plans are broadcast (read by the others from period k+1).
+3. the outer loop plans the velocity using the neighbours' plans broadcast at k-1 (or the
+   newest that arrived) and the inner loop plans tau (or the single loop plans tau,
+   scheme c);
+4. the true actuators turn the commanded tau into the applied one (degraded or stopped
+   actuators, :class:`auvdmpc.sim.faults.Actuators`), which is held while the true plant
+   is integrated over the period (RK4 substeps); the observers are fed the plant-rate
+   measurements and the commanded tau (what the vehicle believes it applied);
+5. the plans are broadcast (read by the others from period k+1, or later under faults).
 
 The simulator owns the true plant; agents see only measurements and messages. Every log
-array is preallocated; timings of controllers, plant, observers and logging are kept apart.
+array is preallocated, or, for a run whose logs would be large, a fixed block of periods
+that is streamed to disk when full (:class:`ClosedLoopLogs`, ``sink``); timings of
+controllers, plant, observers and logging are kept apart.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from auvdmpc.agent import Agent, AgentStep
-from auvdmpc.network import Message, PlanExchange
+from auvdmpc.network import LEADER, Message, PlanExchange
+from auvdmpc.sim.faults import FaultSchedule, Sensors
 
 FloatArray = NDArray[np.float64]
+
+#: Log arrays indexed by controller period (the others are indexed by logged sample).
+PERIOD_ARRAYS = (
+    "qp_time",
+    "qp_iterations",
+    "qp_status",
+    "active_set",
+    "slack",
+    "controller_time",
+    "n_ca_constraints",
+    "stale_neighbours",
+    "plan_age",
+    "leader_age",
+    "position_fix_age",
+)
 
 
 class SimulationAborted(RuntimeError):
     """The state left the model's range (NaN, |theta| near pi/2, ...); the run stops."""
+
+
+class LogSink(Protocol):
+    """Where a streamed run's logs go, block by block (:class:`auvdmpc.results.ResultStream`)."""
+
+    block_periods: int
+    """Controller periods held in memory before a block is appended."""
+
+    def append(
+        self, time: FloatArray, period: FloatArray, arrays: Mapping[str, NDArray[Any]]
+    ) -> None:
+        """Append logged samples ``time`` and periods ``period`` with their arrays."""
+        ...
 
 
 @dataclass
@@ -59,25 +95,37 @@ class ClosedLoopSetup:
     ca_radius: float
     """r_d: plans within this distance enter collision avoidance."""
     observer_names: list[str]
-    measure: Callable[[int, FloatArray, FloatArray], tuple[FloatArray, FloatArray]] | None = None
-    """Sensor model (k, eta, nu) -> measured (eta, nu); None = perfect."""
-    measure_fine: Callable[[FloatArray], FloatArray] | None = None
-    """Plant-rate velocity sensor for the observers: (n, N, 5) -> noisy copy; None = perfect."""
+    sensors: Sensors | None = None
+    """Sensor model (noise, position dropout); None = perfect measurements."""
+    faults: FaultSchedule | None = None
+    """Actuator faults and forced QP failures; None = none."""
     current: Callable[[FloatArray], FloatArray] | None = None
     """Earth-frame current at given times -> (len(t), 3); None = no current."""
+    record_timings: bool = True
+    """False: every wall-time log is 0, so equal runs give equal logs (output.timings)."""
+    sink: LogSink | None = None
+    """Stream the logs to this sink block by block instead of holding the whole run."""
     progress: Callable[[int, int], None] | None = None
     should_stop: Callable[[], bool] | None = field(default=None)
 
 
 @dataclass
 class ClosedLoopLogs:
-    """Preallocated logs of one run (converted to a Dataset by :func:`to_arrays`)."""
+    """Logs of one run (converted to a Dataset by :func:`trim`, or streamed to a sink).
+
+    Without a sink ``arrays`` hold the whole run; with one they hold the current block of
+    ``sink.block_periods`` periods, starting at sample ``row0`` and period ``period0``.
+    """
 
     time: FloatArray
     period: FloatArray
     arrays: dict[str, NDArray[Any]]
+    fill: dict[str, float]
+    """Initial value of every array (restored after a streamed block)."""
     periods_done: int = 0
     samples_done: int = 0
+    row0: int = 0
+    period0: int = 0
     wall_time: float = 0.0
     controller_time: float = 0.0
     plant_time: float = 0.0
@@ -86,52 +134,104 @@ class ClosedLoopLogs:
     complete: bool = False
     reason: str = ""
     stale_events: int = 0
+    counters: dict[str, int] = field(default_factory=dict)
+    """Fault counters: messages lost and delivered, QP failures injected."""
 
 
-def _allocate(setup: ClosedLoopSetup, n_periods: int, n_log: int) -> ClosedLoopLogs:
+def _allocate(
+    setup: ClosedLoopSetup, n_periods: int, n_log: int, block_periods: int, block_rows: int
+) -> ClosedLoopLogs:
     n = len(setup.agents)
     n_obs = len(setup.observer_names)
     nan = np.nan
-    arrays: dict[str, NDArray[Any]] = {
-        "eta": np.full((n_log, n, 5), nan),
-        "nu": np.full((n_log, n, 5), nan),
-        "tau": np.full((n_log, n, 5), nan),
-        "tau_d": np.full((n_log, n, 5), nan),
-        "tau_d_hat": np.zeros((n_log, n, 5)),
-        "tau_d_hat_all": np.full((n_obs, n_log, n, 5), nan),
-        "eta_ref": np.full((n_log, 5), nan),
-        "eta_des": np.full((n_log, n, 5), nan),
-        "v_cmd": np.full((n_log, n, 5), nan),
-        "qp_time": np.full((n_periods, n, 2), nan),
-        "qp_iterations": np.full((n_periods, n, 2), -1, dtype=np.int32),
-        "qp_status": np.full((n_periods, n, 2), -1, dtype=np.int8),
-        "active_set": np.full((n_periods, n, 2), -1, dtype=np.int32),
-        "slack": np.full((n_periods, n), nan),
-        "controller_time": np.full((n_periods, n), nan),
-        "n_ca_constraints": np.zeros((n_periods, n), dtype=np.int32),
-        "stale_neighbours": np.zeros((n_periods, n), dtype=np.int16),
+    rows, periods = block_rows, block_periods
+    spec: dict[str, tuple[tuple[int, ...], Any, float]] = {
+        "eta": ((rows, n, 5), np.float64, nan),
+        "nu": ((rows, n, 5), np.float64, nan),
+        "tau": ((rows, n, 5), np.float64, nan),
+        "tau_d": ((rows, n, 5), np.float64, nan),
+        "tau_d_hat": ((rows, n, 5), np.float64, 0.0),
+        "tau_d_hat_all": ((n_obs, rows, n, 5), np.float64, nan),
+        "eta_ref": ((rows, 5), np.float64, nan),
+        "eta_des": ((rows, n, 5), np.float64, nan),
+        "v_cmd": ((rows, n, 5), np.float64, nan),
+        "qp_time": ((periods, n, 2), np.float64, nan),
+        "qp_iterations": ((periods, n, 2), np.int32, -1),
+        "qp_status": ((periods, n, 2), np.int8, -1),
+        "active_set": ((periods, n, 2), np.int32, -1),
+        "slack": ((periods, n), np.float64, nan),
+        "controller_time": ((periods, n), np.float64, nan),
+        "n_ca_constraints": ((periods, n), np.int32, 0),
+        "stale_neighbours": ((periods, n), np.int16, 0),
+        "plan_age": ((periods, n), np.int16, 0),
+        "leader_age": ((periods, n), np.int16, 0),
+        "position_fix_age": ((periods, n), np.int16, 0),
     }
+    if setup.faults is not None:
+        spec["tau_cmd"] = ((rows, n, 5), np.float64, nan)
     dt_log = setup.plant_step * setup.log_every
     return ClosedLoopLogs(
         time=np.arange(n_log, dtype=np.float64) * dt_log,
         period=np.arange(n_periods, dtype=np.float64) * setup.controller_period,
-        arrays=arrays,
+        arrays={
+            name: np.full(shape, value, dtype=dtype) for name, (shape, dtype, value) in spec.items()
+        },
+        fill={name: value for name, (_, _, value) in spec.items()},
     )
 
 
-def _record_stats(logs: ClosedLoopLogs, k: int, i: int, step: AgentStep) -> None:
+def _record_stats(
+    logs: ClosedLoopLogs, k: int, i: int, step: AgentStep, record_timings: bool
+) -> None:
     a = logs.arrays
     for loop, stats in ((0, step.outer_stats), (1, step.inner_stats)):
         if stats is None:
             continue
-        a["qp_time"][k, i, loop] = stats.solve_time
+        a["qp_time"][k, i, loop] = stats.solve_time if record_timings else 0.0
         a["qp_iterations"][k, i, loop] = stats.iterations
         a["qp_status"][k, i, loop] = 0 if stats.fallback else 1
         a["active_set"][k, i, loop] = stats.active_set_size
     a["slack"][k, i] = step.slack
-    a["controller_time"][k, i] = step.compute_time
+    a["controller_time"][k, i] = step.compute_time if record_timings else 0.0
     a["n_ca_constraints"][k, i] = step.n_ca_rows
     a["stale_neighbours"][k, i] = len(step.stale_neighbours)
+    a["plan_age"][k, i] = step.plan_age
+    a["leader_age"][k, i] = step.leader_age
+
+
+def _fill_references(setup: ClosedLoopSetup, logs: ClosedLoopLogs) -> None:
+    """eta_ref and eta_des (reference + offsets) at the samples of the current block."""
+    n_rows = logs.samples_done - logs.row0
+    if n_rows <= 0:
+        return
+    ref = setup.reference_at(np.asarray(logs.time[logs.row0 : logs.samples_done]))
+    logs.arrays["eta_ref"][:n_rows] = ref
+    logs.arrays["eta_des"][:n_rows] = ref[:, None, :] + setup.offsets[None, :, :]
+
+
+def _flush(setup: ClosedLoopSetup, logs: ClosedLoopLogs) -> None:
+    """Append the current block to the sink and start the next one."""
+    assert setup.sink is not None
+    _fill_references(setup, logs)
+    n_rows = logs.samples_done - logs.row0
+    n_per = logs.periods_done - logs.period0
+    block: dict[str, NDArray[Any]] = {}
+    for name, arr in logs.arrays.items():
+        if name in PERIOD_ARRAYS:
+            block[name] = arr[:n_per]
+        elif name == "tau_d_hat_all":
+            block[name] = arr[:, :n_rows]
+        else:
+            block[name] = arr[:n_rows]
+    setup.sink.append(
+        logs.time[logs.row0 : logs.samples_done],
+        logs.period[logs.period0 : logs.periods_done],
+        block,
+    )
+    for name, arr in logs.arrays.items():
+        arr.fill(logs.fill[name])
+    logs.row0 = logs.samples_done
+    logs.period0 = logs.periods_done
 
 
 def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
@@ -139,7 +239,9 @@ def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
 
     A state that becomes NaN or leaves the model's range (|theta| >= 80 deg, where J of
     eq. (3) is near-singular) stops the run; the logs hold everything up to that point
-    with ``complete = False`` and the reason.
+    with ``complete = False`` and the reason. Ctrl-C (KeyboardInterrupt) stops it the same
+    way. With ``setup.sink`` every finished block, the last partial one included, has
+    been appended to the sink when this returns.
     """
     wall_start = time.perf_counter()
     Ts = setup.controller_period
@@ -150,9 +252,15 @@ def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
     L = setup.log_every
     n_log = -(-total_steps // L)
     n = len(setup.agents)
-    logs = _allocate(setup, n_periods, n_log)
+    if setup.sink is None:
+        block_periods, block_rows = max(n_periods, 1), n_log
+    else:
+        block_periods = max(1, min(int(setup.sink.block_periods), n_periods))
+        block_rows = min(n_log, block_periods * n_sub // L + 2)
+    logs = _allocate(setup, n_periods, n_log, block_periods, block_rows)
     a = logs.arrays
     n_obs = len(setup.observer_names)
+    timings = setup.record_timings
 
     eta = np.array(setup.eta0, dtype=float)
     nu = np.array(setup.nu0, dtype=float)
@@ -167,11 +275,14 @@ def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
     tau = np.zeros((n, 5))
     v_cmd = np.full((n, 5), np.nan)
     H = setup.horizon
-    meas_eta, meas_nu = (eta, nu) if setup.measure is None else setup.measure(0, eta, nu)
+    sensors = setup.sensors
+    faults = setup.faults
+    exchange = setup.exchange
+    meas_eta, meas_nu = (eta, nu) if sensors is None else sensors.measure(0, eta, nu)
     for i, agent in enumerate(setup.agents):
         agent.reset_observers(meas_eta[i], meas_nu[i])
     # Before the first solve every vehicle "broadcasts" that it holds its pose.
-    setup.exchange.post(
+    exchange.post(
         [Message(sender=i, stamp=-1, y_plan=np.repeat(eta[i : i + 1], H, axis=0)) for i in range(n)]
     )
     no_candidates = [np.empty(0, dtype=np.intp)] * n
@@ -183,38 +294,45 @@ def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
                 logs.reason = "interrupted"
                 break
             t0 = k * Ts
+            kb = k - logs.period0  # period index inside the current block
+            # 0: faults due now; the leader's plan of this period
+            if faults is not None:
+                faults.begin_period(k, setup.agents)
+            exchange.post_leader(
+                Message(sender=LEADER, stamp=k, y_plan=setup.leader_grid[k + 1 : k + 1 + H])
+            )
             # 1-3: measure, plan
             c0 = time.perf_counter()
-            if setup.measure is not None:
-                meas_eta, meas_nu = setup.measure(k, eta, nu)
+            if sensors is not None:
+                meas_eta, meas_nu = sensors.measure(k, eta, nu)
+                a["position_fix_age"][kb] = sensors.fix_age
             else:
                 meas_eta, meas_nu = eta, nu
-            leader = setup.leader_grid[k + 1 : k + 1 + H]
             candidates = (
-                setup.exchange.proximity_candidates(setup.ca_radius)
+                exchange.proximity_candidates(setup.ca_radius)
                 if setup.ca_radius > 0
                 else no_candidates
             )
             messages: list[Message] = []
             for i, agent in enumerate(setup.agents):
-                inbox = [setup.exchange.latest(j) for j in agent.config.neighbours]
-                near = [
-                    m for j in candidates[i] if (m := setup.exchange.latest(int(j))) is not None
-                ]
+                leader = exchange.received(i, LEADER) if agent.config.hears_leader else None
+                inbox = [exchange.received(i, j) for j in agent.config.neighbours]
+                near = [m for j in candidates[i] if (m := exchange.received(i, int(j))) is not None]
                 step = agent.step(k, meas_eta[i], meas_nu[i], leader, inbox, near)
                 tau[i] = step.tau
                 v_cmd[i] = step.v_cmd
                 messages.append(step.message)
-                _record_stats(logs, k, i, step)
+                _record_stats(logs, kb, i, step, timings)
                 logs.stale_events += len(step.stale_neighbours)
             logs.controller_time += time.perf_counter() - c0
-            # 4: integrate the true plant with tau held
+            # 4: the true actuators, then the true plant with tau held
             p0 = time.perf_counter()
+            applied = tau if faults is None else faults.actuators.apply(k, tau)
             current = None
             if setup.current is not None:
                 current = setup.current(t0 + dt * np.arange(n_sub + 1, dtype=np.float64))
             setup.plant.advance(
-                eta, nu, tau, t0, n_sub, current, buf_eta, buf_nu, buf_tau_d, buf_tau_c
+                eta, nu, applied, t0, n_sub, current, buf_eta, buf_nu, buf_tau_d, buf_tau_c
             )
             logs.plant_time += time.perf_counter() - p0
             o0 = time.perf_counter()
@@ -222,7 +340,7 @@ def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
             nu_seq[1:] = buf_nu[:-1]
             eta_seq[0] = eta
             eta_seq[1:] = buf_eta[:-1]
-            obs_in = nu_seq if setup.measure_fine is None else setup.measure_fine(nu_seq)
+            obs_in = nu_seq if sensors is None else sensors.measure_fine(nu_seq)
             for i, agent in enumerate(setup.agents):
                 agent.observe(obs_in[:, i], tau[i], dt, est[i], eta_seq[:, i])
             logs.observer_time += time.perf_counter() - o0
@@ -233,23 +351,28 @@ def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
             js = np.arange(first, n_sub, L)
             if js.size:
                 rows = (g0 + js) // L
-                a["eta"][rows] = eta_seq[js]
-                a["nu"][rows] = nu_seq[js]
-                a["tau"][rows] = tau[None]
-                a["tau_d"][rows] = buf_tau_d[js]
-                a["v_cmd"][rows] = v_cmd[None]
+                local = rows - logs.row0
+                a["eta"][local] = eta_seq[js]
+                a["nu"][local] = nu_seq[js]
+                a["tau"][local] = applied[None]
+                a["tau_d"][local] = buf_tau_d[js]
+                a["v_cmd"][local] = v_cmd[None]
+                if "tau_cmd" in a:
+                    a["tau_cmd"][local] = tau[None]
                 # estimate valid at t_j: output of the update of step j-1
                 for o in range(n_obs):
                     e_start = np.concatenate([est_prev[None, :, o], est[:, o, :-1].swapaxes(0, 1)])
-                    a["tau_d_hat_all"][o, rows] = e_start[js]
+                    a["tau_d_hat_all"][o, local] = e_start[js]
                 if active >= 0:
-                    a["tau_d_hat"][rows] = a["tau_d_hat_all"][active, rows]
+                    a["tau_d_hat"][local] = a["tau_d_hat_all"][active, local]
                 logs.samples_done = int(rows[-1]) + 1
             est_prev[:] = est[:, :, -1]
             eta = buf_eta[-1].copy()
             nu = buf_nu[-1].copy()
-            setup.exchange.post(messages)
+            exchange.post(messages)
             logs.periods_done = k + 1
+            if setup.sink is not None and logs.periods_done - logs.period0 == block_periods:
+                _flush(setup, logs)
             logs.logging_time += time.perf_counter() - l0
             bad = ~np.isfinite(eta).all(axis=1) | ~np.isfinite(nu).all(axis=1)
             if bad.any():
@@ -273,33 +396,40 @@ def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
         logs.reason = str(exc)
     except KeyboardInterrupt:
         logs.reason = "interrupted (Ctrl-C)"
-    # desired poses at the logged times (reference + offsets); cheap, vectorised
-    ns = logs.samples_done
-    ref = setup.reference_at(np.asarray(logs.time[:ns], dtype=np.float64))
-    a["eta_ref"][:ns] = ref
-    a["eta_des"][:ns] = ref[:, None, :] + setup.offsets[None, :, :]
-    logs.wall_time = time.perf_counter() - wall_start
+    if setup.sink is not None:
+        if logs.periods_done > logs.period0 or logs.samples_done > logs.row0:
+            _flush(setup, logs)
+    else:
+        _fill_references(setup, logs)
+    logs.counters = {
+        "messages_lost": exchange.messages_lost,
+        "messages_delivered": exchange.messages_delivered,
+        "qp_failures_injected": 0 if faults is None else faults.injected_failures,
+    }
+    if timings:
+        logs.wall_time = time.perf_counter() - wall_start
+    else:
+        logs.controller_time = logs.plant_time = logs.observer_time = logs.logging_time = 0.0
     return logs
 
 
 def trim(logs: ClosedLoopLogs) -> tuple[FloatArray, FloatArray, dict[str, NDArray[Any]]]:
-    """The logged part of an (possibly incomplete) run: time, period and arrays."""
+    """The logged part of an (possibly incomplete) run held in memory: time, period, arrays.
+
+    Raises
+    ------
+    ValueError
+        For the logs of a streamed run (its arrays hold only the last block).
+    """
+    if logs.row0 or logs.period0:
+        raise ValueError("logs: a streamed run's logs are in its sink, not in memory")
     ns = logs.samples_done
     npd = logs.periods_done
     out: dict[str, NDArray[Any]] = {}
     for name, arr in logs.arrays.items():
         if name == "tau_d_hat_all":
             out[name] = arr[:, :ns]
-        elif arr.shape[0] == logs.period.size and name in (
-            "qp_time",
-            "qp_iterations",
-            "qp_status",
-            "active_set",
-            "slack",
-            "controller_time",
-            "n_ca_constraints",
-            "stale_neighbours",
-        ):
+        elif name in PERIOD_ARRAYS:
             out[name] = arr[:npd]
         else:
             out[name] = arr[:ns]
@@ -307,8 +437,10 @@ def trim(logs: ClosedLoopLogs) -> tuple[FloatArray, FloatArray, dict[str, NDArra
 
 
 __all__: Sequence[str] = [
+    "PERIOD_ARRAYS",
     "ClosedLoopLogs",
     "ClosedLoopSetup",
+    "LogSink",
     "SimulationAborted",
     "run_closed_loop",
     "trim",

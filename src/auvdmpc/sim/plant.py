@@ -17,8 +17,10 @@ True dynamics (per AUV, true parameters M, C, D, g; PAPER_NOTES.md "Vehicle"):
   and push a vehicle at rest in a uniform current through the water (about 2e-3 m/s of
   heave after 3 s at theta = 0.1 rad, r = 0.2 rad/s). Both agree at theta = 0.
   Without current this is eq. (2).
-* tau_c is eq. (65) (:func:`auvdmpc.environment.paper_tau_c_into`), scaled by
-  ``disturbance_gain`` and evaluated with the true nu at every RK stage.
+* tau_c is eq. (65) (the constants of :mod:`auvdmpc.environment`), scaled by
+  ``disturbance_gain`` and evaluated with the true nu at every RK stage; its time part
+  ``sin(omega t)`` is the same for every vehicle and is evaluated once per stage time for
+  the whole fleet.
 
 The control tau is held over a call to :meth:`Plant.advance` (zero-order hold); the
 current is interpolated linearly between the samples given on the step grid, so within
@@ -41,8 +43,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from auvdmpc.environment import paper_tau_c_into
-from auvdmpc.vehicle.model import acceleration
+from auvdmpc.environment import SIGN_AMPLITUDE, SINE_AMPLITUDE, SINE_FREQUENCY
+from auvdmpc.vehicle.model import ScalarModel, hydrodynamic_force, scalar_model
 from auvdmpc.vehicle.parameters import PACK_INERTIA, VehicleParameters
 
 FloatArray = NDArray[np.float64]
@@ -51,67 +53,98 @@ ParameterSets = VehicleParameters | Sequence[VehicleParameters]
 _I0 = PACK_INERTIA.start
 
 
-@njit(cache=True)
-def _body_from_earth(theta: float, psi: float, vec: FloatArray, out: FloatArray) -> None:
-    """out = R(theta, psi)^T vec, R the rotation block of J in eq. (3) (phi = 0)."""
-    cth, sth = np.cos(theta), np.sin(theta)
-    cps, sps = np.cos(psi), np.sin(psi)
-    out[0] = cps * cth * vec[0] + sps * cth * vec[1] - sth * vec[2]
-    out[1] = -sps * vec[0] + cps * vec[1]
-    out[2] = cps * sth * vec[0] + sps * sth * vec[1] + cth * vec[2]
+Vec3 = tuple[float, float, float]
+Vec5 = tuple[float, float, float, float, float]
 
 
 @njit(cache=True)
-def _derivative(
-    p: FloatArray,
-    eta: FloatArray,
-    nu: FloatArray,
-    tau: FloatArray,
-    t: float,
+def _body_from_earth(cth: float, sth: float, cps: float, sps: float, vec: Vec3) -> Vec3:
+    """R(theta, psi)^T vec, R the rotation block of J in eq. (3) (phi = 0)."""
+    return (
+        cps * cth * vec[0] + sps * cth * vec[1] - sth * vec[2],
+        -sps * vec[0] + cps * vec[1],
+        cps * sth * vec[0] + sps * sth * vec[1] + cth * vec[2],
+    )
+
+
+@njit(cache=True)
+def _sign(x: float) -> float:
+    """sign(x) with sign(0) = 0 (the paper's notation section)."""
+    if x > 0.0:
+        return 1.0
+    if x < 0.0:
+        return -1.0
+    return 0.0
+
+
+@njit(cache=True)
+def _rates(
+    sm: ScalarModel,
+    th: float,
+    ps: float,
+    nu: Vec5,
+    tau: Vec5,
+    sine: Vec5,
     gain: float,
     has_current: bool,
-    vc: FloatArray,
-    vc_dot: FloatArray,
-    eta_dot: FloatArray,
-    nu_dot: FloatArray,
-    tau_c: FloatArray,
-) -> None:
-    """True (eta_dot, nu_dot) of one AUV (module docstring); tau_c is written too."""
-    th, ps = eta[3], eta[4]
+    vc: Vec3,
+    vc_dot: Vec3,
+) -> tuple[Vec5, Vec5, Vec5]:
+    """True (eta_dot, nu_dot, tau_c) of one AUV at one RK4 stage (module docstring).
+
+    Scalars and tuples only, so the RK4 loop makes no allocation and no reference-count
+    update. ``sine`` is the time part of eq. (65) at this instant,
+    ``SINE_AMPLITUDE * sin(SINE_FREQUENCY t)`` (shared by the fleet, see :func:`_advance`).
+    """
     cth, sth = np.cos(th), np.sin(th)
     cps, sps = np.cos(ps), np.sin(ps)
-    u, v, w, q, r = nu[0], nu[1], nu[2], nu[3], nu[4]
+    u, v, w, q, r = nu
     # eq. (1) with J of eq. (3)
-    eta_dot[0] = cps * cth * u - sps * v + cps * sth * w
-    eta_dot[1] = sps * cth * u + cps * v + sps * sth * w
-    eta_dot[2] = -sth * u + cth * w
-    eta_dot[3] = q
-    eta_dot[4] = r / cth
-    if gain != 0.0:
-        paper_tau_c_into(t, nu, gain, tau_c)
-    else:
-        tau_c[:] = 0.0
-    force = tau + tau_c
+    eta_dot = (
+        cps * cth * u - sps * v + cps * sth * w,
+        sps * cth * u + cps * v + sps * sth * w,
+        -sth * u + cth * w,
+        q,
+        r / cth,
+    )
+    # eq. (65): sign part plus the shared time part
+    tau_c = (
+        gain * (SIGN_AMPLITUDE[0] * _sign(u) + sine[0]),
+        gain * (SIGN_AMPLITUDE[1] * _sign(v) + sine[1]),
+        gain * (SIGN_AMPLITUDE[2] * _sign(w) + sine[2]),
+        gain * (SIGN_AMPLITUDE[3] * _sign(q) + sine[3]),
+        gain * (SIGN_AMPLITUDE[4] * _sign(r) + sine[4]),
+    )
     if has_current:
-        nu_c = np.empty(3)
-        rate = np.empty(3)
-        _body_from_earth(th, ps, vc, nu_c)
-        _body_from_earth(th, ps, vc_dot, rate)
-        nu_r = nu.copy()
-        for a in range(3):
-            nu_r[a] -= nu_c[a]
-        acc = acceleration(p, eta, nu_r, force)
+        nu_c = _body_from_earth(cth, sth, cps, sps, vc)
+        rate = _body_from_earth(cth, sth, cps, sps, vc_dot)
+        h = hydrodynamic_force(sm, cth, sth, u - nu_c[0], v - nu_c[1], w - nu_c[2], q, r)
         # d/dt(nu_c) = R^T vdot_c - omega x nu_c with R's own rate omega = (-r tan(theta), q, r)
         p_rot = -r * sth / cth
-        nu_dot[0] = acc[0] + rate[0] - (q * nu_c[2] - r * nu_c[1])
-        nu_dot[1] = acc[1] + rate[1] - (r * nu_c[0] - p_rot * nu_c[2])
-        nu_dot[2] = acc[2] + rate[2] - (p_rot * nu_c[1] - q * nu_c[0])
-        nu_dot[3] = acc[3]
-        nu_dot[4] = acc[4]
+        extra = (
+            rate[0] - (q * nu_c[2] - r * nu_c[1]),
+            rate[1] - (r * nu_c[0] - p_rot * nu_c[2]),
+            rate[2] - (p_rot * nu_c[1] - q * nu_c[0]),
+            0.0,
+            0.0,
+        )
     else:
-        acc = acceleration(p, eta, nu, force)
-        for a in range(5):
-            nu_dot[a] = acc[a]
+        h = hydrodynamic_force(sm, cth, sth, u, v, w, q, r)
+        extra = (0.0, 0.0, 0.0, 0.0, 0.0)
+    m = sm.inertia
+    nu_dot = (
+        (tau[0] + tau_c[0] - h[0]) / m[0] + extra[0],
+        (tau[1] + tau_c[1] - h[1]) / m[1] + extra[1],
+        (tau[2] + tau_c[2] - h[2]) / m[2] + extra[2],
+        (tau[3] + tau_c[3] - h[3]) / m[3],
+        (tau[4] + tau_c[4] - h[4]) / m[4],
+    )
+    return eta_dot, nu_dot, tau_c
+
+
+@njit(cache=True)
+def _row5(arr: FloatArray, j: int) -> Vec5:
+    return (arr[j, 0], arr[j, 1], arr[j, 2], arr[j, 3], arr[j, 4])
 
 
 @njit(cache=True)
@@ -131,67 +164,106 @@ def _advance(
     out_nu: FloatArray,
     out_tau_d: FloatArray,
     out_tau_c: FloatArray,
-) -> None:
-    """RK4 over n_steps for every AUV; rows of p_* are per AUV, or one row shared."""
+) -> bool:
+    """RK4 over n_steps for every AUV; rows of p_* are per AUV, or one row shared.
+
+    Returns False, before integrating anything, when eta0, nu0, tau or the current hold a
+    non-finite value (the caller names the argument). The RK4 loop itself works on
+    scalars and tuples: no allocation, no reference counting.
+    """
     n_auv = eta0.shape[0]
-    eta = np.empty(5)
-    nu = np.empty(5)
-    eta_s = np.empty(5)
-    nu_s = np.empty(5)
-    ke = np.empty((4, 5))
-    kn = np.empty((4, 5))
-    tau_c = np.empty(5)
-    tau_c_s = np.empty(5)
-    zero5 = np.zeros(5)
-    vc0 = np.zeros(3)
-    vc1 = np.zeros(3)
-    vcm = np.zeros(3)
-    vc_dot = np.zeros(3)
-    half = 0.5 * dt
     for i in range(n_auv):
-        pt = p_true[i if p_true.shape[0] > 1 else 0]
-        pn = p_nominal[i if p_nominal.shape[0] > 1 else 0]
-        ti = tau[i]
-        eta[:] = eta0[i]
-        nu[:] = nu0[i]
+        for a in range(5):
+            if not (np.isfinite(eta0[i, a]) and np.isfinite(nu0[i, a]) and np.isfinite(tau[i, a])):
+                return False
+    if has_current:
+        for k in range(n_steps + 1):
+            for a in range(3):
+                if not np.isfinite(current[k, a]):
+                    return False
+    half = 0.5 * dt
+    sixth = dt / 6.0
+    # Time part of eq. (65) at t0 + j dt / 2, j = 0..2 n_steps: every RK4 stage time of
+    # every AUV (the fleet shares it; only the sign part depends on the vehicle).
+    sine = np.zeros((2 * n_steps + 1, 5))
+    if gain != 0.0:
+        for j in range(2 * n_steps + 1):
+            t = t0 + j * half
+            for a in range(5):
+                sine[j, a] = SINE_AMPLITUDE[a] * np.sin(SINE_FREQUENCY[a] * t)
+    zero3 = (0.0, 0.0, 0.0)
+    for i in range(n_auv):
+        st = scalar_model(p_true[i if p_true.shape[0] > 1 else 0])
+        sn = scalar_model(p_nominal[i if p_nominal.shape[0] > 1 else 0])
+        ti = _row5(tau, i)
+        x, y, z, th, ps = _row5(eta0, i)
+        u, v, w, q, r = _row5(nu0, i)
+        vc0 = vc1 = vcm = vc_dot = zero3
         for k in range(n_steps):
-            t = t0 + k * dt
             if has_current:
-                for a in range(3):
-                    vc0[a] = current[k, a]
-                    vc1[a] = current[k + 1, a]
-                    vcm[a] = 0.5 * (vc0[a] + vc1[a])
-                    vc_dot[a] = (vc1[a] - vc0[a]) / dt
-            _derivative(pt, eta, nu, ti, t, gain, has_current, vc0, vc_dot, ke[0], kn[0], tau_c)
+                vc0 = (current[k, 0], current[k, 1], current[k, 2])
+                vc1 = (current[k + 1, 0], current[k + 1, 1], current[k + 1, 2])
+                vcm = (0.5 * (vc0[0] + vc1[0]), 0.5 * (vc0[1] + vc1[1]), 0.5 * (vc0[2] + vc1[2]))
+                vc_dot = ((vc1[0] - vc0[0]) / dt, (vc1[1] - vc0[1]) / dt, (vc1[2] - vc0[2]) / dt)
+            nu = (u, v, w, q, r)
+            e1, n1, tc = _rates(
+                st, th, ps, nu, ti, _row5(sine, 2 * k), gain, has_current, vc0, vc_dot
+            )
             # eq. (4) at the start of the step: tau_d = M* (nu_dot - nu_dot*_free) - tau,
             # where M* nu_dot*_free = -C* nu - D* nu - g* (nominal, unforced).
-            free = acceleration(pn, eta, nu, zero5)
+            hn = hydrodynamic_force(sn, np.cos(th), np.sin(th), u, v, w, q, r)
             for a in range(5):
-                out_tau_d[k, i, a] = pn[_I0 + a] * (kn[0, a] - free[a]) - ti[a]
-                out_tau_c[k, i, a] = tau_c[a]
-            for a in range(5):
-                eta_s[a] = eta[a] + half * ke[0, a]
-                nu_s[a] = nu[a] + half * kn[0, a]
-            _derivative(
-                pt, eta_s, nu_s, ti, t + half, gain, has_current, vcm, vc_dot, ke[1], kn[1], tau_c_s
-            )
-            for a in range(5):
-                eta_s[a] = eta[a] + half * ke[1, a]
-                nu_s[a] = nu[a] + half * kn[1, a]
-            _derivative(
-                pt, eta_s, nu_s, ti, t + half, gain, has_current, vcm, vc_dot, ke[2], kn[2], tau_c_s
-            )
-            for a in range(5):
-                eta_s[a] = eta[a] + dt * ke[2, a]
-                nu_s[a] = nu[a] + dt * kn[2, a]
-            _derivative(
-                pt, eta_s, nu_s, ti, t + dt, gain, has_current, vc1, vc_dot, ke[3], kn[3], tau_c_s
-            )
-            for a in range(5):
-                eta[a] += dt / 6.0 * (ke[0, a] + 2.0 * ke[1, a] + 2.0 * ke[2, a] + ke[3, a])
-                nu[a] += dt / 6.0 * (kn[0, a] + 2.0 * kn[1, a] + 2.0 * kn[2, a] + kn[3, a])
-                out_eta[k, i, a] = eta[a]
-                out_nu[k, i, a] = nu[a]
+                out_tau_d[k, i, a] = sn.inertia[a] * n1[a] + hn[a] - ti[a]
+                out_tau_c[k, i, a] = tc[a]
+            mid = _row5(sine, 2 * k + 1)
+            e2, n2, _ = _rates(
+                st,
+                th + half * e1[3],
+                ps + half * e1[4],
+                (u + half * n1[0], v + half * n1[1], w + half * n1[2], q + half * n1[3],
+                 r + half * n1[4]),
+                ti, mid, gain, has_current, vcm, vc_dot,
+            )  # fmt: skip
+            e3, n3, _ = _rates(
+                st,
+                th + half * e2[3],
+                ps + half * e2[4],
+                (u + half * n2[0], v + half * n2[1], w + half * n2[2], q + half * n2[3],
+                 r + half * n2[4]),
+                ti, mid, gain, has_current, vcm, vc_dot,
+            )  # fmt: skip
+            e4, n4, _ = _rates(
+                st,
+                th + dt * e3[3],
+                ps + dt * e3[4],
+                (u + dt * n3[0], v + dt * n3[1], w + dt * n3[2], q + dt * n3[3], r + dt * n3[4]),
+                ti, _row5(sine, 2 * k + 2), gain, has_current, vc1, vc_dot,
+            )  # fmt: skip
+            x += sixth * (e1[0] + 2.0 * e2[0] + 2.0 * e3[0] + e4[0])
+            y += sixth * (e1[1] + 2.0 * e2[1] + 2.0 * e3[1] + e4[1])
+            z += sixth * (e1[2] + 2.0 * e2[2] + 2.0 * e3[2] + e4[2])
+            th += sixth * (e1[3] + 2.0 * e2[3] + 2.0 * e3[3] + e4[3])
+            ps += sixth * (e1[4] + 2.0 * e2[4] + 2.0 * e3[4] + e4[4])
+            u += sixth * (n1[0] + 2.0 * n2[0] + 2.0 * n3[0] + n4[0])
+            v += sixth * (n1[1] + 2.0 * n2[1] + 2.0 * n3[1] + n4[1])
+            w += sixth * (n1[2] + 2.0 * n2[2] + 2.0 * n3[2] + n4[2])
+            q += sixth * (n1[3] + 2.0 * n2[3] + 2.0 * n3[3] + n4[3])
+            r += sixth * (n1[4] + 2.0 * n2[4] + 2.0 * n3[4] + n4[4])
+            out_eta[k, i, 0] = x
+            out_eta[k, i, 1] = y
+            out_eta[k, i, 2] = z
+            out_eta[k, i, 3] = th
+            out_eta[k, i, 4] = ps
+            out_nu[k, i, 0] = u
+            out_nu[k, i, 1] = v
+            out_nu[k, i, 2] = w
+            out_nu[k, i, 3] = q
+            out_nu[k, i, 4] = r
+    return True
+
+
+def _tuple5(row: FloatArray) -> Vec5:
+    return (float(row[0]), float(row[1]), float(row[2]), float(row[3]), float(row[4]))
 
 
 def _pack(name: str, params: ParameterSets) -> FloatArray:
@@ -203,12 +275,16 @@ def _pack(name: str, params: ParameterSets) -> FloatArray:
     return np.ascontiguousarray(np.stack([s.packed() for s in sets]))
 
 
-def _fleet_array(name: str, value: ArrayLike, n_auv: int | None) -> FloatArray:
+def _fleet_array(
+    name: str, value: ArrayLike, n_auv: int | None, check_finite: bool = True
+) -> FloatArray:
+    """``value`` as a C-contiguous (N, 5) float array; finiteness is checked unless told not
+    to (:meth:`Plant.advance` lets its compiled kernel check it, see :func:`_advance`)."""
     arr = np.ascontiguousarray(value, dtype=np.float64)
     if arr.ndim != 2 or arr.shape[1] != 5 or (n_auv is not None and arr.shape[0] != n_auv):
         want = "(N, 5)" if n_auv is None else f"({n_auv}, 5)"
         raise ValueError(f"{name}: expected shape {want}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if check_finite and not np.all(np.isfinite(arr)):
         raise ValueError(f"{name}: every value must be finite")
     return arr
 
@@ -309,10 +385,10 @@ class Plant:
         out_tau_c : ndarray, shape (n_steps, N, 5)
             Filled with tau_c of eq. (65) at the start of each step.
         """
-        eta_arr = _fleet_array("eta", eta, self._n_auv)
+        eta_arr = _fleet_array("eta", eta, self._n_auv, check_finite=False)
         n_auv = eta_arr.shape[0]
-        nu_arr = _fleet_array("nu", nu, n_auv)
-        tau_arr = _fleet_array("tau", tau, n_auv)
+        nu_arr = _fleet_array("nu", nu, n_auv, check_finite=False)
+        tau_arr = _fleet_array("tau", tau, n_auv, check_finite=False)
         if isinstance(n_steps, bool) or not isinstance(n_steps, int | np.integer) or n_steps < 1:
             raise ValueError(f"n_steps: expected an integer >= 1, got {n_steps!r}")
         start = float(t0)
@@ -334,7 +410,7 @@ class Plant:
             ):
                 got = out.shape if isinstance(out, np.ndarray) else type(out).__name__
                 raise ValueError(f"{name}: expected a writeable float64 array {shape}, got {got}")
-        _advance(
+        finite = _advance(
             self._p_true,
             self._p_nominal,
             self._gain,
@@ -351,6 +427,10 @@ class Plant:
             out_tau_d,
             out_tau_c,
         )
+        if not finite:
+            for name, arr in (("eta", eta_arr), ("nu", nu_arr), ("tau", tau_arr)):
+                _fleet_array(name, arr, n_auv)
+            raise ValueError("current: every value must be finite")
 
     @staticmethod
     def _current(current: ArrayLike | None, n_steps: int) -> tuple[bool, FloatArray]:
@@ -359,8 +439,6 @@ class Plant:
         arr = np.ascontiguousarray(current, dtype=np.float64)
         if arr.shape != (n_steps + 1, 3):
             raise ValueError(f"current: expected shape ({n_steps + 1}, 3), got {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise ValueError("current: every value must be finite")
         return True, arr
 
     def derivative(
@@ -399,21 +477,24 @@ class Plant:
                 raise ValueError(f"{name}: expected 3 finite values, got {vec.tolist()}")
         eta_dot = np.empty((n_auv, 5))
         nu_dot = np.empty((n_auv, 5))
-        tau_c = np.empty(5)
+        sine = SINE_AMPLITUDE * np.sin(SINE_FREQUENCY * float(t))
+        sine5 = (float(sine[0]), float(sine[1]), float(sine[2]), float(sine[3]), float(sine[4]))
+        vc3 = (float(vc[0]), float(vc[1]), float(vc[2]))
+        vc_dot3 = (float(vc_dot[0]), float(vc_dot[1]), float(vc_dot[2]))
         for i in range(n_auv):
-            p = self._p_true[i if self._p_true.shape[0] > 1 else 0]
-            _derivative(
-                p,
-                eta_arr[i],
-                nu_arr[i],
-                tau_arr[i],
-                float(t),
+            sm = scalar_model(self._p_true[i if self._p_true.shape[0] > 1 else 0])
+            e_dot, n_dot, _ = _rates(
+                sm,
+                float(eta_arr[i, 3]),
+                float(eta_arr[i, 4]),
+                _tuple5(nu_arr[i]),
+                _tuple5(tau_arr[i]),
+                sine5,
                 self._gain,
                 has_current,
-                vc,
-                vc_dot,
-                eta_dot[i],
-                nu_dot[i],
-                tau_c,
+                vc3,
+                vc_dot3,
             )
+            eta_dot[i] = e_dot
+            nu_dot[i] = n_dot
         return eta_dot, nu_dot

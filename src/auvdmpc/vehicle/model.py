@@ -23,6 +23,8 @@ Either way C is skew-symmetric, so ``nu' C(nu) nu = 0``.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
@@ -145,24 +147,63 @@ def restoring_forces(p: FloatArray, eta: FloatArray) -> FloatArray:
     return g
 
 
-@njit(cache=True)
-def coriolis_force(
-    p: FloatArray, u: float, v: float, w: float, q: float, r: float
-) -> tuple[float, float, float, float, float]:
-    """The vector C(nu) nu of eq. (2) as five scalars (allocation-free, for compiled loops).
+Vec5 = tuple[float, float, float, float, float]
 
-    The product is the same in both C_RB forms (module docstring), so no form is needed.
+
+class ScalarModel(NamedTuple):
+    """The scalars of a packed parameter vector, for allocation-free compiled loops.
+
+    Passing an array to a compiled helper costs two atomic reference-count updates per
+    call; a tuple is passed by value. Build it once per vehicle with :func:`scalar_model`.
     """
-    m = p[PACK_MASS]
+
+    mass: float
+    """Rigid-body mass m [kg] (translational Coriolis terms)."""
+    munk: float
+    """1.0 when the Munk-moment added-mass terms are kept, else 0.0."""
+    added: tuple[float, float, float]
+    """Translational added masses (-X_udot, -Y_vdot, -Z_wdot) [kg]."""
+    net_weight: float
+    """W - B [N]."""
+    righting: float
+    """bg_z W [N m] (metacentric restoring moment per unit sin(theta))."""
+    inertia: Vec5
+    """Diagonal of M = M_RB + M_A."""
+    damping_linear: Vec5
+    """Diagonal of D_lin."""
+    damping_quadratic: Vec5
+    """Diagonal of D_quad."""
+
+
+@njit(cache=True)
+def scalar_model(p: FloatArray) -> ScalarModel:
+    """The :class:`ScalarModel` of ``p = VehicleParameters.packed()``."""
+    W = p[PACK_WEIGHT]
+    return ScalarModel(
+        p[PACK_MASS],
+        p[PACK_MUNK],
+        (p[_A0], p[_A0 + 1], p[_A0 + 2]),
+        W - p[PACK_BUOYANCY],
+        p[PACK_BG_Z] * W,
+        (p[_I0], p[_I0 + 1], p[_I0 + 2], p[_I0 + 3], p[_I0 + 4]),
+        (p[_DL0], p[_DL0 + 1], p[_DL0 + 2], p[_DL0 + 3], p[_DL0 + 4]),
+        (p[_DQ0], p[_DQ0 + 1], p[_DQ0 + 2], p[_DQ0 + 3], p[_DQ0 + 4]),
+    )
+
+
+@njit(cache=True)
+def coriolis_force(sm: ScalarModel, u: float, v: float, w: float, q: float, r: float) -> Vec5:
+    """The vector C(nu) nu of eq. (2) as five scalars (the same in both C_RB forms)."""
+    m = sm.mass
     c0 = m * (q * w - r * v)
     c1 = m * r * u
     c2 = -m * q * u
     c3 = 0.0
     c4 = 0.0
-    if p[PACK_MUNK] != 0.0:
-        a1 = p[_A0 + 0] * u
-        a2 = p[_A0 + 1] * v
-        a3 = p[_A0 + 2] * w
+    if sm.munk != 0.0:
+        a1 = sm.added[0] * u
+        a2 = sm.added[1] * v
+        a3 = sm.added[2] * w
         c0 += a3 * q - a2 * r
         c1 += a1 * r
         c2 += -a1 * q
@@ -172,26 +213,23 @@ def coriolis_force(
 
 
 @njit(cache=True)
-def acceleration_into(
-    p: FloatArray, cth: float, sth: float, nu: FloatArray, force: FloatArray, out: FloatArray
-) -> None:
-    """nu_dot of eq. (2) written into ``out`` (5,), with ``cos(theta)``, ``sin(theta)`` given.
+def hydrodynamic_force(
+    sm: ScalarModel, cth: float, sth: float, u: float, v: float, w: float, q: float, r: float
+) -> Vec5:
+    """``C(nu) nu + D(nu) nu + g(eta)`` of eq. (2) as five scalars, ``cth, sth`` = cos, sin theta.
 
-    Allocation-free core of :func:`acceleration` for the plant's RK4 loop, which has the
-    trigonometric values of theta already (eq. (3)); g(eta) is that of
-    :func:`restoring_forces`.
+    g(eta) is that of :func:`restoring_forces`; D(nu) that of :func:`damping_matrix`.
     """
-    c0, c1, c2, c3, c4 = coriolis_force(p, nu[0], nu[1], nu[2], nu[3], nu[4])
-    W = p[PACK_WEIGHT]
-    net = W - p[PACK_BUOYANCY]
-    g0 = net * sth
-    g2 = -net * cth
-    g3 = p[PACK_BG_Z] * W * sth
-    out[0] = (force[0] - c0 - (p[_DL0] + p[_DQ0] * abs(nu[0])) * nu[0] - g0) / p[_I0]
-    out[1] = (force[1] - c1 - (p[_DL0 + 1] + p[_DQ0 + 1] * abs(nu[1])) * nu[1]) / p[_I0 + 1]
-    out[2] = (force[2] - c2 - (p[_DL0 + 2] + p[_DQ0 + 2] * abs(nu[2])) * nu[2] - g2) / p[_I0 + 2]
-    out[3] = (force[3] - c3 - (p[_DL0 + 3] + p[_DQ0 + 3] * abs(nu[3])) * nu[3] - g3) / p[_I0 + 3]
-    out[4] = (force[4] - c4 - (p[_DL0 + 4] + p[_DQ0 + 4] * abs(nu[4])) * nu[4]) / p[_I0 + 4]
+    c0, c1, c2, c3, c4 = coriolis_force(sm, u, v, w, q, r)
+    dl = sm.damping_linear
+    dq = sm.damping_quadratic
+    return (
+        c0 + (dl[0] + dq[0] * abs(u)) * u + sm.net_weight * sth,
+        c1 + (dl[1] + dq[1] * abs(v)) * v,
+        c2 + (dl[2] + dq[2] * abs(w)) * w - sm.net_weight * cth,
+        c3 + (dl[3] + dq[3] * abs(q)) * q + sm.righting * sth,
+        c4 + (dl[4] + dq[4] * abs(r)) * r,
+    )
 
 
 @njit(cache=True)
@@ -200,6 +238,9 @@ def acceleration(p: FloatArray, eta: FloatArray, nu: FloatArray, force: FloatArr
 
     ``force`` is the sum of the control input and any external force (tau + tau_c).
     """
+    sm = scalar_model(p)
+    h = hydrodynamic_force(sm, np.cos(eta[3]), np.sin(eta[3]), nu[0], nu[1], nu[2], nu[3], nu[4])
     out = np.empty(5)
-    acceleration_into(p, np.cos(eta[3]), np.sin(eta[3]), nu, force, out)
+    for i in range(5):
+        out[i] = (force[i] - h[i]) / sm.inertia[i]
     return out

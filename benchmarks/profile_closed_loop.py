@@ -1,0 +1,99 @@
+"""Where the time of one closed-loop run goes, function by function (wall and CPU time).
+
+Wraps the controllers, observers, plant, agents and the plan exchange with timers (each
+wrapper adds well under a microsecond per call), runs the paper scenario once to load
+the caches and once timed, and prints the time per call and in total. This is how the
+optimisations of BENCHMARKS.md were chosen; py-spy (``py-spy record --native``) gives
+the same picture inside the compiled kernels.
+
+Run: ``python benchmarks/profile_closed_loop.py [--scheme a] [--duration 600]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+from typing import Any
+
+import auvdmpc.agent as agent_module
+import auvdmpc.mpc.blocks as blocks_module
+import auvdmpc.mpc.inner_loop as inner_module
+import auvdmpc.mpc.outer_loop as outer_module
+import auvdmpc.network as network_module
+import auvdmpc.observers.base as observer_module
+import auvdmpc.sim.plant as plant_module
+from auvdmpc.config import builtin_scenario, with_overrides
+from auvdmpc.sim.build import build_setup
+from auvdmpc.sim.closed_loop import run_closed_loop
+
+Totals = dict[str, list[float]]
+
+
+def _timed(function: Callable[..., Any], key: str, totals: Totals) -> Callable[..., Any]:
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        wall, cpu = time.perf_counter(), time.thread_time()
+        try:
+            return function(*args, **kwargs)
+        finally:
+            entry = totals.setdefault(key, [0.0, 0.0, 0.0])
+            entry[0] += time.perf_counter() - wall
+            entry[1] += time.thread_time() - cpu
+            entry[2] += 1
+
+    return wrapper
+
+
+def instrument(totals: Totals) -> None:
+    """Replace the functions and methods worth timing by timed wrappers."""
+    kernels = (
+        (outer_module, "_outer_prediction"),
+        (outer_module, "plans_from_decision"),
+        (inner_module, "_inner_prediction"),
+        (inner_module, "plans_from_decision"),
+        (blocks_module, "solve_unconstrained"),
+        (outer_module, "accumulate_target"),
+    )
+    for module, name in kernels:
+        setattr(module, name, _timed(getattr(module, name), f"{name} (kernel)", totals))
+    methods = (
+        (agent_module.Agent, "step"),
+        (agent_module.Agent, "observe"),
+        (outer_module.OuterLoop, "solve"),
+        (inner_module.InnerLoop, "solve"),
+        (blocks_module.BlockSolver, "solve"),
+        (network_module.PlanExchange, "proximity_candidates"),
+        (network_module.PlanExchange, "post"),
+        (plant_module.Plant, "advance"),
+        (observer_module.DisturbanceObserver, "run"),
+    )
+    for cls, name in methods:
+        setattr(cls, name, _timed(getattr(cls, name), f"{cls.__name__}.{name}", totals))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scheme", choices=("a", "b", "c"), default="a")
+    parser.add_argument("--duration", type=float, default=600.0)
+    args = parser.parse_args()
+    totals: Totals = {}
+    instrument(totals)
+    paper = builtin_scenario("paper")
+    run_closed_loop(build_setup(with_overrides(paper, {"scheme": args.scheme, "duration": 5.0})))
+    totals.clear()
+    scenario = with_overrides(paper, {"scheme": args.scheme, "duration": args.duration})
+    logs = run_closed_loop(build_setup(scenario))
+    print(
+        f"scheme ({args.scheme}), {args.duration:g} s: wall {logs.wall_time:.3f} s, "
+        f"controllers {logs.controller_time:.3f} s, plant {logs.plant_time:.3f} s, "
+        f"observers {logs.observer_time:.3f} s, logging {logs.logging_time:.3f} s"
+    )
+    print(f"{'function':44s} {'calls':>7} {'us/call':>8} {'cpu us':>7} {'total s':>8}")
+    for key, (wall, cpu, calls) in sorted(totals.items(), key=lambda item: -item[1][0]):
+        print(
+            f"{key:44s} {calls:7.0f} {wall / calls * 1e6:8.1f} {cpu / calls * 1e6:7.1f} {wall:8.3f}"
+        )
+
+
+if __name__ == "__main__":
+    main()

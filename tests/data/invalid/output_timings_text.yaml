@@ -1,0 +1,3 @@
+# a flag given as text
+name: output-timings-text
+output: {timings: "no"}

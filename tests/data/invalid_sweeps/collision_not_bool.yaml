@@ -1,0 +1,3 @@
+# collision settings are true/false
+name: collision-not-bool
+collision: [1, 0]

@@ -1,0 +1,3 @@
+# at least one scheme
+name: empty-schemes
+schemes: []

@@ -1,0 +1,4 @@
+# every grid value is validated against the base scenario before the sweep starts
+name: grid-value-invalid
+grid:
+  outer.Nc: [8, 0]

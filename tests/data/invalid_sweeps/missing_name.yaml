@@ -1,0 +1,2 @@
+# name is required
+schemes: [a]

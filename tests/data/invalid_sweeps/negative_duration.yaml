@@ -1,0 +1,3 @@
+# duration > 0
+name: negative-duration
+duration: -5.0

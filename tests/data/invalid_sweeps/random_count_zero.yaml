@@ -1,0 +1,4 @@
+# at least one draw
+name: random-count-zero
+random:
+  count: 0

@@ -1,0 +1,3 @@
+# each scheme once
+name: repeated-scheme
+schemes: [a, b, a]

@@ -1,0 +1,3 @@
+# a misspelt top-level key
+name: unknown-key
+schemse: [a, b]

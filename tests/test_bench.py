@@ -1,0 +1,75 @@
+"""``auvdmpc bench --quick`` runs every section and writes well-formed JSON (no timing asserts)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from auvdmpc.cli import main
+from auvdmpc.experiments.bench import BENCH_SCHEMA, SCHEMES, BenchOptions
+
+
+def _positive(value: object) -> bool:
+    return isinstance(value, int | float) and math.isfinite(value) and value > 0
+
+
+def test_quick_bench_writes_every_section(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "bench.json"
+    assert main(["bench", "--quick", "--quiet", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "targets" in printed and str(out) in printed
+    result = json.loads(out.read_text())
+    assert result["schema"] == BENCH_SCHEMA
+    assert result["options"]["quick"] is True
+    assert result["machine"]["logical_cores"] >= 1
+    for scheme in SCHEMES:
+        median = result["schemes"][scheme]["median"]
+        assert median["complete"] is True
+        assert median["simulated_s"] == pytest.approx(result["options"]["duration"])
+        for key in (
+            "wall_s",
+            "real_time_factor",
+            "controller_s",
+            "plant_observer_s",
+            "peak_rss_mb",
+        ):
+            assert _positive(median[key]), key
+        # every period solves two QPs per vehicle (dual loop) or one (single loop)
+        loops = 1 if scheme == "c" else 2
+        assert median["solves"] == 4 * loops * result["options"]["duration"] / 0.5
+        assert median["solve_p99_s"] >= median["solve_median_s"] > 0
+        ref = result["reference"][scheme]
+        assert ref["periods"] == result["options"]["reference_periods"]
+        assert _positive(ref["ratio"])
+        # the fast path (exact blocks + unconstrained check) is the whole QP's solution
+        assert max(ref["max_command_difference_to_whole_qp"].values()) < 1e-6
+        floor = result["floor"][scheme]
+        assert floor["solver_per_solve_s"] <= floor["controller_per_solve_s"]
+    sizes = [row["n_auv"] for row in result["scaling"]["rows"]]
+    assert sizes == list(result["options"]["scaling_sizes"])
+    assert result["scaling"]["rows"][0]["growth"] == pytest.approx(1.0)
+    cold = result["cold_start"]["cached"]
+    assert cold["complete"] is True and cold["process_s"] >= cold["in_process_s"] > 0
+    assert {t["name"] for t in result["targets"]} and all(
+        isinstance(t["met"], bool) and math.isfinite(t["measured"]) for t in result["targets"]
+    )
+
+
+@pytest.mark.parametrize(
+    ("changes", "field"),
+    [
+        ({"duration": 0.0}, "duration"),
+        ({"repeats": 0}, "repeats"),
+        ({"reference_periods": 1.5}, "reference_periods"),
+        ({"scaling_sizes": (4, 1)}, "scaling_sizes"),
+        ({"scaling_duration": float("nan")}, "scaling_duration"),
+    ],
+)
+def test_options_are_validated(changes: dict[str, object], field: str) -> None:
+    with pytest.raises(ValueError, match=field):
+        BenchOptions(**changes)  # type: ignore[arg-type]
