@@ -12,12 +12,12 @@ Run: ``python benchmarks/profile_closed_loop.py [--scheme a] [--duration 600]``.
 from __future__ import annotations
 
 import argparse
+import importlib
 import time
 from collections.abc import Callable
 from typing import Any
 
 import auvdmpc.agent as agent_module
-import auvdmpc.mpc.blocks as blocks_module
 import auvdmpc.mpc.inner_loop as inner_module
 import auvdmpc.mpc.outer_loop as outer_module
 import auvdmpc.network as network_module
@@ -28,6 +28,16 @@ from auvdmpc.sim.build import build_setup
 from auvdmpc.sim.closed_loop import run_closed_loop
 
 Totals = dict[str, list[float]]
+
+
+def _optional_module(name: str) -> Any:
+    try:
+        return importlib.import_module(name)
+    except ImportError:  # an older source tree without it
+        return None
+
+
+blocks_module = _optional_module("auvdmpc.mpc.blocks")
 
 
 def _timed(function: Callable[..., Any], key: str, totals: Totals) -> Callable[..., Any]:
@@ -45,7 +55,11 @@ def _timed(function: Callable[..., Any], key: str, totals: Totals) -> Callable[.
 
 
 def instrument(totals: Totals) -> None:
-    """Replace the functions and methods worth timing by timed wrappers."""
+    """Replace the functions and methods worth timing by timed wrappers.
+
+    Names a source tree does not have are skipped, so the script also profiles older
+    revisions (``PYTHONPATH=<exported src> python benchmarks/profile_closed_loop.py``).
+    """
     kernels = (
         (outer_module, "_outer_prediction"),
         (outer_module, "plans_from_decision"),
@@ -55,20 +69,22 @@ def instrument(totals: Totals) -> None:
         (outer_module, "accumulate_target"),
     )
     for module, name in kernels:
-        setattr(module, name, _timed(getattr(module, name), f"{name} (kernel)", totals))
+        if hasattr(module, name):
+            setattr(module, name, _timed(getattr(module, name), f"{name} (kernel)", totals))
     methods = (
         (agent_module.Agent, "step"),
         (agent_module.Agent, "observe"),
         (outer_module.OuterLoop, "solve"),
         (inner_module.InnerLoop, "solve"),
-        (blocks_module.BlockSolver, "solve"),
+        (getattr(blocks_module, "BlockSolver", None), "solve"),
         (network_module.PlanExchange, "proximity_candidates"),
         (network_module.PlanExchange, "post"),
         (plant_module.Plant, "advance"),
         (observer_module.DisturbanceObserver, "run"),
     )
     for cls, name in methods:
-        setattr(cls, name, _timed(getattr(cls, name), f"{cls.__name__}.{name}", totals))
+        if cls is not None and hasattr(cls, name):
+            setattr(cls, name, _timed(getattr(cls, name), f"{cls.__name__}.{name}", totals))
 
 
 def main() -> None:

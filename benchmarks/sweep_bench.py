@@ -9,8 +9,10 @@ T1 / (2 T2). Both sides are warm: this process and every worker have loaded the 
 cache and run one short simulation first; the cluster's start-up (a few seconds, paid once
 per sweep) is reported separately, with the efficiency it leaves end to end. The two are
 repeated alternately (``--repeats``) and the fastest of each is kept, so load from other
-processes on a shared machine biases the figure less. The script also checks that both
-executions gave the same metrics (wall-clock timings excepted).
+processes on a shared machine biases the figure less; a pure-Python loop run alone and two
+at once gives the machine's own 2-process efficiency, the ceiling of any parallel program
+there. The script also checks that both executions gave the same metrics (wall-clock
+timings excepted).
 
 Run: ``python benchmarks/sweep_bench.py [--duration S] [--workers N] [--repeats K]``.
 """
@@ -44,6 +46,34 @@ def warm_up() -> None:
     from auvdmpc import builtin_scenario, simulate
 
     simulate(builtin_scenario("paper"), duration=1.0)
+
+
+def spin(iterations: int = 20_000_000) -> float:
+    """Wall time of a pure-Python loop [s] (the calibration's unit of work)."""
+    start = time.perf_counter()
+    total = 0
+    for i in range(iterations):
+        total += i
+    return time.perf_counter() - start
+
+
+def raw_efficiency(repeats: int) -> float:
+    """What the machine itself allows: T(one loop alone) / T(two loops at once), best of each.
+
+    2 cores that are really free give 1.0; hyperthreads or other load give less, and no
+    parallel program can beat it.
+    """
+    from concurrent.futures import ProcessPoolExecutor
+
+    alone, pair = [], []
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        list(pool.map(spin, [1000, 1000]))  # start both processes
+        for _ in range(repeats):
+            alone.append(spin())
+            start = time.perf_counter()
+            list(pool.map(spin, [20_000_000, 20_000_000]))
+            pair.append(time.perf_counter() - start)
+    return min(alone) / min(pair)
 
 
 def _metrics(out: Path, run_id: str) -> dict[str, object]:
@@ -105,6 +135,7 @@ def main() -> None:
     load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as folder:
         times = measure(sweep, args.workers, args.repeats, Path(folder))
+    machine = raw_efficiency(args.repeats)
     n = len(sweep.runs)
     serial, parallel, startup = min(times["serial"]), min(times["parallel"]), times["startup"][0]
     print(f"{n} runs of {args.duration:g} s (paper scenario, 4 AUVs, schemes a and b)")
@@ -120,6 +151,7 @@ def main() -> None:
         f"{serial / (args.workers * parallel):.3f}"
     )
     print(f"end to end, start-up included: {serial / (args.workers * (parallel + startup)):.3f}")
+    print(f"the machine's own 2-process efficiency (pure-Python loop): {machine:.3f}")
     print(f"runs whose metrics differ between serial and parallel: {sum(times['mismatches']):g}")
 
 

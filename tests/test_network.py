@@ -41,12 +41,13 @@ def _brute_force(plans: np.ndarray, radius: float) -> list[set[int]]:
     return out
 
 
+@pytest.mark.parametrize("n", [6, 60])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_proximity_candidates_contain_every_close_pair(seed: int) -> None:
-    """The k-d tree search never misses a pair whose plans come within the radius."""
+def test_proximity_candidates_contain_every_close_pair(seed: int, n: int) -> None:
+    """Neither search (all pairs, k-d tree) misses a pair whose plans come within the radius."""
     rng = np.random.default_rng(seed)
-    n, horizon = 60, 20
-    start = rng.uniform(0, 80, size=(n, 3))
+    horizon = 20
+    start = rng.uniform(0, 80 * (n / 60) ** (1 / 3), size=(n, 3))
     vel = rng.uniform(-1.5, 1.5, size=(n, 3))
     steps = np.arange(1, horizon + 1)[:, None] * 0.5
     plans = np.zeros((n, horizon, 5))
@@ -59,7 +60,7 @@ def test_proximity_candidates_contain_every_close_pair(seed: int) -> None:
         assert truth[i] <= set(cand[i].tolist())
         assert i not in set(cand[i].tolist())
     # and it prunes: far fewer candidates than all pairs
-    assert sum(len(c) for c in cand) < n * (n - 1) / 2
+    assert sum(len(c) for c in cand) < n * (n - 1) / 2 or n < 10
 
 
 def test_latest_message_replaces_older() -> None:

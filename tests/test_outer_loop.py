@@ -345,3 +345,13 @@ def test_bad_inputs_raise_value_error() -> None:
     bad[0] = np.nan
     with pytest.raises(ValueError, match="finite"):
         ctrl.solve(bad, state["v_prev"], state["y_f"])  # type: ignore[arg-type]
+
+
+def test_no_leader_and_no_neighbour_gives_a_finite_move() -> None:
+    """A vehicle that hears nobody has no tracking term in (30); the QP still solves."""
+    from auvdmpc.mpc import OuterLoop, OuterLoopSettings, make_solver
+
+    loop = OuterLoop(OuterLoopSettings(), make_solver("daqp", 1000, 1e-9))
+    res = loop.solve(np.zeros(5), np.array([0.5, 0.0, 0.0, 0.0, 0.0]), None, (), ())
+    assert np.all(np.isfinite(res.v_cmd))
+    assert not res.stats.fallback

@@ -15,7 +15,6 @@ run with collision avoidance closer than r_s; 130 interrupted.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -380,6 +379,8 @@ def _register_bench(subparsers: argparse._SubParsersAction[_Parser]) -> None:
     """
 
     def bench(args: argparse.Namespace) -> int:
+        import dataclasses
+
         from auvdmpc.experiments.bench import BenchOptions, format_table, run_bench, write_bench
 
         opts = BenchOptions.quick_run() if args.quick else BenchOptions()

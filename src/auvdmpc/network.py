@@ -32,6 +32,11 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 FloatArray = NDArray[np.float64]
+
+#: Up to this many plans, every pair of bounding spheres is compared at once.
+_BRUTE_FORCE_FLEET = 48
+_NO_CANDIDATES: NDArray[np.intp] = np.empty(0, dtype=np.intp)
+_NO_CANDIDATES.flags.writeable = False
 IntArray = NDArray[np.int64]
 
 #: ``Message.sender`` of the virtual leader's reference broadcast.
@@ -292,26 +297,50 @@ class PlanExchange:
         """For every AUV, the other AUVs whose plans may come within ``radius`` of its own.
 
         Each plan is bounded by a sphere (centre, radius); two plans can only come within
-        ``radius`` if their spheres do, which a k-d tree over the centres finds. The newest
-        arrived broadcasts are searched (who is within acoustic range); each receiver then
-        reads its own copy with :meth:`received`.
+        ``radius`` if their spheres do. Small fleets compare every pair of spheres at once
+        (vectorised); larger ones query a k-d tree over the centres, so the search stays
+        O(N log N). The newest arrived broadcasts are searched (who is within acoustic
+        range); each receiver then reads its own copy with :meth:`received`.
         """
-        centres = np.zeros((self.n_auv, 3))
-        spans = np.zeros(self.n_auv)
-        have = np.zeros(self.n_auv, dtype=bool)
-        for j, msg in enumerate(self._latest):
-            if msg is None:
-                continue
-            pos = msg.y_plan[:, :3]
-            lo = pos.min(axis=0)
-            hi = pos.max(axis=0)
-            centres[j] = 0.5 * (lo + hi)
-            spans[j] = 0.5 * float(np.linalg.norm(hi - lo))
-            have[j] = True
-        idx = np.flatnonzero(have)
-        out: list[NDArray[np.intp]] = [np.empty(0, dtype=np.intp) for _ in range(self.n_auv)]
+        out: list[NDArray[np.intp]] = [_NO_CANDIDATES] * self.n_auv
+        idx = np.array([j for j, msg in enumerate(self._latest) if msg is not None], dtype=np.intp)
         if idx.size < 2:
             return out
+        pos = np.stack([self._latest[j].y_plan[:, :3] for j in idx])
+        lo = pos.min(axis=1)
+        hi = pos.max(axis=1)
+        centres = 0.5 * (lo + hi)
+        spans = 0.5 * np.linalg.norm(hi - lo, axis=1)
+        if idx.size <= _BRUTE_FORCE_FLEET:
+            gap = (
+                np.linalg.norm(centres[:, None, :] - centres[None, :, :], axis=2)
+                - spans[:, None]
+                - spans[None, :]
+            )
+            np.fill_diagonal(gap, np.inf)
+            close = gap < radius
+            for r, j in enumerate(idx):
+                out[j] = idx[close[r]]
+            return out
+        tree = cKDTree(centres)
+        reach = radius + 2.0 * float(spans.max())
+        pairs = tree.query_pairs(reach, output_type="ndarray")
+        if pairs.size == 0:
+            return out
+        a, b = pairs[:, 0], pairs[:, 1]
+        keep = np.linalg.norm(centres[a] - centres[b], axis=1) - spans[a] - spans[b] < radius
+        a = idx[a[keep]]
+        b = idx[b[keep]]
+        both = np.concatenate([a, b])
+        other = np.concatenate([b, a])
+        order = np.argsort(both, kind="stable")
+        both = both[order]
+        other = other[order]
+        bounds = np.searchsorted(both, np.arange(self.n_auv + 1))
+        for i in range(self.n_auv):
+            if bounds[i + 1] > bounds[i]:
+                out[i] = other[bounds[i] : bounds[i + 1]]
+        return out
         tree = cKDTree(centres[idx])
         reach = radius + 2.0 * float(spans[idx].max())
         pairs = tree.query_pairs(reach, output_type="ndarray")

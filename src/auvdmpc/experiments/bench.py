@@ -14,7 +14,8 @@ Sections (each a key of the result):
 ``floor``
     On the fast replay: the controllers' time against the time spent inside the QP solver
     (the calls of :class:`auvdmpc.mpc.blocks.BlockSolver` or of DAQP; everything else is
-    overhead), and against the solver time the controllers report.
+    overhead), against the solver time the controllers report, and against the time DAQP
+    alone takes for the same QPs unsplit (the calls of the ``whole`` replay).
 ``scaling``
     N = 4 ... 256 vehicles in a grid formation with collision avoidance on: controller time
     per vehicle per period and its growth with N, real-time factor, peak RSS.
@@ -261,8 +262,14 @@ def closed_loop_run(scenario: Scenario) -> dict[str, Any]:
     setup = build_setup(scenario)
     gc.collect()
     with peak_rss() as memory:
+        cpu = time.thread_time()
         logs = run_closed_loop(setup)
-    return _run_figures(scenario, logs) | {
+        cpu = time.thread_time() - cpu
+    figures = _run_figures(scenario, logs)
+    return figures | {
+        # CPU time of this thread: what the run cost, whatever else the machine is doing
+        "cpu_s": cpu,
+        "real_time_factor_cpu": figures["simulated_s"] / cpu if cpu > 0 else math.nan,
         "rss_before_mb": memory["before_mb"],
         "peak_rss_mb": memory["peak_mb"],
     }
@@ -394,10 +401,17 @@ class WholeQpDaqp:
 
     def __init__(self, max_iterations: int = 1000, tolerance: float = 1e-9) -> None:
         self._solver = DaqpSolver(max_iterations, tolerance)
+        self.seconds = 0.0
+        self.calls = 0
 
     def solve(self, problem: QpProblem, warm_start: FloatArray | None = None) -> QpSolution:
-        """:meth:`DaqpSolver.solve` of the whole problem."""
-        return self._solver.solve(problem, warm_start)
+        """:meth:`DaqpSolver.solve` of the whole problem, timed (:attr:`seconds`)."""
+        start = time.perf_counter()
+        try:
+            return self._solver.solve(problem, warm_start)
+        finally:
+            self.seconds += time.perf_counter() - start
+            self.calls += 1
 
 
 class TimedDaqp(DaqpSolver):
@@ -424,35 +438,45 @@ class TimedDaqp(DaqpSolver):
 
 def _controllers(
     scenario: Scenario, scheme: str, backend: str
-) -> tuple[dict[str, Any], list[TimedDaqp]]:
+) -> tuple[dict[str, Any], list[TimedDaqp | WholeQpDaqp]]:
     """Fresh controllers of one vehicle.
 
-    ``backend`` is ``'fast'`` (DAQP on the blocks, timed), ``'whole'`` (DAQP on the whole
-    QP, :class:`WholeQpDaqp`) or ``'reference'`` (cvxpy).
+    ``backend`` is ``'fast'`` (DAQP on the blocks, timed), ``'blocks'`` (the same without
+    the unconstrained check: every block goes to DAQP), ``'whole'`` (DAQP on the whole QP,
+    :class:`WholeQpDaqp`) or ``'reference'`` (cvxpy).
     """
     loop_settings, inner_settings = controller_settings(scenario, scheme)
     nominal = scenario.vehicle.parameters()
     cfg = scenario.solver
-    solvers: list[TimedDaqp] = []
+    solvers: list[TimedDaqp | WholeQpDaqp] = []
 
     def solver() -> Any:
         if backend == "reference":
             return make_solver("cvxpy")
-        if backend == "whole":
-            return WholeQpDaqp(cfg.max_iterations, cfg.tolerance)
-        timed = TimedDaqp(cfg.max_iterations, cfg.tolerance)
+        timed = (
+            WholeQpDaqp(cfg.max_iterations, cfg.tolerance)
+            if backend == "whole"
+            else TimedDaqp(cfg.max_iterations, cfg.tolerance)
+        )
         solvers.append(timed)
         return timed
 
+    loops: dict[str, Any]
     if scheme == "c":
         assert isinstance(loop_settings, SingleLoopSettings)
-        return {"single": SingleLoop(loop_settings, nominal, solver())}, solvers
-    assert isinstance(loop_settings, OuterLoopSettings)
-    assert isinstance(inner_settings, InnerLoopSettings)
-    return {
-        "outer": OuterLoop(loop_settings, solver()),
-        "inner": InnerLoop(inner_settings, nominal, solver()),
-    }, solvers
+        loops = {"single": SingleLoop(loop_settings, nominal, solver())}
+    else:
+        assert isinstance(loop_settings, OuterLoopSettings)
+        assert isinstance(inner_settings, InnerLoopSettings)
+        loops = {
+            "outer": OuterLoop(loop_settings, solver()),
+            "inner": InnerLoop(inner_settings, nominal, solver()),
+        }
+    if backend == "blocks":
+        for controller in loops.values():
+            if getattr(controller, "blocks", None) is not None:
+                controller.blocks.unconstrained_check = False
+    return loops, solvers
 
 
 def _command(result: Any) -> FloatArray:
@@ -468,9 +492,10 @@ def replay(
 ) -> dict[str, Any]:
     """Solve the recorded calls again with fresh controllers of ``backend``.
 
-    Returns the fleet's controller time per period, the time per solve of each loop, the
-    time inside the QP solver (fast backend: block-solver and whole-QP DAQP calls), the
-    solver time the controllers report, and every applied move (for comparison).
+    Returns the fleet's controller time per period (wall and CPU time of this thread), the
+    time per solve of each loop, the time inside the QP solver (fast backend: block-solver
+    and whole-QP DAQP calls), the solver time the controllers report, and every applied
+    move (for comparison).
     """
     periods = min(len(seq) for rec in calls for seq in rec.values())
     # Untimed first: loads whatever this backend has not run yet in this process (cvxpy's
@@ -480,6 +505,7 @@ def replay(
             loops[name].solve(*seq[0][0], **seq[0][1])
     vehicles = [_controllers(scenario, scheme, backend) for _ in calls]
     per_period = np.zeros(periods)
+    per_period_cpu = np.zeros(periods)
     per_solve: dict[str, list[float]] = {name: [] for name in calls[0]}
     reported = 0.0
     commands: dict[str, list[FloatArray]] = {name: [] for name in calls[0]}
@@ -488,9 +514,11 @@ def replay(
         for (loops, _), rec in zip(vehicles, calls, strict=True):
             for name, seq in rec.items():
                 args, kwargs = seq[k]
+                cpu = time.thread_time()
                 start = time.perf_counter()
                 result = loops[name].solve(*args, **kwargs)
                 elapsed = time.perf_counter() - start
+                per_period_cpu[k] += time.thread_time() - cpu
                 per_period[k] += elapsed
                 per_solve[name].append(elapsed)
                 reported += float(result.stats.solve_time)
@@ -512,6 +540,7 @@ def replay(
         "periods": periods,
         "vehicles": len(calls),
         "period_s": per_period,
+        "period_cpu_s": per_period_cpu,
         "per_solve_s": {name: np.asarray(v) for name, v in per_solve.items()},
         "controller_s": float(per_period.sum()),
         "solver_s": solver_time,
@@ -544,12 +573,17 @@ def reference_section(
     for step, scheme in enumerate(SCHEMES):
         scenario = paper_scenario(scheme, options.duration)
         calls = record_controller_inputs(scenario, options.reference_periods)
-        fast_runs = [replay(scenario, scheme, calls, "fast") for _ in range(options.repeats)]
-        whole_runs = [replay(scenario, scheme, calls, "whole") for _ in range(options.repeats)]
+        fast_runs: list[dict[str, Any]] = []
+        whole_runs: list[dict[str, Any]] = []
+        for _ in range(options.repeats):  # interleaved, as the schemes are
+            fast_runs.append(replay(scenario, scheme, calls, "fast"))
+            whole_runs.append(replay(scenario, scheme, calls, "whole"))
         ref = replay(scenario, scheme, calls, "reference")
         whole_period = float(np.median([np.median(r["period_s"]) for r in whole_runs]))
         fast_period = float(np.median([np.median(r["period_s"]) for r in fast_runs]))
         ref_period = float(np.median(ref["period_s"]))
+        fast_cpu = float(np.median([np.median(r["period_cpu_s"]) for r in fast_runs]))
+        ref_cpu = float(np.median(ref["period_cpu_s"]))
         differences = _max_differences(fast_runs[0]["commands"], ref["commands"])
         whole_differences = _max_differences(fast_runs[0]["commands"], whole_runs[0]["commands"])
         reference[scheme] = {
@@ -558,6 +592,9 @@ def reference_section(
             "fast_period_s": fast_period,
             "reference_period_s": ref_period,
             "ratio": ref_period / fast_period,
+            "fast_period_cpu_s": fast_cpu,
+            "reference_period_cpu_s": ref_cpu,
+            "ratio_cpu": ref_cpu / fast_cpu,
             "fast_solve_s": {
                 name: float(np.median([np.median(r["per_solve_s"][name]) for r in fast_runs]))
                 for name in ref["per_solve_s"]
@@ -575,6 +612,7 @@ def reference_section(
         controller = float(np.median([r["controller_s"] for r in fast_runs])) / solves
         solver = float(np.median([r["solver_s"] for r in fast_runs])) / solves
         reported = float(np.median([r["reported_solver_s"] for r in fast_runs])) / solves
+        whole_solver = float(np.median([r["solver_s"] for r in whole_runs])) / solves
         blocks = fast_runs[0]["block_solves"]
         unconstrained = fast_runs[0]["blocks_unconstrained"]
         daqp_blocks = fast_runs[0]["blocks_daqp"]
@@ -585,6 +623,8 @@ def reference_section(
             "controller_over_solver": controller / solver if solver > 0 else math.nan,
             "reported_solver_per_solve_s": reported,
             "controller_over_reported": controller / reported if reported > 0 else math.nan,
+            "whole_qp_daqp_per_solve_s": whole_solver,
+            "controller_over_whole_qp_daqp": controller / whole_solver,
             "block_solver_calls": blocks,
             "blocks_by_unconstrained_check": unconstrained,
             "blocks_by_daqp": daqp_blocks,
@@ -781,15 +821,16 @@ def format_table(result: Mapping[str, Any]) -> str:
         f"{result['options']['repeats']} (load at start {result['load_start']})"
     )
     header = (
-        f"{'scheme':>6} {'wall s':>7} {'RTF':>7} {'ctrl s':>7} {'plant+obs s':>11} "
-        f"{'log s':>6} {'solves':>7} {'solve med us':>12} {'p99 us':>7} {'peak MB':>8} "
-        f"{'MATLAB s':>8}"
+        f"{'scheme':>6} {'wall s':>7} {'RTF':>6} {'RTF cpu':>7} {'ctrl s':>7} "
+        f"{'plant+obs s':>11} {'log s':>6} {'solves':>7} {'solve med us':>12} {'p99 us':>7} "
+        f"{'peak MB':>8} {'MATLAB s':>8}"
     )
     lines += [header, "-" * len(header)]
     for scheme in SCHEMES:
         m = schemes[scheme]["median"]
         lines.append(
-            f"{scheme:>6} {m['wall_s']:7.3f} {m['real_time_factor']:7.0f} "
+            f"{scheme:>6} {m['wall_s']:7.3f} {m['real_time_factor']:6.0f} "
+            f"{m['real_time_factor_cpu']:7.0f} "
             f"{m['controller_s']:7.3f} {m['plant_observer_s']:11.3f} {m['logging_s']:6.3f} "
             f"{m['solves']:7.0f} {_us(m['solve_median_s']):>12} {_us(m['solve_p99_s']):>7} "
             f"{m['peak_rss_mb']:8.0f} {schemes[scheme]['paper_matlab_s_scaled_to_duration']:8.2f}"
@@ -807,7 +848,8 @@ def format_table(result: Mapping[str, Any]) -> str:
         )
         header = (
             f"{'scheme':>6} {'periods':>7} {'fast us/period':>14} {'whole us':>9} "
-            f"{'cvxpy us/period':>15} {'cvxpy/fast':>10} {'|d| whole':>9} {'|d| cvxpy':>9}"
+            f"{'cvxpy us/period':>15} {'cvxpy/fast':>10} {'(cpu)':>6} {'|d| whole':>9} "
+            f"{'|d| cvxpy':>9}"
         )
         lines += [header, "-" * len(header)]
         for scheme in SCHEMES:
@@ -817,14 +859,15 @@ def format_table(result: Mapping[str, Any]) -> str:
             lines.append(
                 f"{scheme:>6} {ref['periods']:7d} {_us(ref['fast_period_s']):>14} "
                 f"{_us(ref['whole_qp_period_s']):>9} {_us(ref['reference_period_s']):>15} "
-                f"{ref['ratio']:10.0f} {whole:9.1e} {diff:9.1e}"
+                f"{ref['ratio']:10.0f} {ref['ratio_cpu']:6.0f} {whole:9.1e} {diff:9.1e}"
             )
     if "floor" in result:
         lines.append("")
         lines.append("the floor: controller time per solve against the time inside the QP solver")
         header = (
             f"{'scheme':>6} {'ctrl us':>8} {'solver us':>9} {'ctrl/solver':>11} "
-            f"{'reported us':>11} {'ctrl/reported':>13} {'check/DAQP blocks':>17}"
+            f"{'reported us':>11} {'ctrl/reported':>13} {'DAQP whole us':>13} "
+            f"{'ctrl/whole':>10} {'check/DAQP blocks':>17}"
         )
         lines += [header, "-" * len(header)]
         for scheme in SCHEMES:
@@ -834,6 +877,8 @@ def format_table(result: Mapping[str, Any]) -> str:
                 f"{_us(f['solver_per_solve_s']):>9} {f['controller_over_solver']:11.2f} "
                 f"{_us(f['reported_solver_per_solve_s']):>11} "
                 f"{f['controller_over_reported']:13.1f} "
+                f"{_us(f['whole_qp_daqp_per_solve_s']):>13} "
+                f"{f['controller_over_whole_qp_daqp']:10.2f} "
                 f"{f['blocks_by_unconstrained_check']:>8d}/{f['blocks_by_daqp']:<8d}"
             )
     if "scaling" in result:
@@ -844,14 +889,15 @@ def format_table(result: Mapping[str, Any]) -> str:
         )
         header = (
             f"{'N':>5} {'ctrl us/veh/period':>18} {'growth':>7} {'wall s':>7} {'RTF':>7} "
-            f"{'peak MB':>8} {'max CA rows':>11}"
+            f"{'RTF cpu':>7} {'peak MB':>8} {'max CA rows':>11}"
         )
         lines += [header, "-" * len(header)]
         for row in result["scaling"]["rows"]:
             lines.append(
                 f"{row['n_auv']:5d} {_us(row['controller_per_vehicle_period_s']):>18} "
                 f"{row['growth']:7.2f} {row['wall_s']:7.3f} {row['real_time_factor']:7.0f} "
-                f"{row['peak_rss_mb']:8.0f} {row['max_ca_rows']:11.0f}"
+                f"{row['real_time_factor_cpu']:7.0f} {row['peak_rss_mb']:8.0f} "
+                f"{row['max_ca_rows']:11.0f}"
             )
     if "cold_start" in result:
         lines.append("")

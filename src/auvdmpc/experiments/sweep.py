@@ -30,6 +30,7 @@ import tempfile
 import threading
 import time
 import traceback
+import uuid
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -268,6 +269,11 @@ def dask_setup(worker: Any) -> None:
 
     Ctrl-C in a terminal reaches every process of the group; the client then cancels the
     runs and closes the cluster, and the workers would only print tracebacks of their own.
+
+    Parameters
+    ----------
+    worker
+        The ``distributed.Worker`` starting in this process (unused).
     """
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -295,7 +301,7 @@ def _dask_client(workers: int | None, scheduler: str | None, client: Any) -> Ite
             scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
             silence_logs=logging.ERROR,
             env=WORKER_ENV,
-            preload=[__name__],  # dask_setup below: Ctrl-C is the client's to handle
+            preload=[__name__],  # runs dask_setup: Ctrl-C is the client's to handle
         ) as cluster,
         Client(cluster) as local,
     ):
@@ -316,6 +322,9 @@ def _execute_on_dask(
     base = scenario_to_dict(sweep.base)
     total = len(sweep.runs)
     queue = iter(pending)
+    # a fresh key per call: a finished run of an earlier call on the same cluster (same run
+    # id, another DIR) must be executed again, not served from the scheduler's memory
+    call = uuid.uuid4().hex[:8]
     submitted: dict[str, tuple[Any, PlannedRun]] = {}
     finished = as_completed()
 
@@ -331,7 +340,7 @@ def _execute_on_dask(
                 run,
                 str(runs_dir),
                 sweep.spec.keep_results,
-                key=f"auvdmpc-run-{run.run_id}",
+                key=f"auvdmpc-run-{run.run_id}-{call}",
                 retries=TASK_RETRIES,
                 pure=False,
             )

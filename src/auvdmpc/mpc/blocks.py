@@ -446,7 +446,11 @@ class BlockSolver:
         self.layout = layout
         self.workspaces = block_workspaces(layout, solver)
         self._tolerance = float(solver.settings["primal_tol"])
+        self._n_blocks = layout.n_blocks
         self._solved = np.zeros(layout.n_blocks, dtype=np.int64)
+        #: Whether blocks are first tried with the unconstrained check (False sends every
+        #: block to DAQP: the benchmark measures what the check saves that way).
+        self.unconstrained_check = True
         #: Blocks solved by the unconstrained check and by DAQP since construction.
         self.unconstrained_solves = 0
         self.daqp_solves = 0
@@ -503,17 +507,23 @@ class BlockSolver:
         start: float,
     ) -> tuple[bool, str, int, float, int, FloatArray | None]:
         layout = self.layout
-        solve_unconstrained(
+        # the replacement block always goes to DAQP; without the check every block does
+        checked_from = 0 if first is None else 1
+        if not self.unconstrained_check:
+            checked_from = self._n_blocks
+        solved = solve_unconstrained(
             layout.index, layout.A_flat, layout.H_flat, layout.f_flat, layout.lower_flat,
-            layout.upper_flat, self._tolerance, 0 if first is None else 1, z, self._solved,
+            layout.upper_flat, self._tolerance, checked_from, z, self._solved,
         )  # fmt: skip
         solve_time = time.perf_counter() - start
+        self.unconstrained_solves += solved
+        if solved == self._n_blocks:  # the common case: no bound active anywhere
+            return True, "optimal", 0, solve_time, 0, None
         iterations = 0
         active = 0
         first_solution = None
-        for g in range(layout.n_blocks):
+        for g in range(self._n_blocks):
             if self._solved[g]:
-                self.unconstrained_solves += 1
                 continue
             self.daqp_solves += 1
             ws = first if g == 0 and first is not None else self.workspaces[g]

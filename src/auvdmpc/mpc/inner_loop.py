@@ -13,6 +13,11 @@ hold at every sample (or at ``constraint_samples``); the optional terminal const
 Section 3.5 is soft and acts on the terminal velocity error (PAPER_NOTES "Terminal
 constraint"). The applied tau(k) always satisfies (38)-(39) (clipped; fallback to the
 shifted previous plan or to the held previous force, clipped).
+
+Solve path as in :mod:`auvdmpc.mpc.outer_loop`: one compiled kernel for the model, the
+prediction (:func:`velocity_prediction_kernel`, which uses the block structure of (35))
+and, with a DAQP backend and C* in the omega form without Munk moments (and no terminal
+rows), the exact translation/rotation blocks of the QP (:mod:`auvdmpc.mpc.blocks`).
 """
 
 from __future__ import annotations

@@ -11,6 +11,13 @@ sequences and soft (:func:`collision_rows`). The applied ``v(k)`` of (33) always
 (24)-(25): the QP's answer is clipped into the bounds (solver tolerance leaves excursions
 of order 1e-12) and, if the solver fails, the shifted previous plan or the held previous
 command is used instead, clipped too.
+
+Solve path (issue "Speed"). One compiled kernel forms the prediction, the cost terms, the
+collision rows and, with a DAQP backend, the two exact blocks of the QP (translation and
+rotation, :mod:`auvdmpc.mpc.blocks`); a block whose unconstrained minimiser satisfies its
+bounds is solved by that check, the others by their own persistent DAQP model. Any other
+backend (cvxpy, qpsolvers, a wrapper) gets the whole QP (:attr:`OuterLoop.last_problem`,
+which is also what the blocks split exactly).
 """
 
 from __future__ import annotations
@@ -265,7 +272,8 @@ def _chain_free_error(
             for c in range(5):
                 val += cum_jac[l + 1, r, c] * v_prev[c]
             free[l, r] = val
-            error[l * 5 + r] = val - weighted[l, r] / weight[r]
+            # weight 0: no term of (30) on this output (no leader, no neighbour heard)
+            error[l * 5 + r] = val - weighted[l, r] / weight[r] if weight[r] > 0.0 else 0.0
             row_weight[l * 5 + r] = weight[r]
 
 
@@ -501,6 +509,7 @@ class OuterLoop:
         self._shift = warm_start_shift(self._basis, s.laguerre)
         self._Q_f = np.array(s.Q_f)
         self._Q_n = np.array(s.Q_n)
+        self._scaled_Q_n: dict[float, FloatArray] = {}
         self._du_min = np.array(s.du_min)
         self._du_max = np.array(s.du_max)
         self._u_min = np.array(s.u_min)
@@ -603,12 +612,15 @@ class OuterLoop:
                 raise ValueError(f"neighbours[{j}]: expected a_ij >= 0, got {a_ij!r}")
             if a == 0.0:
                 continue
+            scaled = self._scaled_Q_n.get(a)
+            if scaled is None:  # a_ij Q_ij, one per distinct graph weight
+                scaled = self._scaled_Q_n[a] = a * self._Q_n
             accumulate_target(
                 weighted,
                 weight,
                 checked_shape(f"neighbours[{j}].y_j", y_j, (Np, 5)),
                 checked_shape(f"neighbours[{j}].r_ij", r_ij, (5,)),
-                a * self._Q_n,
+                scaled,
                 eta,
             )
         return weight, weighted

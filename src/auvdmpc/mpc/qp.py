@@ -13,10 +13,11 @@ machine class: 1.3-1.6x faster in DAQP than one-sided ``A z <= b``).
 Backends
 --------
 :class:`DaqpSolver`
-    DAQP (dual active set) through a persistent ``daqp.Model``: set up again only when the
-    problem dimensions change, otherwise updated in place so that the previous working
-    set is the warm start; on a new setup the caller's primal guess (the shifted previous
-    solution) seeds the working set.
+    DAQP (dual active set) through a persistent ``daqp.Model`` (:class:`DaqpWorkspace`):
+    set up again only when the problem dimensions change, otherwise updated in place so
+    that the previous working set is the warm start; on a new setup the caller's primal
+    guess (the shifted previous solution) seeds the working set. The controllers split
+    their QPs into exact blocks, each with its own workspace (:mod:`auvdmpc.mpc.blocks`).
 :class:`QpsolversSolver`
     Any solver of the ``qpsolvers`` package (outside the hot path).
 :class:`CvxpyReference`

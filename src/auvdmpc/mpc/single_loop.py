@@ -186,7 +186,9 @@ class SingleLoop:
                 a * self._Q_n,
                 eta,
             )
-        return weight, weighted / weight
+        # weight 0: no term of (30) on this output (no leader, no neighbour heard)
+        target = np.divide(weighted, weight, out=np.zeros_like(weighted), where=weight > 0)
+        return weight, target
 
     def solve(
         self,
