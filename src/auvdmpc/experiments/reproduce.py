@@ -207,6 +207,21 @@ def _claims(
                 "holds" if ca_ <= cb and ca_ <= cc else "does not hold",
             )
         )
+    present = {k: metrics[k] for k in ("a", "b", "c") if k in metrics}
+    if present:
+        tau_ok = all(m["max_tau_violation"] == 0.0 for m in present.values())
+        out.append(
+            (
+                "Forces and moments always remain within the prescribed limits (Fig. 18)",
+                "largest excess of tau over (39): "
+                + ", ".join(f"({k}) {f(m['max_tau_violation'], ' N')}" for k, m in present.items())
+                + "; of the velocity over (24) (commanded in a, b; realised in c): "
+                + ", ".join(
+                    f"({k}) {f(m['max_velocity_violation'], ' m/s')}" for k, m in present.items()
+                ),
+                "holds for tau" if tau_ok else "does not hold",
+            )
+        )
     lit = metrics.get("literal")
     if a is not None and lit is not None:
         out.append(
