@@ -277,6 +277,47 @@ def _chain_free_error(
             row_weight[l * 5 + r] = weight[r]
 
 
+def combine_targets(
+    eta: FloatArray,
+    y_f: FloatArray | None,
+    neighbours: Sequence[Neighbour],
+    Np: int,
+    Q_f: FloatArray,
+    Q_n: FloatArray,
+    scaled_Q_n: dict[float, FloatArray],
+) -> tuple[FloatArray, FloatArray]:
+    """Combined weight (5,) and weighted target sum (Np, 5) of the tracking terms of (30).
+
+    Shared by the outer loop and the single loop (scheme c). ``scaled_Q_n`` caches
+    a_ij Q_ij per distinct graph weight.
+    """
+    weight = np.zeros(5)
+    weighted = np.zeros((Np, 5))
+    if y_f is not None:  # a vehicle that does not hear the leader has no y_if term
+        accumulate_target(weighted, weight, y_f, np.zeros(5), Q_f, eta)
+    for j, item in enumerate(neighbours):
+        if len(item) != 3:
+            raise ValueError(f"neighbours[{j}]: expected (y_j, r_ij, a_ij), got {len(item)} items")
+        y_j, r_ij, a_ij = item
+        a = float(a_ij)
+        if not math.isfinite(a) or a < 0:
+            raise ValueError(f"neighbours[{j}]: expected a_ij >= 0, got {a_ij!r}")
+        if a == 0.0:
+            continue
+        scaled = scaled_Q_n.get(a)
+        if scaled is None:
+            scaled = scaled_Q_n[a] = a * Q_n
+        accumulate_target(
+            weighted,
+            weight,
+            checked_shape(f"neighbours[{j}].y_j", y_j, (Np, 5)),
+            checked_shape(f"neighbours[{j}].r_ij", r_ij, (5,)),
+            scaled,
+            eta,
+        )
+    return weight, weighted
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class OuterResult:
     """Result of one outer-loop solve."""
@@ -596,34 +637,9 @@ class OuterLoop:
         self, eta: FloatArray, y_f: FloatArray | None, neighbours: Sequence[Neighbour]
     ) -> tuple[FloatArray, FloatArray]:
         """Combined weight (5,) and weighted target sum (Np, 5) of the terms of (30)."""
-        Np = self.settings.Np
-        weight = np.zeros(5)
-        weighted = np.zeros((Np, 5))
-        if y_f is not None:  # a vehicle that does not hear the leader has no y_if term
-            accumulate_target(weighted, weight, y_f, self._zero5, self._Q_f, eta)
-        for j, item in enumerate(neighbours):
-            if len(item) != 3:
-                raise ValueError(
-                    f"neighbours[{j}]: expected (y_j, r_ij, a_ij), got {len(item)} items"
-                )
-            y_j, r_ij, a_ij = item
-            a = float(a_ij)
-            if not math.isfinite(a) or a < 0:
-                raise ValueError(f"neighbours[{j}]: expected a_ij >= 0, got {a_ij!r}")
-            if a == 0.0:
-                continue
-            scaled = self._scaled_Q_n.get(a)
-            if scaled is None:  # a_ij Q_ij, one per distinct graph weight
-                scaled = self._scaled_Q_n[a] = a * self._Q_n
-            accumulate_target(
-                weighted,
-                weight,
-                checked_shape(f"neighbours[{j}].y_j", y_j, (Np, 5)),
-                checked_shape(f"neighbours[{j}].r_ij", r_ij, (5,)),
-                scaled,
-                eta,
-            )
-        return weight, weighted
+        return combine_targets(
+            eta, y_f, neighbours, self.settings.Np, self._Q_f, self._Q_n, self._scaled_Q_n
+        )
 
     def solve(
         self,

@@ -21,10 +21,10 @@ from numpy.typing import ArrayLike, NDArray
 from auvdmpc.mpc.inner_loop import velocity_model
 from auvdmpc.mpc.outer_loop import (
     Neighbour,
-    accumulate_target,
     checked_shape,
     clip_move,
     collision_rows,
+    combine_targets,
     increment_weight,
     make_basis,
     solve_safely,
@@ -105,6 +105,7 @@ class SingleLoop:
         self._shift = warm_start_shift(self._basis, s.laguerre)
         self._Q_f = np.array(s.Q_f)
         self._Q_n = np.array(s.Q_n)
+        self._scaled_Q_n: dict[float, FloatArray] = {}
         self._du_min = np.array(s.du_min)
         self._du_max = np.array(s.du_max)
         self._tau_min = np.array(s.tau_min)
@@ -162,30 +163,10 @@ class SingleLoop:
     def _targets(
         self, eta: FloatArray, y_f: FloatArray | None, neighbours: Sequence[Neighbour]
     ) -> tuple[FloatArray, FloatArray]:
-        Np = self.settings.Np
-        weight = np.zeros(5)
-        weighted = np.zeros((Np, 5))
-        if y_f is not None:  # a vehicle that does not hear the leader has no y_if term
-            accumulate_target(weighted, weight, y_f, self._zero5, self._Q_f, eta)
-        for j, item in enumerate(neighbours):
-            if len(item) != 3:
-                raise ValueError(
-                    f"neighbours[{j}]: expected (y_j, r_ij, a_ij), got {len(item)} items"
-                )
-            y_j, r_ij, a_ij = item
-            a = float(a_ij)
-            if not np.isfinite(a) or a < 0:
-                raise ValueError(f"neighbours[{j}]: expected a_ij >= 0, got {a_ij!r}")
-            if a == 0.0:
-                continue
-            accumulate_target(
-                weighted,
-                weight,
-                checked_shape(f"neighbours[{j}].y_j", y_j, (Np, 5)),
-                checked_shape(f"neighbours[{j}].r_ij", r_ij, (5,)),
-                a * self._Q_n,
-                eta,
-            )
+        """Combined weight (5,) and target (Np, 5) of the tracking terms of (30)."""
+        weight, weighted = combine_targets(
+            eta, y_f, neighbours, self.settings.Np, self._Q_f, self._Q_n, self._scaled_Q_n
+        )
         # weight 0: no term of (30) on this output (no leader, no neighbour heard)
         target = np.divide(weighted, weight, out=np.zeros_like(weighted), where=weight > 0)
         return weight, target
