@@ -152,3 +152,14 @@ def test_cli_run_bad_input_exits_2(argv: list[str], needle: str, tmp_path: Path,
     assert code == 2
     assert needle in err and "Traceback" not in err
     assert not (tmp_path / "o").exists()
+
+
+def test_cli_run_with_a_missing_solver_exits_2(tmp_path: Path, capsys) -> None:
+    """A backend that is not installed is an input error, not a run of fallbacks."""
+    scen = tmp_path / "s.yaml"
+    scen.write_text('name: x\nduration: 1.0\nsolver: {backend: "qpsolvers:nonexistent"}\n')
+    code = main(["run", str(scen), "--out", str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "solver.backend" in err and "nonexistent" in err
+    assert not (tmp_path / "o").exists()

@@ -447,7 +447,7 @@ grid:
     table = pd.read_parquet(tmp_path / "summary.parquet")
     failed = table[table["status"] == "failed"]
     assert set(failed["solver.backend"]) == {"qpsolvers:nonexistent"}
-    assert set(failed["error_type"]) == {"ValueError"}
+    assert set(failed["error_type"]) == {"SolverUnavailable"}
     assert all("nonexistent" in reason for reason in failed["failure"])
     record = json.loads((tmp_path / "runs" / failed["run_id"].iloc[0] / "failed.json").read_text())
     assert "Traceback" in record["traceback"]

@@ -29,6 +29,7 @@ from auvdmpc.config import (
     builtin_scenario_text,
     load_scenario,
 )
+from auvdmpc.mpc.qp import SolverUnavailable
 
 EXIT_OK = 0
 EXIT_INTERNAL = 1
@@ -466,6 +467,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except _UsageError as exc:
         message, status = str(exc), EXIT_INPUT
     except ScenarioError as exc:
+        message, status = str(exc), EXIT_INPUT
+    except SolverUnavailable as exc:
         message, status = str(exc), EXIT_INPUT
     except OSError as exc:
         message, status = _describe_os_error(exc), EXIT_INPUT

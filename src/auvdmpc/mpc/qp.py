@@ -30,6 +30,7 @@ No backend raises on a numerical failure: :meth:`QPSolver.solve` returns a
 
 from __future__ import annotations
 
+import importlib.util
 import time
 import warnings
 from dataclasses import dataclass
@@ -822,6 +823,10 @@ def _polish(problem: QpProblem, x: FloatArray) -> tuple[FloatArray, int]:
     return x_ref, k
 
 
+class SolverUnavailable(ValueError):
+    """The QP backend named in a scenario is not installed."""
+
+
 def make_solver(
     backend: str = "daqp", max_iterations: int = 1000, tolerance: float = 1e-9
 ) -> QPSolver:
@@ -840,11 +845,32 @@ def make_solver(
     ------
     ValueError
         For an unknown backend name.
+    SolverUnavailable
+        When the backend's package (or the named qpsolvers solver) is not installed: a
+        controller would otherwise fall back at every period without ever solving.
     """
     if backend == "daqp":
         return DaqpSolver(max_iterations, tolerance)
     if backend == "cvxpy":
+        if importlib.util.find_spec("cvxpy") is None:
+            raise SolverUnavailable(
+                "solver.backend: 'cvxpy' needs the cvxpy package; install it with "
+                "pip install 'auvdmpc[reference]'"
+            )
         return CvxpyReference(min(tolerance, 1e-14))
     if backend.startswith("qpsolvers:"):
-        return QpsolversSolver(backend.split(":", 1)[1], max_iterations, tolerance)
+        name = backend.split(":", 1)[1]
+        if importlib.util.find_spec("qpsolvers") is None:
+            raise SolverUnavailable(
+                f"solver.backend: {backend!r} needs the qpsolvers package; install it with "
+                "pip install 'auvdmpc[reference]'"
+            )
+        import qpsolvers
+
+        if name not in qpsolvers.available_solvers:
+            raise SolverUnavailable(
+                f"solver.backend: qpsolvers solver {name!r} is not installed here; "
+                f"available: {sorted(qpsolvers.available_solvers)}"
+            )
+        return QpsolversSolver(name, max_iterations, tolerance)
     raise ValueError(f"backend: expected 'daqp', 'qpsolvers:<name>' or 'cvxpy', got {backend!r}")
