@@ -49,7 +49,6 @@ from auvdmpc.mpc.outer_loop import (
     warm_start_shift,
 )
 from auvdmpc.mpc.prediction import (
-    IncrementBasis,
     free_response_error,
     increment_constraints,
 )
@@ -63,6 +62,7 @@ from auvdmpc.mpc.qp import (
     weighted_gram,
 )
 from auvdmpc.mpc.settings import InnerLoopSettings
+from auvdmpc.mpc.views import ControllerViews
 from auvdmpc.vehicle.model import FORM_M2C, FORM_OMEGA, coriolis_matrix, damping_matrix
 from auvdmpc.vehicle.parameters import VehicleParameters
 
@@ -243,7 +243,7 @@ class InnerResult:
     constraint is enabled and had to be relaxed)."""
 
 
-class InnerLoop:
+class InnerLoop(ControllerViews):
     """Inner-loop DMPC of one vehicle (eqs. 34-42, 50-53); see the module docstring.
 
     Parameters
@@ -316,35 +316,6 @@ class InnerLoop:
         self._last_problem: QpProblem | None = None
         self._last_inputs: tuple[FloatArray, FloatArray] | None = None
         self.reset()
-
-    @property
-    def n_parameters(self) -> int:
-        """Decision variables of the QP without slack: 5 Nc, or sum M_p (Laguerre)."""
-        return self._basis.n_parameters
-
-    @property
-    def basis(self) -> IncrementBasis:
-        """The increment basis (standard or Laguerre)."""
-        return self._basis
-
-    @property
-    def blocks(self) -> BlockSolver | None:
-        """The block solver of the split QP (DAQP backend), None when the whole QP goes to
-        the backend; it counts its calls and their wall time."""
-        return self._blocks
-
-    @property
-    def fallbacks(self) -> int:
-        """Number of solves since construction/reset that used a fallback."""
-        return self._fallbacks
-
-    @property
-    def last_problem(self) -> QpProblem | None:
-        """The whole QP of the last solve (built on first access), for inspection and
-        reference solvers; a fresh copy that later solves do not change."""
-        if self._last_problem is None and self._last_inputs is not None:
-            self._last_problem = self._full_problem(*self._last_inputs)[0]
-        return self._last_problem
 
     def reset(self) -> None:
         """Forget the previous plan and warm start."""

@@ -57,6 +57,7 @@ from auvdmpc.mpc.qp import (
     weighted_gram,
 )
 from auvdmpc.mpc.settings import CollisionSettings, LaguerreSettings, OuterLoopSettings
+from auvdmpc.mpc.views import ControllerViews
 
 FloatArray = NDArray[np.float64]
 Neighbour = tuple[ArrayLike, ArrayLike, float]
@@ -519,7 +520,7 @@ def fill_arguments(layout: BlockLayout | None) -> FillArguments:
     )
 
 
-class OuterLoop:
+class OuterLoop(ControllerViews):
     """Outer-loop DMPC of one vehicle (eqs. 18-33); see the module docstring.
 
     Parameters
@@ -590,35 +591,6 @@ class OuterLoop:
         self._last_problem: QpProblem | None = None
         self._last_inputs: tuple[FloatArray, FloatArray, FloatArray] | None = None
         self.reset()
-
-    @property
-    def n_parameters(self) -> int:
-        """Decision variables of the QP without slack: 5 Nc, or sum M_p (Laguerre)."""
-        return self._basis.n_parameters
-
-    @property
-    def basis(self) -> IncrementBasis:
-        """The increment basis (standard or Laguerre)."""
-        return self._basis
-
-    @property
-    def blocks(self) -> BlockSolver | None:
-        """The block solver of the split QP (DAQP backend), None when the whole QP goes to
-        the backend; it counts its calls and their wall time."""
-        return self._blocks
-
-    @property
-    def fallbacks(self) -> int:
-        """Number of solves since construction/reset that used a fallback."""
-        return self._fallbacks
-
-    @property
-    def last_problem(self) -> QpProblem | None:
-        """The whole QP of the last solve (built on first access), for inspection and
-        reference solvers; a fresh copy that later solves do not change."""
-        if self._last_problem is None and self._last_inputs is not None:
-            self._last_problem = self._full_problem(*self._last_inputs)[0]
-        return self._last_problem
 
     def reset(self) -> None:
         """Forget the previous plan (the next solve uses the frozen J and no warm start)."""
