@@ -45,7 +45,7 @@ from auvdmpc.mpc.outer_loop import (
     increment_weight,
     make_basis,
     plans_from_decision,
-    solve_safely,
+    solve_decision,
     warm_start_shift,
 )
 from auvdmpc.mpc.prediction import (
@@ -436,28 +436,7 @@ class InnerLoop(ControllerViews):
         n_z = self._basis.n_parameters
         problem, slack_index = self._full_problem(tau_prev, v_ref)
         self._last_problem = problem
-        shifted = self._warm_start()
-        warm = None
-        if shifted is not None:
-            warm = np.zeros(problem.n_variables)
-            warm[:n_z] = shifted
-        solution = solve_safely(self._solver, problem, warm)
-        x = solution.x
-        ok = solution.success and x is not None and x.shape == (problem.n_variables,)
-        z = np.empty(0)
-        slack = 0.0
-        if ok and x is not None:
-            z = x[:n_z].copy()
-            slack = max(float(x[slack_index[0]]), 0.0) if slack_index[0] >= 0 else 0.0
-        return (
-            ok,
-            solution.status,
-            solution.iterations,
-            solution.solve_time,
-            solution.active_set_size,
-            z,
-            slack,
-        )
+        return solve_decision(self._solver, problem, self._warm_start(), n_z, slack_index[0])
 
     def _clip(self, value: FloatArray, tau_prev: FloatArray) -> FloatArray:
         return clip_move(value, tau_prev, self._du_min, self._du_max, self._tau_min, self._tau_max)

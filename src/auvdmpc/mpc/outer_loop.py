@@ -319,6 +319,42 @@ def combine_targets(
     return weight, weighted
 
 
+def solve_decision(
+    solver: QPSolver,
+    problem: QpProblem,
+    shifted: FloatArray | None,
+    n_z: int,
+    slack_index: int,
+) -> tuple[bool, str, int, float, int, FloatArray, float]:
+    """Solve a whole controller QP warm-started from ``shifted`` and unpack it.
+
+    Returns (ok, status, iterations, solve time, active-set size, the first ``n_z``
+    variables, the slack at ``slack_index`` or 0 when it is negative). Shared by the outer
+    and inner loops; never raises (:func:`solve_safely`).
+    """
+    warm = None
+    if shifted is not None:
+        warm = np.zeros(problem.n_variables)
+        warm[:n_z] = shifted
+    solution = solve_safely(solver, problem, warm)
+    x = solution.x
+    ok = solution.success and x is not None and x.shape == (problem.n_variables,)
+    z = np.empty(0)
+    slack = 0.0
+    if ok and x is not None:
+        z = x[:n_z].copy()
+        slack = max(float(x[slack_index]), 0.0) if slack_index >= 0 else 0.0
+    return (
+        ok,
+        solution.status,
+        solution.iterations,
+        solution.solve_time,
+        solution.active_set_size,
+        z,
+        slack,
+    )
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class OuterResult:
     """Result of one outer-loop solve."""
@@ -747,28 +783,7 @@ class OuterLoop(ControllerViews):
         n_z = self._basis.n_parameters
         problem, slack_index = self._full_problem(v_prev, A_ca, lower)
         self._last_problem = problem
-        shifted = self._warm_start()
-        warm = None
-        if shifted is not None:
-            warm = np.zeros(problem.n_variables)
-            warm[:n_z] = shifted
-        solution = solve_safely(self._solver, problem, warm)
-        x = solution.x
-        ok = solution.success and x is not None and x.shape == (problem.n_variables,)
-        z = np.empty(0)
-        slack = 0.0
-        if ok and x is not None:
-            z = x[:n_z].copy()
-            slack = max(float(x[slack_index[0]]), 0.0) if slack_index[0] >= 0 else 0.0
-        return (
-            ok,
-            solution.status,
-            solution.iterations,
-            solution.solve_time,
-            solution.active_set_size,
-            z,
-            slack,
-        )
+        return solve_decision(self._solver, problem, self._warm_start(), n_z, slack_index[0])
 
     def _soft_block(self, A_ca: FloatArray, lower: FloatArray) -> DaqpWorkspace:
         """The translation block with the collision rows and their slack (26)-(28).
