@@ -494,7 +494,7 @@ def test_ctrl_c_during_reproduce_keeps_finished_runs(tmp_path: Path) -> None:
     )  # fmt: skip
     runs = out / "runs"
     try:
-        for _ in range(1200):
+        for _ in range(4800):  # up to 4 min: a cold numba cache compiles first
             if runs.exists() and any((d / "metrics.json").exists() for d in runs.iterdir()):
                 break
             try:
@@ -503,7 +503,7 @@ def test_ctrl_c_during_reproduce_keeps_finished_runs(tmp_path: Path) -> None:
                 continue
             pytest.fail(f"reproduce ended before a run finished: {proc.stderr.read()}")  # type: ignore[union-attr]
         os.killpg(proc.pid, signal.SIGINT)
-        _, err = proc.communicate(timeout=60)
+        _, err = proc.communicate(timeout=180)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
