@@ -38,6 +38,7 @@ def _optional_module(name: str) -> Any:
 
 
 blocks_module = _optional_module("auvdmpc.mpc.blocks")
+bank_module = _optional_module("auvdmpc.observers.bank")
 
 
 def _timed(function: Callable[..., Any], key: str, totals: Totals) -> Callable[..., Any]:
@@ -81,6 +82,7 @@ def instrument(totals: Totals) -> None:
         (network_module.PlanExchange, "post"),
         (plant_module.Plant, "advance"),
         (observer_module.DisturbanceObserver, "run"),
+        (getattr(bank_module, "ObserverBank", None), "run"),
     )
     for cls, name in methods:
         if cls is not None and hasattr(cls, name):

@@ -385,6 +385,32 @@ def test_nan_state_stops_the_run_writes_it_and_exits_nonzero(
         assert np.isfinite(ds["eta"].values).all()
 
 
+def test_state_that_turns_nan_inside_a_period_stops_the_run_at_that_step(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The observers see the plant-rate states before the period ends: a NaN there is a
+    stopped run naming the step (not an observer's ValueError)."""
+    original = Plant.advance
+    calls = {"n": 0}
+
+    def poisoned(self: Plant, eta: np.ndarray, *args: object) -> None:
+        original(self, eta, *args)  # type: ignore[arg-type]
+        calls["n"] += 1
+        if calls["n"] == 7:
+            out_nu = args[-3]
+            out_nu[10:, 1, 0] = np.nan  # type: ignore[index]
+
+    monkeypatch.setattr(Plant, "advance", poisoned)
+    scenario = tmp_path / "two.yaml"
+    scenario.write_text(TWO_AUV)
+    out = tmp_path / "out"
+    assert main(["run", str(scenario), "--out", str(out), "--quiet"]) == 3
+    err = capsys.readouterr().err
+    assert "state of AUV 2 became NaN at t = 3.11 s" in err and err.count("\n") == 1
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["complete"] is False and "NaN" in metrics["reason"]
+
+
 def test_state_leaving_the_model_range_stops_the_run(tmp_path: Path) -> None:
     out = tmp_path / "range"
     status = main(["run", str(EXAMPLES / "model_range.yaml"), "--out", str(out), "--quiet"])

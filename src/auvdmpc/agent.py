@@ -180,7 +180,11 @@ class Agent:
     # -- plant rate -----------------------------------------------------------------------
     @property
     def observers(self) -> tuple[DisturbanceObserver, ...]:
-        """The active observer first (if any), then the shadow observers."""
+        """The active observer first (if any), then the shadow observers.
+
+        They run at the plant rate over each period, on this vehicle's measurements; a
+        simulator runs the whole fleet's in one call (:class:`auvdmpc.observers.bank.ObserverBank`).
+        """
         active = () if self.observer is None else (self.observer,)
         return active + self.shadow_observers
 
@@ -188,24 +192,6 @@ class Agent:
         """Initialise every observer from the first measurement (z1_hat = z1(0))."""
         for obs in self.observers:
             obs.reset(eta, nu)
-
-    def observe(
-        self,
-        nu_seq: FloatArray,
-        tau: FloatArray,
-        dt: float,
-        out: FloatArray,
-        eta_seq: FloatArray | None = None,
-    ) -> None:
-        """Run every observer over one period of plant-rate measurements.
-
-        ``nu_seq`` (and ``eta_seq``, needed when the nominal restoring forces g* are not
-        zero) hold the measurements at the start of each plant step, shape (n_steps, 5).
-        ``out`` has shape (n_observers, n_steps, 5) and receives each observer's estimate
-        after each step (row j: the estimate for the end of step j).
-        """
-        for o, obs in enumerate(self.observers):
-            obs.run(nu_seq, tau, dt, eta_seq=eta_seq, out=out[o])
 
     @property
     def tau_d_hat(self) -> FloatArray:

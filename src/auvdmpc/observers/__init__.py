@@ -1,7 +1,8 @@
 """Compound-disturbance observers of one vehicle: FTESO (7), linear ESO (67), FTESO (68).
 
 All three share :class:`DisturbanceObserver` (``reset``, ``update``, ``run``,
-``tau_d_hat``, ``state``); :func:`make_observer` builds one by name. Conventions (timing,
+``tau_d_hat``, ``state``); :func:`make_observer` builds one by name, and
+:class:`ObserverBank` runs a whole fleet's in one compiled call. Conventions (timing,
 discretisation, the auxiliary variable of eqs. (5)-(6)) are in :mod:`auvdmpc.observers.base`.
 """
 
@@ -12,6 +13,7 @@ from typing import Any
 
 from numpy.typing import ArrayLike
 
+from auvdmpc.observers.bank import ObserverBank
 from auvdmpc.observers.base import (
     MAX_OBSERVER_STEP,
     DisturbanceObserver,
@@ -81,6 +83,7 @@ __all__ = [
     "OBSERVERS",
     "DisturbanceObserver",
     "LinearESO",
+    "ObserverBank",
     "ObserverGains",
     "ObserverState",
     "make_observer",

@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 
 from auvdmpc.agent import Agent, AgentStep
 from auvdmpc.network import LEADER, Message, PlanExchange
+from auvdmpc.observers.bank import ObserverBank
 from auvdmpc.sim.faults import FaultSchedule, Sensors
 
 FloatArray = NDArray[np.float64]
@@ -234,6 +235,14 @@ def _flush(setup: ClosedLoopSetup, logs: ClosedLoopLogs) -> None:
     logs.period0 = logs.periods_done
 
 
+def _abort_not_finite(traj_eta: FloatArray, traj_nu: FloatArray, t0: float, dt: float) -> None:
+    """Raise :class:`SimulationAborted` at the first plant step whose state is not finite."""
+    bad = ~(np.isfinite(traj_eta).all(axis=2) & np.isfinite(traj_nu).all(axis=2))
+    if bad.any():
+        step, auv = (int(x[0]) for x in np.nonzero(bad))
+        raise SimulationAborted(f"state of AUV {auv + 1} became NaN at t = {t0 + step * dt:.2f} s")
+
+
 def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
     """Run the closed loop; never raises for a diverging state (the logs say why it stopped).
 
@@ -264,14 +273,16 @@ def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
 
     eta = np.array(setup.eta0, dtype=float)
     nu = np.array(setup.nu0, dtype=float)
-    buf_eta = np.empty((n_sub, n, 5))
-    buf_nu = np.empty((n_sub, n, 5))
+    # Row 0: the state at the start of the period; row j + 1: after plant step j. Rows
+    # 0..n_sub-1 are then the measurements at the start of each step (the observers' input).
+    traj_eta = np.empty((n_sub + 1, n, 5))
+    traj_nu = np.empty((n_sub + 1, n, 5))
     buf_tau_d = np.empty((n_sub, n, 5))
     buf_tau_c = np.empty((n_sub, n, 5))
-    est = np.zeros((n, n_obs, n_sub, 5))
-    est_prev = np.zeros((n, n_obs, 5))  # estimate valid at the start of the period
-    nu_seq = np.empty((n_sub, n, 5))
-    eta_seq = np.empty((n_sub, n, 5))
+    # est[o, j]: observer o's estimate valid at the start of step j (row 0 carried over
+    # from the previous period: the output of its last update).
+    est = np.zeros((n_obs, n_sub + 1, n, 5))
+    bank = ObserverBank([agent.observers for agent in setup.agents])
     tau = np.zeros((n, 5))
     v_cmd = np.full((n, 5), np.nan)
     H = setup.horizon
@@ -287,6 +298,9 @@ def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
     )
     no_candidates = [np.empty(0, dtype=np.intp)] * n
     active = 0 if setup.agents and setup.agents[0].observer is not None else -1
+    log_eta, log_nu, log_tau, log_tau_d = a["eta"], a["nu"], a["tau"], a["tau_d"]
+    log_v_cmd, log_hat, log_hat_all = a["v_cmd"], a["tau_d_hat"], a["tau_d_hat_all"]
+    log_tau_cmd = a.get("tau_cmd")
 
     try:
         for k in range(n_periods):
@@ -331,44 +345,46 @@ def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
             current = None
             if setup.current is not None:
                 current = setup.current(t0 + dt * np.arange(n_sub + 1, dtype=np.float64))
+            traj_eta[0] = eta
+            traj_nu[0] = nu
             setup.plant.advance(
-                eta, nu, applied, t0, n_sub, current, buf_eta, buf_nu, buf_tau_d, buf_tau_c
-            )
+                eta, nu, applied, t0, n_sub, current, traj_eta[1:], traj_nu[1:], buf_tau_d,
+                buf_tau_c,
+            )  # fmt: skip
             logs.plant_time += time.perf_counter() - p0
             o0 = time.perf_counter()
-            nu_seq[0] = nu
-            nu_seq[1:] = buf_nu[:-1]
-            eta_seq[0] = eta
-            eta_seq[1:] = buf_eta[:-1]
+            eta_seq = traj_eta[:-1]
+            nu_seq = traj_nu[:-1]
             obs_in = nu_seq if sensors is None else sensors.measure_fine(nu_seq)
-            for i, agent in enumerate(setup.agents):
-                agent.observe(obs_in[:, i], tau[i], dt, est[i], eta_seq[:, i])
+            if n_obs:
+                try:
+                    bank.run(obs_in, eta_seq, tau, dt, est[:, 1:])
+                except ValueError:  # the plant's state left the finite range in this period
+                    _abort_not_finite(traj_eta, traj_nu, t0, dt)
+                    raise
             logs.observer_time += time.perf_counter() - o0
-            # log the samples of this period (state at the start of each logged step)
+            # log the samples of this period (state at the start of each logged step):
+            # steps first, first + L, ... are the consecutive rows from (g0 + first) / L on
             l0 = time.perf_counter()
             g0 = k * n_sub
             first = (-g0) % L
-            js = np.arange(first, n_sub, L)
-            if js.size:
-                rows = (g0 + js) // L
-                local = rows - logs.row0
-                a["eta"][local] = eta_seq[js]
-                a["nu"][local] = nu_seq[js]
-                a["tau"][local] = applied[None]
-                a["tau_d"][local] = buf_tau_d[js]
-                a["v_cmd"][local] = v_cmd[None]
-                if "tau_cmd" in a:
-                    a["tau_cmd"][local] = tau[None]
-                # estimate valid at t_j: output of the update of step j-1
-                for o in range(n_obs):
-                    e_start = np.concatenate([est_prev[None, :, o], est[:, o, :-1].swapaxes(0, 1)])
-                    a["tau_d_hat_all"][o, local] = e_start[js]
+            if first < n_sub:
+                r0 = (g0 + first) // L - logs.row0
+                r1 = r0 + len(range(first, n_sub, L))
+                log_eta[r0:r1] = eta_seq[first::L]
+                log_nu[r0:r1] = nu_seq[first::L]
+                log_tau[r0:r1] = applied
+                log_tau_d[r0:r1] = buf_tau_d[first::L]
+                log_v_cmd[r0:r1] = v_cmd
+                if log_tau_cmd is not None:
+                    log_tau_cmd[r0:r1] = tau
+                log_hat_all[:, r0:r1] = est[:, first:n_sub:L]
                 if active >= 0:
-                    a["tau_d_hat"][local] = a["tau_d_hat_all"][active, local]
-                logs.samples_done = int(rows[-1]) + 1
-            est_prev[:] = est[:, :, -1]
-            eta = buf_eta[-1].copy()
-            nu = buf_nu[-1].copy()
+                    log_hat[r0:r1] = est[active, first:n_sub:L]
+                logs.samples_done = logs.row0 + r1
+            est[:, 0] = est[:, -1]
+            eta = traj_eta[-1].copy()
+            nu = traj_nu[-1].copy()
             exchange.post(messages)
             logs.periods_done = k + 1
             if setup.sink is not None and logs.periods_done - logs.period0 == block_periods:
