@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from auvdmpc.network import Message, PlanExchange, shift_plan
+from auvdmpc import network
+from auvdmpc.network import Message, PlanExchange, shift_plan, shift_plan_into
 
 
 def test_shift_plan_moves_forward_and_pads_with_last_sample() -> None:
@@ -71,3 +72,42 @@ def test_latest_message_replaces_older() -> None:
     msg = ex.latest(1)
     assert msg is not None and msg.stamp == 1
     assert ex.neighbours(0).tolist() == [1]
+
+
+def test_shift_plan_into_writes_positions_only_and_matches_shift_plan() -> None:
+    plan = np.arange(30.0).reshape(6, 5) ** 1.5
+    for how in ("hold", "linear"):
+        for steps in (0, 1, 4, 9):
+            out3 = np.full((6, 3), np.nan)
+            assert shift_plan_into(out3, plan, steps, how) is out3
+            np.testing.assert_array_equal(out3, shift_plan(plan, steps, how)[:, :3])
+    # linear continuation: the last increment repeated past the end
+    np.testing.assert_allclose(
+        shift_plan(plan, 2, "linear")[-1], plan[-1] + 2 * (plan[-1] - plan[-2])
+    )
+    with pytest.raises(ValueError, match="y_plan"):
+        shift_plan_into(np.empty((5, 5)), plan, 1)
+    with pytest.raises(ValueError, match="steps"):
+        shift_plan_into(np.empty((6, 5)), plan, -1)
+
+
+def test_all_pairs_and_k_d_tree_searches_give_the_same_candidates(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The compiled all-pairs search (small fleets) and the k-d tree (large fleets) apply
+    the same sphere test, so they find the same candidates; vehicles without a plan have
+    none and are nobody's."""
+    rng = np.random.default_rng(7)
+    n, horizon = 40, 20
+    plans = np.zeros((n, horizon, 5))
+    plans[:, :, :3] = rng.uniform(0, 40, (n, 1, 3)) + np.cumsum(
+        rng.uniform(-0.5, 0.5, (n, horizon, 3)), axis=1
+    )
+    ex = PlanExchange(n, np.zeros((n, n)))
+    ex.post([Message(i, 0, plans[i]) for i in range(n) if i != 5])
+    small = [set(c.tolist()) for c in ex.proximity_candidates(6.0)]
+    monkeypatch.setattr(network, "_BRUTE_FORCE_FLEET", 0)
+    large = [set(c.tolist()) for c in ex.proximity_candidates(6.0)]
+    assert small == large
+    assert small[5] == set() and all(5 not in c for c in small)
+    assert sum(len(c) for c in small) > 0

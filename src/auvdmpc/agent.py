@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvdmpc.mpc import InnerLoop, OuterLoop, SingleLoop, SolveStats
-from auvdmpc.network import LEADER, Extrapolation, Message, shift_plan
+from auvdmpc.network import LEADER, Extrapolation, Message, shift_plan, shift_plan_into
 from auvdmpc.observers import DisturbanceObserver
 
 FloatArray = NDArray[np.float64]
@@ -140,6 +140,12 @@ class Agent:
         self.stopped = False
         """Whether the actuators have stopped (see :meth:`stop`)."""
         self._own_plan: Message | None = None
+        # The received plans shifted to k+1..k+Np, rewritten every period (the controllers
+        # read them during the solve and keep nothing of them).
+        horizon = self._horizon()
+        self._y_f = np.empty((horizon, 5))
+        self._neighbour_y = np.empty((len(config.neighbours), horizon, 5))
+        self._others = np.empty((0, horizon, 3))
 
     # -- faults ---------------------------------------------------------------------------
     def stop(self) -> None:
@@ -201,16 +207,24 @@ class Agent:
         return self.observer.tau_d_hat
 
     # -- controller rate ------------------------------------------------------------------
-    def _shifted(self, k: int, msg: Message, fresh_age: int) -> FloatArray:
+    def _shift_into(self, out: FloatArray, k: int, msg: Message, fresh_age: int) -> FloatArray:
         """A received plan at period k: fresh ones held past the end, stale ones extrapolated."""
         age = k - msg.stamp
         how: Extrapolation = "hold" if age <= fresh_age else self.config.stale_extrapolation
-        return shift_plan(msg.y_plan, age, how)
+        return shift_plan_into(out, msg.y_plan, age, how)
 
     @staticmethod
     def _expired(k: int, msg: Message) -> bool:
         """Whether a plan is older than its length: none of it was predicted for k+1 on."""
         return k - msg.stamp > msg.y_plan.shape[0]
+
+    def _formation_target(self, k: int, leader: Message) -> FloatArray:
+        """y_if = eta_r + r_if at k+1..k+Np from the leader's plan (eq. (30))."""
+        if leader.stamp == k:  # this period's plan: nothing to shift
+            return np.add(leader.y_plan, self.config.offset, out=self._y_f)
+        y_f = self._shift_into(self._y_f, k, leader, 0)
+        y_f += self.config.offset
+        return y_f
 
     def _neighbour_plans(
         self, k: int, inbox: Sequence[Message | None]
@@ -229,16 +243,23 @@ class Agent:
             if age > 1:
                 stale.append(cfg.neighbours[n])
             oldest = max(oldest, age)
-            plans.append(
-                (self._shifted(k, msg, 1), cfg.neighbour_offsets[n], cfg.neighbour_weights[n])
-            )
+            y_j = self._shift_into(self._neighbour_y[n], k, msg, 1)
+            plans.append((y_j, cfg.neighbour_offsets[n], cfg.neighbour_weights[n]))
         return plans, tuple(stale), oldest
 
-    def _others(self, k: int, proximity: Sequence[Message]) -> tuple[list[FloatArray], int]:
-        usable = [m for m in proximity if not self._expired(k, m)]
-        others = [self._shifted(k, m, 1)[:, :3] for m in usable]
-        oldest = max((k - m.stamp for m in usable), default=0)
-        return others, oldest
+    def _others_near(self, k: int, proximity: Sequence[Message]) -> tuple[FloatArray, int]:
+        """Positions (n_o, Np, 3) of the usable proximity plans at k+1..k+Np, oldest age."""
+        if len(proximity) > self._others.shape[0]:
+            self._others = np.empty((len(proximity), *self._others.shape[1:]))
+        n_used = 0
+        oldest = 0
+        for msg in proximity:
+            if self._expired(k, msg):
+                continue
+            self._shift_into(self._others[n_used], k, msg, 1)
+            oldest = max(oldest, k - msg.stamp)
+            n_used += 1
+        return self._others[:n_used], oldest
 
     def _own_target(self, k: int, eta: FloatArray) -> FloatArray:
         """Own previous plan shifted to k+1..k+Np and held (the pose now before any plan)."""
@@ -286,11 +307,11 @@ class Agent:
         y_f = None
         if leader is not None and cfg.hears_leader and not self._expired(k, leader):
             leader_age = k - leader.stamp
-            y_f = self._shifted(k, leader, 0) + cfg.offset
+            y_f = self._formation_target(k, leader)
         neighbours, stale, plan_age = self._neighbour_plans(k, inbox)
         if y_f is None and not neighbours:
             y_f = self._own_target(k, eta)
-        others, others_age = self._others(k, proximity)
+        others, others_age = self._others_near(k, proximity)
         inner_stats: SolveStats | None = None
         if cfg.scheme == "c":
             assert self.single is not None

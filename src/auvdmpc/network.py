@@ -11,8 +11,10 @@ Two channels are modelled:
   AUVs j with a_ij > 0;
 * the **proximity channel** used by collision avoidance (eqs. (26)-(28)): every vehicle
   whose plan may come within r_d of this one is heard (plans are exchanged anyway,
-  PAPER_NOTES "Outer loop"). Candidates are found with a k-d tree over the plans'
-  bounding spheres, so the search is O(N log N), not O(N^2).
+  PAPER_NOTES "Outer loop"). Every plan's bounding sphere is computed once, when it
+  arrives; up to 48 vehicles one compiled pass compares every pair of spheres (cheaper
+  than building a tree), above that a k-d tree over the centres keeps the search
+  O(N log N), not O(N^2).
 
 Faults (issue "Faults and bad input"; :class:`LinkFaults`) are applied here, when a
 message is delivered, never inside a controller: every directed link (receiver, sender),
@@ -28,6 +30,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
@@ -81,27 +84,41 @@ def shift_plan(y_plan: FloatArray, steps: int, extrapolation: Extrapolation = "h
     are the last sample repeated (``"hold"``, PAPER_NOTES' rule, a constant
     extrapolation) or the last sample plus m times the last increment, m = 1, 2, ...
     (``"linear"``: the sender keeps its final planned velocity; a one-sample plan is held).
+    Returns a new array (:func:`shift_plan_into` writes into one).
 
     Raises
     ------
     ValueError
         For ``steps < 0`` or an unknown ``extrapolation``.
     """
+    return shift_plan_into(np.empty_like(y_plan), y_plan, steps, extrapolation)
+
+
+def shift_plan_into(
+    out: FloatArray, y_plan: FloatArray, steps: int, extrapolation: Extrapolation = "hold"
+) -> FloatArray:
+    """:func:`shift_plan` of the first ``out.shape[1]`` columns of ``y_plan``, into ``out``.
+
+    ``out`` has the plan's length; with 3 columns it receives the shifted positions only
+    (what collision avoidance needs). Returns ``out``.
+    """
     if steps < 0:
         raise ValueError(f"steps: expected >= 0, got {steps}")
     if extrapolation not in ("hold", "linear"):
         raise ValueError(f"extrapolation: expected 'hold' or 'linear', got {extrapolation!r}")
-    n = y_plan.shape[0]
-    if steps == 0:
-        return y_plan.copy()
-    out = np.empty_like(y_plan)
+    n, cols = out.shape
+    if y_plan.shape[0] != n or y_plan.shape[1] < cols:
+        raise ValueError(
+            f"y_plan: expected {n} rows and at least {cols} columns, got {y_plan.shape}"
+        )
+    src = y_plan if cols == y_plan.shape[1] else y_plan[:, :cols]
     keep = max(n - steps, 0)
-    out[:keep] = y_plan[steps:]
-    out[keep:] = y_plan[-1]
-    if extrapolation == "linear" and n >= 2:
+    out[:keep] = src[steps:]
+    out[keep:] = src[-1]
+    if extrapolation == "linear" and n >= 2 and keep < n:
         # sample keep + m lies (steps - n + keep + m + 1) samples past the plan's end
         past = np.arange(keep, n) + steps - n + 1
-        out[keep:] += past[:, None] * (y_plan[-1] - y_plan[-2])
+        out[keep:] += past[:, None] * (src[-1] - src[-2])
     return out
 
 
@@ -158,6 +175,51 @@ class _Transit:
     messages: list[Message]
 
 
+@njit(cache=True)
+def _bounding_sphere(plan: FloatArray, centre: FloatArray) -> float:
+    """Centre (written to ``centre``) and radius of the box around a plan's positions."""
+    radius2 = 0.0
+    for c in range(3):
+        lo = plan[0, c]
+        hi = plan[0, c]
+        for m in range(1, plan.shape[0]):
+            lo = min(lo, plan[m, c])
+            hi = max(hi, plan[m, c])
+        centre[c] = 0.5 * (lo + hi)
+        radius2 += (hi - lo) * (hi - lo)
+    return 0.5 * np.sqrt(radius2)
+
+
+@njit(cache=True)
+def _close_pairs(
+    centres: FloatArray,
+    spans: FloatArray,
+    has: NDArray[np.bool_],
+    radius: float,
+    starts: IntArray,
+    others: IntArray,
+) -> None:
+    """All pairs of spheres closer than ``radius`` (gap between surfaces), as CSR rows:
+    the candidates of i are ``others[starts[i]:starts[i + 1]]``."""
+    n = centres.shape[0]
+    m = 0
+    for i in range(n):
+        starts[i] = m
+        if not has[i]:
+            continue
+        for j in range(n):
+            if j == i or not has[j]:
+                continue
+            d2 = 0.0
+            for c in range(3):
+                d = centres[i, c] - centres[j, c]
+                d2 += d * d
+            if np.sqrt(d2) - spans[i] - spans[j] < radius:
+                others[m] = j
+                m += 1
+    starts[n] = m
+
+
 class PlanExchange:
     """Mailboxes of the fleet: what every AUV holds from every other and from the leader.
 
@@ -187,6 +249,10 @@ class PlanExchange:
         self.adjacency = adjacency.copy()
         self._neighbours = [np.flatnonzero(adjacency[i] > 0) for i in range(n_auv)]
         self._latest: list[Message | None] = [None] * n_auv
+        # Bounding sphere of every newest plan, computed once when it arrives.
+        self._centres = np.zeros((n_auv, 3))
+        self._spans = np.zeros(n_auv)
+        self._has_plan = np.zeros(n_auv, dtype=np.bool_)
         self._leader: Message | None = None
         self._transit: deque[_Transit] = deque()
         self.messages_lost = 0
@@ -248,7 +314,10 @@ class PlanExchange:
                 if msg.sender == LEADER:
                     self._leader = msg
                 else:
-                    self._latest[msg.sender] = msg
+                    j = msg.sender
+                    self._latest[j] = msg
+                    self._spans[j] = _bounding_sphere(msg.y_plan, self._centres[j])
+                    self._has_plan[j] = True
             if self._faulty:
                 self._deliver_links(item.due, item.messages)
 
@@ -297,31 +366,24 @@ class PlanExchange:
         """For every AUV, the other AUVs whose plans may come within ``radius`` of its own.
 
         Each plan is bounded by a sphere (centre, radius); two plans can only come within
-        ``radius`` if their spheres do. Small fleets compare every pair of spheres at once
-        (vectorised); larger ones query a k-d tree over the centres, so the search stays
+        ``radius`` if their spheres do. Small fleets compare every pair of spheres in one
+        compiled pass; larger ones query a k-d tree over the centres, so the search stays
         O(N log N). The newest arrived broadcasts are searched (who is within acoustic
         range); each receiver then reads its own copy with :meth:`received`.
         """
-        out: list[NDArray[np.intp]] = [_NO_CANDIDATES] * self.n_auv
-        idx = np.array([j for j, msg in enumerate(self._latest) if msg is not None], dtype=np.intp)
+        n = self.n_auv
+        out: list[NDArray[np.intp]] = [_NO_CANDIDATES] * n
+        if n <= _BRUTE_FORCE_FLEET:
+            starts = np.empty(n + 1, dtype=np.intp)
+            others = np.empty(n * (n - 1), dtype=np.intp)
+            _close_pairs(self._centres, self._spans, self._has_plan, radius, starts, others)
+            found = others[: starts[n]].copy()
+            return [found[starts[i] : starts[i + 1]] for i in range(n)]
+        idx = np.flatnonzero(self._has_plan)
         if idx.size < 2:
             return out
-        pos = np.stack([self._latest[j].y_plan[:, :3] for j in idx])
-        lo = pos.min(axis=1)
-        hi = pos.max(axis=1)
-        centres = 0.5 * (lo + hi)
-        spans = 0.5 * np.linalg.norm(hi - lo, axis=1)
-        if idx.size <= _BRUTE_FORCE_FLEET:
-            gap = (
-                np.linalg.norm(centres[:, None, :] - centres[None, :, :], axis=2)
-                - spans[:, None]
-                - spans[None, :]
-            )
-            np.fill_diagonal(gap, np.inf)
-            close = gap < radius
-            for r, j in enumerate(idx):
-                out[j] = idx[close[r]]
-            return out
+        centres = self._centres[idx]
+        spans = self._spans[idx]
         tree = cKDTree(centres)
         reach = radius + 2.0 * float(spans.max())
         pairs = tree.query_pairs(reach, output_type="ndarray")
@@ -336,28 +398,8 @@ class PlanExchange:
         order = np.argsort(both, kind="stable")
         both = both[order]
         other = other[order]
-        bounds = np.searchsorted(both, np.arange(self.n_auv + 1))
-        for i in range(self.n_auv):
+        bounds = np.searchsorted(both, np.arange(n + 1))
+        for i in range(n):
             if bounds[i + 1] > bounds[i]:
                 out[i] = other[bounds[i] : bounds[i + 1]]
-        return out
-        tree = cKDTree(centres[idx])
-        reach = radius + 2.0 * float(spans[idx].max())
-        pairs = tree.query_pairs(reach, output_type="ndarray")
-        if pairs.size == 0:
-            return out
-        a = idx[pairs[:, 0]]
-        b = idx[pairs[:, 1]]
-        gap = np.linalg.norm(centres[a] - centres[b], axis=1) - spans[a] - spans[b]
-        keep = gap < radius
-        a = a[keep]
-        b = b[keep]
-        both = np.concatenate([a, b])
-        other = np.concatenate([b, a])
-        order = np.argsort(both, kind="stable")
-        both = both[order]
-        other = other[order]
-        bounds = np.searchsorted(both, np.arange(self.n_auv + 1))
-        for i in range(self.n_auv):
-            out[i] = other[bounds[i] : bounds[i + 1]]
         return out

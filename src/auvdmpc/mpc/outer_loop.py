@@ -371,8 +371,9 @@ class OuterResult:
     """Number of collision-avoidance rows in this QP."""
 
 
-def stack_others(others: Sequence[ArrayLike], Np: int) -> FloatArray:
-    """Stack the nominal positions of the other vehicles into shape (n_o, Np, 3)."""
+def stack_others(others: Sequence[ArrayLike] | FloatArray, Np: int) -> FloatArray:
+    """Stack the nominal positions of the other vehicles into shape (n_o, Np, 3) (an array
+    of that shape is returned as it is)."""
     if len(others) == 0:
         return np.zeros((0, Np, 3))
     arr = np.asarray(others, dtype=float)
@@ -655,7 +656,7 @@ class OuterLoop(ControllerViews):
         v_prev: ArrayLike,
         y_f: ArrayLike | None,
         neighbours: Sequence[Neighbour] = (),
-        others: Sequence[ArrayLike] = (),
+        others: Sequence[ArrayLike] | FloatArray = (),
     ) -> OuterResult:
         """Solve the outer QP (32) at time k and return the move (33) and the plan.
 
@@ -671,7 +672,7 @@ class OuterLoop(ControllerViews):
         neighbours : sequence of (y_j, r_ij, a_ij)
             Each neighbour's predicted outputs at k+1..k+Np (its previous plan, already
             shifted by the caller), the offset ``r_ij`` (5,) and the weight ``a_ij >= 0``.
-        others : sequence of array_like, shape (Np, 3)
+        others : sequence of array_like, shape (Np, 3), or ndarray, shape (n_o, Np, 3)
             Nominal positions at k+1..k+Np of every vehicle that might come within r_d
             (neighbours or not), for collision avoidance.
 

@@ -178,7 +178,7 @@ class SingleLoop:
         tau_prev: ArrayLike,
         y_f: ArrayLike | None,
         neighbours: Sequence[Neighbour] = (),
-        others: Sequence[ArrayLike] = (),
+        others: Sequence[ArrayLike] | FloatArray = (),
     ) -> SingleResult:
         """Solve the single-loop QP at time k.
 
@@ -190,7 +190,7 @@ class SingleLoop:
             ``eta_r + r_if`` at k+1..k+Np; None without the leader's term.
         neighbours : sequence of (y_j, r_ij, a_ij)
             As :meth:`auvdmpc.mpc.outer_loop.OuterLoop.solve`.
-        others : sequence of array_like, shape (Np, 3)
+        others : sequence of array_like, shape (Np, 3), or ndarray, shape (n_o, Np, 3)
             Nominal positions of every vehicle that might come within r_d.
 
         Returns
