@@ -68,6 +68,7 @@ def instrument(totals: Totals) -> None:
         (inner_module, "plans_from_decision"),
         (blocks_module, "solve_unconstrained"),
         (outer_module, "accumulate_target"),
+        (outer_module, "combine_terms"),
     )
     for module, name in kernels:
         if hasattr(module, name):

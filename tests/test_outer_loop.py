@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from auvdmpc.mpc.outer_loop import OuterLoop
+from auvdmpc.mpc.outer_loop import OuterLoop, TrackingTerms
 from auvdmpc.mpc.prediction import integrator_chain_prediction
 from auvdmpc.mpc.qp import CvxpyReference, DaqpSolver, QpProblem, QpSolution
 from auvdmpc.mpc.settings import CollisionSettings, LaguerreSettings, OuterLoopSettings
@@ -355,3 +355,89 @@ def test_no_leader_and_no_neighbour_gives_a_finite_move() -> None:
     res = loop.solve(np.zeros(5), np.array([0.5, 0.0, 0.0, 0.0, 0.0]), None, (), ())
     assert np.all(np.isfinite(res.v_cmd))
     assert not res.stats.fallback
+
+
+def test_tracking_terms_combine_as_the_sum_of_30() -> None:
+    """sum_t w_t (y_t + r_t) and sum_t w_t, angles moved within pi of the vehicle's, over
+    a leader term and several neighbours (buffers grow; a_ij = 0 drops a term)."""
+    rng = np.random.default_rng(11)
+    Np = 6
+    Q_f, Q_n = np.array([1.0, 2, 3, 4, 5]), np.array([5.0, 4, 3, 2, 1])
+    terms = TrackingTerms(Np, Q_f, Q_n)
+    eta = np.array([0.0, 0, 0, 0.1, 0.2])
+    for n_neighbours in (0, 1, 3, 2):
+        y_f = rng.normal(size=(Np, 5))
+        y_f[:, 4] += 2 * np.pi  # one turn ahead: wrapped back
+        neighbours = [
+            (rng.normal(size=(Np, 5)), rng.normal(size=5), float(a))
+            for a in rng.choice([0.0, 0.5, 2.0], n_neighbours)
+        ]
+        weight, weighted = terms.combine(eta, y_f, neighbours)
+        expected_w = Q_f.copy()
+        shifted = y_f.copy()
+        shifted[:, 4] -= 2 * np.pi
+        expected = Q_f * shifted
+        for y_j, r_ij, a in neighbours:
+            expected_w = expected_w + a * Q_n
+            expected = expected + a * Q_n * (y_j + r_ij)
+        np.testing.assert_allclose(weight, expected_w, rtol=1e-15)
+        np.testing.assert_allclose(weighted, expected, rtol=1e-13, atol=1e-13)
+    none_w, none = terms.combine(eta, None, [])
+    assert not none_w.any() and not none.any()
+
+
+@pytest.mark.parametrize(
+    ("neighbour", "match"),
+    [
+        ((np.zeros((6, 5)), np.zeros(5)), r"neighbours\[0\]: expected \(y_j, r_ij, a_ij\)"),
+        ((np.zeros((6, 5)), np.zeros(5), -1.0), r"neighbours\[0\]: expected a_ij >= 0"),
+        ((np.zeros((6, 5)), np.zeros(5), np.nan), r"neighbours\[0\]: expected a_ij >= 0"),
+        ((np.zeros((5, 5)), np.zeros(5), 1.0), r"neighbours\[0\]\.y_j: expected shape \(6, 5\)"),
+        ((np.zeros((6, 5)), np.zeros(4), 1.0), r"neighbours\[0\]\.r_ij: expected shape \(5,\)"),
+    ],
+)
+def test_tracking_terms_name_the_bad_neighbour(neighbour: tuple, match: str) -> None:
+    terms = TrackingTerms(6, np.ones(5), np.ones(5))
+    with pytest.raises(ValueError, match=match):
+        terms.combine(np.zeros(5), None, [neighbour])
+    # lists are accepted where arrays are expected
+    w, _ = terms.combine(np.zeros(5), None, [(np.zeros((6, 5)).tolist(), [0, 0, 0, 0, 0], 1)])
+    np.testing.assert_array_equal(w, np.ones(5))
+
+
+class _WholeQp:
+    """Not a DaqpSolver: the outer loop hands it the whole (unsplit) QP."""
+
+    name = "whole"
+
+    def __init__(self) -> None:
+        self._solver = DaqpSolver()
+
+    def solve(self, problem: QpProblem, warm_start: np.ndarray | None = None) -> QpSolution:
+        return self._solver.solve(problem, warm_start)
+
+
+def test_blocks_with_collision_rows_equal_the_whole_qp_as_the_row_count_changes() -> None:
+    """The translation block with the soft collision rows and slack (26)-(28), refilled in
+    place and rebuilt when the number of rows changes, solves the same QP as the whole
+    problem: same move and slack over solves with 0, r, 2r, r, 0 rows (others 2-4 m away,
+    inside r_s: the slack is used)."""
+    s = OuterLoopSettings()
+    fast, whole = OuterLoop(s, DaqpSolver()), OuterLoop(s, _WholeQp())
+    state = random_state(np.random.default_rng(12), s)
+    own = np.asarray(state["eta"])[:3]
+    rows_seen, slacks = [], []
+    for n_others in (0, 1, 2, 1, 0):
+        gaps = [np.array([2.0 + o, 0.5 * o, 0.0]) for o in range(n_others)]
+        others = [np.tile(own + gap, (s.Np, 1)) for gap in gaps]
+        a = fast.solve(**state, others=others)  # type: ignore[arg-type]
+        b = whole.solve(**state, others=others)  # type: ignore[arg-type]
+        rows_seen.append(a.n_ca_rows)
+        slacks.append(a.stats.slack)
+        assert a.n_ca_rows == b.n_ca_rows
+        np.testing.assert_allclose(a.v_cmd, b.v_cmd, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(a.stats.slack, b.stats.slack, rtol=1e-7, atol=1e-9)
+        state["v_prev"] = a.v_cmd
+    r = rows_seen[1]
+    assert r > 0 and rows_seen == [0, r, 2 * r, r, 0]
+    assert min(slacks[1:4]) > 0 and slacks[0] == slacks[4] == 0

@@ -246,6 +246,37 @@ def _section(index: IntArray, k: int) -> IntArray:
     return index[index[k] : index[k + 1]]
 
 
+@njit(cache=True, fastmath={"reassoc", "contract"})
+def _weighted_gram(
+    columns: FloatArray,
+    weighted: FloatArray,
+    error: FloatArray,
+    R: FloatArray,
+    H: FloatArray,
+    f: FloatArray,
+) -> None:
+    """``H = columns' W columns + R`` (flat, exactly symmetric) and ``f = columns' W error``.
+
+    ``columns`` and ``weighted`` (n, rows) hold a block's columns of Gamma without and with
+    the row weights W. Dot products of contiguous rows, reassociated so that they
+    vectorise: a block has a few dozen rows, where a BLAS call costs more than the sums.
+    """
+    n, rows = columns.shape
+    for a in range(n):
+        wa = weighted[a]
+        total = 0.0
+        for i in range(rows):
+            total += wa[i] * error[i]
+        f[a] = total
+        for b in range(a, n):
+            cb = columns[b]
+            total = 0.0
+            for i in range(rows):
+                total += wa[i] * cb[i]
+            H[a * n + b] = total + R[a * n + b]
+            H[b * n + a] = total + R[b * n + a]
+
+
 @njit(cache=True)
 def fill_blocks(
     gamma: FloatArray,
@@ -293,8 +324,9 @@ def fill_blocks(
         for r in range(n_y):
             outputs += output_group[r] == g
         # Gather the block's rows (weighted and not) and let BLAS form the Gram matrix.
-        block = np.empty((n_samples * outputs, n))
-        weighted = np.empty((n_samples * outputs, n))
+        # Gather the block's rows column by column (weighted and not).
+        block = np.empty((n, n_samples * outputs))
+        weighted = np.empty((n, n_samples * outputs))
         block_error = np.empty(n_samples * outputs)
         i = 0
         for rho in range(n_rows):
@@ -303,16 +335,15 @@ def fill_blocks(
             w = row_weight[rho]
             for a in range(n):
                 value = gamma[rho, cols[start + a]]
-                block[i, a] = value
-                weighted[i, a] = w * value
+                block[a, i] = value
+                weighted[a, i] = w * value
             block_error[i] = error[rho]
             i += 1
         h0 = H_start[g]
-        H = H_flat[h0 : h0 + n * n].reshape(n, n)
-        np.dot(weighted.T, block, H)
-        np.dot(weighted.T, block_error, f_flat[start : start + n])
-        for k in range(n * n):
-            H_flat[h0 + k] += R_flat[h0 + k]
+        _weighted_gram(
+            block, weighted, block_error, R_flat[h0 : h0 + n * n], H_flat[h0 : h0 + n * n],
+            f_flat[start : start + n],
+        )  # fmt: skip
     for j in range(row_position.shape[0]):
         shift = row_data[0, j] * previous[row_input[j]]
         lower_flat[row_position[j]] = row_data[1, j] - shift

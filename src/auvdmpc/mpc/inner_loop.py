@@ -39,10 +39,10 @@ from auvdmpc.mpc.outer_loop import (
     BLOCKS_FILLED,
     NOT_FINITE,
     WHOLE_QP,
-    checked_shape,
     clip_move,
     fill_arguments,
     increment_weight,
+    load_into,
     make_basis,
     plans_from_decision,
     solve_decision,
@@ -223,14 +223,9 @@ def _inner_prediction(
     return WHOLE_QP
 
 
-def _copy_into(buffer: FloatArray, value: FloatArray) -> FloatArray:
-    buffer[...] = value
-    return buffer
-
-
-@dataclass(frozen=True, slots=True, eq=False)
+@dataclass(slots=True, eq=False)
 class InnerResult:
-    """Result of one inner-loop solve."""
+    """Result of one inner-loop solve (a plain record, as :class:`SolveStats`)."""
 
     tau: FloatArray
     """Applied force tau(k) = tau(k-1) + du(k), shape (5,); satisfies (38)-(39)."""
@@ -355,13 +350,10 @@ class InnerLoop(ControllerViews):
         """
         s = self.settings
         Np = s.Np
-        # Copied into the controller's own arrays: the kernels then always see writeable
-        # C-contiguous inputs (an observer's read-only estimate would otherwise make numba
-        # compile a second version), and last_problem can be built from them later.
-        nu = _copy_into(self._nu, checked_shape("nu", nu, (5,)))
-        tau_prev = _copy_into(self._tau_prev, checked_shape("tau_prev", tau_prev, (5,)))
-        tau_d_hat = _copy_into(self._tau_d_hat, checked_shape("tau_d_hat", tau_d_hat, (5,)))
-        v_ref = _copy_into(self._v_ref, checked_shape("v_ref", v_ref, (Np, 5)))
+        nu = load_into(self._nu, "nu", nu)
+        tau_prev = load_into(self._tau_prev, "tau_prev", tau_prev)
+        tau_d_hat = load_into(self._tau_d_hat, "tau_d_hat", tau_d_hat)
+        v_ref = load_into(self._v_ref, "v_ref", v_ref)
         outcome = _inner_prediction(
             self._packed, self._form, nu, tau_prev, tau_d_hat, v_ref, s.Ts, self._Q,
             self._basis.input_of_column, self._basis.values, self._A, self._D, self._phi2,

@@ -66,30 +66,118 @@ TWO_PI = 2.0 * math.pi
 
 
 @njit(cache=True)
-def accumulate_target(
+def combine_terms(
+    sequences: FloatArray,
+    offsets: FloatArray,
+    weights: FloatArray,
+    count: int,
+    eta: FloatArray,
     weighted: FloatArray,
     weight: FloatArray,
-    sequence: FloatArray,
-    offset: FloatArray,
-    w: FloatArray,
-    eta: FloatArray,
 ) -> None:
-    """Add ``w * (sequence + offset)`` to ``weighted`` and ``w`` to ``weight``, angles aligned.
+    """Combined weight ``sum w`` (5,) and weighted target sum ``sum w t`` (Np, 5) of (30).
 
-    The terms of (30) with diagonal weights combine into one weight ``sum w`` and one
-    target ``sum w t / sum w``. Theta and psi of ``sequence + offset`` are shifted by the
-    multiple of 2 pi that puts the first sample within pi of the vehicle's own angle
-    (PAPER_NOTES "Reference and formation": angle errors are wrapped); one multiple per
-    column keeps an unwrapped reference continuous.
+    Term t is ``weights[t] * (sequences[t] + offsets[t])`` (diagonal weights: Q_f for
+    y_if, a_ij Q_ij for a neighbour), for t < ``count``. Theta and psi of ``sequence +
+    offset`` are shifted by the multiple of 2 pi that puts the first sample within pi of
+    the vehicle's own angle (PAPER_NOTES "Reference and formation": angle errors are
+    wrapped); one multiple per column keeps an unwrapped reference continuous.
     """
-    n_rows = sequence.shape[0]
+    n_rows = weighted.shape[0]
     for c in range(5):
-        shift = 0.0
-        if c >= 3:
-            shift = TWO_PI * math.floor((sequence[0, c] + offset[c] - eta[c]) / TWO_PI + 0.5)
+        weight[c] = 0.0
         for l in range(n_rows):
-            weighted[l, c] += w[c] * (sequence[l, c] + offset[c] - shift)
-        weight[c] += w[c]
+            weighted[l, c] = 0.0
+    for t in range(count):
+        sequence = sequences[t]
+        offset = offsets[t]
+        w = weights[t]
+        for c in range(5):
+            shift = 0.0
+            if c >= 3:
+                shift = TWO_PI * math.floor((sequence[0, c] + offset[c] - eta[c]) / TWO_PI + 0.5)
+            for l in range(n_rows):
+                weighted[l, c] += w[c] * (sequence[l, c] + offset[c] - shift)
+            weight[c] += w[c]
+
+
+class TrackingTerms:
+    """The tracking terms of (30) of one solve, stacked for :func:`combine_terms`.
+
+    Shared by the outer loop and the single loop (scheme c). Buffers are reused from
+    solve to solve (they grow with the number of neighbours); ``a_ij Q_ij`` is cached per
+    distinct graph weight.
+    """
+
+    def __init__(self, Np: int, Q_f: FloatArray, Q_n: FloatArray) -> None:
+        self.Np = Np
+        self._Q_f = np.array(Q_f, dtype=float)
+        self._Q_n = np.array(Q_n, dtype=float)
+        self._scaled_Q_n: dict[float, FloatArray] = {}
+        self.sequences = np.empty((1, Np, 5))
+        self.offsets = np.zeros((1, 5))
+        self.weights = np.empty((1, 5))
+        self.weight = np.zeros(5)
+        """Combined weight of the last :meth:`combine` (5,)."""
+        self.weighted = np.zeros((Np, 5))
+        """Weighted target sum of the last :meth:`combine` (Np, 5)."""
+
+    def _reserve(self, n_terms: int) -> None:
+        if n_terms > self.sequences.shape[0]:
+            self.sequences = np.empty((n_terms, self.Np, 5))
+            self.offsets = np.zeros((n_terms, 5))
+            self.weights = np.empty((n_terms, 5))
+
+    def combine(
+        self, eta: FloatArray, y_f: FloatArray | None, neighbours: Sequence[Neighbour]
+    ) -> tuple[FloatArray, FloatArray]:
+        """Combined weight (5,) and weighted target sum (Np, 5) of (30).
+
+        ``y_f`` (Np, 5) is ``eta_r + r_if`` (None: the vehicle does not hear the leader,
+        no y_if term); each neighbour is ``(y_j, r_ij, a_ij)``. The returned arrays are
+        this object's buffers, overwritten by the next call.
+
+        Raises
+        ------
+        ValueError
+            For a neighbour that is not a triple, a negative or non-finite a_ij, or a
+            sequence or offset of the wrong shape.
+        """
+        Np = self.Np
+        self._reserve(1 + len(neighbours))
+        count = 0
+        if y_f is not None:
+            self.sequences[0] = y_f
+            self.offsets[0] = 0.0
+            self.weights[0] = self._Q_f
+            count = 1
+        for j, item in enumerate(neighbours):
+            if len(item) != 3:
+                raise ValueError(
+                    f"neighbours[{j}]: expected (y_j, r_ij, a_ij), got {len(item)} items"
+                )
+            y_j, r_ij, a_ij = item
+            a = float(a_ij)
+            if not math.isfinite(a) or a < 0:
+                raise ValueError(f"neighbours[{j}]: expected a_ij >= 0, got {a_ij!r}")
+            if a == 0.0:
+                continue
+            scaled = self._scaled_Q_n.get(a)
+            if scaled is None:
+                scaled = self._scaled_Q_n[a] = a * self._Q_n
+            # the names are formatted only for an argument that needs checking
+            if not (type(y_j) is np.ndarray and y_j.dtype == np.float64 and y_j.shape == (Np, 5)):
+                y_j = checked_shape(f"neighbours[{j}].y_j", y_j, (Np, 5))
+            if not (type(r_ij) is np.ndarray and r_ij.dtype == np.float64 and r_ij.shape == (5,)):
+                r_ij = checked_shape(f"neighbours[{j}].r_ij", r_ij, (5,))
+            self.sequences[count] = y_j
+            self.offsets[count] = r_ij
+            self.weights[count] = scaled
+            count += 1
+        combine_terms(
+            self.sequences, self.offsets, self.weights, count, eta, self.weighted, self.weight
+        )
+        return self.weight, self.weighted
 
 
 @njit(cache=True)
@@ -278,47 +366,6 @@ def _chain_free_error(
             row_weight[l * 5 + r] = weight[r]
 
 
-def combine_targets(
-    eta: FloatArray,
-    y_f: FloatArray | None,
-    neighbours: Sequence[Neighbour],
-    Np: int,
-    Q_f: FloatArray,
-    Q_n: FloatArray,
-    scaled_Q_n: dict[float, FloatArray],
-) -> tuple[FloatArray, FloatArray]:
-    """Combined weight (5,) and weighted target sum (Np, 5) of the tracking terms of (30).
-
-    Shared by the outer loop and the single loop (scheme c). ``scaled_Q_n`` caches
-    a_ij Q_ij per distinct graph weight.
-    """
-    weight = np.zeros(5)
-    weighted = np.zeros((Np, 5))
-    if y_f is not None:  # a vehicle that does not hear the leader has no y_if term
-        accumulate_target(weighted, weight, y_f, np.zeros(5), Q_f, eta)
-    for j, item in enumerate(neighbours):
-        if len(item) != 3:
-            raise ValueError(f"neighbours[{j}]: expected (y_j, r_ij, a_ij), got {len(item)} items")
-        y_j, r_ij, a_ij = item
-        a = float(a_ij)
-        if not math.isfinite(a) or a < 0:
-            raise ValueError(f"neighbours[{j}]: expected a_ij >= 0, got {a_ij!r}")
-        if a == 0.0:
-            continue
-        scaled = scaled_Q_n.get(a)
-        if scaled is None:
-            scaled = scaled_Q_n[a] = a * Q_n
-        accumulate_target(
-            weighted,
-            weight,
-            checked_shape(f"neighbours[{j}].y_j", y_j, (Np, 5)),
-            checked_shape(f"neighbours[{j}].r_ij", r_ij, (5,)),
-            scaled,
-            eta,
-        )
-    return weight, weighted
-
-
 def solve_decision(
     solver: QPSolver,
     problem: QpProblem,
@@ -355,9 +402,9 @@ def solve_decision(
     )
 
 
-@dataclass(frozen=True, slots=True, eq=False)
+@dataclass(slots=True, eq=False)
 class OuterResult:
-    """Result of one outer-loop solve."""
+    """Result of one outer-loop solve (a plain record, as :class:`SolveStats`)."""
 
     v_cmd: FloatArray
     """Commanded velocity v(k) = v(k-1) + du(k) of eq. (33), shape (5,); satisfies (24)-(25)."""
@@ -395,6 +442,25 @@ def checked_shape(name: str, value: ArrayLike, shape: tuple[int, ...]) -> FloatA
     if arr.shape != shape:
         raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
     return arr
+
+
+def load_into(buffer: FloatArray, name: str, value: ArrayLike) -> FloatArray:
+    """Copy ``value`` into ``buffer`` (same shape, float64) and return the buffer.
+
+    The controllers copy their inputs into their own arrays: the kernels then always see
+    writeable C-contiguous inputs (an observer's read-only estimate would otherwise make
+    numba compile a second version), and ``last_problem`` can be built from them later.
+
+    Raises
+    ------
+    ValueError
+        When ``value`` does not have the buffer's shape (the message names ``name``).
+    """
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == buffer.shape:
+        buffer[...] = value
+    else:
+        buffer[...] = checked_shape(name, value, buffer.shape)
+    return buffer
 
 
 #: Outcomes of :func:`_outer_prediction`.
@@ -525,6 +591,56 @@ def plans_from_decision(
         input_plan[0, p] = min(max(v, inc_lo), inc_hi)
 
 
+@njit(cache=True)
+def fill_soft_block(
+    H_t: FloatArray,
+    f_t: FloatArray,
+    A_t: FloatArray,
+    upper_t: FloatArray,
+    lower_t: FloatArray,
+    A_ca: FloatArray,
+    lower_ca: FloatArray,
+    cols: NDArray[np.int64],
+    slack_weight: float,
+    penalty: float,
+    H: FloatArray,
+    f: FloatArray,
+    A: FloatArray,
+    bupper: FloatArray,
+    blower: FloatArray,
+) -> None:
+    """The translation block (n variables, m bound rows) plus the slack s >= 0 and the r
+    soft collision rows ``A_ca[:, cols] z + s >= lower_ca`` (26)-(28), in DAQP's layout:
+    bounds of the n + 1 variables, then of the m + r rows."""
+    n = f_t.shape[0]
+    m = A_t.shape[0]
+    r = A_ca.shape[0]
+    for i in range(n):
+        for j in range(n):
+            H[i, j] = H_t[i, j]
+        H[i, n] = 0.0
+        H[n, i] = 0.0
+        f[i] = f_t[i]
+        bupper[i] = upper_t[i]
+        blower[i] = lower_t[i]
+    H[n, n] = slack_weight
+    f[n] = penalty
+    bupper[n] = np.inf
+    blower[n] = 0.0
+    for j in range(m):
+        for i in range(n):
+            A[j, i] = A_t[j, i]
+        A[j, n] = 0.0
+        bupper[n + 1 + j] = upper_t[n + j]
+        blower[n + 1 + j] = lower_t[n + j]
+    for j in range(r):
+        for i in range(n):
+            A[m + j, i] = A_ca[j, cols[i]]
+        A[m + j, n] = 1.0
+        bupper[n + 1 + m + j] = np.inf
+        blower[n + 1 + m + j] = lower_ca[j]
+
+
 FillArguments = tuple[
     int,
     NDArray[np.int64],
@@ -586,9 +702,7 @@ class OuterLoop(ControllerViews):
         )
         self._R = increment_weight(self._basis, s.R, s.laguerre)
         self._shift = warm_start_shift(self._basis, s.laguerre)
-        self._Q_f = np.array(s.Q_f)
-        self._Q_n = np.array(s.Q_n)
-        self._scaled_Q_n: dict[float, FloatArray] = {}
+        self._terms = TrackingTerms(Np, np.array(s.Q_f), np.array(s.Q_n))
         self._du_min = np.array(s.du_min)
         self._du_max = np.array(s.du_max)
         self._u_min = np.array(s.u_min)
@@ -625,6 +739,15 @@ class OuterLoop(ControllerViews):
             if self._layout is not None:
                 self._blocks = BlockSolver(self._layout, solver)
         self._fill_args = fill_arguments(self._layout)
+        if self._layout is not None:
+            self._translation = self._layout.views(0)
+            n_t = self._translation[1].shape[0]
+            # the translation block with the collision slack (see _soft_block)
+            self._soft_H = np.zeros((n_t + 1, n_t + 1))
+            self._soft_f = np.zeros(n_t + 1)
+            self._soft_A = np.zeros((0, n_t + 1))
+            self._soft_upper = np.zeros(0)
+            self._soft_lower = np.zeros(0)
         self._last_problem: QpProblem | None = None
         self._last_inputs: tuple[FloatArray, FloatArray, FloatArray] | None = None
         self.reset()
@@ -646,9 +769,7 @@ class OuterLoop(ControllerViews):
         self, eta: FloatArray, y_f: FloatArray | None, neighbours: Sequence[Neighbour]
     ) -> tuple[FloatArray, FloatArray]:
         """Combined weight (5,) and weighted target sum (Np, 5) of the terms of (30)."""
-        return combine_targets(
-            eta, y_f, neighbours, self.settings.Np, self._Q_f, self._Q_n, self._scaled_Q_n
-        )
+        return self._terms.combine(eta, y_f, neighbours)
 
     def solve(
         self,
@@ -688,12 +809,8 @@ class OuterLoop(ControllerViews):
         s = self.settings
         Np = s.Np
         n_z = self._basis.n_parameters
-        # Copied into the controller's own arrays: the kernels then always see writeable
-        # C-contiguous inputs (one compiled version), and last_problem can use v_prev later.
-        self._eta[...] = checked_shape("eta", eta, (5,))
-        eta = self._eta
-        self._v_prev[...] = checked_shape("v_prev", v_prev, (5,))
-        v_prev = self._v_prev
+        eta = load_into(self._eta, "eta", eta)
+        v_prev = load_into(self._v_prev, "v_prev", v_prev)
         y_f = None if y_f is None else checked_shape("y_f", y_f, (Np, 5))
         weight, weighted = self._targets(eta, y_f, neighbours)
         others_arr = stack_others(others, Np)
@@ -790,39 +907,30 @@ class OuterLoop(ControllerViews):
         """The translation block with the collision rows and their slack (26)-(28).
 
         Same construction as :func:`auvdmpc.mpc.qp.soft_problem` on the block: the slack is
-        the last variable, the soft rows follow the bound rows.
+        the last variable, the soft rows follow the bound rows. The arrays are views of
+        buffers sized for the most rows seen; a new DAQP model is set up only when the
+        number of collision rows changes.
         """
         assert self._layout is not None
         col = self.settings.collision
-        H_t, f_t, A_t, upper_t, lower_t = self._layout.views(0)
+        H_t, f_t, A_t, upper_t, lower_t = self._translation
         n, m, r = f_t.shape[0], A_t.shape[0], A_ca.shape[0]
         ws = self._soft
         if ws is None or ws.shape != (n + 1, m + r):
+            if self._soft_A.shape[0] < m + r:
+                self._soft_A = np.zeros((m + r, n + 1))
+                self._soft_upper = np.zeros(n + 1 + m + r)
+                self._soft_lower = np.zeros(n + 1 + m + r)
             solver = self._solver
             assert isinstance(solver, DaqpSolver)
             ws = self._soft = solver.workspace(
-                np.zeros((n + 1, n + 1)),
-                np.zeros(n + 1),
-                np.zeros((m + r, n + 1)),
-                np.zeros(n + 1 + m + r),
-                np.zeros(n + 1 + m + r),
-            )
-            ws.A[:m, :n] = A_t
-            ws.A[m:, n] = 1.0
-        ws.H[:n, :n] = H_t
-        ws.H[n, n] = col.slack_weight
-        ws.f[:n] = f_t
-        ws.f[n] = col.penalty
-        ws.A[m:, :n] = A_ca[:, self._layout.cols[0]]
-        # DAQP bounds: the n simple bounds, the slack's, the m bound rows, the r soft rows
-        ws.bupper[:n] = upper_t[:n]
-        ws.bupper[n] = np.inf
-        ws.bupper[n + 1 : n + 1 + m] = upper_t[n:]
-        ws.bupper[n + 1 + m :] = np.inf
-        ws.blower[:n] = lower_t[:n]
-        ws.blower[n] = 0.0
-        ws.blower[n + 1 : n + 1 + m] = lower_t[n:]
-        ws.blower[n + 1 + m :] = lower
+                self._soft_H, self._soft_f, self._soft_A[: m + r],
+                self._soft_upper[: n + 1 + m + r], self._soft_lower[: n + 1 + m + r],
+            )  # fmt: skip
+        fill_soft_block(
+            H_t, f_t, A_t, upper_t, lower_t, A_ca, lower, self._layout.cols[0],
+            col.slack_weight, col.penalty, ws.H, ws.f, ws.A, ws.bupper, ws.blower,
+        )  # fmt: skip
         return ws
 
     def _solve_blocks(

@@ -132,9 +132,13 @@ class QpSolution:
     """Number of active constraints at the solution (-1 when not reported)."""
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class SolveStats:
-    """Per-solve statistics every controller reports (docs/architecture.md)."""
+    """Per-solve statistics every controller reports (docs/architecture.md).
+
+    A plain record, built twice per vehicle and period: a frozen dataclass costs four
+    times as much to construct (0.8 against 0.2 us, BENCHMARKS.md).
+    """
 
     status: str
     """Solver status string (see :class:`QpSolution`); ``'not_run'`` if never solved."""

@@ -21,10 +21,10 @@ from numpy.typing import ArrayLike, NDArray
 from auvdmpc.mpc.inner_loop import velocity_model
 from auvdmpc.mpc.outer_loop import (
     Neighbour,
+    TrackingTerms,
     checked_shape,
     clip_move,
     collision_rows,
-    combine_targets,
     increment_weight,
     make_basis,
     solve_safely,
@@ -46,9 +46,9 @@ from auvdmpc.vehicle.parameters import VehicleParameters
 FloatArray = NDArray[np.float64]
 
 
-@dataclass(frozen=True, slots=True, eq=False)
+@dataclass(slots=True, eq=False)
 class SingleResult:
-    """Result of one single-loop solve."""
+    """Result of one single-loop solve (a plain record, as :class:`SolveStats`)."""
 
     tau: FloatArray
     """Applied force tau(k), shape (5,); satisfies (38)-(39)."""
@@ -103,9 +103,7 @@ class SingleLoop:
         )
         self._R = increment_weight(self._basis, s.R, s.laguerre)
         self._shift = warm_start_shift(self._basis, s.laguerre)
-        self._Q_f = np.array(s.Q_f)
-        self._Q_n = np.array(s.Q_n)
-        self._scaled_Q_n: dict[float, FloatArray] = {}
+        self._terms = TrackingTerms(Np, np.array(s.Q_f), np.array(s.Q_n))
         self._du_min = np.array(s.du_min)
         self._du_max = np.array(s.du_max)
         self._tau_min = np.array(s.tau_min)
@@ -164,9 +162,7 @@ class SingleLoop:
         self, eta: FloatArray, y_f: FloatArray | None, neighbours: Sequence[Neighbour]
     ) -> tuple[FloatArray, FloatArray]:
         """Combined weight (5,) and target (Np, 5) of the tracking terms of (30)."""
-        weight, weighted = combine_targets(
-            eta, y_f, neighbours, self.settings.Np, self._Q_f, self._Q_n, self._scaled_Q_n
-        )
+        weight, weighted = self._terms.combine(eta, y_f, neighbours)
         # weight 0: no term of (30) on this output (no leader, no neighbour heard)
         target = np.divide(weighted, weight, out=np.zeros_like(weighted), where=weight > 0)
         return weight, target
