@@ -127,3 +127,16 @@ def test_construction_rejects_ragged_fleets_and_shared_observers() -> None:
     empty = ObserverBank([(), ()])
     zeros = np.zeros((4, 2, 5))
     empty.run(zeros, zeros, np.zeros((2, 5)), DT, np.zeros((0, 4, 2, 5)))
+
+
+def test_tau_d_hat_view_is_a_read_only_view_of_the_current_estimate() -> None:
+    nu, eta, tau = fleet_signals(1, 10)
+    obs = make_observer("fteso", torpedo())
+    obs.reset(eta[0, 0], nu[0, 0])
+    view = obs.tau_d_hat_view
+    assert not view.flags.writeable
+    obs.run(nu[:, 0], tau[0], DT, eta_seq=eta[:, 0])
+    np.testing.assert_array_equal(view, obs.tau_d_hat)  # it follows the state (no copy)
+    assert np.abs(view).max() > 0
+    ObserverBank([(obs,)])  # the bank moves the state: a new view sees it
+    np.testing.assert_array_equal(obs.tau_d_hat_view, obs.tau_d_hat)

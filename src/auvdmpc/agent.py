@@ -140,6 +140,7 @@ class Agent:
         self.stopped = False
         """Whether the actuators have stopped (see :meth:`stop`)."""
         self._own_plan: Message | None = None
+        self._no_estimate = np.zeros(5)
         # The received plans shifted to k+1..k+Np, rewritten every period (the controllers
         # read them during the solve and keep nothing of them).
         horizon = self._horizon()
@@ -331,7 +332,9 @@ class Agent:
                 v_ref = v_plan[:n_inner]
             else:
                 v_ref = np.vstack([v_plan, np.repeat(v_plan[-1:], n_inner - v_plan.shape[0], 0)])
-            inn = self.inner.solve(nu, self.tau_prev, self.tau_d_hat, v_ref)
+            # the inner loop copies the estimate at once: a view is enough
+            tau_d_hat = self._no_estimate if self.observer is None else self.observer.tau_d_hat_view
+            inn = self.inner.solve(nu, self.tau_prev, tau_d_hat, v_ref)
             tau = inn.tau
             y_plan = out.y_plan
             outer_stats = out.stats

@@ -377,6 +377,17 @@ class DisturbanceObserver(ABC):
         return _read_only(self._state[ROW_Z2])
 
     @property
+    def tau_d_hat_view(self) -> FloatArray:
+        """The current estimate as a read-only view (5,), without a copy.
+
+        It changes with the next ``update`` or ``run``: for a caller that reads it at once
+        (the inner loop copies it into its own buffer), where :attr:`tau_d_hat` copies.
+        """
+        view = self._state[ROW_Z2]
+        view.flags.writeable = False
+        return view
+
+    @property
     def state(self) -> ObserverState:
         """``(z1_hat, z2_hat, z3_hat)`` of eq. (7), read-only copies."""
         z1_hat = self._state[ROW_W] + self._state[ROW_INTEGRAL]

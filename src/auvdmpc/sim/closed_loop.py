@@ -23,10 +23,11 @@ controllers, plant, observers and logging are kept apart.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -52,6 +53,10 @@ PERIOD_ARRAYS = (
     "leader_age",
     "position_fix_age",
 )
+
+
+#: |theta| at which a run stops: J of eq. (3) is near-singular at pi/2.
+MAX_PITCH = math.radians(80.0)
 
 
 class SimulationAborted(RuntimeError):
@@ -181,23 +186,35 @@ def _allocate(
     )
 
 
-def _record_stats(
-    logs: ClosedLoopLogs, k: int, i: int, step: AgentStep, record_timings: bool
-) -> None:
-    a = logs.arrays
+class _PeriodLogs(NamedTuple):
+    """The per-period log arrays, bound once (they are refilled in place between blocks)."""
+
+    qp_time: FloatArray
+    qp_iterations: NDArray[np.int32]
+    qp_status: NDArray[np.int8]
+    active_set: NDArray[np.int32]
+    slack: FloatArray
+    controller_time: FloatArray
+    n_ca_constraints: NDArray[np.int32]
+    stale_neighbours: NDArray[np.int16]
+    plan_age: NDArray[np.int16]
+    leader_age: NDArray[np.int16]
+
+
+def _record_stats(logs: _PeriodLogs, k: int, i: int, step: AgentStep, record_timings: bool) -> None:
     for loop, stats in ((0, step.outer_stats), (1, step.inner_stats)):
         if stats is None:
             continue
-        a["qp_time"][k, i, loop] = stats.solve_time if record_timings else 0.0
-        a["qp_iterations"][k, i, loop] = stats.iterations
-        a["qp_status"][k, i, loop] = 0 if stats.fallback else 1
-        a["active_set"][k, i, loop] = stats.active_set_size
-    a["slack"][k, i] = step.slack
-    a["controller_time"][k, i] = step.compute_time if record_timings else 0.0
-    a["n_ca_constraints"][k, i] = step.n_ca_rows
-    a["stale_neighbours"][k, i] = len(step.stale_neighbours)
-    a["plan_age"][k, i] = step.plan_age
-    a["leader_age"][k, i] = step.leader_age
+        logs.qp_time[k, i, loop] = stats.solve_time if record_timings else 0.0
+        logs.qp_iterations[k, i, loop] = stats.iterations
+        logs.qp_status[k, i, loop] = 0 if stats.fallback else 1
+        logs.active_set[k, i, loop] = stats.active_set_size
+    logs.slack[k, i] = step.slack
+    logs.controller_time[k, i] = step.compute_time if record_timings else 0.0
+    logs.n_ca_constraints[k, i] = step.n_ca_rows
+    logs.stale_neighbours[k, i] = len(step.stale_neighbours)
+    logs.plan_age[k, i] = step.plan_age
+    logs.leader_age[k, i] = step.leader_age
 
 
 def _fill_references(setup: ClosedLoopSetup, logs: ClosedLoopLogs) -> None:
@@ -301,6 +318,7 @@ def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
     log_eta, log_nu, log_tau, log_tau_d = a["eta"], a["nu"], a["tau"], a["tau_d"]
     log_v_cmd, log_hat, log_hat_all = a["v_cmd"], a["tau_d_hat"], a["tau_d_hat_all"]
     log_tau_cmd = a.get("tau_cmd")
+    period_logs = _PeriodLogs(*(a[name] for name in _PeriodLogs._fields))
 
     try:
         for k in range(n_periods):
@@ -336,7 +354,7 @@ def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
                 tau[i] = step.tau
                 v_cmd[i] = step.v_cmd
                 messages.append(step.message)
-                _record_stats(logs, kb, i, step, timings)
+                _record_stats(period_logs, kb, i, step, timings)
                 logs.stale_events += len(step.stale_neighbours)
             logs.controller_time += time.perf_counter() - c0
             # 4: the true actuators, then the true plant with tau held
@@ -390,15 +408,16 @@ def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
             if setup.sink is not None and logs.periods_done - logs.period0 == block_periods:
                 _flush(setup, logs)
             logs.logging_time += time.perf_counter() - l0
-            bad = ~np.isfinite(eta).all(axis=1) | ~np.isfinite(nu).all(axis=1)
-            if bad.any():
-                raise SimulationAborted(
-                    f"state of AUV {int(np.flatnonzero(bad)[0]) + 1} became NaN "
-                    f"at t = {t0 + Ts:.2f} s"
-                )
-            steep = np.abs(eta[:, 3]) >= np.deg2rad(80.0)
-            if steep.any():
-                i = int(np.flatnonzero(steep)[0])
+            # one sum is NaN or inf when any state is (the precise check only then)
+            if not math.isfinite(float(eta.sum() + nu.sum())):
+                bad = ~np.isfinite(eta).all(axis=1) | ~np.isfinite(nu).all(axis=1)
+                if bad.any():
+                    raise SimulationAborted(
+                        f"state of AUV {int(np.flatnonzero(bad)[0]) + 1} became NaN "
+                        f"at t = {t0 + Ts:.2f} s"
+                    )
+            if float(np.abs(eta[:, 3]).max()) >= MAX_PITCH:
+                i = int(np.flatnonzero(np.abs(eta[:, 3]) >= MAX_PITCH)[0])
                 raise SimulationAborted(
                     f"AUV {i + 1} pitched to {np.rad2deg(eta[i, 3]):.1f} deg "
                     f"at t = {t0 + Ts:.2f} s "
