@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from auvdmpc import network
-from auvdmpc.network import Message, PlanExchange, shift_plan, shift_plan_into
+from auvdmpc.network import LinkFaults, Message, PlanExchange, shift_plan, shift_plan_into
 
 
 def test_shift_plan_moves_forward_and_pads_with_last_sample() -> None:
@@ -111,3 +111,30 @@ def test_all_pairs_and_k_d_tree_searches_give_the_same_candidates(
     assert small == large
     assert small[5] == set() and all(5 not in c for c in small)
     assert sum(len(c) for c in small) > 0
+
+
+def test_plans_that_cross_at_different_times_are_not_candidates_without_faults() -> None:
+    """Two vehicles cross the same point 10 samples apart: their bounding spheres overlap
+    but they are never within the radius at a common sample, so collision avoidance (26)
+    has nothing to compare. With link faults (receivers may hold older plans) or plans
+    of different periods only the conservative sphere test applies."""
+    horizon = 20
+    s = np.arange(horizon, dtype=float)
+    a = np.zeros((horizon, 5))
+    b = np.zeros((horizon, 5))
+    a[:, 0] = s - 5.0  # passes x = 0 at sample 5
+    b[:, 1] = s - 15.0  # passes y = 0 at sample 15, along y
+    ex = PlanExchange(2, np.zeros((2, 2)))
+    ex.post([Message(0, 0, a), Message(1, 0, b)])
+    assert [c.tolist() for c in ex.proximity_candidates(6.0)] == [[], []]
+    close = b.copy()
+    close[:, 1] = s - 5.0  # now both at the origin at sample 5
+    ex.post([Message(0, 1, a), Message(1, 1, close)])
+    assert [c.tolist() for c in ex.proximity_candidates(6.0)] == [[1], [0]]
+    ex.post([Message(0, 2, a)])
+    ex.post([Message(1, 3, b)])  # different periods: spheres only
+    assert [c.tolist() for c in ex.proximity_candidates(6.0)] == [[1], [0]]
+    faulty = PlanExchange(2, np.zeros((2, 2)), LinkFaults(delay_periods=1))
+    faulty.post([Message(0, 0, a), Message(1, 0, b)])
+    faulty.post([Message(0, 1, a), Message(1, 1, b)])
+    assert [c.tolist() for c in faulty.proximity_candidates(6.0)] == [[1], [0]]

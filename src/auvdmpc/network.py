@@ -191,16 +191,35 @@ def _bounding_sphere(plan: FloatArray, centre: FloatArray) -> float:
 
 
 @njit(cache=True)
+def _aligned_gap_below(a: FloatArray, b: FloatArray, radius: float) -> bool:
+    """Whether two plans of the same length and stamp come within ``radius`` at some
+    common sample (the pairs collision avoidance compares, (26))."""
+    r2 = radius * radius
+    for m in range(a.shape[0]):
+        d2 = 0.0
+        for c in range(3):
+            d = a[m, c] - b[m, c]
+            d2 += d * d
+        if d2 < r2:
+            return True
+    return False
+
+
+@njit(cache=True)
 def _close_pairs(
     centres: FloatArray,
     spans: FloatArray,
     has: NDArray[np.bool_],
     radius: float,
+    positions: FloatArray,
+    stamps: IntArray,
+    aligned: bool,
     starts: IntArray,
     others: IntArray,
 ) -> None:
     """All pairs of spheres closer than ``radius`` (gap between surfaces), as CSR rows:
-    the candidates of i are ``others[starts[i]:starts[i + 1]]``."""
+    the candidates of i are ``others[starts[i]:starts[i + 1]]``. With ``aligned``, a pair
+    of plans with the same stamp must also come within ``radius`` at a common sample."""
     n = centres.shape[0]
     m = 0
     for i in range(n):
@@ -214,9 +233,13 @@ def _close_pairs(
             for c in range(3):
                 d = centres[i, c] - centres[j, c]
                 d2 += d * d
-            if np.sqrt(d2) - spans[i] - spans[j] < radius:
-                others[m] = j
-                m += 1
+            if np.sqrt(d2) - spans[i] - spans[j] >= radius:
+                continue
+            if aligned and stamps[i] == stamps[j]:
+                if not _aligned_gap_below(positions[i], positions[j], radius):
+                    continue
+            others[m] = j
+            m += 1
     starts[n] = m
 
 
@@ -253,6 +276,11 @@ class PlanExchange:
         self._centres = np.zeros((n_auv, 3))
         self._spans = np.zeros(n_auv)
         self._has_plan = np.zeros(n_auv, dtype=np.bool_)
+        # Positions of the newest plans (when every plan has one length), for the test at
+        # common samples; without faults a receiver holds exactly these plans.
+        self._positions = np.zeros((n_auv, 0, 3))
+        self._stamps = np.zeros(n_auv, dtype=np.int64)
+        self._aligned = True
         self._leader: Message | None = None
         self._transit: deque[_Transit] = deque()
         self.messages_lost = 0
@@ -318,8 +346,19 @@ class PlanExchange:
                     self._latest[j] = msg
                     self._spans[j] = _bounding_sphere(msg.y_plan, self._centres[j])
                     self._has_plan[j] = True
+                    self._keep_positions(j, msg)
             if self._faulty:
                 self._deliver_links(item.due, item.messages)
+
+    def _keep_positions(self, j: int, msg: Message) -> None:
+        length = msg.y_plan.shape[0]
+        if self._positions.shape[1] != length:
+            if self._has_plan.sum() > 1:  # plans of different lengths: spheres only
+                self._aligned = False
+                return
+            self._positions = np.zeros((self.n_auv, length, 3))
+        self._positions[j] = msg.y_plan[:, :3]
+        self._stamps[j] = msg.stamp
 
     def _deliver_links(self, due: int, messages: list[Message]) -> None:
         """Per-link loss and link-down decisions for one batch arriving at period ``due``."""
@@ -362,11 +401,20 @@ class PlanExchange:
         """Indices j with a_ij > 0 (the graph neighbours N_i of Section 2.2)."""
         return self._neighbours[i]
 
+    @property
+    def _exact_test(self) -> bool:
+        """Whether pairs may also be tested at common samples: every plan has one length
+        and every receiver holds the newest plans (no link faults)."""
+        return self._aligned and not self._faulty
+
     def proximity_candidates(self, radius: float) -> list[NDArray[np.intp]]:
         """For every AUV, the other AUVs whose plans may come within ``radius`` of its own.
 
         Each plan is bounded by a sphere (centre, radius); two plans can only come within
-        ``radius`` if their spheres do. Small fleets compare every pair of spheres in one
+        ``radius`` if their spheres do. Without link faults, two plans of the same period
+        must also come within ``radius`` at a common sample (the samples collision
+        avoidance compares, (26); a plan shifted by the same steps on both sides keeps
+        its pairs). Small fleets compare every pair of spheres in one
         compiled pass; larger ones query a k-d tree over the centres, so the search stays
         O(N log N). The newest arrived broadcasts are searched (who is within acoustic
         range); each receiver then reads its own copy with :meth:`received`.
@@ -376,7 +424,10 @@ class PlanExchange:
         if n <= _BRUTE_FORCE_FLEET:
             starts = np.empty(n + 1, dtype=np.intp)
             others = np.empty(n * (n - 1), dtype=np.intp)
-            _close_pairs(self._centres, self._spans, self._has_plan, radius, starts, others)
+            _close_pairs(
+                self._centres, self._spans, self._has_plan, radius, self._positions,
+                self._stamps, self._exact_test, starts, others,
+            )  # fmt: skip
             found = others[: starts[n]].copy()
             return [found[starts[i] : starts[i + 1]] for i in range(n)]
         idx = np.flatnonzero(self._has_plan)
@@ -391,6 +442,12 @@ class PlanExchange:
             return out
         a, b = pairs[:, 0], pairs[:, 1]
         keep = np.linalg.norm(centres[a] - centres[b], axis=1) - spans[a] - spans[b] < radius
+        if self._exact_test:
+            same = self._stamps[idx[a]] == self._stamps[idx[b]]
+            gap = np.linalg.norm(self._positions[idx[a]] - self._positions[idx[b]], axis=2).min(
+                axis=1
+            )
+            keep &= ~same | (gap < radius)
         a = idx[a[keep]]
         b = idx[b[keep]]
         both = np.concatenate([a, b])
