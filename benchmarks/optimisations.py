@@ -9,7 +9,12 @@ and on the working tree, each in its own process:
 * each controller (outer, inner; Laguerre and standard increments) on 300 states of a
   synthetic tracking run (the same states in both trees), median per solve, with the
   default DAQP backend;
-* the closed loop of scheme (a) on the paper scenario, 600 s: wall and CPU time.
+* every observer of the paper fleet (4 AUVs x 3 kinds) over one period, as the simulator
+  runs them (one ``ObserverBank`` call, or one ``run`` per observer in an older tree);
+* the closed loop of scheme (a) on the paper scenario, 600 s: wall and CPU time, plant
+  plus observers; scheme (b): wall time;
+* grid fleets of 4 and 256 AUVs (scheme a, collision avoidance on, 30 s): controller
+  time per vehicle and period.
 
 On the working tree it also replays the controllers of a recorded paper run with three
 solver set-ups (``whole``: the whole QP to DAQP; ``blocks``: the exact blocks, each to
@@ -77,6 +82,29 @@ for kind in ("fteso", "eso", "fteso68"):
     obs = make_observer(kind, nominal)
     out[f"observer_{kind}_period_us"] = 1e6 * per_call(
         lambda: obs.run(seq, tau[0], 0.01, eta_seq=poses, out=est))
+# every observer of the paper fleet (4 AUVs x 3 kinds) over one period, as the simulator
+# runs them: one ObserverBank call where the tree has it, else one run() per observer
+fleet = [[make_observer(kind, nominal) for kind in ("fteso", "eso", "fteso68")]
+         for _ in range(4)]
+fleet_nu = rng.normal(size=(50, 4, 5)) * 0.1
+fleet_eta = rng.normal(size=(50, 4, 5)) * 0.1
+try:
+    from auvdmpc.observers.bank import ObserverBank
+except ImportError:
+    fleet_est = np.empty((4, 3, 50, 5))
+
+    def fleet_period():
+        for v in range(4):
+            for o, obs in enumerate(fleet[v]):
+                obs.run(fleet_nu[:, v], tau[v], 0.01, eta_seq=fleet_eta[:, v],
+                        out=fleet_est[v, o])
+else:
+    bank = ObserverBank(fleet)
+    fleet_est = np.empty((3, 50, 4, 5))
+
+    def fleet_period():
+        bank.run(fleet_nu, fleet_eta, tau, 0.01, fleet_est)
+out["observers_fleet_period_us"] = 1e6 * per_call(fleet_period)
 
 
 def outer_states(settings, steps=300):
@@ -137,15 +165,31 @@ def scenario(duration):
 
 
 run_closed_loop(build_setup(scenario(5.0)))
-walls, cpus = [], []
+walls, cpus, plant_obs = [], [], []
 for _ in range(REPEATS):
     setup = build_setup(scenario(600.0))
     cpu = time.thread_time()
     logs = run_closed_loop(setup)
     cpus.append(time.thread_time() - cpu)
     walls.append(logs.wall_time)
+    plant_obs.append(logs.plant_time + logs.observer_time)
 out["closed_loop_a_wall_s"] = float(np.median(walls))
 out["closed_loop_a_cpu_s"] = float(np.median(cpus))
+out["closed_loop_a_plant_obs_s"] = float(np.median(plant_obs))
+scheme_b = type(paper).model_validate({**paper.model_dump(), "scheme": "b", "duration": 600.0})
+run_closed_loop(build_setup(type(paper).model_validate({**scheme_b.model_dump(), "duration": 5.0})))
+out["closed_loop_b_wall_s"] = float(np.median(
+    [run_closed_loop(build_setup(scheme_b)).wall_time for _ in range(REPEATS)]))
+
+from auvdmpc.experiments.bench import grid_scenario
+
+for n_auv in (4, 256):  # scheme (a), collision avoidance on, 30 s
+    run_closed_loop(build_setup(grid_scenario(n_auv, 2.0)))
+    per_vehicle = []
+    for _ in range(REPEATS):
+        logs = run_closed_loop(build_setup(grid_scenario(n_auv, 30.0)))
+        per_vehicle.append(1e6 * logs.controller_time / (n_auv * logs.periods_done))
+    out[f"grid{n_auv}_ctrl_us_per_vehicle"] = float(np.median(per_vehicle))
 print(json.dumps(out))
 """
 

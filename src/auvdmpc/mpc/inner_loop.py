@@ -23,6 +23,7 @@ rows), the exact translation/rotation blocks of the QP (:mod:`auvdmpc.mpc.blocks
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -165,12 +166,12 @@ def velocity_prediction_kernel(
 
 @njit(cache=True)
 def _inner_prediction(
-    p: FloatArray,
-    form: int,
     nu: FloatArray,
     tau_prev: FloatArray,
     tau_d_hat: FloatArray,
     v_ref: FloatArray,
+    p: FloatArray,
+    form: int,
     Ts: float,
     Q: FloatArray,
     columns: NDArray[np.int64],
@@ -308,6 +309,16 @@ class InnerLoop(ControllerViews):
             if self._layout is not None:
                 self._blocks = BlockSolver(self._layout, solver)
         self._fill_args = fill_arguments(self._layout)
+        # The kernels' arguments that never change, bound once (they are called per period).
+        self._prediction_args: tuple[Any, ...] = (
+            self._packed, self._form, s.Ts, self._Q, self._basis.input_of_column,
+            self._basis.values, self._A, self._D, self._phi2, self._gamma2, self._offset,
+            self._free, self._error, self._row_weight, *self._fill_args,
+        )  # fmt: skip
+        self._plan_args: tuple[Any, ...] = (
+            self._basis.cumulative, self._free, self._gamma_nu, self._du_min, self._du_max,
+            self._tau_min, self._tau_max,
+        )  # fmt: skip
         self._last_problem: QpProblem | None = None
         self._last_inputs: tuple[FloatArray, FloatArray] | None = None
         self.reset()
@@ -354,12 +365,7 @@ class InnerLoop(ControllerViews):
         tau_prev = load_into(self._tau_prev, "tau_prev", tau_prev)
         tau_d_hat = load_into(self._tau_d_hat, "tau_d_hat", tau_d_hat)
         v_ref = load_into(self._v_ref, "v_ref", v_ref)
-        outcome = _inner_prediction(
-            self._packed, self._form, nu, tau_prev, tau_d_hat, v_ref, s.Ts, self._Q,
-            self._basis.input_of_column, self._basis.values, self._A, self._D, self._phi2,
-            self._gamma2, self._offset, self._free, self._error, self._row_weight,
-            *self._fill_args,
-        )  # fmt: skip
+        outcome = _inner_prediction(nu, tau_prev, tau_d_hat, v_ref, *self._prediction_args)
         if outcome == NOT_FINITE:
             raise ValueError("nu, tau_prev, tau_d_hat, v_ref: expected finite values")
         self._last_problem = None
@@ -376,10 +382,7 @@ class InnerLoop(ControllerViews):
         if ok:
             tau_plan = np.empty((Np, 5))
             nu_plan = np.empty((Np, 5))
-            plans_from_decision(
-                z, tau_prev, self._basis.cumulative, self._free, self._gamma_nu, self._du_min,
-                self._du_max, self._tau_min, self._tau_max, tau_plan, nu_plan,
-            )  # fmt: skip
+            plans_from_decision(z, tau_prev, tau_plan, nu_plan, *self._plan_args)
             self._prev_z = z
             fallback = False
         else:

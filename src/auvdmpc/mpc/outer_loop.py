@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -70,7 +71,8 @@ def combine_terms(
     sequences: FloatArray,
     offsets: FloatArray,
     weights: FloatArray,
-    count: int,
+    first: int,
+    stop: int,
     eta: FloatArray,
     weighted: FloatArray,
     weight: FloatArray,
@@ -78,7 +80,7 @@ def combine_terms(
     """Combined weight ``sum w`` (5,) and weighted target sum ``sum w t`` (Np, 5) of (30).
 
     Term t is ``weights[t] * (sequences[t] + offsets[t])`` (diagonal weights: Q_f for
-    y_if, a_ij Q_ij for a neighbour), for t < ``count``. Theta and psi of ``sequence +
+    y_if, a_ij Q_ij for a neighbour), for ``first <= t < stop``. Theta and psi of ``sequence +
     offset`` are shifted by the multiple of 2 pi that puts the first sample within pi of
     the vehicle's own angle (PAPER_NOTES "Reference and formation": angle errors are
     wrapped); one multiple per column keeps an unwrapped reference continuous.
@@ -88,7 +90,7 @@ def combine_terms(
         weight[c] = 0.0
         for l in range(n_rows):
             weighted[l, c] = 0.0
-    for t in range(count):
+    for t in range(first, stop):
         sequence = sequences[t]
         offset = offsets[t]
         w = weights[t]
@@ -111,12 +113,13 @@ class TrackingTerms:
 
     def __init__(self, Np: int, Q_f: FloatArray, Q_n: FloatArray) -> None:
         self.Np = Np
-        self._Q_f = np.array(Q_f, dtype=float)
         self._Q_n = np.array(Q_n, dtype=float)
         self._scaled_Q_n: dict[float, FloatArray] = {}
-        self.sequences = np.empty((1, Np, 5))
-        self.offsets = np.zeros((1, 5))
-        self.weights = np.empty((1, 5))
+        # slot 0: the y_if term (its offset and weight never change), then the neighbours
+        self.sequences = np.empty((2, Np, 5))
+        self.offsets = np.zeros((2, 5))
+        self.weights = np.empty((2, 5))
+        self.weights[0] = Q_f
         self.weight = np.zeros(5)
         """Combined weight of the last :meth:`combine` (5,)."""
         self.weighted = np.zeros((Np, 5))
@@ -124,9 +127,11 @@ class TrackingTerms:
 
     def _reserve(self, n_terms: int) -> None:
         if n_terms > self.sequences.shape[0]:
+            old = self.weights[0].copy()
             self.sequences = np.empty((n_terms, self.Np, 5))
             self.offsets = np.zeros((n_terms, 5))
             self.weights = np.empty((n_terms, 5))
+            self.weights[0] = old
 
     def combine(
         self, eta: FloatArray, y_f: FloatArray | None, neighbours: Sequence[Neighbour]
@@ -144,13 +149,13 @@ class TrackingTerms:
             sequence or offset of the wrong shape.
         """
         Np = self.Np
-        self._reserve(1 + len(neighbours))
-        count = 0
+        if len(neighbours) + 1 > self.sequences.shape[0]:
+            self._reserve(len(neighbours) + 1)
+        first = 1
         if y_f is not None:
             self.sequences[0] = y_f
-            self.offsets[0] = 0.0
-            self.weights[0] = self._Q_f
-            count = 1
+            first = 0
+        count = 1
         for j, item in enumerate(neighbours):
             if len(item) != 3:
                 raise ValueError(
@@ -175,8 +180,9 @@ class TrackingTerms:
             self.weights[count] = scaled
             count += 1
         combine_terms(
-            self.sequences, self.offsets, self.weights, count, eta, self.weighted, self.weight
-        )
+            self.sequences, self.offsets, self.weights, first, count, eta, self.weighted,
+            self.weight,
+        )  # fmt: skip
         return self.weight, self.weighted
 
 
@@ -475,7 +481,11 @@ def _outer_prediction(
     weight: FloatArray,
     previous: FloatArray,
     plan_use: int,
+    others: FloatArray,
+    A_ca: FloatArray,
+    lower_ca: FloatArray,
     Ts: float,
+    collision: FloatArray,
     columns: NDArray[np.int64],
     values: FloatArray,
     cum_jac: FloatArray,
@@ -483,10 +493,6 @@ def _outer_prediction(
     free: FloatArray,
     error: FloatArray,
     row_weight: FloatArray,
-    others: FloatArray,
-    collision: FloatArray,
-    A_ca: FloatArray,
-    lower_ca: FloatArray,
     fill: int,
     index: NDArray[np.int64],
     row_data: FloatArray,
@@ -552,6 +558,8 @@ def _outer_prediction(
 def plans_from_decision(
     z: FloatArray,
     previous: FloatArray,
+    input_plan: FloatArray,
+    output_plan: FloatArray,
     cumulative: FloatArray,
     free: FloatArray,
     gamma: FloatArray,
@@ -559,8 +567,6 @@ def plans_from_decision(
     increment_upper: FloatArray,
     lower: FloatArray,
     upper: FloatArray,
-    input_plan: FloatArray,
-    output_plan: FloatArray,
 ) -> None:
     """The plans of a solved QP: inputs ``u(k+l) = u(k-1) + sum_{j<=l} du(k+j)`` and outputs.
 
@@ -739,6 +745,16 @@ class OuterLoop(ControllerViews):
             if self._layout is not None:
                 self._blocks = BlockSolver(self._layout, solver)
         self._fill_args = fill_arguments(self._layout)
+        # The kernels' arguments that never change, bound once (they are called per period).
+        self._prediction_args: tuple[Any, ...] = (
+            settings.Ts, self._collision, self._basis.input_of_column, self._basis.values,
+            self._cum_jac2, self._gamma2, self._free, self._error, self._row_weight,
+            *self._fill_args,
+        )  # fmt: skip
+        self._plan_args: tuple[Any, ...] = (
+            self._basis.cumulative, self._free, self._gamma2, self._du_min, self._du_max,
+            self._u_min, self._u_max,
+        )  # fmt: skip
         if self._layout is not None:
             self._translation = self._layout.views(0)
             n_t = self._translation[1].shape[0]
@@ -813,7 +829,13 @@ class OuterLoop(ControllerViews):
         v_prev = load_into(self._v_prev, "v_prev", v_prev)
         y_f = None if y_f is None else checked_shape("y_f", y_f, (Np, 5))
         weight, weighted = self._targets(eta, y_f, neighbours)
-        others_arr = stack_others(others, Np)
+        others_arr = (
+            others
+            if type(others) is np.ndarray
+            and others.shape[1:] == (Np, 3)
+            and others.dtype == np.float64
+            else stack_others(others, Np)
+        )
         previous = self._prev_y_plan
         plan_use = 0
         if previous is not None:
@@ -825,10 +847,8 @@ class OuterLoop(ControllerViews):
             self._ca_A = np.empty((capacity, n_z))
             self._ca_lower = np.empty(capacity)
         outcome, n_ca = _outer_prediction(
-            eta, v_prev, weighted, weight, previous, plan_use, s.Ts,
-            self._basis.input_of_column, self._basis.values, self._cum_jac2, self._gamma2,
-            self._free, self._error, self._row_weight, others_arr, self._collision, self._ca_A,
-            self._ca_lower, *self._fill_args,
+            eta, v_prev, weighted, weight, previous, plan_use, others_arr, self._ca_A,
+            self._ca_lower, *self._prediction_args,
         )  # fmt: skip
         if outcome == NOT_FINITE:
             raise ValueError("eta, v_prev, y_f, neighbours: expected finite values")
@@ -845,10 +865,7 @@ class OuterLoop(ControllerViews):
         if ok:
             v_plan = np.empty((Np, 5))
             y_plan = np.empty((Np, 5))
-            plans_from_decision(
-                z, v_prev, self._basis.cumulative, self._free, self._gamma2, self._du_min,
-                self._du_max, self._u_min, self._u_max, v_plan, y_plan,
-            )  # fmt: skip
+            plans_from_decision(z, v_prev, v_plan, y_plan, *self._plan_args)
             self._prev_z = z
             self._plan_from_qp = True
             fallback = False
