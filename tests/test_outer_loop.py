@@ -441,3 +441,29 @@ def test_blocks_with_collision_rows_equal_the_whole_qp_as_the_row_count_changes(
     r = rows_seen[1]
     assert r > 0 and rows_seen == [0, r, 2 * r, r, 0]
     assert min(slacks[1:4]) > 0 and slacks[0] == slacks[4] == 0
+
+
+def test_controllers_with_equal_settings_share_constants_but_not_state() -> None:
+    """Equal settings give one LoopStructure (basis, bounds, block layout constants), read
+    by every controller; each keeps its own QP buffers: interleaving two controllers'
+    solves gives what each gives alone."""
+    s = OuterLoopSettings()
+    a, b = OuterLoop(s, DaqpSolver()), OuterLoop(s, DaqpSolver())
+    assert a.basis is b.basis
+    assert a.blocks is not None and b.blocks is not None
+    assert a.blocks.layout.A_flat is b.blocks.layout.A_flat
+    assert a.blocks.layout.H_flat is not b.blocks.layout.H_flat
+    rng = np.random.default_rng(13)
+    states = [random_state(rng, s) for _ in range(6)]
+    alone = OuterLoop(s, DaqpSolver())
+    expected_a = [alone.solve(**st).v_cmd for st in states[::2]]  # type: ignore[arg-type]
+    alone = OuterLoop(s, DaqpSolver())
+    expected_b = [alone.solve(**st).v_cmd for st in states[1::2]]  # type: ignore[arg-type]
+    for i in range(3):
+        got_a = a.solve(**states[2 * i]).v_cmd  # type: ignore[arg-type]
+        got_b = b.solve(**states[2 * i + 1]).v_cmd  # type: ignore[arg-type]
+        np.testing.assert_array_equal(got_a, expected_a[i])
+        np.testing.assert_array_equal(got_b, expected_b[i])
+    # a different bound gives a different structure
+    wider = OuterLoop(dataclasses.replace(s, u_max=(2.0, 1.0, 1.0, 0.05, 0.2)), DaqpSolver())
+    assert wider.basis is not a.basis

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numba import njit
@@ -97,6 +97,17 @@ class BlockLayout:
     def n_blocks(self) -> int:
         """Number of blocks."""
         return len(self.cols)
+
+    def with_own_buffers(self) -> BlockLayout:
+        """The same layout with its own copies of the H, f and bound buffers (the
+        variables' simple bounds in them are constant; the constant arrays are shared)."""
+        return replace(
+            self,
+            H_flat=self.H_flat.copy(),
+            f_flat=self.f_flat.copy(),
+            lower_flat=self.lower_flat.copy(),
+            upper_flat=self.upper_flat.copy(),
+        )
 
     def views(self, g: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
         """(H, f, A, upper, lower) of block g: views of the flat buffers, plus the constant A."""

@@ -30,10 +30,8 @@ from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from auvdmpc.mpc.blocks import (
-    TRANSLATION_ROTATION,
     BlockLayout,
     BlockSolver,
-    block_layout,
     fill_blocks,
 )
 from auvdmpc.mpc.outer_loop import (
@@ -42,16 +40,13 @@ from auvdmpc.mpc.outer_loop import (
     WHOLE_QP,
     clip_move,
     fill_arguments,
-    increment_weight,
     load_into,
-    make_basis,
+    loop_structure,
     plans_from_decision,
     solve_decision,
-    warm_start_shift,
 )
 from auvdmpc.mpc.prediction import (
     free_response_error,
-    increment_constraints,
 )
 from auvdmpc.mpc.qp import (
     DaqpSolver,
@@ -267,12 +262,14 @@ class InnerLoop(ControllerViews):
         Np = s.Np
         self._packed = params.packed()
         self._form = FORM_OMEGA if params.coriolis_form == "omega" else FORM_M2C
-        self._basis = make_basis(Np, s.Nc, s.laguerre)
-        self._bounds = increment_constraints(
-            self._basis, s.constraint_samples, s.du_min, s.du_max, s.tau_min, s.tau_max
-        )
-        self._R = increment_weight(self._basis, s.R, s.laguerre)
-        self._shift = warm_start_shift(self._basis, s.laguerre)
+        structure = loop_structure(
+            Np, s.Nc, s.laguerre, s.constraint_samples, (s.du_min, s.du_max),
+            (s.tau_min, s.tau_max), s.R,
+        )  # fmt: skip
+        self._basis = structure.basis
+        self._bounds = structure.bounds
+        self._R = structure.R
+        self._shift = structure.shift
         self._Q = np.array(s.Q)
         self._du_min = np.array(s.du_min)
         self._du_max = np.array(s.du_max)
@@ -302,10 +299,8 @@ class InnerLoop(ControllerViews):
         # Exact split (auvdmpc.mpc.blocks): C* in the omega form without Munk moments
         # couples u, v, w among themselves only; the terminal rows share one slack.
         separable = self._form == FORM_OMEGA and not params.munk_moment and not s.terminal.enabled
-        if isinstance(solver, DaqpSolver) and separable:
-            self._layout = block_layout(
-                self._basis.input_of_column, self._bounds, self._R, TRANSLATION_ROTATION, 5
-            )
+        if isinstance(solver, DaqpSolver) and separable and structure.layout is not None:
+            self._layout = structure.layout.with_own_buffers()
             if self._layout is not None:
                 self._blocks = BlockSolver(self._layout, solver)
         self._fill_args = fill_arguments(self._layout)

@@ -22,6 +22,7 @@ which is also what the blocks split exactly).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -41,6 +42,7 @@ from auvdmpc.mpc.blocks import (
 from auvdmpc.mpc.laguerre import laguerre_shift_matrix
 from auvdmpc.mpc.prediction import (
     IncrementBasis,
+    IncrementConstraints,
     increment_constraints,
     integrator_chain_kernel,
     laguerre_increment_basis,
@@ -304,6 +306,51 @@ def make_basis(Np: int, Nc: int, laguerre: LaguerreSettings | None) -> Increment
     if laguerre is None:
         return move_blocking_basis(5, Np, Nc)
     return laguerre_increment_basis(np.array(laguerre.a), np.array(laguerre.M), Np)
+
+
+@dataclass(frozen=True, eq=False)
+class LoopStructure:
+    """What a loop's settings fix, shared by every controller built with equal settings.
+
+    A fleet's controllers then read one copy of these arrays (they stay in cache: at 256
+    AUVs a copy per vehicle made every solve a cache miss, BENCHMARKS.md). Nothing here
+    is written after construction; a controller takes its own buffers of ``layout``
+    (:meth:`auvdmpc.mpc.blocks.BlockLayout.with_own_buffers`).
+    """
+
+    basis: IncrementBasis
+    bounds: IncrementConstraints
+    R: FloatArray
+    """Decision weight bar R (read-only)."""
+    shift: FloatArray
+    """Warm-start shift of the decision vector (read-only)."""
+    layout: BlockLayout | None
+    """Exact split into translation and rotation blocks (None if the QP does not split)."""
+
+
+@functools.lru_cache(maxsize=64)
+def loop_structure(
+    Np: int,
+    Nc: int,
+    laguerre: LaguerreSettings | None,
+    samples: tuple[int, ...] | None,
+    increment_bounds: tuple[tuple[float, ...], tuple[float, ...]],
+    amplitude_bounds: tuple[tuple[float, ...], tuple[float, ...]],
+    R: tuple[float, ...],
+) -> LoopStructure:
+    """Basis, bound rows, weight, warm-start shift and block split of a loop (cached).
+
+    The arguments are the settings' own (hashable) fields: the two loops and the single
+    loop pass theirs (velocity or force bounds as the amplitude bounds).
+    """
+    basis = make_basis(Np, Nc, laguerre)
+    bounds = increment_constraints(basis, samples, *increment_bounds, *amplitude_bounds)
+    weight = increment_weight(basis, R, laguerre)
+    shift = warm_start_shift(basis, laguerre)
+    weight.flags.writeable = False
+    shift.flags.writeable = False
+    layout = block_layout(basis.input_of_column, bounds, weight, TRANSLATION_ROTATION, 5)
+    return LoopStructure(basis, bounds, weight, shift, layout)
 
 
 def increment_weight(
@@ -702,12 +749,14 @@ class OuterLoop(ControllerViews):
         self._solver = solver
         s = settings
         Np = s.Np
-        self._basis = make_basis(Np, s.Nc, s.laguerre)
-        self._bounds = increment_constraints(
-            self._basis, s.constraint_samples, s.du_min, s.du_max, s.u_min, s.u_max
-        )
-        self._R = increment_weight(self._basis, s.R, s.laguerre)
-        self._shift = warm_start_shift(self._basis, s.laguerre)
+        structure = loop_structure(
+            Np, s.Nc, s.laguerre, s.constraint_samples, (s.du_min, s.du_max),
+            (s.u_min, s.u_max), s.R,
+        )  # fmt: skip
+        self._basis = structure.basis
+        self._bounds = structure.bounds
+        self._R = structure.R
+        self._shift = structure.shift
         self._terms = TrackingTerms(Np, np.array(s.Q_f), np.array(s.Q_n))
         self._du_min = np.array(s.du_min)
         self._du_max = np.array(s.du_max)
@@ -737,11 +786,9 @@ class OuterLoop(ControllerViews):
         self._layout: BlockLayout | None = None
         self._blocks: BlockSolver | None = None
         self._soft: DaqpWorkspace | None = None
-        if isinstance(solver, DaqpSolver):
+        if isinstance(solver, DaqpSolver) and structure.layout is not None:
             # J of eq. (3): (u, v, w) drive (x, y, z) only, (q, r) drive (theta, psi) only.
-            self._layout = block_layout(
-                self._basis.input_of_column, self._bounds, self._R, TRANSLATION_ROTATION, 5
-            )
+            self._layout = structure.layout.with_own_buffers()
             if self._layout is not None:
                 self._blocks = BlockSolver(self._layout, solver)
         self._fill_args = fill_arguments(self._layout)
