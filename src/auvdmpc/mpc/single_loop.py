@@ -25,17 +25,14 @@ from auvdmpc.mpc.outer_loop import (
     checked_shape,
     clip_move,
     collision_rows,
-    increment_weight,
-    make_basis,
+    loop_structure,
     solve_safely,
     stack_others,
-    warm_start_shift,
 )
 from auvdmpc.mpc.prediction import (
     IncrementBasis,
     chain_over_velocity_kernel,
     free_response_error,
-    increment_constraints,
     lti_kernel,
 )
 from auvdmpc.mpc.qp import QpProblem, QPSolver, SoftRows, SolveStats, soft_problem, weighted_gram
@@ -97,12 +94,14 @@ class SingleLoop:
         Np = s.Np
         self._packed = params.packed()
         self._form = FORM_OMEGA if params.coriolis_form == "omega" else FORM_M2C
-        self._basis = make_basis(Np, s.Nc, s.laguerre)
-        self._bounds = increment_constraints(
-            self._basis, s.constraint_samples, s.du_min, s.du_max, s.tau_min, s.tau_max
-        )
-        self._R = increment_weight(self._basis, s.R, s.laguerre)
-        self._shift = warm_start_shift(self._basis, s.laguerre)
+        structure = loop_structure(
+            Np, s.Nc, s.laguerre, s.constraint_samples, (s.du_min, s.du_max),
+            (s.tau_min, s.tau_max), s.R,
+        )  # fmt: skip
+        self._basis = structure.basis
+        self._bounds = structure.bounds
+        self._R = structure.R
+        self._shift = structure.shift
         self._terms = TrackingTerms(Np, np.array(s.Q_f), np.array(s.Q_n))
         self._du_min = np.array(s.du_min)
         self._du_max = np.array(s.du_max)
