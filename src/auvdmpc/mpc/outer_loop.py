@@ -792,7 +792,10 @@ class OuterLoop(ControllerViews):
             if self._layout is not None:
                 self._blocks = BlockSolver(self._layout, solver)
         self._fill_args = fill_arguments(self._layout)
-        # The kernels' arguments that never change, bound once (they are called per period).
+        # What solve() reads every period, bound once.
+        self._Np = Np
+        self._jacobian_along_plan = s.jacobian == "plan"
+        self._collision_on = col.enabled
         self._prediction_args: tuple[Any, ...] = (
             settings.Ts, self._collision, self._basis.input_of_column, self._basis.values,
             self._cum_jac2, self._gamma2, self._free, self._error, self._row_weight,
@@ -827,12 +830,6 @@ class OuterLoop(ControllerViews):
         if self._blocks is not None:
             self._blocks.reset()
         self._soft = None
-
-    def _targets(
-        self, eta: FloatArray, y_f: FloatArray | None, neighbours: Sequence[Neighbour]
-    ) -> tuple[FloatArray, FloatArray]:
-        """Combined weight (5,) and weighted target sum (Np, 5) of the terms of (30)."""
-        return self._terms.combine(eta, y_f, neighbours)
 
     def solve(
         self,
@@ -869,13 +866,12 @@ class OuterLoop(ControllerViews):
         ValueError
             For arguments of the wrong shape or with non-finite values.
         """
-        s = self.settings
-        Np = s.Np
-        n_z = self._basis.n_parameters
+        Np = self._Np
         eta = load_into(self._eta, "eta", eta)
         v_prev = load_into(self._v_prev, "v_prev", v_prev)
         y_f = None if y_f is None else checked_shape("y_f", y_f, (Np, 5))
-        weight, weighted = self._targets(eta, y_f, neighbours)
+        # combined weight (5,) and weighted target sum (Np, 5) of the terms of (30)
+        weight, weighted = self._terms.combine(eta, y_f, neighbours)
         others_arr = (
             others
             if type(others) is np.ndarray
@@ -886,12 +882,12 @@ class OuterLoop(ControllerViews):
         previous = self._prev_y_plan
         plan_use = 0
         if previous is not None:
-            plan_use = 1 + 2 * (s.jacobian == "plan" and self._plan_from_qp)
+            plan_use = 1 + 2 * (self._jacobian_along_plan and self._plan_from_qp)
         else:
             previous = self._free
-        capacity = others_arr.shape[0] * Np if s.collision.enabled else 0
+        capacity = others_arr.shape[0] * Np if self._collision_on else 0
         if self._ca_A.shape[0] < capacity:
-            self._ca_A = np.empty((capacity, n_z))
+            self._ca_A = np.empty((capacity, self._basis.n_parameters))
             self._ca_lower = np.empty(capacity)
         outcome, n_ca = _outer_prediction(
             eta, v_prev, weighted, weight, previous, plan_use, others_arr, self._ca_A,
