@@ -13,6 +13,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -357,9 +358,14 @@ def test_forced_qp_failures_fall_back_and_are_counted() -> None:
     _assert_bounds(run.dataset, text)
 
 
-def test_nan_state_stops_the_run_writes_it_and_exits_nonzero(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
-) -> None:
+def _run_with_poisoned_plant(
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+    poison: Callable[[np.ndarray, np.ndarray], None],
+) -> tuple[str, dict[str, object], Path]:
+    """``auvdmpc run`` of TWO_AUV whose 7th plant call (t = 3.0-3.5 s) is passed to
+    ``poison(out_eta, out_nu)`` after integrating; returns stderr, metrics, output folder."""
     original = Plant.advance
     calls = {"n": 0}
 
@@ -367,8 +373,7 @@ def test_nan_state_stops_the_run_writes_it_and_exits_nonzero(
         original(self, eta, *args)  # type: ignore[arg-type]
         calls["n"] += 1
         if calls["n"] == 7:
-            out_eta = args[-4]
-            out_eta[-1, 1, 2] = np.nan  # type: ignore[index]
+            poison(args[-4], args[-3])  # type: ignore[arg-type]
 
     monkeypatch.setattr(Plant, "advance", poisoned)
     scenario = tmp_path / "two.yaml"
@@ -376,9 +381,18 @@ def test_nan_state_stops_the_run_writes_it_and_exits_nonzero(
     out = tmp_path / "out"
     assert main(["run", str(scenario), "--out", str(out), "--quiet"]) == 3
     err = capsys.readouterr().err
+    return err, json.loads((out / "metrics.json").read_text()), out
+
+
+def test_nan_state_stops_the_run_writes_it_and_exits_nonzero(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    def end_of_period(out_eta: np.ndarray, out_nu: np.ndarray) -> None:
+        out_eta[-1, 1, 2] = np.nan
+
+    err, metrics, out = _run_with_poisoned_plant(tmp_path, monkeypatch, capsys, end_of_period)
     assert "state of AUV 2 became NaN at t = 3.50 s" in err and err.count("\n") == 1
-    metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["complete"] is False and "NaN" in metrics["reason"]
+    assert metrics["complete"] is False and "NaN" in str(metrics["reason"])
     with xr.open_dataset(out / "result.nc", engine="h5netcdf") as ds:
         assert ds.attrs["complete"] == 0
         assert ds.sizes["period"] == 7
@@ -390,25 +404,13 @@ def test_state_that_turns_nan_inside_a_period_stops_the_run_at_that_step(
 ) -> None:
     """The observers see the plant-rate states before the period ends: a NaN there is a
     stopped run naming the step (not an observer's ValueError)."""
-    original = Plant.advance
-    calls = {"n": 0}
 
-    def poisoned(self: Plant, eta: np.ndarray, *args: object) -> None:
-        original(self, eta, *args)  # type: ignore[arg-type]
-        calls["n"] += 1
-        if calls["n"] == 7:
-            out_nu = args[-3]
-            out_nu[10:, 1, 0] = np.nan  # type: ignore[index]
+    def inside_period(out_eta: np.ndarray, out_nu: np.ndarray) -> None:
+        out_nu[10:, 1, 0] = np.nan
 
-    monkeypatch.setattr(Plant, "advance", poisoned)
-    scenario = tmp_path / "two.yaml"
-    scenario.write_text(TWO_AUV)
-    out = tmp_path / "out"
-    assert main(["run", str(scenario), "--out", str(out), "--quiet"]) == 3
-    err = capsys.readouterr().err
+    err, metrics, _ = _run_with_poisoned_plant(tmp_path, monkeypatch, capsys, inside_period)
     assert "state of AUV 2 became NaN at t = 3.11 s" in err and err.count("\n") == 1
-    metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["complete"] is False and "NaN" in metrics["reason"]
+    assert metrics["complete"] is False and "NaN" in str(metrics["reason"])
 
 
 def test_state_leaving_the_model_range_stops_the_run(tmp_path: Path) -> None:

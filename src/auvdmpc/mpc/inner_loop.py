@@ -41,9 +41,9 @@ from auvdmpc.mpc.outer_loop import (
     clip_move,
     fill_arguments,
     load_into,
-    loop_structure,
     plans_from_decision,
     solve_decision,
+    structure_of,
 )
 from auvdmpc.mpc.prediction import (
     free_response_error,
@@ -262,14 +262,9 @@ class InnerLoop(ControllerViews):
         Np = s.Np
         self._packed = params.packed()
         self._form = FORM_OMEGA if params.coriolis_form == "omega" else FORM_M2C
-        structure = loop_structure(
-            Np, s.Nc, s.laguerre, s.constraint_samples, (s.du_min, s.du_max),
-            (s.tau_min, s.tau_max), s.R,
-        )  # fmt: skip
-        self._basis = structure.basis
-        self._bounds = structure.bounds
-        self._R = structure.R
-        self._shift = structure.shift
+        structure = structure_of(s, (s.tau_min, s.tau_max))
+        self._basis, self._bounds = structure.basis, structure.bounds
+        self._R, self._shift = structure.R, structure.shift
         self._Q = np.array(s.Q)
         self._du_min = np.array(s.du_min)
         self._du_max = np.array(s.du_max)

@@ -59,7 +59,13 @@ from auvdmpc.mpc.qp import (
     soft_problem,
     weighted_gram,
 )
-from auvdmpc.mpc.settings import CollisionSettings, LaguerreSettings, OuterLoopSettings
+from auvdmpc.mpc.settings import (
+    CollisionSettings,
+    InnerLoopSettings,
+    LaguerreSettings,
+    OuterLoopSettings,
+    SingleLoopSettings,
+)
 from auvdmpc.mpc.views import ControllerViews
 
 FloatArray = NDArray[np.float64]
@@ -351,6 +357,18 @@ def loop_structure(
     shift.flags.writeable = False
     layout = block_layout(basis.input_of_column, bounds, weight, TRANSLATION_ROTATION, 5)
     return LoopStructure(basis, bounds, weight, shift, layout)
+
+
+def structure_of(
+    settings: OuterLoopSettings | InnerLoopSettings | SingleLoopSettings,
+    amplitude_bounds: tuple[tuple[float, ...], tuple[float, ...]],
+) -> LoopStructure:
+    """:func:`loop_structure` of a loop's settings, with its amplitude (velocity or force)
+    bounds."""
+    s = settings
+    return loop_structure(
+        s.Np, s.Nc, s.laguerre, s.constraint_samples, (s.du_min, s.du_max), amplitude_bounds, s.R
+    )
 
 
 def increment_weight(
@@ -749,14 +767,9 @@ class OuterLoop(ControllerViews):
         self._solver = solver
         s = settings
         Np = s.Np
-        structure = loop_structure(
-            Np, s.Nc, s.laguerre, s.constraint_samples, (s.du_min, s.du_max),
-            (s.u_min, s.u_max), s.R,
-        )  # fmt: skip
-        self._basis = structure.basis
-        self._bounds = structure.bounds
-        self._R = structure.R
-        self._shift = structure.shift
+        structure = structure_of(s, (s.u_min, s.u_max))
+        self._basis, self._bounds = structure.basis, structure.bounds
+        self._R, self._shift = structure.R, structure.shift
         self._terms = TrackingTerms(Np, np.array(s.Q_f), np.array(s.Q_n))
         self._du_min = np.array(s.du_min)
         self._du_max = np.array(s.du_max)

@@ -25,9 +25,9 @@ from auvdmpc.mpc.outer_loop import (
     checked_shape,
     clip_move,
     collision_rows,
-    loop_structure,
     solve_safely,
     stack_others,
+    structure_of,
 )
 from auvdmpc.mpc.prediction import (
     IncrementBasis,
@@ -94,14 +94,9 @@ class SingleLoop:
         Np = s.Np
         self._packed = params.packed()
         self._form = FORM_OMEGA if params.coriolis_form == "omega" else FORM_M2C
-        structure = loop_structure(
-            Np, s.Nc, s.laguerre, s.constraint_samples, (s.du_min, s.du_max),
-            (s.tau_min, s.tau_max), s.R,
-        )  # fmt: skip
-        self._basis = structure.basis
-        self._bounds = structure.bounds
-        self._R = structure.R
-        self._shift = structure.shift
+        structure = structure_of(s, (s.tau_min, s.tau_max))
+        self._basis, self._bounds = structure.basis, structure.bounds
+        self._R, self._shift = structure.R, structure.shift
         self._terms = TrackingTerms(Np, np.array(s.Q_f), np.array(s.Q_n))
         self._du_min = np.array(s.du_min)
         self._du_max = np.array(s.du_max)

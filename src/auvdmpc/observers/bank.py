@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from auvdmpc.observers.base import DisturbanceObserver, FloatArray, validate_step
+from auvdmpc.observers.base import DisturbanceObserver, FloatArray, finite_block, validate_step
 from auvdmpc.observers.eso import LinearESO, linear_eso_block
 from auvdmpc.observers.fteso import FTESO, fteso_block
 from auvdmpc.observers.fteso68 import FTESO68, fteso68_block
@@ -29,14 +29,6 @@ IntArray = NDArray[np.int64]
 
 #: Kernel selector of :func:`_run_bank` per observer class.
 _KIND_CODES: dict[type[DisturbanceObserver], int] = {FTESO: 0, LinearESO: 1, FTESO68: 2}
-
-
-@njit(cache=True)
-def _all_finite(values: FloatArray) -> bool:
-    for x in values.ravel():
-        if not np.isfinite(x):
-            return False
-    return True
 
 
 @njit(cache=True)
@@ -58,8 +50,9 @@ def _run_bank(
 
     Every input is checked finite first, so a False return leaves every state unchanged.
     """
-    if not (_all_finite(nu_seq) and _all_finite(eta_seq) and _all_finite(tau)):
-        return False
+    for v in range(nu_seq.shape[1]):
+        if not finite_block(nu_seq[:, v], eta_seq[:, v], tau[v]):
+            return False
     for j in range(kinds.shape[0]):
         v = slots[j, 0]
         o = slots[j, 1]
