@@ -138,3 +138,18 @@ def test_plans_that_cross_at_different_times_are_not_candidates_without_faults()
     faulty.post([Message(0, 0, a), Message(1, 0, b)])
     faulty.post([Message(0, 1, a), Message(1, 1, b)])
     assert [c.tolist() for c in faulty.proximity_candidates(6.0)] == [[1], [0]]
+
+
+@pytest.mark.parametrize("all_pairs", [True, False], ids=["all-pairs", "k-d-tree"])
+def test_a_plan_with_a_non_finite_position_is_nobodys_candidate(
+    all_pairs: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    if not all_pairs:
+        monkeypatch.setattr(network, "_BRUTE_FORCE_FLEET", 0)
+    plans = np.zeros((3, 20, 5))
+    plans[1, :, 0] = 1.0
+    plans[2, :, 0] = 2.0
+    plans[2, 7, 1] = np.nan
+    ex = PlanExchange(3, np.zeros((3, 3)))
+    ex.post([Message(i, 0, plans[i]) for i in range(3)])
+    assert [c.tolist() for c in ex.proximity_candidates(6.0)] == [[1], [0], []]

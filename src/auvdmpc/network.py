@@ -14,7 +14,8 @@ Two channels are modelled:
   PAPER_NOTES "Outer loop"). Every plan's bounding sphere is computed once, when it
   arrives; up to 48 vehicles one compiled pass compares every pair of spheres (cheaper
   than building a tree), above that a k-d tree over the centres keeps the search
-  O(N log N), not O(N^2).
+  O(N log N), not O(N^2). Without link faults two plans of the same period must also
+  come within r_d at a common sample (what (26) compares).
 
 Faults (issue "Faults and bad input"; :class:`LinkFaults`) are applied here, when a
 message is delivered, never inside a controller: every directed link (receiver, sender),
@@ -177,14 +178,20 @@ class _Transit:
 
 @njit(cache=True)
 def _bounding_sphere(plan: FloatArray, centre: FloatArray) -> float:
-    """Centre (written to ``centre``) and radius of the box around a plan's positions."""
+    """Centre (written to ``centre``) and radius of the box around a plan's positions.
+
+    A plan with a non-finite position gets a NaN radius: it is nobody's candidate.
+    """
     radius2 = 0.0
     for c in range(3):
         lo = plan[0, c]
         hi = plan[0, c]
-        for m in range(1, plan.shape[0]):
-            lo = min(lo, plan[m, c])
-            hi = max(hi, plan[m, c])
+        for m in range(plan.shape[0]):
+            x = plan[m, c]
+            if not np.isfinite(x):
+                return np.nan
+            lo = min(lo, x)
+            hi = max(hi, x)
         centre[c] = 0.5 * (lo + hi)
         radius2 += (hi - lo) * (hi - lo)
     return 0.5 * np.sqrt(radius2)
@@ -233,7 +240,7 @@ def _close_pairs(
             for c in range(3):
                 d = centres[i, c] - centres[j, c]
                 d2 += d * d
-            if np.sqrt(d2) - spans[i] - spans[j] >= radius:
+            if not np.sqrt(d2) - spans[i] - spans[j] < radius:  # NaN (a bad plan): no
                 continue
             if aligned and stamps[i] == stamps[j]:
                 if not _aligned_gap_below(positions[i], positions[j], radius):
@@ -430,7 +437,7 @@ class PlanExchange:
             )  # fmt: skip
             found = others[: starts[n]].copy()
             return [found[starts[i] : starts[i + 1]] for i in range(n)]
-        idx = np.flatnonzero(self._has_plan)
+        idx = np.flatnonzero(self._has_plan & np.isfinite(self._spans))  # no bad plans
         if idx.size < 2:
             return out
         centres = self._centres[idx]
