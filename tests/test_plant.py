@@ -270,3 +270,17 @@ def test_invalid_arguments_are_rejected():
         Plant([TRUE, TRUE], [NOMINAL] * 3)
     with pytest.raises(ValueError, match="eta"):
         Plant([TRUE, TRUE], NOMINAL).advance(np.zeros((3, 5)), eta, eta, 0.0, 3, None, *bufs)
+
+
+def test_turned_angle_sum_matches_cos_and_sin_to_rounding() -> None:
+    """The RK4 stages' cos/sin of theta + d, psi + d by the angle-sum formula (|d| < 1e-3)
+    or the library (larger d) agree with numpy's cos/sin of the sum to a few ulp (the
+    reference's own sum a + d is rounded: half an ulp of |a| <= 7 is 4.4e-16)."""
+    from auvdmpc.sim.plant import _turned
+
+    rng = np.random.default_rng(5)
+    angles = rng.uniform(-7.0, 7.0, 200)
+    for d in (0.0, 1e-9, -3e-6, 2.5e-4, -9.99e-4, 1e-3, -0.05, 0.7):
+        for a in angles:
+            c, s = _turned(a, np.cos(a), np.sin(a), d)
+            assert abs(c - np.cos(a + d)) <= 1e-15 and abs(s - np.sin(a + d)) <= 1e-15

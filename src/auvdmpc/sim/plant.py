@@ -78,10 +78,28 @@ def _sign(x: float) -> float:
 
 
 @njit(cache=True)
+def _turned(angle: float, c: float, s: float, d: float) -> tuple[float, float]:
+    """cos and sin of ``angle + d`` from ``c = cos(angle)``, ``s = sin(angle)``.
+
+    The RK4 stages move theta and psi by a few 1e-4 rad: for |d| < 1e-3 the angle-sum
+    formula with Taylor series of cos d and sin d (remainders below 1e-24, far under one
+    ulp) replaces two library calls per angle and stage; larger steps call cos and sin.
+    """
+    if abs(d) >= 1e-3:
+        return np.cos(angle + d), np.sin(angle + d)
+    d2 = d * d
+    cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
+    sd = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0)))
+    return c * cd - s * sd, s * cd + c * sd
+
+
+@njit(cache=True)
 def _rates(
     sm: ScalarModel,
-    th: float,
-    ps: float,
+    cth: float,
+    sth: float,
+    cps: float,
+    sps: float,
     nu: Vec5,
     tau: Vec5,
     sine: Vec5,
@@ -94,10 +112,9 @@ def _rates(
 
     Scalars and tuples only, so the RK4 loop makes no allocation and no reference-count
     update. ``sine`` is the time part of eq. (65) at this instant,
-    ``SINE_AMPLITUDE * sin(SINE_FREQUENCY t)`` (shared by the fleet, see :func:`_advance`).
+    ``SINE_AMPLITUDE * sin(SINE_FREQUENCY t)`` (shared by the fleet, see :func:`_advance`);
+    ``cth, sth, cps, sps`` are cos and sin of theta and psi.
     """
-    cth, sth = np.cos(th), np.sin(th)
-    cps, sps = np.cos(ps), np.sin(ps)
     u, v, w, q, r = nu
     # eq. (1) with J of eq. (3)
     eta_dot = (
@@ -206,36 +223,38 @@ def _advance(
                 vcm = (0.5 * (vc0[0] + vc1[0]), 0.5 * (vc0[1] + vc1[1]), 0.5 * (vc0[2] + vc1[2]))
                 vc_dot = ((vc1[0] - vc0[0]) / dt, (vc1[1] - vc0[1]) / dt, (vc1[2] - vc0[2]) / dt)
             nu = (u, v, w, q, r)
+            cth, sth, cps, sps = np.cos(th), np.sin(th), np.cos(ps), np.sin(ps)
             e1, n1, tc = _rates(
-                st, th, ps, nu, ti, _row5(sine, 2 * k), gain, has_current, vc0, vc_dot
-            )
+                st, cth, sth, cps, sps, nu, ti, _row5(sine, 2 * k), gain, has_current, vc0,
+                vc_dot,
+            )  # fmt: skip
             # eq. (4) at the start of the step: tau_d = M* (nu_dot - nu_dot*_free) - tau,
             # where M* nu_dot*_free = -C* nu - D* nu - g* (nominal, unforced).
-            hn = hydrodynamic_force(sn, np.cos(th), np.sin(th), u, v, w, q, r)
+            hn = hydrodynamic_force(sn, cth, sth, u, v, w, q, r)
             for a in range(5):
                 out_tau_d[k, i, a] = sn.inertia[a] * n1[a] + hn[a] - ti[a]
                 out_tau_c[k, i, a] = tc[a]
             mid = _row5(sine, 2 * k + 1)
+            c2, s2 = _turned(th, cth, sth, half * e1[3])
+            c2p, s2p = _turned(ps, cps, sps, half * e1[4])
             e2, n2, _ = _rates(
-                st,
-                th + half * e1[3],
-                ps + half * e1[4],
+                st, c2, s2, c2p, s2p,
                 (u + half * n1[0], v + half * n1[1], w + half * n1[2], q + half * n1[3],
                  r + half * n1[4]),
                 ti, mid, gain, has_current, vcm, vc_dot,
             )  # fmt: skip
+            c3, s3 = _turned(th, cth, sth, half * e2[3])
+            c3p, s3p = _turned(ps, cps, sps, half * e2[4])
             e3, n3, _ = _rates(
-                st,
-                th + half * e2[3],
-                ps + half * e2[4],
+                st, c3, s3, c3p, s3p,
                 (u + half * n2[0], v + half * n2[1], w + half * n2[2], q + half * n2[3],
                  r + half * n2[4]),
                 ti, mid, gain, has_current, vcm, vc_dot,
             )  # fmt: skip
+            c4, s4 = _turned(th, cth, sth, dt * e3[3])
+            c4p, s4p = _turned(ps, cps, sps, dt * e3[4])
             e4, n4, _ = _rates(
-                st,
-                th + dt * e3[3],
-                ps + dt * e3[4],
+                st, c4, s4, c4p, s4p,
                 (u + dt * n3[0], v + dt * n3[1], w + dt * n3[2], q + dt * n3[3], r + dt * n3[4]),
                 ti, _row5(sine, 2 * k + 2), gain, has_current, vc1, vc_dot,
             )  # fmt: skip
@@ -483,10 +502,13 @@ class Plant:
         vc_dot3 = (float(vc_dot[0]), float(vc_dot[1]), float(vc_dot[2]))
         for i in range(n_auv):
             sm = scalar_model(self._p_true[i if self._p_true.shape[0] > 1 else 0])
+            theta, psi = float(eta_arr[i, 3]), float(eta_arr[i, 4])
             e_dot, n_dot, _ = _rates(
                 sm,
-                float(eta_arr[i, 3]),
-                float(eta_arr[i, 4]),
+                math.cos(theta),
+                math.sin(theta),
+                math.cos(psi),
+                math.sin(psi),
                 _tuple5(nu_arr[i]),
                 _tuple5(tau_arr[i]),
                 sine5,
