@@ -38,6 +38,7 @@ from auvdmpc.mpc.outer_loop import (
     BLOCKS_FILLED,
     NOT_FINITE,
     WHOLE_QP,
+    check_loop_arguments,
     clip_move,
     fill_arguments,
     load_into,
@@ -59,7 +60,12 @@ from auvdmpc.mpc.qp import (
 )
 from auvdmpc.mpc.settings import InnerLoopSettings
 from auvdmpc.mpc.views import ControllerViews
-from auvdmpc.vehicle.model import FORM_M2C, FORM_OMEGA, coriolis_matrix, damping_matrix
+from auvdmpc.vehicle.model import (
+    FORM_OMEGA,
+    coriolis_form_code,
+    coriolis_matrix,
+    damping_matrix,
+)
 from auvdmpc.vehicle.parameters import VehicleParameters
 
 FloatArray = NDArray[np.float64]
@@ -249,19 +255,14 @@ class InnerLoop(ControllerViews):
     def __init__(
         self, settings: InnerLoopSettings, params: VehicleParameters, solver: QPSolver
     ) -> None:
-        if not isinstance(settings, InnerLoopSettings):
-            raise ValueError(f"settings: expected InnerLoopSettings, got {type(settings).__name__}")
-        if not isinstance(params, VehicleParameters):
-            raise ValueError(f"params: expected VehicleParameters, got {type(params).__name__}")
-        if not callable(getattr(solver, "solve", None)):
-            raise ValueError(f"solver: expected an object with a solve method, got {solver!r}")
+        check_loop_arguments(settings, InnerLoopSettings, solver, params)
         self.settings = settings
         self.params = params
         self._solver = solver
         s = settings
         Np = s.Np
         self._packed = params.packed()
-        self._form = FORM_OMEGA if params.coriolis_form == "omega" else FORM_M2C
+        self._form = coriolis_form_code(params)
         structure = structure_of(s, (s.tau_min, s.tau_max))
         self._basis, self._bounds = structure.basis, structure.bounds
         self._R, self._shift = structure.R, structure.shift

@@ -67,6 +67,7 @@ from auvdmpc.mpc.settings import (
     SingleLoopSettings,
 )
 from auvdmpc.mpc.views import ControllerViews
+from auvdmpc.vehicle.parameters import VehicleParameters
 
 FloatArray = NDArray[np.float64]
 Neighbour = tuple[ArrayLike, ArrayLike, float]
@@ -515,6 +516,24 @@ def checked_shape(name: str, value: ArrayLike, shape: tuple[int, ...]) -> FloatA
     return arr
 
 
+#: ``params`` of :func:`check_loop_arguments` for a loop without a vehicle model.
+NO_MODEL = object()
+
+
+def check_loop_arguments(
+    settings: object, expected: type, solver: object, params: object = NO_MODEL
+) -> None:
+    """Raise ValueError naming the argument when a loop is built from the wrong objects:
+    ``settings`` not an ``expected``, ``params`` (unless :data:`NO_MODEL`) not a
+    :class:`~auvdmpc.vehicle.parameters.VehicleParameters`, ``solver`` without ``solve``."""
+    if not isinstance(settings, expected):
+        raise ValueError(f"settings: expected {expected.__name__}, got {type(settings).__name__}")
+    if params is not NO_MODEL and not isinstance(params, VehicleParameters):
+        raise ValueError(f"params: expected VehicleParameters, got {type(params).__name__}")
+    if not callable(getattr(solver, "solve", None)):
+        raise ValueError(f"solver: expected an object with a solve method, got {solver!r}")
+
+
 def load_into(buffer: FloatArray, name: str, value: ArrayLike) -> FloatArray:
     """Copy ``value`` into ``buffer`` (same shape, float64) and return the buffer.
 
@@ -759,10 +778,7 @@ class OuterLoop(ControllerViews):
     """
 
     def __init__(self, settings: OuterLoopSettings, solver: QPSolver) -> None:
-        if not isinstance(settings, OuterLoopSettings):
-            raise ValueError(f"settings: expected OuterLoopSettings, got {type(settings).__name__}")
-        if not callable(getattr(solver, "solve", None)):
-            raise ValueError(f"solver: expected an object with a solve method, got {solver!r}")
+        check_loop_arguments(settings, OuterLoopSettings, solver)
         self.settings = settings
         self._solver = solver
         s = settings

@@ -22,6 +22,7 @@ from auvdmpc.mpc.inner_loop import velocity_model
 from auvdmpc.mpc.outer_loop import (
     Neighbour,
     TrackingTerms,
+    check_loop_arguments,
     checked_shape,
     clip_move,
     collision_rows,
@@ -30,14 +31,14 @@ from auvdmpc.mpc.outer_loop import (
     structure_of,
 )
 from auvdmpc.mpc.prediction import (
-    IncrementBasis,
     chain_over_velocity_kernel,
     free_response_error,
     lti_kernel,
 )
-from auvdmpc.mpc.qp import QpProblem, QPSolver, SoftRows, SolveStats, soft_problem, weighted_gram
+from auvdmpc.mpc.qp import QPSolver, SoftRows, SolveStats, soft_problem, weighted_gram
 from auvdmpc.mpc.settings import SingleLoopSettings
-from auvdmpc.vehicle.model import FORM_M2C, FORM_OMEGA, kinematics_matrix
+from auvdmpc.mpc.views import ControllerViews
+from auvdmpc.vehicle.model import coriolis_form_code, kinematics_matrix
 from auvdmpc.vehicle.parameters import VehicleParameters
 
 FloatArray = NDArray[np.float64]
@@ -63,7 +64,7 @@ class SingleResult:
     """Number of collision-avoidance rows in this QP."""
 
 
-class SingleLoop:
+class SingleLoop(ControllerViews):
     """Standard single-loop DMPC of one vehicle (scheme (c)); see the module docstring.
 
     Parameters
@@ -79,21 +80,14 @@ class SingleLoop:
     def __init__(
         self, settings: SingleLoopSettings, params: VehicleParameters, solver: QPSolver
     ) -> None:
-        if not isinstance(settings, SingleLoopSettings):
-            raise ValueError(
-                f"settings: expected SingleLoopSettings, got {type(settings).__name__}"
-            )
-        if not isinstance(params, VehicleParameters):
-            raise ValueError(f"params: expected VehicleParameters, got {type(params).__name__}")
-        if not callable(getattr(solver, "solve", None)):
-            raise ValueError(f"solver: expected an object with a solve method, got {solver!r}")
+        check_loop_arguments(settings, SingleLoopSettings, solver, params)
         self.settings = settings
         self.params = params
         self._solver = solver
         s = settings
         Np = s.Np
         self._packed = params.packed()
-        self._form = FORM_OMEGA if params.coriolis_form == "omega" else FORM_M2C
+        self._form = coriolis_form_code(params)
         structure = structure_of(s, (s.tau_min, s.tau_max))
         self._basis, self._bounds = structure.basis, structure.bounds
         self._R, self._shift = structure.R, structure.shift
@@ -121,27 +115,10 @@ class SingleLoop:
         self._error = np.empty(Np * 5)
         self._row_weight = np.empty(Np * 5)
         self._no_rows = SoftRows(np.zeros((0, n_z)), np.zeros(0), 0.0, 1.0)
+        # ControllerViews: the whole QP is built at every solve (no split, nothing lazy)
+        self._blocks = None
+        self._last_inputs = None
         self.reset()
-
-    @property
-    def n_parameters(self) -> int:
-        """Decision variables of the QP without slacks: 5 Nc, or sum M_p (Laguerre)."""
-        return self._basis.n_parameters
-
-    @property
-    def basis(self) -> IncrementBasis:
-        """The force-increment basis."""
-        return self._basis
-
-    @property
-    def fallbacks(self) -> int:
-        """Number of solves since construction/reset that used a fallback."""
-        return self._fallbacks
-
-    @property
-    def last_problem(self) -> QpProblem | None:
-        """The QP of the last solve, for inspection and reference solvers."""
-        return self._last_problem
 
     def reset(self) -> None:
         """Forget the previous plan (next solve: frozen J, no warm start)."""
@@ -150,7 +127,7 @@ class SingleLoop:
         self._prev_z: FloatArray | None = None
         self._plan_from_qp = False
         self._fallbacks = 0
-        self._last_problem: QpProblem | None = None
+        self._last_problem = None
 
     def _targets(
         self, eta: FloatArray, y_f: FloatArray | None, neighbours: Sequence[Neighbour]

@@ -1,4 +1,4 @@
-"""Read-only views shared by the outer and inner loops (basis, block solver, fallbacks, QP)."""
+"""Read-only views shared by the controllers (basis, block solver, fallbacks, QP)."""
 
 from __future__ import annotations
 
@@ -11,11 +11,13 @@ from auvdmpc.mpc.qp import QpProblem
 
 
 class ControllerViews:
-    """Inspection properties of a split-QP controller.
+    """Inspection properties of a controller.
 
     The controller sets ``_basis``, ``_blocks``, ``_fallbacks``, ``_last_problem`` and
-    ``_last_inputs`` and provides ``_full_problem(*inputs)``, which rebuilds the whole QP of
-    a solve from its inputs (only when someone asks for it, off the hot path).
+    ``_last_inputs``; a split-QP controller provides ``_full_problem(*inputs)``, which
+    rebuilds the whole QP of a solve from its inputs (only when someone asks for it, off
+    the hot path), one that builds the whole QP anyway sets ``_last_problem`` itself and
+    leaves ``_last_inputs`` None.
     """
 
     _basis: IncrementBasis

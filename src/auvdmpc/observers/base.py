@@ -48,9 +48,8 @@ from numba import njit, vectorize
 from numpy.typing import ArrayLike, NDArray
 
 from auvdmpc.vehicle.model import (
-    FORM_M2C,
-    FORM_OMEGA,
     ScalarModel,
+    coriolis_form_code,
     hydrodynamic_force,
     scalar_model,
 )
@@ -337,7 +336,7 @@ class DisturbanceObserver(ABC):
         self._params = params
         self._gains = gains
         self._packed = params.packed()
-        self._form = FORM_OMEGA if params.coriolis_form == "omega" else FORM_M2C
+        self._form = coriolis_form_code(params)
         self._inertia = params.inertia_diagonal
         self._gain_matrix = np.ascontiguousarray(self._gain_rows(gains), dtype=np.float64)
         self._exponents = np.ascontiguousarray(self._exponent_values(gains), dtype=np.float64)

@@ -39,6 +39,7 @@ from auvdmpc.vehicle.parameters import (
     PACK_MASS,
     PACK_MUNK,
     PACK_WEIGHT,
+    VehicleParameters,
 )
 
 FloatArray = NDArray[np.float64]
@@ -46,6 +47,12 @@ FloatArray = NDArray[np.float64]
 #: Integer codes of the C_RB parametrisation, for the compiled kernels.
 FORM_OMEGA = 0
 FORM_M2C = 1
+
+
+def coriolis_form_code(params: VehicleParameters) -> int:
+    """:data:`FORM_OMEGA` or :data:`FORM_M2C` for ``params.coriolis_form``."""
+    return FORM_OMEGA if params.coriolis_form == "omega" else FORM_M2C
+
 
 _I0 = PACK_INERTIA.start
 _DL0 = PACK_DLIN.start
