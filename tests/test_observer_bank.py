@@ -66,6 +66,38 @@ def test_bank_equals_each_observer_run_alone_bit_for_bit(params) -> None:
     assert np.abs(out[:, 1:]).max() > 1.0  # the estimates moved (not a trivial pass)
 
 
+def test_observers_of_one_vehicle_with_different_nominal_models_keep_their_own_forces() -> None:
+    """The bank evaluates the nominal force once per vehicle and nominal model: observers
+    of one vehicle that know different models (torpedo, REMUS 100) must each see their own."""
+    n_veh, n_steps = 2, 40
+    nu, eta, tau = fleet_signals(n_veh, n_steps, seed=8)
+    models = (torpedo(), remus100(), torpedo())
+
+    def fleet():
+        return [
+            tuple(make_observer(k, m) for k, m in zip(KINDS, models, strict=True)),
+            tuple(make_observer(k, m) for k, m in zip(KINDS, models[::-1], strict=True)),
+        ]
+
+    alone, banked = fleet(), fleet()
+    for v in range(n_veh):
+        for obs in (*alone[v], *banked[v]):
+            obs.reset(eta[0, v], nu[0, v])
+    bank = ObserverBank(banked)
+    assert bank._force_rows.tolist() == [0, 1, 0, 2, 3, 2]  # shared only within a vehicle
+    out = np.empty((3, n_steps, n_veh, 5))
+    bank.run(nu, eta, tau, DT, out)
+    for v in range(n_veh):
+        for o, obs in enumerate(alone[v]):
+            expected = obs.run(nu[:, v], tau[v], DT, eta_seq=eta[:, v])
+            np.testing.assert_array_equal(out[o, :, v], expected)
+    # the model matters: vehicle 0's eso with the torpedo's force would estimate otherwise
+    other = make_observer("eso", torpedo())
+    other.reset(eta[0, 0], nu[0, 0])
+    wrong = other.run(nu[:, 0], tau[0], DT, eta_seq=eta[:, 0])
+    assert np.abs(out[1, :, 0] - wrong).max() > 1e-3
+
+
 def test_reset_and_run_of_a_banked_observer_act_on_the_bank_state() -> None:
     nu, eta, tau = fleet_signals(2, 20)
     fleet = make_fleet(2)

@@ -7,6 +7,7 @@ linear ESO (67), and the definition of sig^p.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -25,6 +26,7 @@ from auvdmpc.observers import (
     sig,
     sig_scalar,
 )
+from auvdmpc.observers.base import sig_powers
 from auvdmpc.vehicle import remus100, torpedo
 from auvdmpc.vehicle.model import (
     acceleration,
@@ -114,6 +116,29 @@ def test_sig_broadcasts_propagates_nan_and_compiles_in_numba() -> None:
 
     x = np.array([-16.0, 0.0, 81.0])
     np.testing.assert_allclose(inside_numba(x), [-2.0, 0.0, 3.0])
+
+
+def test_sig_powers_square_roots_equal_the_two_branch_form_and_sig() -> None:
+    """The branch-free square-root path of sig_powers: bit for bit the two-branch form
+    (sqrt of x or of -x, then the sign), exactly +0 at +-0, NaN for NaN, and within 2 ulp
+    of sig^(3/4), sig^(1/2), sig^(1/4) computed with pow."""
+    rng = np.random.default_rng(5)
+    x = np.concatenate(
+        [rng.normal(0, 1, 200), 10.0 ** rng.uniform(-300, 300, 200), [5e-324, 1e308]]
+    )
+    x = np.concatenate([x, -x])
+    for value in x:
+        got = sig_powers(value, 0.75, 0.5, 0.25, True)
+        half = math.sqrt(abs(value))
+        fourth = math.sqrt(half)
+        want = (half * fourth, half, fourth) if value > 0 else (-half * fourth, -half, -fourth)
+        assert got == want
+        for power, g in zip((0.75, 0.5, 0.25), got, strict=True):
+            assert g == pytest.approx(sig_scalar(value, power), rel=4.5e-16, abs=0.0)
+    for zero in (0.0, -0.0):
+        powers = sig_powers(zero, 0.75, 0.5, 0.25, True)
+        assert all(v == 0.0 and math.copysign(1.0, v) == 1.0 for v in powers)
+    assert all(math.isnan(v) for v in sig_powers(math.nan, 0.75, 0.5, 0.25, True))
 
 
 # -- validation -----------------------------------------------------------------------------

@@ -4,7 +4,10 @@ A closed-loop run calls three observers (the active one and two shadows, PAPER_N
 "Observers") of every vehicle once per period. Each call of :meth:`DisturbanceObserver.run`
 costs about as much in argument checking and numba dispatch as its 50 plant steps of
 arithmetic (BENCHMARKS.md), so the simulator runs them through an :class:`ObserverBank`:
-the same block kernels of eqs. (7), (67), (68), called from one compiled loop.
+the same block kernels of eqs. (7), (67), (68), called from one compiled loop. The inputs
+are checked finite once for the fleet, and the nominal force ``C* nu + D* nu + g*`` the
+kernels need at every step is evaluated once per vehicle and nominal model, not once per
+observer (a vehicle's three observers share it; bit for bit what each would compute).
 
 Each observer still reads only its own vehicle's measurements and keeps its own state:
 the bank moves the observers' states into one array and leaves every observer a view of
@@ -20,7 +23,13 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from auvdmpc.observers.base import DisturbanceObserver, FloatArray, finite_block, validate_step
+from auvdmpc.observers.base import (
+    DisturbanceObserver,
+    FloatArray,
+    finite_block,
+    nominal_force_seq,
+    validate_step,
+)
 from auvdmpc.observers.eso import LinearESO, linear_eso_block
 from auvdmpc.observers.fteso import FTESO, fteso_block
 from auvdmpc.observers.fteso68 import FTESO68, fteso68_block
@@ -35,6 +44,7 @@ _KIND_CODES: dict[type[DisturbanceObserver], int] = {FTESO: 0, LinearESO: 1, FTE
 def _run_bank(
     kinds: IntArray,
     slots: IntArray,
+    force_rows: IntArray,
     packed: FloatArray,
     forms: IntArray,
     gains: FloatArray,
@@ -48,24 +58,34 @@ def _run_bank(
 ) -> bool:
     """Advance observer j (vehicle ``slots[j, 0]``, slot ``slots[j, 1]``) over the block.
 
-    Every input is checked finite first, so a False return leaves every state unchanged.
+    Observer j reads the nominal force sequence ``force_rows[j]``; the first observer of
+    each row computes it. Every input is checked finite first, so a False return leaves
+    every state unchanged.
     """
     for v in range(nu_seq.shape[1]):
         if not finite_block(nu_seq[:, v], eta_seq[:, v], tau[v]):
             return False
+    n_rows = 0
+    for j in range(force_rows.shape[0]):
+        n_rows = max(n_rows, force_rows[j] + 1)
+    forces = np.empty((n_rows, nu_seq.shape[0], 5))
+    filled = np.zeros(n_rows, dtype=np.bool_)
     for j in range(kinds.shape[0]):
         v = slots[j, 0]
         o = slots[j, 1]
-        p, form, g, e, x = packed[j], forms[j], gains[j], exponents[j], states[j]
+        f = force_rows[j]
         nu_v = nu_seq[:, v]
-        eta_v = eta_seq[:, v]
+        if not filled[f]:
+            nominal_force_seq(packed[j], nu_v, eta_seq[:, v], forces[f])
+            filled[f] = True
+        p, form, g, e, x = packed[j], forms[j], gains[j], exponents[j], states[j]
         est = out[o, :, v]
         if kinds[j] == 0:
-            fteso_block(p, form, g, e, x, nu_v, eta_v, tau[v], dt, est)
+            fteso_block(p, form, g, e, x, nu_v, forces[f], tau[v], dt, est)
         elif kinds[j] == 1:
-            linear_eso_block(p, form, g, e, x, nu_v, eta_v, tau[v], dt, est)
+            linear_eso_block(p, form, g, e, x, nu_v, forces[f], tau[v], dt, est)
         else:
-            fteso68_block(p, form, g, e, x, nu_v, eta_v, tau[v], dt, est)
+            fteso68_block(p, form, g, e, x, nu_v, forces[f], tau[v], dt, est)
     return True
 
 
@@ -113,6 +133,15 @@ class ObserverBank:
             np.stack([obs._packed for obs in self._observers]) if flat else np.zeros((0, 1))
         )
         self._forms = np.array([obs._form for obs in self._observers], dtype=np.int64)
+        # One nominal force sequence per vehicle and distinct nominal parameter vector.
+        rows: list[tuple[int, bytes]] = []
+        force_rows = []
+        for v, _, obs in flat:
+            key = (v, obs._packed.tobytes())
+            if key not in rows:
+                rows.append(key)
+            force_rows.append(rows.index(key))
+        self._force_rows = np.array(force_rows, dtype=np.int64)
         self._gains = np.ascontiguousarray(
             np.stack([obs._gain_matrix for obs in self._observers]) if flat else np.zeros((0, 3, 5))
         )
@@ -167,8 +196,8 @@ class ObserverBank:
         if not self._observers:
             return
         finite = _run_bank(
-            self._kinds, self._slots, self._packed, self._forms, self._gains, self._exponents,
-            self._states, nu_seq, eta_seq, tau, self._valid_step, out,
+            self._kinds, self._slots, self._force_rows, self._packed, self._forms, self._gains,
+            self._exponents, self._states, nu_seq, eta_seq, tau, self._valid_step, out,
         )  # fmt: skip
         if not finite:
             raise ValueError("nu_seq, eta_seq, tau: every value must be finite")

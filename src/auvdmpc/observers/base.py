@@ -120,17 +120,13 @@ def sig_powers(x: float, a1: float, a2: float, a3: float, quarter: bool) -> Vec3
     """
     if not quarter:
         return sig_scalar(x, a1), sig_scalar(x, a2), sig_scalar(x, a3)
-    if x > 0.0:
-        half = np.sqrt(x)
-        fourth = np.sqrt(half)
-        return half * fourth, half, fourth
-    if x < 0.0:
-        half = np.sqrt(-x)
-        fourth = np.sqrt(half)
-        return -half * fourth, -half, -fourth
-    if x == 0.0:
-        return 0.0, 0.0, 0.0
-    return x, x, x
+    # Branch-free: the sign of an estimation error is noise, and a branch on it mispredicts
+    # half the time (the observers ran 1.2 times slower). sign(x) * sqrt|x| is the
+    # two-branch form bit for bit: 0 at +-0, NaN for NaN (sign 0 times sqrt(NaN)).
+    sign = (1.0 if x > 0.0 else 0.0) - (1.0 if x < 0.0 else 0.0)
+    half = np.sqrt(abs(x))
+    fourth = np.sqrt(half)
+    return sign * (half * fourth), sign * half, sign * fourth
 
 
 @njit(cache=True)
@@ -171,6 +167,29 @@ def nominal_force_at(
     if needs_pose:
         cth, sth = np.cos(theta), np.sin(theta)
     return hydrodynamic_force(sm, cth, sth, u, v, w, q, r)
+
+
+@njit(cache=True)
+def nominal_force_seq(
+    p: FloatArray, nu_seq: FloatArray, eta_seq: FloatArray, out: FloatArray
+) -> None:
+    """``out[k] = C*(nu_k) nu_k + D*(nu_k) nu_k + g*(eta_k)`` (``nu - G`` of eq. (5)).
+
+    The nominal force every observer of one vehicle needs at each step; the block
+    kernels take it as input so that a vehicle's observers share one evaluation.
+    ``eta_seq`` has one row per step, or a single row used for every step (only read when
+    g* does not vanish).
+    """
+    sm = scalar_model(p)
+    needs_pose = sm.net_weight != 0.0 or sm.righting != 0.0
+    pose_row = eta_seq.shape[0] > 1
+    for k in range(nu_seq.shape[0]):
+        h = nominal_force_at(
+            sm, needs_pose, eta_seq[k if pose_row else 0, 3],
+            nu_seq[k, 0], nu_seq[k, 1], nu_seq[k, 2], nu_seq[k, 3], nu_seq[k, 4],
+        )  # fmt: skip
+        for i in range(5):
+            out[k, i] = h[i]
 
 
 def _gain_vector(name: str, value: ArrayLike) -> Vec5:
@@ -250,9 +269,10 @@ class ObserverState(NamedTuple):
 
 #: Signature of the compiled block kernels:
 #: ``kernel(p, form, gains (3, 5), exponents (3,), state (4, 5), nu_seq (n, 5),
-#: eta_seq (n or 1, 5), tau (5,), dt, out (n, 5)) -> bool``; False (nothing changed) when
-#: an input is not finite. ``nu_seq`` and ``eta_seq`` may be strided views.
-BlockKernel = Callable[..., bool]
+#: forces (n, 5), tau (5,), dt, out (n, 5)) -> None``, ``forces`` from
+#: :func:`nominal_force_seq`; the caller checks the inputs finite (:func:`finite_block`)
+#: first. ``nu_seq`` may be a strided view.
+BlockKernel = Callable[..., None]
 
 
 def _read_only(arr: FloatArray) -> FloatArray:
@@ -508,20 +528,24 @@ class DisturbanceObserver(ABC):
         out: FloatArray | None,
     ) -> FloatArray | None:
         """Run the compiled kernel; None (state unchanged) when an input is not finite."""
+        if not finite_block(nu_seq, eta_seq, tau):
+            return None
         result = np.empty((nu_seq.shape[0], 5)) if out is None else out
-        finite = type(self)._kernel(
+        forces = np.empty((nu_seq.shape[0], 5))
+        nominal_force_seq(self._packed, nu_seq, eta_seq, forces)
+        type(self)._kernel(
             self._packed,
             self._form,
             self._gain_matrix,
             self._exponents,
             self._state,
             nu_seq,
-            eta_seq,
+            forces,
             tau,
             dt,
             result,
         )
-        return result if finite else None
+        return result
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(params={self._params.name!r}, gains={self._gains!r})"

@@ -26,8 +26,6 @@ from auvdmpc.observers.base import (
     DisturbanceObserver,
     FloatArray,
     ObserverGains,
-    finite_block,
-    nominal_force_at,
 )
 from auvdmpc.vehicle.model import scalar_model
 
@@ -40,35 +38,26 @@ def linear_eso_block(
     exponents: FloatArray,
     state: FloatArray,
     nu_seq: FloatArray,
-    eta_seq: FloatArray,
+    forces: FloatArray,
     tau: FloatArray,
     dt: float,
     out: FloatArray,
-) -> bool:
+) -> None:
     """Forward-Euler steps of eq. (67); ``gains`` rows ``(beta1 a1, beta1^2 a2, unused)``.
 
     Same state layout and conventions as :func:`auvdmpc.observers.fteso.fteso_block`;
     ``exponents`` is unused (the observer is linear) and kept for the common signature.
     """
-    sm = scalar_model(p)
-    if not finite_block(nu_seq, eta_seq, tau):
-        return False
-    needs_pose = sm.net_weight != 0.0 or sm.righting != 0.0
-    pose_row = eta_seq.shape[0] > 1
+    inertia = scalar_model(p).inertia
     for k in range(nu_seq.shape[0]):
-        h = nominal_force_at(
-            sm, needs_pose, eta_seq[k if pose_row else 0, 3],
-            nu_seq[k, 0], nu_seq[k, 1], nu_seq[k, 2], nu_seq[k, 3], nu_seq[k, 4],
-        )  # fmt: skip
         for i in range(5):
             nu_i = nu_seq[k, i]
-            e1 = state[ROW_W, i] - sm.inertia[i] * nu_i
+            e1 = state[ROW_W, i] - inertia[i] * nu_i
             z2 = state[ROW_Z2, i]
-            state[ROW_W, i] += dt * (z2 - gains[0, i] * e1 - h[i] + tau[i])
+            state[ROW_W, i] += dt * (z2 - gains[0, i] * e1 - forces[k, i] + tau[i])
             state[ROW_Z2, i] = z2 - dt * gains[1, i] * e1
             state[ROW_INTEGRAL, i] += dt * nu_i
             out[k, i] = state[ROW_Z2, i]
-    return True
 
 
 class LinearESO(DisturbanceObserver):

@@ -27,8 +27,6 @@ from auvdmpc.observers.base import (
     DisturbanceObserver,
     FloatArray,
     ObserverGains,
-    finite_block,
-    nominal_force_at,
     sig_powers,
 )
 from auvdmpc.vehicle.model import scalar_model
@@ -42,46 +40,38 @@ def fteso_block(
     exponents: FloatArray,
     state: FloatArray,
     nu_seq: FloatArray,
-    eta_seq: FloatArray,
+    forces: FloatArray,
     tau: FloatArray,
     dt: float,
     out: FloatArray,
-) -> bool:
+) -> None:
     """Forward-Euler steps of eq. (7); ``gains`` rows beta1..3, ``exponents`` alpha1..3.
 
     ``state`` rows (w_hat = z1_hat - integral(nu), z2_hat, z3_hat, integral(nu)) are
-    advanced in place; ``out[k]`` receives z2_hat after step ``k``. ``eta_seq`` has one row
-    per step, or a single row used for every step. Returns False, with nothing changed,
-    when an input is not finite. Scalar code (no allocation, no reference counting per
-    step); for Table 1's alpha_1 = 0.75 the powers come from square roots
-    (:func:`auvdmpc.observers.base.sig_powers`).
+    advanced in place; ``out[k]`` receives z2_hat after step ``k``. ``forces[k]`` is the
+    nominal ``C* nu + D* nu + g*`` at step ``k``
+    (:func:`auvdmpc.observers.base.nominal_force_seq`); the caller has checked every input
+    finite (:func:`auvdmpc.observers.base.finite_block`). Scalar code (no allocation, no
+    reference counting per step); for Table 1's alpha_1 = 0.75 the powers come from square
+    roots (:func:`auvdmpc.observers.base.sig_powers`).
     """
-    sm = scalar_model(p)
-    if not finite_block(nu_seq, eta_seq, tau):
-        return False
-    needs_pose = sm.net_weight != 0.0 or sm.righting != 0.0
+    inertia = scalar_model(p).inertia
     a1 = exponents[0]
     a2 = exponents[1]
     a3 = exponents[2]
     quarter = a1 == 0.75 and a2 == 0.5 and a3 == 0.25
-    pose_row = eta_seq.shape[0] > 1
     for k in range(nu_seq.shape[0]):
-        h = nominal_force_at(
-            sm, needs_pose, eta_seq[k if pose_row else 0, 3],
-            nu_seq[k, 0], nu_seq[k, 1], nu_seq[k, 2], nu_seq[k, 3], nu_seq[k, 4],
-        )  # fmt: skip
         for i in range(5):
             nu_i = nu_seq[k, i]
-            e1 = state[ROW_W, i] - sm.inertia[i] * nu_i
+            e1 = state[ROW_W, i] - inertia[i] * nu_i
             s1, s2, s3 = sig_powers(e1, a1, a2, a3, quarter)
             z2 = state[ROW_Z2, i]
             z3 = state[ROW_Z3, i]
-            state[ROW_W, i] += dt * (z2 - gains[0, i] * (s1 + e1) - h[i] + tau[i])
+            state[ROW_W, i] += dt * (z2 - gains[0, i] * (s1 + e1) - forces[k, i] + tau[i])
             state[ROW_Z2, i] = z2 + dt * (z3 - gains[1, i] * (s2 + 2.0 * s1 + e1))
             state[ROW_Z3, i] = z3 - dt * gains[2, i] * (s3 + 2.0 * s2 + s1)
             state[ROW_INTEGRAL, i] += dt * nu_i
             out[k, i] = state[ROW_Z2, i]
-    return True
 
 
 class FTESO(DisturbanceObserver):

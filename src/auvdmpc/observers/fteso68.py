@@ -24,8 +24,6 @@ from auvdmpc.observers.base import (
     DisturbanceObserver,
     FloatArray,
     ObserverGains,
-    finite_block,
-    nominal_force_at,
     sig_powers,
 )
 from auvdmpc.vehicle.model import scalar_model
@@ -42,40 +40,31 @@ def fteso68_block(
     exponents: FloatArray,
     state: FloatArray,
     nu_seq: FloatArray,
-    eta_seq: FloatArray,
+    forces: FloatArray,
     tau: FloatArray,
     dt: float,
     out: FloatArray,
-) -> bool:
+) -> None:
     """Forward-Euler steps of eq. (68); ``gains`` rows (beta1, beta2, unused).
 
     ``exponents[:2]`` are the powers (3/4, 1/2). Same state layout and conventions as
     :func:`auvdmpc.observers.fteso.fteso_block`.
     """
-    sm = scalar_model(p)
-    if not finite_block(nu_seq, eta_seq, tau):
-        return False
-    needs_pose = sm.net_weight != 0.0 or sm.righting != 0.0
+    inertia = scalar_model(p).inertia
     p1 = exponents[0]
     p2 = exponents[1]
     # (3/4, 1/2) are the first two of the square-root triple of sig_powers
     quarter = p1 == 0.75 and p2 == 0.5
-    pose_row = eta_seq.shape[0] > 1
     for k in range(nu_seq.shape[0]):
-        h = nominal_force_at(
-            sm, needs_pose, eta_seq[k if pose_row else 0, 3],
-            nu_seq[k, 0], nu_seq[k, 1], nu_seq[k, 2], nu_seq[k, 3], nu_seq[k, 4],
-        )  # fmt: skip
         for i in range(5):
             nu_i = nu_seq[k, i]
-            e1 = state[ROW_W, i] - sm.inertia[i] * nu_i
+            e1 = state[ROW_W, i] - inertia[i] * nu_i
             s1, s2, _ = sig_powers(e1, p1, p2, 0.25, quarter)
             z2 = state[ROW_Z2, i]
-            state[ROW_W, i] += dt * (z2 - gains[0, i] * s1 - h[i] + tau[i])
+            state[ROW_W, i] += dt * (z2 - gains[0, i] * s1 - forces[k, i] + tau[i])
             state[ROW_Z2, i] = z2 - dt * gains[1, i] * s2
             state[ROW_INTEGRAL, i] += dt * nu_i
             out[k, i] = state[ROW_Z2, i]
-    return True
 
 
 class FTESO68(DisturbanceObserver):
