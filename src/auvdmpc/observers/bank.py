@@ -26,7 +26,6 @@ from numpy.typing import NDArray
 from auvdmpc.observers.base import (
     DisturbanceObserver,
     FloatArray,
-    finite_block,
     nominal_force_seq,
     validate_step,
 )
@@ -58,26 +57,28 @@ def _run_bank(
 ) -> bool:
     """Advance observer j (vehicle ``slots[j, 0]``, slot ``slots[j, 1]``) over the block.
 
-    Observer j reads the nominal force sequence ``force_rows[j]``; the first observer of
-    each row computes it. Every input is checked finite first, so a False return leaves
-    every state unchanged.
+    Observer j reads the nominal force sequence ``force_rows[j]`` (rows numbered in order
+    of first use). Every force sequence, and with it every vehicle's input, is computed
+    and checked finite before any observer moves, so a False return leaves every state
+    unchanged.
     """
-    for v in range(nu_seq.shape[1]):
-        if not finite_block(nu_seq[:, v], eta_seq[:, v], tau[v]):
-            return False
     n_rows = 0
     for j in range(force_rows.shape[0]):
         n_rows = max(n_rows, force_rows[j] + 1)
     forces = np.empty((n_rows, nu_seq.shape[0], 5))
-    filled = np.zeros(n_rows, dtype=np.bool_)
+    done = 0
+    for j in range(kinds.shape[0]):
+        f = force_rows[j]
+        if f == done:
+            v = slots[j, 0]
+            if not nominal_force_seq(packed[j], nu_seq[:, v], eta_seq[:, v], tau[v], forces[f]):
+                return False
+            done += 1
     for j in range(kinds.shape[0]):
         v = slots[j, 0]
         o = slots[j, 1]
         f = force_rows[j]
         nu_v = nu_seq[:, v]
-        if not filled[f]:
-            nominal_force_seq(packed[j], nu_v, eta_seq[:, v], forces[f])
-            filled[f] = True
         p, form, g, e, x = packed[j], forms[j], gains[j], exponents[j], states[j]
         est = out[o, :, v]
         if kinds[j] == 0:

@@ -171,15 +171,19 @@ def nominal_force_at(
 
 @njit(cache=True)
 def nominal_force_seq(
-    p: FloatArray, nu_seq: FloatArray, eta_seq: FloatArray, out: FloatArray
-) -> None:
+    p: FloatArray, nu_seq: FloatArray, eta_seq: FloatArray, tau: FloatArray, out: FloatArray
+) -> bool:
     """``out[k] = C*(nu_k) nu_k + D*(nu_k) nu_k + g*(eta_k)`` (``nu - G`` of eq. (5)).
 
     The nominal force every observer of one vehicle needs at each step; the block
-    kernels take it as input so that a vehicle's observers share one evaluation.
+    kernels take it as input so that a vehicle's observers share one evaluation. Returns
+    False, before writing anything, when ``nu_seq``, ``eta_seq`` or ``tau`` holds a
+    non-finite value (:func:`finite_block`): the inputs of a block are checked here, once.
     ``eta_seq`` has one row per step, or a single row used for every step (only read when
     g* does not vanish).
     """
+    if not finite_block(nu_seq, eta_seq, tau):
+        return False
     sm = scalar_model(p)
     needs_pose = sm.net_weight != 0.0 or sm.righting != 0.0
     pose_row = eta_seq.shape[0] > 1
@@ -190,6 +194,7 @@ def nominal_force_seq(
         )  # fmt: skip
         for i in range(5):
             out[k, i] = h[i]
+    return True
 
 
 def _gain_vector(name: str, value: ArrayLike) -> Vec5:
@@ -270,8 +275,8 @@ class ObserverState(NamedTuple):
 #: Signature of the compiled block kernels:
 #: ``kernel(p, form, gains (3, 5), exponents (3,), state (4, 5), nu_seq (n, 5),
 #: forces (n, 5), tau (5,), dt, out (n, 5)) -> None``, ``forces`` from
-#: :func:`nominal_force_seq`; the caller checks the inputs finite (:func:`finite_block`)
-#: first. ``nu_seq`` may be a strided view.
+#: :func:`nominal_force_seq`, which also checks the inputs finite. ``nu_seq`` may be a
+#: strided view.
 BlockKernel = Callable[..., None]
 
 
@@ -528,11 +533,10 @@ class DisturbanceObserver(ABC):
         out: FloatArray | None,
     ) -> FloatArray | None:
         """Run the compiled kernel; None (state unchanged) when an input is not finite."""
-        if not finite_block(nu_seq, eta_seq, tau):
+        forces = np.empty((nu_seq.shape[0], 5))
+        if not nominal_force_seq(self._packed, nu_seq, eta_seq, tau, forces):
             return None
         result = np.empty((nu_seq.shape[0], 5)) if out is None else out
-        forces = np.empty((nu_seq.shape[0], 5))
-        nominal_force_seq(self._packed, nu_seq, eta_seq, forces)
         type(self)._kernel(
             self._packed,
             self._form,

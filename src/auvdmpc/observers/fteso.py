@@ -50,10 +50,10 @@ def fteso_block(
     ``state`` rows (w_hat = z1_hat - integral(nu), z2_hat, z3_hat, integral(nu)) are
     advanced in place; ``out[k]`` receives z2_hat after step ``k``. ``forces[k]`` is the
     nominal ``C* nu + D* nu + g*`` at step ``k``
-    (:func:`auvdmpc.observers.base.nominal_force_seq`); the caller has checked every input
-    finite (:func:`auvdmpc.observers.base.finite_block`). Scalar code (no allocation, no
-    reference counting per step); for Table 1's alpha_1 = 0.75 the powers come from square
-    roots (:func:`auvdmpc.observers.base.sig_powers`).
+    (:func:`auvdmpc.observers.base.nominal_force_seq`, which has also checked every input
+    finite). Scalar code (no allocation, no reference counting per step); for Table 1's
+    alpha_1 = 0.75 the powers come from square roots
+    (:func:`auvdmpc.observers.base.sig_powers`).
     """
     inertia = scalar_model(p).inertia
     a1 = exponents[0]
