@@ -73,3 +73,35 @@ def test_quick_bench_writes_every_section(
 def test_options_are_validated(changes: dict[str, object], field: str) -> None:
     with pytest.raises(ValueError, match=field):
         BenchOptions(**changes)  # type: ignore[arg-type]
+
+
+def test_foreground_progress_has_no_drawing_thread_and_skips_updates_between_redraws(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The bar of in-process commands (run, bench): no rich drawing thread wakes up during
+    the timed run, updates within REDRAW_S of the last redraw are dropped, and the first
+    and the final update of a stage always get through."""
+    import threading
+
+    import auvdmpc.cli as cli
+
+    clock = [100.0]
+    monkeypatch.setattr(cli.time, "monotonic", lambda: clock[0])
+    threads = threading.active_count()
+    with cli._Progress(quiet=False, redraw_in_background=False) as bar:
+        assert threading.active_count() == threads
+        drawn: list[int] = []
+        real_update = bar._bar.update
+        monkeypatch.setattr(
+            bar._bar,
+            "update",
+            lambda task, **kw: (drawn.append(kw["completed"]), real_update(task, **kw)),
+        )
+        for done in range(1, 101):  # 100 periods, 0.01 s apart
+            bar.update("scheme (a)", done, 100)
+            clock[0] += 0.01
+        assert threading.active_count() == threads
+    assert drawn[0] == 1 and drawn[-1] == 100
+    assert 8 <= len(drawn) <= 12  # about one redraw per 0.1 s of the 1 s run
+    with cli._Progress(quiet=False) as bar:  # background redraws: rich's own thread
+        assert threading.active_count() == threads + 1

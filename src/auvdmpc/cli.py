@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
@@ -115,12 +116,24 @@ def _register_scenario(subparsers: argparse._SubParsersAction[_Parser]) -> None:
 
 # -- progress ------------------------------------------------------------------------------
 class _Progress:
-    """A rich progress bar on stderr (nothing at all with ``quiet``)."""
+    """A rich progress bar on stderr (nothing at all with ``quiet``).
 
-    def __init__(self, quiet: bool) -> None:
+    With ``redraw_in_background`` rich redraws from its own thread (10 times a second),
+    for commands whose work runs in other processes. Commands that simulate in this
+    process use ``False``: the drawing thread then does not exist, the bar is redrawn on
+    updates at most every :attr:`REDRAW_S`, and updates in between (the closed loop
+    reports every period) return at once. The thread's wake-ups made the closed loop's
+    plant 1.5 times slower in ``auvdmpc bench`` (0.075 against 0.046 s per paper run).
+    """
+
+    REDRAW_S = 0.1
+
+    def __init__(self, quiet: bool, redraw_in_background: bool = True) -> None:
         self._quiet = quiet
+        self._background = redraw_in_background
         self._bar: Any = None
         self._tasks: dict[str, Any] = {}
+        self._last_redraw = -float("inf")
 
     def __enter__(self) -> _Progress:
         if not self._quiet:
@@ -135,6 +148,7 @@ class _Progress:
                 TimeRemainingColumn(),
                 console=Console(stderr=True),
                 transient=False,
+                auto_refresh=self._background,
             )
             self._bar.__enter__()
         return self
@@ -146,9 +160,20 @@ class _Progress:
     def update(self, stage: str, done: int, total: int) -> None:
         if self._bar is None:
             return
+        now = time.monotonic()
+        if (
+            not self._background
+            and stage in self._tasks
+            and done < total
+            and now - self._last_redraw < self.REDRAW_S
+        ):
+            return
         if stage not in self._tasks:
             self._tasks[stage] = self._bar.add_task(stage, total=total)
         self._bar.update(self._tasks[stage], completed=done, total=total)
+        if not self._background:
+            self._last_redraw = now
+            self._bar.refresh()
 
 
 def _scenario_from(arg: str) -> Scenario:
@@ -167,7 +192,7 @@ def _run(args: argparse.Namespace) -> int:
         raise _UsageError(f"--duration: expected a time > 0 s, got {args.duration}")
     scheme = args.scheme or scenario.scheme
     out = Path(args.out) if args.out else Path("results") / f"{scenario.name}-{scheme}"
-    with _Progress(args.quiet) as bar:
+    with _Progress(args.quiet, redraw_in_background=False) as bar:
         run = simulate(
             scenario,
             scheme=args.scheme,
@@ -389,7 +414,7 @@ def _register_bench(subparsers: argparse._SubParsersAction[_Parser]) -> None:
             opts = dataclasses.replace(opts, repeats=args.repeats)
         if args.no_cold_start:
             opts = dataclasses.replace(opts, cold_start=False)
-        with _Progress(args.quiet) as bar:
+        with _Progress(args.quiet, redraw_in_background=False) as bar:
             result = run_bench(opts, progress=bar.update)
         path = write_bench(result, Path(args.out))
         print(format_table(result))
