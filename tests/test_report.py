@@ -23,6 +23,7 @@ import pytest
 import xarray as xr
 
 from auvdmpc import plots
+from auvdmpc.experiments.reproduce import _timing_rows
 from auvdmpc.metrics.run import compute_metrics
 from auvdmpc.report import (
     PAPER_RUN_TIME_S,
@@ -54,17 +55,6 @@ CLAIMS = [
 ]
 
 
-def _timing_row(scheme: str, metrics: dict[str, Any]) -> dict[str, Any]:
-    return {
-        "scheme": scheme,
-        "simulated time [s]": metrics["duration_s"],
-        "controller time [s]": metrics["controller_time_s"],
-        "QP count": metrics["qp_solves"],
-        "mean solve [s]": metrics["qp_time_mean_s"],
-        "p99 solve [s]": metrics["qp_time_p99_s"],
-    }
-
-
 def make_inputs(out_dir: Path, runs: dict[str, xr.Dataset], **changes: Any) -> ReportInputs:
     """Report inputs over ``runs``; unless ``figures`` is given, two are drawn in ``out_dir``."""
     figures = [
@@ -92,9 +82,10 @@ def make_inputs(out_dir: Path, runs: dict[str, xr.Dataset], **changes: Any) -> R
             {"observer": name, "settling time [s]": stats["settling_time_s"]}
             for name, stats in artifacts["run0"].metrics["observers"].items()
         ],
-        "timing_table": [
-            _timing_row(str(a.dataset.attrs["scheme"]), dict(a.metrics)) for a in artifacts.values()
-        ],
+        # the rows reproduce builds (they carry the paper's MATLAB times themselves)
+        "timing_table": _timing_rows(
+            {str(a.dataset.attrs["scheme"]): dict(a.metrics) for a in artifacts.values()}
+        ),
         "ca_check": CA_HELD,
         "claims": CLAIMS,
         "figures": figures,
@@ -187,6 +178,8 @@ def test_timing_table_puts_the_papers_matlab_times_beside_ours(
     md = md_path.read_text(encoding="utf-8")
     page = html_path.read_text(encoding="utf-8")
     section = md.split("## Computation time (Table 2 analogue)")[1].split("\n## ")[0]
+    header = next(line for line in section.splitlines() if line.startswith("| scheme"))
+    assert sum("matlab" in cell.lower() for cell in header.split("|")) == 1  # once, not twice
     for scheme, seconds in PAPER_RUN_TIME_S.items():
         row = next(line for line in section.splitlines() if line.startswith(f"| {scheme} |"))
         assert row.rstrip(" |").endswith(f"{seconds:g}")

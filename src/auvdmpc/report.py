@@ -357,8 +357,11 @@ def _timing_section(rows: Sequence[Mapping[str, Any]]) -> _Section:
     )
     if not rows:
         return _Section(text + "No timing measurements.\n")
+    # the paper's column once: rows from reproduce carry it already
     with_paper = [
-        {**row, "paper run time, MATLAB [s]": PAPER_RUN_TIME_S.get(str(row.get("scheme")))}
+        row
+        if "paper_matlab_run_time_s" in row
+        else {**row, "paper_matlab_run_time_s": PAPER_RUN_TIME_S.get(str(row.get("scheme")))}
         for row in rows
     ]
     return _Section(text + _dict_table(with_paper) + "\n")
