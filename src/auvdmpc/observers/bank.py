@@ -134,15 +134,13 @@ class ObserverBank:
             np.stack([obs._packed for obs in self._observers]) if flat else np.zeros((0, 1))
         )
         self._forms = np.array([obs._form for obs in self._observers], dtype=np.int64)
-        # One nominal force sequence per vehicle and distinct nominal parameter vector.
-        rows: list[tuple[int, bytes]] = []
-        force_rows = []
-        for v, _, obs in flat:
-            key = (v, obs._packed.tobytes())
-            if key not in rows:
-                rows.append(key)
-            force_rows.append(rows.index(key))
-        self._force_rows = np.array(force_rows, dtype=np.int64)
+        # One nominal force sequence per vehicle and distinct nominal parameter vector,
+        # numbered in order of first use (what _run_bank relies on).
+        row_of: dict[tuple[int, bytes], int] = {}
+        self._force_rows = np.array(
+            [row_of.setdefault((v, obs._packed.tobytes()), len(row_of)) for v, _, obs in flat],
+            dtype=np.int64,
+        )
         self._gains = np.ascontiguousarray(
             np.stack([obs._gain_matrix for obs in self._observers]) if flat else np.zeros((0, 3, 5))
         )
