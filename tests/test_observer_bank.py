@@ -98,12 +98,19 @@ def test_observers_of_one_vehicle_with_different_nominal_models_keep_their_own_f
     assert np.abs(out[1, :, 0] - wrong).max() > 1e-3
 
 
-def test_reset_and_run_of_a_banked_observer_act_on_the_bank_state() -> None:
-    nu, eta, tau = fleet_signals(2, 20)
-    fleet = make_fleet(2)
+def banked_run(n_vehicles: int, n_steps: int):
+    """Signals, a fleet of :func:`make_fleet`, its bank and output buffer, after one block
+    through the bank."""
+    nu, eta, tau = fleet_signals(n_vehicles, n_steps)
+    fleet = make_fleet(n_vehicles)
     bank = ObserverBank(fleet)
-    out = np.empty((3, 20, 2, 5))
+    out = np.empty((3, n_steps, n_vehicles, 5))
     bank.run(nu, eta, tau, DT, out)
+    return nu, eta, tau, fleet, bank, out
+
+
+def test_reset_and_run_of_a_banked_observer_act_on_the_bank_state() -> None:
+    nu, eta, tau, fleet, bank, _ = banked_run(2, 20)
     fleet[1][0].reset(eta[0, 1], nu[0, 1])
     np.testing.assert_array_equal(fleet[1][0].tau_d_hat, 0.0)
     again = np.empty((3, 20, 2, 5))
@@ -115,11 +122,7 @@ def test_reset_and_run_of_a_banked_observer_act_on_the_bank_state() -> None:
 
 
 def test_non_finite_input_raises_and_changes_no_state() -> None:
-    nu, eta, tau = fleet_signals(3, 10)
-    fleet = make_fleet(3)
-    bank = ObserverBank(fleet)
-    out = np.empty((3, 10, 3, 5))
-    bank.run(nu, eta, tau, DT, out)
+    nu, eta, tau, fleet, bank, out = banked_run(3, 10)
     before = [[o.state for o in row] for row in fleet]
     for name in ("nu", "eta", "tau"):
         args = {"nu": nu.copy(), "eta": eta.copy(), "tau": tau.copy()}
