@@ -123,7 +123,7 @@ class _Progress:
     process use ``False``: the drawing thread then does not exist, the bar is redrawn on
     updates at most every :attr:`REDRAW_S`, and updates in between (the closed loop
     reports every period) return at once. The thread's wake-ups made the closed loop's
-    plant 1.5 times slower in ``auvdmpc bench`` (0.075 against 0.046 s per paper run).
+    plant 1.5 times slower in ``auvdmpc bench`` (0.068-0.081 against 0.046 s per paper run).
     """
 
     REDRAW_S = 0.1
