@@ -93,23 +93,6 @@ def sig(x: float, p: float) -> float:
 
 
 @njit(cache=True)
-def nominal_forces(
-    p: FloatArray, form: int, eta: FloatArray, nu: FloatArray, out: FloatArray
-) -> None:
-    """Write ``-C*(nu) nu - D*(nu) nu - g*(eta)`` (``G`` of eq. (5) without ``nu``) to ``out``.
-
-    ``p`` is the packed nominal parameter vector and ``form`` the C_RB parametrisation of
-    the nominal parameters (the product ``C nu`` is the same in both forms, so ``form``
-    does not change the result).
-    """
-    h = hydrodynamic_force(
-        scalar_model(p), np.cos(eta[3]), np.sin(eta[3]), nu[0], nu[1], nu[2], nu[3], nu[4]
-    )
-    for i in range(5):
-        out[i] = -h[i]
-
-
-@njit(cache=True)
 def sig_powers(x: float, a1: float, a2: float, a3: float, quarter: bool) -> Vec3:
     """``(sig^a1(x), sig^a2(x), sig^a3(x))`` as :func:`sig_scalar` defines them.
 
