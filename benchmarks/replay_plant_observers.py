@@ -85,13 +85,14 @@ def bank_pass(calls: dict[str, Any]) -> Callable[[], None]:
     bank = calls["bank_object"]
     nu_seq = calls["bank"][0][0]
     out = np.empty((bank.n_observers, *nu_seq.shape))
+    forces = np.empty((int(bank._force_rows.max()) + 1, nu_seq.shape[0], 5))
     constants = (bank._kinds, bank._slots, bank._force_rows, bank._packed, bank._forms,
                  bank._gains, bank._exponents)  # fmt: skip
 
     def run() -> None:
         states = calls["bank_states"].copy()
         for nu, eta, tau, dt in calls["bank"]:
-            bank_module._run_bank(*constants, states, nu, eta, tau, dt, out)
+            bank_module._run_bank(*constants, states, nu, eta, tau, dt, forces, out)
 
     return run
 

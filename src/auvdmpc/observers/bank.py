@@ -53,19 +53,16 @@ def _run_bank(
     eta_seq: FloatArray,
     tau: FloatArray,
     dt: float,
+    forces: FloatArray,
     out: FloatArray,
 ) -> bool:
     """Advance observer j (vehicle ``slots[j, 0]``, slot ``slots[j, 1]``) over the block.
 
-    Observer j reads the nominal force sequence ``force_rows[j]`` (rows numbered in order
-    of first use). Every force sequence, and with it every vehicle's input, is computed
-    and checked finite before any observer moves, so a False return leaves every state
-    unchanged.
+    Observer j reads the nominal force sequence ``forces[force_rows[j]]`` (rows numbered
+    in order of first use; ``forces`` is the bank's buffer, (rows, n, 5)). Every force
+    sequence, and with it every vehicle's input, is computed and checked finite before any
+    observer moves, so a False return leaves every state unchanged.
     """
-    n_rows = 0
-    for j in range(force_rows.shape[0]):
-        n_rows = max(n_rows, force_rows[j] + 1)
-    forces = np.empty((n_rows, nu_seq.shape[0], 5))
     done = 0
     for j in range(kinds.shape[0]):
         f = force_rows[j]
@@ -141,6 +138,7 @@ class ObserverBank:
             [row_of.setdefault((v, obs._packed.tobytes()), len(row_of)) for v, _, obs in flat],
             dtype=np.int64,
         )
+        self._forces = np.empty((len(row_of), 0, 5))
         self._gains = np.ascontiguousarray(
             np.stack([obs._gain_matrix for obs in self._observers]) if flat else np.zeros((0, 3, 5))
         )
@@ -194,9 +192,12 @@ class ObserverBank:
             self._valid_step = validate_step(dt)
         if not self._observers:
             return
+        if self._forces.shape[1] != n:  # the block length is the same every period
+            self._forces = np.empty((self._forces.shape[0], n, 5))
         finite = _run_bank(
             self._kinds, self._slots, self._force_rows, self._packed, self._forms, self._gains,
-            self._exponents, self._states, nu_seq, eta_seq, tau, self._valid_step, out,
+            self._exponents, self._states, nu_seq, eta_seq, tau, self._valid_step, self._forces,
+            out,
         )  # fmt: skip
         if not finite:
             raise ValueError("nu_seq, eta_seq, tau: every value must be finite")
