@@ -1,0 +1,342 @@
+"""The fleet's plan exchange over a real link: codec, trigger and channel together.
+
+:class:`CommExchange` is a :class:`auvdmpc.network.PlanExchange` whose messages cross a
+link (docs/communication.md):
+
+* on the **ideal** channel a vehicle's plan, if its trigger fires, arrives at once at
+  every other vehicle (readable next period, as in the paper), as float64 (816 bytes with
+  its sender and stamp) or, with ``encode``, as a codec frame;
+* on the **acoustic** channel (:class:`auvdmpc.comm.channel.AcousticChannel`) the newest
+  plan of a vehicle is encoded at its transmission opportunity (if its trigger fires and
+  it was not sent already), and every receiver that decodes it holds it from the first
+  period after its reception ended; receivers therefore hold different, older plans.
+
+Receivers see only decoded plans, stamped with their true period, so the agent shifts them
+by their true age. Every received plan comes with the distance within which it is known
+(:meth:`CommExchange.position_bound`: the frame's reconstruction bound plus the trigger's
+threshold). The virtual leader's reference is the mission loaded before the dive (every
+vehicle holds it, no messages), unless a surface node broadcasts it in its own slot. The
+pose "broadcast" before the first solve (stamp -1) is known at launch, like the mission.
+
+Per controller period and vehicle it counts bytes on the wire (headers included, a packet
+split by its time on the wire), packets sent, and packets received, lost (link loss,
+collision, half-duplex) and corrupt (dropped by the codec) at that vehicle as receiver.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from auvdmpc.comm.channel import AcousticChannel, AcousticSettings, ChannelKind, Outcome
+from auvdmpc.comm.codec import (
+    SENDER_LEADER,
+    CodecSettings,
+    DecodedPlan,
+    PlanCodec,
+    unwrap_stamp,
+)
+from auvdmpc.comm.trigger import EventTrigger, TriggerSettings
+from auvdmpc.network import LEADER, Message, PlanExchange
+
+FloatArray = NDArray[np.float64]
+
+#: Bytes of a raw plan on the ideal channel: sender, stamp and Np x 5 values, 8 bytes each.
+RAW_WORD_BYTES = 8
+
+
+@dataclass(frozen=True)
+class CommSettings:
+    """Everything :class:`CommExchange` is built from (the scenario's ``comm`` section)."""
+
+    kind: ChannelKind = ChannelKind.IDEAL
+    acoustic: AcousticSettings = field(default_factory=AcousticSettings)
+    trigger: TriggerSettings = field(default_factory=TriggerSettings)
+    codec: CodecSettings = field(default_factory=CodecSettings)
+    encode: bool = False
+    """Ideal channel: send codec frames instead of float64 plans (acoustic: always)."""
+    surface_node: bool = False
+    """Acoustic: a surface node at ``surface_position`` broadcasts the leader's reference
+    in the last slot; False: the reference is the mission loaded before the dive."""
+    surface_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def default(self) -> bool:
+        """Today's exchange: ideal channel, raw plans, every period."""
+        return self.kind == ChannelKind.IDEAL and not self.encode and self.trigger.periodic
+
+
+class PeriodCounters(NamedTuple):
+    """Per vehicle, one controller period (docs/results.md)."""
+
+    bytes_sent: FloatArray
+    messages_sent: NDArray[np.int32]
+    messages_received: NDArray[np.int32]
+    messages_lost: NDArray[np.int32]
+    messages_corrupt: NDArray[np.int32]
+
+
+def _zero_counters(n: int) -> PeriodCounters:
+    ints = [np.zeros(n, dtype=np.int32) for _ in range(4)]
+    return PeriodCounters(np.zeros(n), *ints)
+
+
+class CommExchange(PlanExchange):
+    """Mailboxes of the fleet behind a link (see the module text).
+
+    Parameters
+    ----------
+    n_auv, adjacency
+        As :class:`PlanExchange`.
+    settings
+        The link.
+    period
+        Controller period T_s (s): period k spans ``[k T_s, (k + 1) T_s)``.
+    horizon
+        Length Np of the plans.
+    """
+
+    def __init__(
+        self,
+        n_auv: int,
+        adjacency: FloatArray,
+        settings: CommSettings,
+        period: float,
+        horizon: int,
+    ) -> None:
+        super().__init__(n_auv, adjacency)
+        self.settings = settings
+        self.period = period
+        self.acoustic = settings.kind == ChannelKind.ACOUSTIC
+        encoded = self.acoustic or settings.encode
+        self.codec = PlanCodec(horizon, settings.codec) if encoded else None
+        self._triggers = [EventTrigger(settings.trigger, horizon) for _ in range(n_auv)]
+        self._threshold = settings.trigger.threshold
+        n_nodes = n_auv + (1 if self.acoustic and settings.surface_node else 0)
+        self.channel = AcousticChannel(n_nodes, settings.acoustic) if self.acoustic else None
+        if self.codec is not None and self.acoustic:
+            if self.codec.frame_bytes > settings.acoustic.max_payload:
+                raise ValueError(
+                    f"acoustic.max_payload: expected at least the codec's frame of "
+                    f"{self.codec.frame_bytes} bytes, got {settings.acoustic.max_payload}"
+                )
+        self._positions = np.zeros((n_nodes, 3))
+        self._positions[n_auv:] = settings.surface_position
+        self._newest: list[Message | None] = [None] * n_auv
+        self._sent_stamp = np.full(n_auv, -2, dtype=np.int64)
+        self._leader_newest: Message | None = None
+        self._leader_sent = -2
+        # what receiver i holds from sender j (column n_auv: the leader), with its bound
+        self._held: list[list[Message | None]] = [[None] * (n_auv + 1) for _ in range(n_auv)]
+        self._bound = np.zeros((n_auv, n_auv + 1))
+        self._centre = np.zeros((n_auv, n_auv, 3))
+        self._span = np.full((n_auv, n_auv), np.nan)
+        self._step = np.zeros((n_auv, n_auv))
+        self._held_stamp = np.zeros((n_auv, n_auv), dtype=np.int64)
+        self._counters: dict[int, PeriodCounters] = {}
+        self.frames_sent = 0
+
+    # -- inputs ----------------------------------------------------------------------------
+    def observe(self, positions: FloatArray) -> None:
+        """The vehicles' true positions (N, >= 3) now (the ranges of the next packets)."""
+        self._positions[: self.n_auv] = np.asarray(positions)[:, :3]
+
+    def counters(self, k: int) -> PeriodCounters:
+        """Counters of period k (zeros for a period without traffic); forgets them."""
+        return self._counters.pop(k, None) or _zero_counters(self.n_auv)
+
+    def _row(self, k: int) -> PeriodCounters:
+        if k not in self._counters:
+            self._counters[k] = _zero_counters(self.n_auv)
+        return self._counters[k]
+
+    # -- sending ---------------------------------------------------------------------------
+    def post(self, messages: list[Message]) -> None:
+        """This period's plans; on the acoustic channel, also the traffic of the next period."""
+        if not messages:
+            return
+        stamp = max(m.stamp for m in messages)
+        for m in messages:
+            self._newest[m.sender] = m
+        if stamp < 0:  # the poses before the first solve: known at launch
+            for m in messages:
+                self._hold_everywhere(m, 0.0)
+            return
+        if not self.acoustic:
+            self._post_ideal(messages, stamp)
+            return
+        self._run_window(stamp + 1)
+
+    def post_leader(self, message: Message) -> None:
+        """The virtual leader's plan of this period (the mission, or the surface node's)."""
+        super().post_leader(message)
+        self._leader_newest = message
+
+    def _post_ideal(self, messages: list[Message], stamp: int) -> None:
+        row = self._row(stamp)
+        n = self.n_auv
+        for m in messages:
+            if not self._triggers[m.sender].should_send(m.stamp, m.y_plan):
+                continue
+            if self.codec is None:
+                size = RAW_WORD_BYTES * (2 + m.y_plan.size)
+                sent, bound = m, 0.0
+            else:
+                frame = self.codec.encode(m.sender, m.stamp, m.y_plan, m.active)
+                got = self.codec.decode(frame)
+                assert isinstance(got, DecodedPlan)
+                size, bound = len(frame), got.bound
+                sent = Message(m.sender, m.stamp, got.y_plan, m.active)
+            self._triggers[m.sender].sent(m.stamp, sent.y_plan)
+            row.bytes_sent[m.sender] += size
+            row.messages_sent[m.sender] += 1
+            row.messages_received[:] += 1
+            row.messages_received[m.sender] -= 1
+            self.frames_sent += 1
+            self.messages_delivered += n - 1
+            self._hold_everywhere(sent, bound)
+
+    def _frame_of(self, node: int, k: int) -> tuple[bytes, DecodedPlan] | None:
+        """The frame node sends at an opportunity in period k, or None (nothing new)."""
+        assert self.codec is not None
+        if node >= self.n_auv:  # the surface node
+            leader = self._leader_newest
+            if leader is None or leader.stamp == self._leader_sent:
+                return None
+            self._leader_sent = leader.stamp
+            frame = self.codec.encode(SENDER_LEADER, leader.stamp, leader.y_plan)
+        else:
+            m = self._newest[node]
+            if m is None or m.stamp < 0 or m.stamp == self._sent_stamp[node]:
+                return None
+            if not self._triggers[node].should_send(m.stamp, m.y_plan):
+                return None
+            frame = self.codec.encode(node, m.stamp, m.y_plan, m.active)
+            self._sent_stamp[node] = m.stamp
+        got = self.codec.decode(frame)
+        assert isinstance(got, DecodedPlan)
+        if node < self.n_auv:
+            self._triggers[node].sent(int(self._sent_stamp[node]), got.y_plan)
+        return frame, got
+
+    def _run_window(self, k: int) -> None:
+        """Period k of the acoustic channel: its transmissions and completed receptions."""
+        assert self.channel is not None and self.codec is not None
+        t0, t1 = k * self.period, (k + 1) * self.period
+        for t, node in self.channel.slots(t0, t1):
+            out = self._frame_of(node, k)
+            if out is not None:
+                self.channel.send(node, t, out[0], self._positions)
+                if node < self.n_auv:
+                    self._row(k).messages_sent[node] += 1
+                self.frames_sent += 1
+        row = self._row(k)
+        row.bytes_sent[:] += self.channel.wire_bits(t0, t1)[: self.n_auv] / 8.0
+        for r in self.channel.receptions(t1):
+            if r.receiver >= self.n_auv:  # the surface node listens to nobody
+                continue
+            if r.outcome != Outcome.RECEIVED:
+                row.messages_lost[r.receiver] += 1
+                self.messages_lost += 1
+                continue
+            got = self.codec.decode(r.frame)
+            if not isinstance(got, DecodedPlan):
+                row.messages_corrupt[r.receiver] += 1
+                self.messages_lost += 1
+                continue
+            row.messages_received[r.receiver] += 1
+            self.messages_delivered += 1
+            self._hold(r.receiver, got, unwrap_stamp(got.stamp_mod, k))
+
+    # -- receiving -------------------------------------------------------------------------
+    def _hold(self, i: int, got: DecodedPlan, stamp: int) -> None:
+        j = self.n_auv if got.sender == SENDER_LEADER else got.sender
+        if j == i or j > self.n_auv:
+            return
+        held = self._held[i][j]
+        if held is not None and held.stamp >= stamp:
+            return  # an older frame overtaken by a newer one
+        sender = LEADER if j == self.n_auv else j
+        msg = Message(sender, stamp, got.y_plan, got.active)
+        self._held[i][j] = msg
+        self._bound[i, j] = got.bound + (0.0 if j == self.n_auv else self._threshold)
+        if j < self.n_auv:
+            self._keep_sphere(i, j, msg)
+
+    def _hold_everywhere(self, msg: Message, bound: float) -> None:
+        j = msg.sender
+        for i in range(self.n_auv):
+            if i != j:
+                self._held[i][j] = msg
+                self._bound[i, j] = bound + (self._threshold if msg.stamp >= 0 else 0.0)
+                self._keep_sphere(i, j, msg)
+
+    def _keep_sphere(self, i: int, j: int, msg: Message) -> None:
+        p = msg.y_plan[:, :3]
+        lo, hi = p.min(axis=0), p.max(axis=0)
+        self._centre[i, j] = 0.5 * (lo + hi)
+        self._span[i, j] = 0.5 * float(np.linalg.norm(hi - lo))
+        self._step[i, j] = float(np.linalg.norm(p[-1] - p[-2])) if len(p) > 1 else 0.0
+        self._held_stamp[i, j] = msg.stamp
+
+    def received(self, i: int, j: int) -> Message | None:
+        """The newest decoded plan AUV i holds from j (the leader's: the mission's, or the
+        surface node's)."""
+        if j == LEADER:
+            if self.acoustic and self.settings.surface_node:
+                return self._held[i][self.n_auv]
+            return super().received(i, LEADER)
+        return self._held[i][j]
+
+    def latest(self, j: int) -> Message | None:
+        """The newest plan of AUV j any vehicle holds."""
+        best: Message | None = None
+        for i in range(self.n_auv):
+            m = self._held[i][j]
+            if m is not None and (best is None or m.stamp > best.stamp):
+                best = m
+        return best
+
+    def position_bound(self, i: int, j: int) -> float:
+        """m within which AUV i knows the positions of the plan it holds from j."""
+        return float(self._bound[i, self.n_auv if j == LEADER else j])
+
+    def proximity_candidates(self, radius: float) -> list[NDArray[np.intp]]:
+        """For every AUV i, the AUVs j whose plan as i holds it may come within ``radius``
+        of i's own newest plan.
+
+        Bounding spheres of the held plans, widened by how far the receiver's extrapolation
+        carries them past their end (age times the last planned step) and by their
+        bound; one vectorised comparison per period.
+        """
+        n = self.n_auv
+        own_c = np.zeros((n, 3))
+        own_s = np.full(n, np.nan)
+        for i in range(n):
+            m = self._newest[i]
+            if m is not None:
+                p = m.y_plan[:, :3]
+                lo, hi = p.min(axis=0), p.max(axis=0)
+                own_c[i] = 0.5 * (lo + hi)
+                own_s[i] = 0.5 * float(np.linalg.norm(hi - lo))
+        now = max((m.stamp for m in self._newest if m is not None), default=0) + 1
+        age = np.maximum(now - self._held_stamp, 0)
+        reach = self._span + age * self._step + self._bound[:, :n]
+        gap = np.linalg.norm(self._centre - own_c[:, None, :], axis=2) - own_s[:, None] - reach
+        close = gap < radius  # NaN (nothing held, no own plan): False
+        np.fill_diagonal(close, False)
+        return [np.flatnonzero(close[i]) for i in range(n)]
+
+
+def utilisation(bits_on_wire: float, bit_rate: float, duration: float) -> float:
+    """Fraction of the channel's capacity used: bits / (bit rate x time); NaN if ideal."""
+    if bit_rate <= 0 or duration <= 0:
+        return math.nan
+    return bits_on_wire / (bit_rate * duration)
+
+
+__all__ = ["RAW_WORD_BYTES", "CommExchange", "CommSettings", "PeriodCounters", "utilisation"]
