@@ -131,7 +131,7 @@ class CommExchange(PlanExchange):
         self._leader_newest: Message | None = None
         self._leader_sent = -2
         # what receiver i holds from sender j (column n_auv: the leader), with its bound
-        self._held: list[list[Message | None]] = [[None] * (n_auv + 1) for _ in range(n_auv)]
+        self._inbox: list[list[Message | None]] = [[None] * (n_auv + 1) for _ in range(n_auv)]
         self._bound = np.zeros((n_auv, n_auv + 1))
         self._centre = np.zeros((n_auv, n_auv, 3))
         self._span = np.full((n_auv, n_auv), np.nan)
@@ -257,12 +257,12 @@ class CommExchange(PlanExchange):
         j = self.n_auv if got.sender == SENDER_LEADER else got.sender
         if j == i or j > self.n_auv:
             return
-        held = self._held[i][j]
+        held = self._inbox[i][j]
         if held is not None and held.stamp >= stamp:
             return  # an older frame overtaken by a newer one
         sender = LEADER if j == self.n_auv else j
         msg = Message(sender, stamp, got.y_plan, got.active)
-        self._held[i][j] = msg
+        self._inbox[i][j] = msg
         self._bound[i, j] = got.bound + (0.0 if j == self.n_auv else self._threshold)
         if j < self.n_auv:
             self._keep_sphere(i, j, msg)
@@ -271,7 +271,7 @@ class CommExchange(PlanExchange):
         j = msg.sender
         for i in range(self.n_auv):
             if i != j:
-                self._held[i][j] = msg
+                self._inbox[i][j] = msg
                 self._bound[i, j] = bound + (self._threshold if msg.stamp >= 0 else 0.0)
                 self._keep_sphere(i, j, msg)
 
@@ -288,15 +288,15 @@ class CommExchange(PlanExchange):
         surface node's)."""
         if j == LEADER:
             if self.acoustic and self.settings.surface_node:
-                return self._held[i][self.n_auv]
+                return self._inbox[i][self.n_auv]
             return super().received(i, LEADER)
-        return self._held[i][j]
+        return self._inbox[i][j]
 
     def latest(self, j: int) -> Message | None:
         """The newest plan of AUV j any vehicle holds."""
         best: Message | None = None
         for i in range(self.n_auv):
-            m = self._held[i][j]
+            m = self._inbox[i][j]
             if m is not None and (best is None or m.stamp > best.stamp):
                 best = m
         return best
