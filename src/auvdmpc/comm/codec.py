@@ -56,7 +56,6 @@ MAX_SENDER = SENDER_LEADER - 1
 STAMP_MODULUS = 1 << 12
 #: Longest plan a frame carries (5 bits of Np - 1).
 MAX_SAMPLES = 32
-_HEADER_BITS = 4 + 1 + 5 + 6 + 12 + 8
 _CRC_BYTES = 2
 _EXPONENT_BITS = 3
 #: Bound codes: 0 is an exact plan, 1..254 grow geometrically from BOUND_MIN to BOUND_MAX,
@@ -161,17 +160,6 @@ class CodecSettings:
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name}: expected a finite value > 0, got {value!r}")
 
-    @property
-    def payload_bits(self) -> int:
-        """Bits of the anchor, exponents and coefficients."""
-        return (
-            3 * self.anchor_bits
-            + 2 * self.anchor_angle_bits
-            + 5 * _EXPONENT_BITS
-            + 3 * sum(self.position_bits)
-            + 2 * sum(self.angle_bits)
-        )
-
 
 def _basis(n: int, degree: int) -> FloatArray:
     """(n, degree) Chebyshev basis T_j(s) - T_j(-1), j = 1..degree, on n samples."""
@@ -184,40 +172,23 @@ def _basis(n: int, degree: int) -> FloatArray:
     return out
 
 
-class _BitWriter:
-    __slots__ = ("acc", "n")
-
-    def __init__(self) -> None:
-        self.acc = 0
-        self.n = 0
-
-    def put(self, value: int, bits: int) -> None:
-        self.acc = (self.acc << bits) | (value & ((1 << bits) - 1))
-        self.n += bits
-
-    def to_bytes(self) -> bytes:
-        pad = -self.n % 8
-        return (self.acc << pad).to_bytes((self.n + pad) // 8, "big")
-
-
-class _BitReader:
-    __slots__ = ("acc", "left")
-
-    def __init__(self, data: bytes) -> None:
-        self.acc = int.from_bytes(data, "big")
-        self.left = 8 * len(data)
-
-    def get(self, bits: int) -> int:
-        self.left -= bits
-        return (self.acc >> self.left) & ((1 << bits) - 1)
-
-    def signed(self, bits: int) -> int:
-        v = self.get(bits)
-        return v - (1 << bits) if v >> (bits - 1) else v
-
-
 def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class _Group(NamedTuple):
+    """Columns that share a coefficient layout (x, y, z; theta, psi)."""
+
+    columns: slice
+    bits: tuple[int, ...]
+    unit: float
+    basis: FloatArray
+    """(Np, degree): T_j(s) - T_j(-1)."""
+    fit: FloatArray
+    """pinv(basis): the least-squares coefficients."""
+    refit: list[FloatArray]
+    """refit[j]: the first row of pinv(basis[:, j:]), the LS value of order j given the
+    orders before it."""
 
 
 class PlanCodec:
@@ -231,43 +202,110 @@ class PlanCodec:
         self.n_samples = n_samples
         self.settings = settings or CodecSettings()
         s = self.settings
-        self._bits = [s.position_bits] * 3 + [s.angle_bits] * 2
-        self._units = [s.position_unit] * 3 + [s.angle_unit] * 2
-        self._basis = [_basis(n_samples, len(b)) for b in self._bits]
-        # least-squares fit of the orders j.. (the later ones re-fitted), per column
-        self._pinv = [
-            [np.linalg.pinv(basis[:, j:]) for j in range(basis.shape[1])] for basis in self._basis
-        ]
+        self._groups = []
+        for cols, bits, unit in (
+            (slice(0, 3), s.position_bits, s.position_unit),
+            (slice(3, 5), s.angle_bits, s.angle_unit),
+        ):
+            basis = _basis(n_samples, len(bits))
+            refit = [np.linalg.pinv(basis[:, j:])[0] for j in range(len(bits))]
+            self._groups.append(
+                _Group(cols, tuple(bits), unit, basis, np.linalg.pinv(basis), refit)
+            )
         self._angle_step = 2.0 * math.pi / (1 << s.anchor_angle_bits)
+        # every field of the frame before the checksum: width and signedness, in order
+        widths = [4, 1, 5, 6, 12, 8] + [s.anchor_bits] * 3 + [s.anchor_angle_bits] * 2
+        signed = [False] * 6 + [True] * 5
+        for g in self._groups:
+            for _ in range(g.columns.stop - g.columns.start):
+                widths += [_EXPONENT_BITS, *g.bits]
+                signed += [False] + [True] * len(g.bits)
+        self._widths = widths
+        w = np.array(widths)
+        ends = np.cumsum(w)
+        n_bits = int(ends[-1])
+        self._body_bytes = -(-n_bits // 8)
+        # decoding: field f is bits[idx[f]] . weight[f] (padded with a zero bit at the end)
+        span = int(w.max())
+        pad = 8 * self._body_bytes
+        self._idx = np.full((len(w), span), pad, dtype=np.intp)
+        self._weight = np.zeros((len(w), span), dtype=np.int64)
+        for f, (width, end) in enumerate(zip(widths, ends, strict=True)):
+            self._idx[f, span - width :] = np.arange(end - width, end)
+            self._weight[f, span - width :] = 1 << np.arange(width - 1, -1, -1)
+        self._signed = np.array(signed)
+        self._half = np.where(self._signed, 1 << (w - 1), 1 << 62)
+        self._full = 1 << w
 
     @cached_property
     def frame_bytes(self) -> int:
         """Length of every frame of this codec (header, payload, checksum)."""
-        return -(-(_HEADER_BITS + self.settings.payload_bits) // 8) + _CRC_BYTES
+        return self._body_bytes + _CRC_BYTES
 
     # -- encoding --------------------------------------------------------------------------
-    def _quantise_column(self, r: FloatArray, c: int) -> tuple[int, list[int]]:
-        """Exponent and integer coefficients of column residual ``r`` (anchor removed)."""
-        basis = self._basis[c]
-        bits = self._bits[c]
-        pinv = self._pinv[c]
-        coef = pinv[0] @ r
-        peak = max(abs(float(x)) / ((1 << (b - 1)) - 1) for x, b in zip(coef, bits, strict=True))
-        ratio = peak / self._units[c]
-        e = 0 if ratio <= 1.0 else min(7, math.ceil(math.log2(ratio) - 1e-12))
-        step = self._units[c] * (1 << e)
-        q: list[int] = []
-        rest = r
-        for j, b in enumerate(bits):
-            lim = (1 << (b - 1)) - 1
-            if j > 0:  # re-fit what is left with the orders left
-                cj = float(pinv[j][0] @ rest)
-            else:
-                cj = float(coef[0])
-            qj = min(max(round(cj / step), -lim), lim)
-            q.append(qj)
-            rest = rest - qj * step * basis[:, j]
+    @staticmethod
+    def _quantise(g: _Group, r: FloatArray) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """Exponents (m,) and integer coefficients (m, degree) of residuals ``r`` (Np, m).
+
+        Each order is rounded after re-fitting the orders left to what the rounded ones
+        before it left over; the step 2^e unit is the smallest that holds the LS fit.
+        """
+        lims = np.array([(1 << (b - 1)) - 1 for b in g.bits], dtype=np.float64)
+        peak = np.max(np.abs(g.fit @ r) / lims[:, None], axis=0) / g.unit
+        e = np.where(peak <= 1.0, 0, np.ceil(np.log2(np.maximum(peak, 1.0)) - 1e-12))
+        e = np.minimum(e, 7).astype(np.int64)
+        step = g.unit * np.exp2(e)
+        q = np.empty((r.shape[1], len(g.bits)), dtype=np.int64)
+        rest = r.copy()
+        for j, lim in enumerate(lims):
+            qj = np.minimum(np.maximum(np.rint((g.refit[j] @ rest) / step), -lim), lim)
+            q[:, j] = qj
+            rest -= g.basis[:, j, None] * (qj * step)
         return e, q
+
+    def encode_decoded(
+        self, sender: int, stamp: int, y_plan: FloatArray, active: bool = True
+    ) -> tuple[bytes, DecodedPlan]:
+        """The frame of a plan and what every receiver decodes from it (:meth:`encode`)."""
+        y = np.asarray(y_plan, dtype=np.float64)
+        if y.shape != (self.n_samples, 5) or not np.isfinite(y).all():
+            raise ValueError(
+                f"y_plan: expected a finite ({self.n_samples}, 5) array, got shape {y.shape}"
+            )
+        if not (0 <= sender <= MAX_SENDER or sender == SENDER_LEADER):
+            raise ValueError(f"sender: expected 0..{MAX_SENDER} or {SENDER_LEADER}, got {sender}")
+        if stamp < 0:
+            raise ValueError(f"stamp: expected an integer >= 0, got {stamp}")
+        s = self.settings
+        lim = (1 << (s.anchor_bits - 1)) - 1
+        half = 1 << (s.anchor_angle_bits - 1)
+        fields = [FRAME_VERSION, int(active), self.n_samples - 1, sender, stamp % STAMP_MODULUS, 0]
+        fields += [
+            min(max(round(float(y[0, c]) / s.anchor_resolution), -lim), lim) for c in range(3)
+        ]
+        # two's complement over [-pi, pi): pi wraps to -pi
+        angles = [round(_wrap(float(y[0, c])) / self._angle_step) % (2 * half) for c in (3, 4)]
+        fields += [a - 2 * half if a >= half else a for a in angles]
+        values = np.array(fields, dtype=np.int64)
+        plan = self._reconstruct_anchor(values)
+        # residuals from the quantised anchor (the fit absorbs part of its rounding); the
+        # angles' anchor is taken on the branch of the sender's unwrapped first sample
+        base = plan[0].copy()
+        base[3:] = y[0, 3:] + np.angle(np.exp(1j * (base[3:] - y[0, 3:])))
+        for g in self._groups:
+            e, q = self._quantise(g, y[:, g.columns] - base[g.columns])
+            for c in range(len(e)):
+                fields += [int(e[c]), *(int(v) for v in q[c])]
+            plan[:, g.columns] += g.basis @ (q * (g.unit * np.exp2(e))[:, None]).T
+        err = float(np.sqrt(((plan[:, :3] - y[:, :3]) ** 2).sum(axis=1)).max())
+        code = bound_code(err)
+        fields[5] = code
+        acc = 0
+        for v, w in zip(fields, self._widths, strict=True):
+            acc = (acc << w) | (v & ((1 << w) - 1))
+        body = (acc << (8 * self._body_bytes - sum(self._widths))).to_bytes(self._body_bytes, "big")
+        frame = body + binascii.crc_hqx(body, 0xFFFF).to_bytes(2, "big")
+        return frame, DecodedPlan(sender, stamp % STAMP_MODULUS, active, plan, bound_value(code))
 
     def encode(self, sender: int, stamp: int, y_plan: FloatArray, active: bool = True) -> bytes:
         """The frame of a plan; its bound is the exact error of :meth:`decode` on it.
@@ -278,61 +316,14 @@ class PlanCodec:
             For a sender outside 0..62 (or :data:`SENDER_LEADER`), a negative stamp, or a
             plan that is not (n_samples, 5) and finite.
         """
-        y = np.asarray(y_plan, dtype=np.float64)
-        if y.shape != (self.n_samples, 5) or not np.isfinite(y).all():
-            raise ValueError(
-                f"y_plan: expected a finite ({self.n_samples}, 5) array, got {y.shape}"
-            )
-        if not (0 <= sender <= MAX_SENDER or sender == SENDER_LEADER):
-            raise ValueError(f"sender: expected 0..{MAX_SENDER} or {SENDER_LEADER}, got {sender}")
-        if stamp < 0:
-            raise ValueError(f"stamp: expected an integer >= 0, got {stamp}")
-        s = self.settings
-        lim = (1 << (s.anchor_bits - 1)) - 1
-        half = 1 << (s.anchor_angle_bits - 1)
-        anchor_q = [
-            min(max(round(float(y[0, c]) / s.anchor_resolution), -lim), lim) for c in range(3)
-        ]
-        anchor_a = [
-            round(_wrap(float(y[0, c])) / self._angle_step) % (2 * half) for c in (3, 4)
-        ]  # two's complement over [-pi, pi): pi wraps to -pi
-        payload = _BitWriter()
-        for v in anchor_q:
-            payload.put(v, s.anchor_bits)
-        for v in anchor_a:
-            payload.put(v, s.anchor_angle_bits)
-        anchor = self._anchor(anchor_q, [a - 2 * half if a >= half else a for a in anchor_a])
-        # psi's residual is taken from the sender's unwrapped first sample (continuous)
-        base = anchor.copy()
-        base[3:] = y[0, 3:]
-        for c in range(5):
-            e, q = self._quantise_column(y[:, c] - base[c], c)
-            payload.put(e, _EXPONENT_BITS)
-            for v, b in zip(q, self._bits[c], strict=True):
-                payload.put(v, b)
-        body = payload
-        frame = self._frame(sender, stamp, active, 0, body)
-        decoded = self._decode_checked(frame)
-        err = float(np.sqrt(((decoded.y_plan[:, :3] - y[:, :3]) ** 2).sum(axis=1)).max())
-        return self._frame(sender, stamp, active, bound_code(err), body)
+        return self.encode_decoded(sender, stamp, y_plan, active)[0]
 
-    def _frame(
-        self, sender: int, stamp: int, active: bool, code: int, payload: _BitWriter
-    ) -> bytes:
-        head = _BitWriter()
-        head.put(FRAME_VERSION, 4)
-        head.put(int(active), 1)
-        head.put(self.n_samples - 1, 5)
-        head.put(sender, 6)
-        head.put(stamp % STAMP_MODULUS, 12)
-        head.put(code, 8)
-        head.put(payload.acc, payload.n)
-        data = head.to_bytes()
-        return data + binascii.crc_hqx(data, 0xFFFF).to_bytes(2, "big")
-
-    def _anchor(self, q: list[int], a: list[int]) -> FloatArray:
-        s = self.settings
-        return np.array([v * s.anchor_resolution for v in q] + [v * self._angle_step for v in a])
+    def _reconstruct_anchor(self, values: NDArray[np.int64]) -> FloatArray:
+        """The plan's anchor (fields 6..10) repeated over the horizon."""
+        anchor = np.empty(5)
+        anchor[:3] = values[6:9] * self.settings.anchor_resolution
+        anchor[3:] = values[9:11] * self._angle_step
+        return np.repeat(anchor[None, :], self.n_samples, axis=0)
 
     # -- decoding --------------------------------------------------------------------------
     def check(self, frame: bytes) -> DecodeError | None:
@@ -360,26 +351,21 @@ class PlanCodec:
         why = self.check(data)
         if why is not None:
             return why
-        return self._decode_checked(data)
-
-    def _decode_checked(self, frame: bytes) -> DecodedPlan:
-        s = self.settings
-        r = _BitReader(frame[:-_CRC_BYTES])
-        r.get(4)
-        active = bool(r.get(1))
-        r.get(5)
-        sender = r.get(6)
-        stamp = r.get(12)
-        code = r.get(8)
-        q = [r.signed(s.anchor_bits) for _ in range(3)]
-        a = [r.signed(s.anchor_angle_bits) for _ in range(2)]
-        y = np.empty((self.n_samples, 5))
-        y[:] = self._anchor(q, a)
-        for c in range(5):
-            step = self._units[c] * (1 << r.get(_EXPONENT_BITS))
-            coef = np.array([r.signed(b) for b in self._bits[c]], dtype=np.float64) * step
-            y[:, c] += self._basis[c] @ coef
-        return DecodedPlan(sender, stamp, active, y, bound_value(code))
+        bits = np.unpackbits(np.frombuffer(data[:-_CRC_BYTES], dtype=np.uint8))
+        values = (np.append(bits, 0)[self._idx] * self._weight).sum(axis=1)
+        values = np.where(values >= self._half, values - self._full, values)
+        plan = self._reconstruct_anchor(values)
+        f = 11
+        for g in self._groups:
+            m = g.columns.stop - g.columns.start
+            d = len(g.bits)
+            block = values[f : f + m * (d + 1)].reshape(m, d + 1)
+            f += m * (d + 1)
+            step = g.unit * np.exp2(block[:, 0])
+            plan[:, g.columns] += g.basis @ (block[:, 1:] * step[:, None]).T
+        return DecodedPlan(
+            int(values[3]), int(values[4]), bool(values[1]), plan, bound_value(int(values[5]))
+        )
 
 
 __all__ = [

@@ -37,6 +37,7 @@ from auvdmpc.comm.codec import (
     SENDER_LEADER,
     CodecSettings,
     DecodedPlan,
+    DecodeError,
     PlanCodec,
     unwrap_stamp,
 )
@@ -137,6 +138,9 @@ class CommExchange(PlanExchange):
         self._span = np.full((n_auv, n_auv), np.nan)
         self._step = np.zeros((n_auv, n_auv))
         self._held_stamp = np.zeros((n_auv, n_auv), dtype=np.int64)
+        self._own_centre = np.zeros((n_auv, 3))
+        self._own_span = np.full(n_auv, np.nan)
+        self._now = 0
         self._counters: dict[int, PeriodCounters] = {}
         self.frames_sent = 0
 
@@ -162,6 +166,11 @@ class CommExchange(PlanExchange):
         stamp = max(m.stamp for m in messages)
         for m in messages:
             self._newest[m.sender] = m
+            p = m.y_plan[:, :3]
+            lo, hi = p.min(axis=0), p.max(axis=0)
+            self._own_centre[m.sender] = 0.5 * (lo + hi)
+            self._own_span[m.sender] = 0.5 * float(np.linalg.norm(hi - lo))
+        self._now = stamp + 1
         if stamp < 0:  # the poses before the first solve: known at launch
             for m in messages:
                 self._hold_everywhere(m, 0.0)
@@ -186,9 +195,7 @@ class CommExchange(PlanExchange):
                 size = RAW_WORD_BYTES * (2 + m.y_plan.size)
                 sent, bound = m, 0.0
             else:
-                frame = self.codec.encode(m.sender, m.stamp, m.y_plan, m.active)
-                got = self.codec.decode(frame)
-                assert isinstance(got, DecodedPlan)
+                frame, got = self.codec.encode_decoded(m.sender, m.stamp, m.y_plan, m.active)
                 size, bound = len(frame), got.bound
                 sent = Message(m.sender, m.stamp, got.y_plan, m.active)
             self._triggers[m.sender].sent(m.stamp, sent.y_plan)
@@ -208,19 +215,16 @@ class CommExchange(PlanExchange):
             if leader is None or leader.stamp == self._leader_sent:
                 return None
             self._leader_sent = leader.stamp
-            frame = self.codec.encode(SENDER_LEADER, leader.stamp, leader.y_plan)
+            frame, got = self.codec.encode_decoded(SENDER_LEADER, leader.stamp, leader.y_plan)
         else:
             m = self._newest[node]
             if m is None or m.stamp < 0 or m.stamp == self._sent_stamp[node]:
                 return None
             if not self._triggers[node].should_send(m.stamp, m.y_plan):
                 return None
-            frame = self.codec.encode(node, m.stamp, m.y_plan, m.active)
+            frame, got = self.codec.encode_decoded(node, m.stamp, m.y_plan, m.active)
             self._sent_stamp[node] = m.stamp
-        got = self.codec.decode(frame)
-        assert isinstance(got, DecodedPlan)
-        if node < self.n_auv:
-            self._triggers[node].sent(int(self._sent_stamp[node]), got.y_plan)
+            self._triggers[node].sent(m.stamp, got.y_plan)
         return frame, got
 
     def _run_window(self, k: int) -> None:
@@ -236,6 +240,7 @@ class CommExchange(PlanExchange):
                 self.frames_sent += 1
         row = self._row(k)
         row.bytes_sent[:] += self.channel.wire_bits(t0, t1)[: self.n_auv] / 8.0
+        decoded: dict[bytes, DecodedPlan | DecodeError] = {}  # one decode per distinct frame
         for r in self.channel.receptions(t1):
             if r.receiver >= self.n_auv:  # the surface node listens to nobody
                 continue
@@ -243,7 +248,9 @@ class CommExchange(PlanExchange):
                 row.messages_lost[r.receiver] += 1
                 self.messages_lost += 1
                 continue
-            got = self.codec.decode(r.frame)
+            got = decoded.get(r.frame)
+            if got is None:
+                got = decoded[r.frame] = self.codec.decode(r.frame)
             if not isinstance(got, DecodedPlan):
                 row.messages_corrupt[r.receiver] += 1
                 self.messages_lost += 1
@@ -314,19 +321,13 @@ class CommExchange(PlanExchange):
         bound; one vectorised comparison per period.
         """
         n = self.n_auv
-        own_c = np.zeros((n, 3))
-        own_s = np.full(n, np.nan)
-        for i in range(n):
-            m = self._newest[i]
-            if m is not None:
-                p = m.y_plan[:, :3]
-                lo, hi = p.min(axis=0), p.max(axis=0)
-                own_c[i] = 0.5 * (lo + hi)
-                own_s[i] = 0.5 * float(np.linalg.norm(hi - lo))
-        now = max((m.stamp for m in self._newest if m is not None), default=0) + 1
-        age = np.maximum(now - self._held_stamp, 0)
+        age = np.maximum(self._now - self._held_stamp, 0)
         reach = self._span + age * self._step + self._bound[:, :n]
-        gap = np.linalg.norm(self._centre - own_c[:, None, :], axis=2) - own_s[:, None] - reach
+        gap = (
+            np.linalg.norm(self._centre - self._own_centre[:, None, :], axis=2)
+            - self._own_span[:, None]
+            - reach
+        )
         close = gap < radius  # NaN (nothing held, no own plan): False
         np.fill_diagonal(close, False)
         return [np.flatnonzero(close[i]) for i in range(n)]
