@@ -202,16 +202,18 @@ class PlanCodec:
         self.n_samples = n_samples
         self.settings = settings or CodecSettings()
         s = self.settings
-        self._groups = []
+        self._groups: list[_Group] = []
         for cols, bits, unit in (
             (slice(0, 3), s.position_bits, s.position_unit),
             (slice(3, 5), s.angle_bits, s.angle_unit),
         ):
             basis = _basis(n_samples, len(bits))
-            refit = [np.linalg.pinv(basis[:, j:])[0] for j in range(len(bits))]
-            self._groups.append(
-                _Group(cols, tuple(bits), unit, basis, np.linalg.pinv(basis), refit)
-            )
+            refit: list[FloatArray] = [
+                np.asarray(np.linalg.pinv(basis[:, j:])[0], dtype=np.float64)
+                for j in range(len(bits))
+            ]
+            fit: FloatArray = np.asarray(np.linalg.pinv(basis), dtype=np.float64)
+            self._groups.append(_Group(cols, tuple(bits), unit, basis, fit, refit))
         self._angle_step = 2.0 * math.pi / (1 << s.anchor_angle_bits)
         # every field of the frame before the checksum: width and signedness, in order
         widths = [4, 1, 5, 6, 12, 8] + [s.anchor_bits] * 3 + [s.anchor_angle_bits] * 2
