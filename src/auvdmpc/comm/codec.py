@@ -42,6 +42,7 @@ from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
@@ -176,6 +177,83 @@ def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
+@njit(cache=True)
+def _quantise_group(
+    r: FloatArray,
+    fit: FloatArray,
+    refit: FloatArray,
+    basis: FloatArray,
+    lims: FloatArray,
+    unit: float,
+    e_out: NDArray[np.int64],
+    q_out: NDArray[np.int64],
+) -> None:
+    """Exponents (m,) and integer coefficients (m, degree) of residual columns ``r``.
+
+    The step 2^e unit is the smallest that holds the least-squares coefficients
+    (``fit @ r``); each order is then rounded after re-fitting the orders left
+    (``refit[j]``) to what the rounded ones before it left over.
+    """
+    n, m = r.shape
+    d = basis.shape[1]
+    rest = np.empty(n)
+    for c in range(m):
+        peak = 0.0
+        for j in range(d):
+            acc = 0.0
+            for l in range(n):
+                acc += fit[j, l] * r[l, c]
+            peak = max(peak, abs(acc) / lims[j])
+        peak /= unit
+        e = 0 if peak <= 1.0 else min(7, int(np.ceil(np.log2(peak) - 1e-12)))
+        step = unit * 2.0**e
+        for l in range(n):
+            rest[l] = r[l, c]
+        for j in range(d):
+            acc = 0.0
+            for l in range(n):
+                acc += refit[j, l] * rest[l]
+            qj = min(max(np.rint(acc / step), -lims[j]), lims[j])
+            q_out[c, j] = int(qj)
+            for l in range(n):
+                rest[l] -= basis[l, j] * qj * step
+        e_out[c] = e
+
+
+@njit(cache=True)
+def _add_columns(
+    plan: FloatArray, first: int, basis: FloatArray, e: NDArray[np.int64],
+    q: NDArray[np.int64], unit: float,
+) -> None:  # fmt: skip
+    """plan[:, first + c] += sum_j q[c, j] 2^e[c] unit basis[:, j] (encoder and decoder)."""
+    n, d = basis.shape
+    for c in range(e.shape[0]):
+        step = unit * 2.0 ** e[c]
+        for l in range(n):
+            acc = 0.0
+            for j in range(d):
+                acc += basis[l, j] * (q[c, j] * step)
+            plan[l, first + c] += acc
+
+
+@njit(cache=True)
+def _unpack(
+    body: NDArray[np.uint8], widths: NDArray[np.int64], signed: NDArray[np.bool_]
+) -> NDArray[np.int64]:
+    """The fields of a frame body, big-endian bit after bit, two's complement if signed."""
+    out = np.empty(widths.shape[0], dtype=np.int64)
+    pos = 0
+    for f in range(widths.shape[0]):
+        v = 0
+        for _ in range(widths[f]):
+            v = (v << 1) | ((body[pos >> 3] >> (7 - (pos & 7))) & 1)
+            pos += 1
+        if signed[f] and v >= (1 << (widths[f] - 1)):
+            v -= 1 << widths[f]
+        out[f] = v
+    return out
+
+
 class _Group(NamedTuple):
     """Columns that share a coefficient layout (x, y, z; theta, psi)."""
 
@@ -186,9 +264,11 @@ class _Group(NamedTuple):
     """(Np, degree): T_j(s) - T_j(-1)."""
     fit: FloatArray
     """pinv(basis): the least-squares coefficients."""
-    refit: list[FloatArray]
-    """refit[j]: the first row of pinv(basis[:, j:]), the LS value of order j given the
+    refit: FloatArray
+    """Row j: the first row of pinv(basis[:, j:]), the LS value of order j given the
     orders before it."""
+    lims: FloatArray
+    """Largest magnitude of each order's integer."""
 
 
 class PlanCodec:
@@ -208,12 +288,10 @@ class PlanCodec:
             (slice(3, 5), s.angle_bits, s.angle_unit),
         ):
             basis = _basis(n_samples, len(bits))
-            refit: list[FloatArray] = [
-                np.asarray(np.linalg.pinv(basis[:, j:])[0], dtype=np.float64)
-                for j in range(len(bits))
-            ]
-            fit: FloatArray = np.asarray(np.linalg.pinv(basis), dtype=np.float64)
-            self._groups.append(_Group(cols, tuple(bits), unit, basis, fit, refit))
+            refit = np.array([np.linalg.pinv(basis[:, j:])[0] for j in range(len(bits))])
+            fit = np.ascontiguousarray(np.linalg.pinv(basis), dtype=np.float64)
+            lims = np.array([(1 << (b - 1)) - 1 for b in bits], dtype=np.float64)
+            self._groups.append(_Group(cols, tuple(bits), unit, basis, fit, refit, lims))
         self._angle_step = 2.0 * math.pi / (1 << s.anchor_angle_bits)
         # every field of the frame before the checksum: width and signedness, in order
         widths = [4, 1, 5, 6, 12, 8] + [s.anchor_bits] * 3 + [s.anchor_angle_bits] * 2
@@ -223,21 +301,9 @@ class PlanCodec:
                 widths += [_EXPONENT_BITS, *g.bits]
                 signed += [False] + [True] * len(g.bits)
         self._widths = widths
-        w = np.array(widths)
-        ends = np.cumsum(w)
-        n_bits = int(ends[-1])
-        self._body_bytes = -(-n_bits // 8)
-        # decoding: field f is bits[idx[f]] . weight[f] (padded with a zero bit at the end)
-        span = int(w.max())
-        pad = 8 * self._body_bytes
-        self._idx = np.full((len(w), span), pad, dtype=np.intp)
-        self._weight = np.zeros((len(w), span), dtype=np.int64)
-        for f, (width, end) in enumerate(zip(widths, ends, strict=True)):
-            self._idx[f, span - width :] = np.arange(end - width, end)
-            self._weight[f, span - width :] = 1 << np.arange(width - 1, -1, -1)
-        self._signed = np.array(signed)
-        self._half = np.where(self._signed, 1 << (w - 1), 1 << 62)
-        self._full = 1 << w
+        self._widths_array = np.array(widths, dtype=np.int64)
+        self._signed = np.array(signed, dtype=np.bool_)
+        self._body_bytes = -(-sum(widths) // 8)
 
     @cached_property
     def frame_bytes(self) -> int:
@@ -245,26 +311,6 @@ class PlanCodec:
         return self._body_bytes + _CRC_BYTES
 
     # -- encoding --------------------------------------------------------------------------
-    @staticmethod
-    def _quantise(g: _Group, r: FloatArray) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-        """Exponents (m,) and integer coefficients (m, degree) of residuals ``r`` (Np, m).
-
-        Each order is rounded after re-fitting the orders left to what the rounded ones
-        before it left over; the step 2^e unit is the smallest that holds the LS fit.
-        """
-        lims = np.array([(1 << (b - 1)) - 1 for b in g.bits], dtype=np.float64)
-        peak = np.max(np.abs(g.fit @ r) / lims[:, None], axis=0) / g.unit
-        e = np.where(peak <= 1.0, 0, np.ceil(np.log2(np.maximum(peak, 1.0)) - 1e-12))
-        e = np.minimum(e, 7).astype(np.int64)
-        step = g.unit * np.exp2(e)
-        q = np.empty((r.shape[1], len(g.bits)), dtype=np.int64)
-        rest = r.copy()
-        for j, lim in enumerate(lims):
-            qj = np.minimum(np.maximum(np.rint((g.refit[j] @ rest) / step), -lim), lim)
-            q[:, j] = qj
-            rest -= g.basis[:, j, None] * (qj * step)
-        return e, q
-
     def encode_decoded(
         self, sender: int, stamp: int, y_plan: FloatArray, active: bool = True
     ) -> tuple[bytes, DecodedPlan]:
@@ -295,10 +341,14 @@ class PlanCodec:
         base = plan[0].copy()
         base[3:] = y[0, 3:] + np.angle(np.exp(1j * (base[3:] - y[0, 3:])))
         for g in self._groups:
-            e, q = self._quantise(g, y[:, g.columns] - base[g.columns])
-            for c in range(len(e)):
+            m = g.columns.stop - g.columns.start
+            e = np.empty(m, dtype=np.int64)
+            q = np.empty((m, len(g.bits)), dtype=np.int64)
+            r = np.ascontiguousarray(y[:, g.columns] - base[g.columns])
+            _quantise_group(r, g.fit, g.refit, g.basis, g.lims, g.unit, e, q)
+            for c in range(m):
                 fields += [int(e[c]), *(int(v) for v in q[c])]
-            plan[:, g.columns] += g.basis @ (q * (g.unit * np.exp2(e))[:, None]).T
+            _add_columns(plan, g.columns.start, g.basis, e, q, g.unit)
         err = float(np.sqrt(((plan[:, :3] - y[:, :3]) ** 2).sum(axis=1)).max())
         code = bound_code(err)
         fields[5] = code
@@ -353,9 +403,8 @@ class PlanCodec:
         why = self.check(data)
         if why is not None:
             return why
-        bits = np.unpackbits(np.frombuffer(data[:-_CRC_BYTES], dtype=np.uint8))
-        values = (np.append(bits, 0)[self._idx] * self._weight).sum(axis=1)
-        values = np.where(values >= self._half, values - self._full, values)
+        body = np.frombuffer(data, dtype=np.uint8, count=self._body_bytes)
+        values = _unpack(body, self._widths_array, self._signed)
         plan = self._reconstruct_anchor(values)
         f = 11
         for g in self._groups:
@@ -363,8 +412,10 @@ class PlanCodec:
             d = len(g.bits)
             block = values[f : f + m * (d + 1)].reshape(m, d + 1)
             f += m * (d + 1)
-            step = g.unit * np.exp2(block[:, 0])
-            plan[:, g.columns] += g.basis @ (block[:, 1:] * step[:, None]).T
+            _add_columns(
+                plan, g.columns.start, g.basis, np.ascontiguousarray(block[:, 0]),
+                np.ascontiguousarray(block[:, 1:]), g.unit,
+            )  # fmt: skip
         return DecodedPlan(
             int(values[3]), int(values[4]), bool(values[1]), plan, bound_value(int(values[5]))
         )

@@ -1,0 +1,96 @@
+"""Formation error and minimum distance against bits per second per vehicle.
+
+Data in, figure out: a table with one row per run (a sweep's ``summary.csv``, or any
+DataFrame) holding the metrics ``bit_rate_per_vehicle_bps``, ``rms_formation_error_m``
+and ``min_pair_distance_m`` (docs/metrics.md), and optionally a column that groups the
+runs (for instance the trigger threshold); one PNG (docs/communication.md "Figure").
+
+    python -m auvdmpc.comm_figure results/bandwidth/summary.csv bandwidth.png \
+        --group comm.trigger.threshold
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from auvdmpc.plots import _save
+
+#: Columns the figure reads.
+COLUMNS = ("bit_rate_per_vehicle_bps", "rms_formation_error_m", "min_pair_distance_m")
+
+
+def bandwidth_figure(
+    table: pd.DataFrame, path: str | Path, *, group: str | None = None, r_s: float = 3.0
+) -> Path:
+    """Two panels over log bits per second per vehicle: the steady RMS formation error
+    (median and range over the runs of each point) and the minimum pair distance (the
+    worst run, with r_s); one series per value of ``group``.
+
+    Raises
+    ------
+    ValueError
+        For a table without the columns of :data:`COLUMNS` (or ``group``), or empty.
+    """
+    missing = [c for c in (*COLUMNS, *([group] if group else [])) if c not in table.columns]
+    if missing or table.empty:
+        raise ValueError(
+            f"table: expected rows with columns {[*COLUMNS, *([group] if group else [])]}, "
+            f"missing {missing or 'rows'}"
+        )
+    fig = Figure(figsize=(9.0, 3.8))
+    FigureCanvasAgg(fig)
+    err_ax, dist_ax = fig.subplots(1, 2)
+    groups = [(None, table)] if group is None else list(table.groupby(group, sort=True))
+    for value, rows in groups:
+        by_rate = rows.groupby("bit_rate_per_vehicle_bps", sort=True)
+        x = np.array(list(by_rate.groups))
+        err = by_rate["rms_formation_error_m"]
+        label = None if group is None else f"{group.rsplit('.', 1)[-1]} = {value}"
+        med = err.median().to_numpy()
+        err_ax.errorbar(
+            x, med, yerr=[med - err.min().to_numpy(), err.max().to_numpy() - med],
+            marker="o", capsize=3, label=label,
+        )  # fmt: skip
+        dist_ax.plot(x, by_rate["min_pair_distance_m"].min().to_numpy(), marker="o", label=label)
+    dist_ax.axhline(r_s, color="k", linestyle="--", linewidth=1, label=f"r_s = {r_s:g} m")
+    for ax in (err_ax, dist_ax):
+        ax.set_xscale("log")
+        ax.set_xlabel("bits per second per vehicle")
+        ax.grid(True, which="both", alpha=0.3)
+    err_ax.set_yscale("log")
+    err_ax.set_ylabel("steady RMS formation error [m]")
+    dist_ax.set_ylabel("minimum pair distance [m]")
+    dist_ax.legend(fontsize=8)
+    if group is not None:
+        err_ax.legend(fontsize=8)
+    fig.suptitle("Formation over a limited link")
+    return _save(fig, path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m auvdmpc.comm_figure TABLE.csv OUT.png [--group COLUMN] [--r-s M]``."""
+    parser = argparse.ArgumentParser(prog="python -m auvdmpc.comm_figure")
+    parser.add_argument("table", type=Path)
+    parser.add_argument("out", type=Path)
+    parser.add_argument("--group", default=None)
+    parser.add_argument("--r-s", type=float, default=3.0)
+    args = parser.parse_args(argv)
+    try:
+        table = pd.read_csv(args.table)
+        out = bandwidth_figure(table, args.out, group=args.group, r_s=args.r_s)
+    except (OSError, ValueError, pd.errors.ParserError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,47 @@
+"""Link metrics of one run from its logged traffic (docs/metrics.md, docs/communication.md).
+
+Read from ``bytes_sent`` and the ``messages_*`` arrays (period, auv) and the attributes
+``controller_period`` and ``channel_bit_rate`` (0 for the ideal channel); a run without
+them (logged before the link existed) has no link metrics.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+#: The per-period counters summed into the metrics.
+MESSAGE_ARRAYS = ("messages_sent", "messages_received", "messages_lost", "messages_corrupt")
+
+
+def comm_metrics(ds: xr.Dataset) -> dict[str, Any]:
+    """Fleet bit rate (mean and busiest period), per vehicle, utilisation, message totals.
+
+    ``channel_utilisation`` is the fleet's bits on the wire over the channel's capacity
+    (bit rate x simulated time); NaN for the ideal channel (no capacity).
+    """
+    if "bytes_sent" not in ds:
+        return {}
+    sent = np.asarray(ds["bytes_sent"].values, dtype=np.float64)
+    period = float(ds.attrs["controller_period"])
+    n_periods, n_auv = sent.shape
+    duration = n_periods * period
+    rate = float(ds.attrs.get("channel_bit_rate", 0.0))
+    fleet = 8.0 * float(sent.sum()) / duration if duration > 0 else math.nan
+    busiest = float(8.0 * sent.sum(axis=1).max() / period) if n_periods else math.nan
+    m: dict[str, Any] = {
+        "channel_bit_rate_bps": rate,
+        "fleet_bit_rate_bps": fleet,
+        "fleet_bit_rate_max_period_bps": busiest,
+        "bit_rate_per_vehicle_bps": fleet / n_auv,
+        "channel_utilisation": fleet / rate if rate > 0 else math.nan,
+    }
+    for name in MESSAGE_ARRAYS:
+        m[name] = int(ds[name].values.sum()) if name in ds else 0
+    return m
+
+
+__all__ = ["MESSAGE_ARRAYS", "comm_metrics"]
