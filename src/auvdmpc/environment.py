@@ -1,6 +1,6 @@
 """The vehicles' world: the external disturbance of eq. (65), ocean currents, sensor noise.
 
-PAPER_NOTES.md ("Vehicle"): tau_c is eq. (65) exactly; the optional extras are a constant
+docs/decisions.md "Vehicle": tau_c is eq. (65) exactly; the optional extras are a constant
 or first-order Gauss-Markov ocean current in the earth frame, which enters the plant
 through the relative velocity (see :mod:`auvdmpc.sim.plant`), and sensor noise. Each can be
 switched off: :class:`NoDisturbance` (or gain 0), no current (``None``), and

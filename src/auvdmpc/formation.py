@@ -1,11 +1,11 @@
 """Formation geometry (offsets r_if, r_ij) and the directed communication graph.
 
-Offsets (PAPER_NOTES.md, "Reference and formation"): AUV i's desired pose is
+Offsets (docs/decisions.md "Reference and formation"): AUV i's desired pose is
 ``y_if = eta_r + r_if`` and its desired pose relative to neighbour j is
 ``y_ij = y_j + r_ij`` with ``r_ij = r_if - r_jf``. Offsets are in the earth frame and have
 zero angle components.
 
-Graph (Section 2.2; PAPER_NOTES.md, "Communication"): ``a_ij > 0`` means AUV i hears AUV j
+Graph (Section 2.2; docs/decisions.md "Communication"): ``a_ij > 0`` means AUV i hears AUV j
 (information flows j -> i, so N_i = {j : a_ij > 0}). Every AUV must be reachable from the
 virtual leader through AUVs that hear it.
 
@@ -185,7 +185,7 @@ def _check_distinct_slots(r_f: FloatArray) -> None:
 
 
 def relative_offsets(r_f: ArrayLike) -> FloatArray:
-    """Relative offsets ``r_ij = r_if - r_jf`` (PAPER_NOTES.md "Reference and formation").
+    """Relative offsets ``r_ij = r_if - r_jf`` (docs/decisions.md "Reference and formation").
 
     Parameters
     ----------
@@ -219,7 +219,7 @@ class CommunicationGraph:
     ------
     ValueError
         Non-square or mismatched shapes, negative or non-finite weights, self-loops, or an
-        AUV that cannot be reached from the virtual leader (PAPER_NOTES.md,
+        AUV that cannot be reached from the virtual leader (docs/decisions.md
         "Communication"); the message names the AUVs, numbered from 1.
     """
 
@@ -361,7 +361,7 @@ def nearest_k(
 
 
 def default_paper_graph() -> CommunicationGraph:
-    """The default graph of PAPER_NOTES.md ("Communication").
+    """The default graph of docs/decisions.md "Communication".
 
     a_21 = a_32 = a_43 = a_14 = 1 (AUV 2 hears AUV 1, 3 hears 2, 4 hears 3, 1 hears 4),
     strongly connected, and every AUV hears the virtual leader (eq. (30)).

@@ -1,7 +1,7 @@
 """Reference trajectories of the virtual leader, with analytic first and second derivatives.
 
 Every reference is a path ``p(t) = [x_r, y_r, z_r]`` in the NED earth frame; the attitude
-follows the path tangent (PAPER_NOTES.md, "Reference and formation"):
+follows the path tangent (docs/decisions.md "Reference and formation"):
 
 * ``psi_r = atan2(y_r', x_r')``, unwrapped, i.e. continuous in t. Each class derives the
   unwrapped branch from its own geometry, never from the requested sample, so the same t

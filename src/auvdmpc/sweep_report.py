@@ -4,7 +4,7 @@ Reads the summary table of :func:`auvdmpc.experiments.sweep.summary_table` only 
 run), never a result file or a controller (layer 5 of docs/architecture.md). The page holds
 per scheme (and per collision-avoidance setting when the sweep varies it), side by side:
 the collision-free rate (no pair ever closer than r_s, the safety distance of eq. (26)), the
-number of runs that broke a bound of Section 4 (PAPER_NOTES.md "Bounds"), the empirical CDFs
+number of runs that broke a bound of Section 4 (docs/decisions.md "Bounds"), the empirical CDFs
 of the settling time, the steady formation error, the minimum pair distance and the QP solve
 time, a table per grid point, and every failed or incomplete run with its reason. The figure
 is a PNG embedded as base64 and the CSS is inline, so the file opens offline.

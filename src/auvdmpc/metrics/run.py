@@ -15,7 +15,7 @@ from auvdmpc.metrics.observer import (
     settling_time_absolute,
 )
 
-#: Default position-error threshold of ``settling_time_s`` [m] (issue acceptance: 0.5 m).
+#: Default position-error threshold of ``settling_time_s`` [m] (docs/decisions.md "Metrics").
 SETTLING_THRESHOLD_M = 0.5
 
 
@@ -133,7 +133,7 @@ def end_of_period_mask(t: NDArray[np.float64], period: float) -> NDArray[np.bool
     """Samples that are the last logged ones before a controller period boundary.
 
     With a uniform plant scale, tau_d jumps with tau at every period boundary
-    (PAPER_NOTES "Observers"), and every observer's error spikes for a few plant steps.
+    (docs/decisions.md "Observers"), and every observer's error spikes for a few plant steps.
     The samples just before the next jump show the observer's own convergence.
     """
     if t.size < 2:

@@ -1,6 +1,6 @@
 """Every observer of a fleet advanced over one controller period in one compiled call.
 
-A closed-loop run calls three observers (the active one and two shadows, PAPER_NOTES
+A closed-loop run calls three observers (the active one and two shadows, docs/decisions.md
 "Observers") of every vehicle once per period. Each call of :meth:`DisturbanceObserver.run`
 costs about as much in argument checking and numba dispatch as its 50 plant steps of
 arithmetic (BENCHMARKS.md), so the simulator runs them through an :class:`ObserverBank`:

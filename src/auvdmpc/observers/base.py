@@ -8,17 +8,17 @@ Auxiliary variable (eqs. (5)-(6))
 ---------------------------------
 ``z1 = M* nu + integral(nu)`` so that ``z1_dot = G + tau + tau_d`` with
 ``G = nu - C*(nu) nu - D*(nu) nu - g*(eta)``. The extended states are ``z2 = tau_d`` and
-``z3 = z2_dot``; ``e_k = z_hat_k - z_k`` (PAPER_NOTES "Observers").
+``z3 = z2_dot``; ``e_k = z_hat_k - z_k`` (docs/decisions.md "Observers").
 
 Discretisation and timing convention
 ------------------------------------
-The observers run at the plant step (PAPER_NOTES "Observers": 100 Hz by default) with
+The observers run at the plant step (docs/decisions.md "Observers": 100 Hz by default) with
 forward Euler. One step ``update(eta_k, nu_k, tau_k, dt)`` uses the measurement taken at
 ``t_k`` and the force applied over ``[t_k, t_k + dt)``; afterwards ``tau_d_hat`` is the
 estimate for ``t_{k+1} = t_k + dt`` (it has not yet seen the measurement at ``t_{k+1}``).
 ``run(nu_seq, tau, dt)`` is ``len(nu_seq)`` such steps with ``nu_seq[j]`` measured at
 ``t_0 + j dt``; row ``j`` of its result is the estimate for ``t_0 + (j + 1) dt``.
-Steps above :data:`MAX_OBSERVER_STEP` are rejected (PAPER_NOTES "Observers"): with gains
+Steps above :data:`MAX_OBSERVER_STEP` are rejected (docs/decisions.md "Observers"): with gains
 up to 160 the discrete finite-time terms leave a limit cycle that grows steeply with the
 step (measured on the torpedo with a constant disturbance: about 0.01 N per DOF at
 0.01 s, 0.1 N at 0.02 s, 6 N at 0.05 s and thousands of N at 0.1 s).
@@ -58,7 +58,7 @@ from auvdmpc.vehicle.parameters import Vec5, VehicleParameters
 FloatArray = NDArray[np.float64]
 Vec3 = tuple[float, float, float]
 
-#: Largest accepted observer step [s] (PAPER_NOTES "Observers": reject steps above 0.02 s).
+#: Largest accepted observer step [s] (docs/decisions.md "Observers").
 MAX_OBSERVER_STEP = 0.02
 
 #: Rows of the internal state array: ``w_hat = z1_hat - integral(nu)``, ``z2_hat``,
@@ -201,7 +201,7 @@ def _positive_scalar(name: str, value: float) -> float:
 
 @dataclass(frozen=True)
 class ObserverGains:
-    """Gains of the three observers (Table 1 of the paper; PAPER_NOTES "Observers").
+    """Gains of the three observers (Table 1 of the paper; docs/decisions.md "Observers").
 
     Every vector is ordered ``(u, v, w, q, r)``. Validated on construction: ``alpha1`` in
     the open interval (2/3, 1), every gain finite and > 0.
@@ -216,9 +216,10 @@ class ObserverGains:
     beta3: Vec5 = (160.0, 160.0, 160.0, 80.0, 80.0)
     """beta_i3 of eq. (7) (Table 1)."""
     linear_a1: float = 2.0
-    """a_i1 of the linear ESO (67) (PAPER_NOTES: 2, both poles at -beta_i1 with a_i2 = 1)."""
+    """a_i1 of the linear ESO (67): 2, both poles at -beta_i1 with a_i2 = 1 (docs/decisions.md
+    "Observers")."""
     linear_a2: float = 1.0
-    """a_i2 of the linear ESO (67) (PAPER_NOTES: 1)."""
+    """a_i2 of the linear ESO (67) (1; docs/decisions.md "Observers")."""
 
     def __post_init__(self) -> None:
         alpha1 = float(self.alpha1)
@@ -304,7 +305,7 @@ def validate_step(dt: float) -> float:
     if val > MAX_OBSERVER_STEP * (1.0 + 1e-12):
         raise ValueError(
             f"dt: observer step {dt} s is above the maximum {MAX_OBSERVER_STEP} s; the observers "
-            "must run at the plant step, not the controller period (PAPER_NOTES 'Observers')"
+            "must run at the plant step, not the controller period (docs/decisions.md 'Observers')"
         )
     return val
 
@@ -315,7 +316,7 @@ class DisturbanceObserver(ABC):
     Parameters
     ----------
     params
-        The *nominal* vehicle parameters (the model the controllers know, PAPER_NOTES
+        The *nominal* vehicle parameters (the model the controllers know, docs/decisions.md
         "Vehicle": the plant may differ; the difference is part of ``tau_d``).
     gains
         Observer gains; Table 1 of the paper by default.
@@ -409,7 +410,7 @@ class DisturbanceObserver(ABC):
         """Initialise from the first measurement: ``z1_hat = z1(0)``, ``z2_hat = z3_hat = 0``.
 
         The integral of ``nu`` starts at 0 at this instant, so ``z1(0) = M* nu(0)`` and
-        ``e1(0) = 0`` (PAPER_NOTES "Observers"). ``eta`` does not enter the initial state;
+        ``e1(0) = 0`` (docs/decisions.md "Observers"). ``eta`` does not enter the initial state;
         it is checked so that a malformed measurement fails here.
         """
         _vector("eta", eta)

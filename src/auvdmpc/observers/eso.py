@@ -6,7 +6,7 @@ Per DOF, with ``e1 = z1_hat - z1``:
 * ``z2_hat' = -beta1^2 a2 e1``
 
 so the error dynamics have the characteristic polynomial ``s^2 + a1 beta1 s + a2 beta1^2``;
-with ``a1 = 2``, ``a2 = 1`` (PAPER_NOTES "Observers") both poles sit at ``-beta1``.
+with ``a1 = 2``, ``a2 = 1`` (docs/decisions.md "Observers") both poles sit at ``-beta1``.
 There is no third state: ``z3_hat`` stays 0. Forward Euler at the plant step; see
 :mod:`auvdmpc.observers.base` for the timing convention.
 """

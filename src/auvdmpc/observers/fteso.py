@@ -77,7 +77,7 @@ def fteso_block(
 class FTESO(DisturbanceObserver):
     """Third-order fast finite-time ESO, eq. (7), with gains ``alpha1``, ``beta1..3``.
 
-    Initial state (PAPER_NOTES "Observers"): ``z1_hat = z1(0)``, ``z2_hat = z3_hat = 0``.
+    Initial state (docs/decisions.md "Observers"): ``z1_hat = z1(0)``, ``z2_hat = z3_hat = 0``.
     """
 
     kind: ClassVar[str] = "fteso"

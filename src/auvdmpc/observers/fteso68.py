@@ -5,7 +5,7 @@ Per DOF, with ``e1 = z1_hat - z1``:
 * ``z1_hat' = z2_hat - beta1 sig^(3/4)(e1) + G + tau``
 * ``z2_hat' = -beta2 sig^(1/2)(e1)``
 
-with ``beta1``, ``beta2`` of Table 1 (PAPER_NOTES "Observers"). There is no third state:
+with ``beta1``, ``beta2`` of Table 1 (docs/decisions.md "Observers"). There is no third state:
 ``z3_hat`` stays 0. Forward Euler at the plant step; see :mod:`auvdmpc.observers.base`.
 """
 

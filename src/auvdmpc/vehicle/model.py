@@ -5,8 +5,8 @@ Every function is compiled with numba (cached) so the plant integrator, the obse
 the controllers share one implementation; they take the parameter vector of
 :meth:`auvdmpc.vehicle.VehicleParameters.packed`.
 
-Coriolis-centripetal matrix (PAPER_NOTES "Vehicle")
-----------------------------------------------------
+Coriolis-centripetal matrix (docs/decisions.md "Vehicle")
+---------------------------------------------------------
 ``C(nu) = C_RB(nu) + C_A(nu)`` following Fossen (Handbook, 2011/2021). With roll removed
 (p = 0) and CG = CB = origin:
 
@@ -133,7 +133,7 @@ def coriolis_matrix(p: FloatArray, nu: FloatArray, form: int = FORM_OMEGA) -> Fl
 
 @njit(cache=True)
 def damping_matrix(p: FloatArray, nu: FloatArray) -> FloatArray:
-    """D(nu) = D_lin + D_quad |nu| (diagonal), PAPER_NOTES "Vehicle"."""
+    """D(nu) = D_lin + D_quad |nu| (diagonal), docs/decisions.md "Vehicle"."""
     D = np.zeros((5, 5))
     for i in range(5):
         D[i, i] = p[_DL0 + i] + p[_DQ0 + i] * abs(nu[i])

@@ -8,7 +8,7 @@ inertia matrix is ``M = diag(m + X_a, m + Y_a, m + Z_a, I_y + M_a, I_z + N_a)``.
 Presets
 -------
 ``torpedo``
-    The default of PAPER_NOTES.md ("Vehicle"): M* = diag(215, 265, 265, 80, 80),
+    The default of docs/decisions.md "Vehicle": M* = diag(215, 265, 265, 80, 80),
     D_lin = diag(70, 100, 100, 50, 50), D_quad = diag(100, 200, 200, 100, 100), m = 185 kg,
     W = B (CG = CB, so g = 0, as the paper assumes below eq. (34)). The notes give only the
     rotational totals (80 kg m^2); in 5 DOF the rotational added-mass Coriolis terms act
@@ -64,7 +64,7 @@ def _tuple5(arr: NDArray[np.float64]) -> Vec5:
 
 @dataclass(frozen=True)
 class VehicleParameters:
-    """Physical parameters of one 5-DOF AUV (eq. (2); roll removed, PAPER_NOTES "Vehicle").
+    """Physical parameters of one 5-DOF AUV (eq. (2); roll removed, docs/decisions.md "Vehicle").
 
     All vectors are ordered ``(u, v, w, q, r)``. Instances are immutable and validated on
     construction; use :meth:`with_changes` or :meth:`scaled` to derive new ones.
@@ -89,9 +89,11 @@ class VehicleParameters:
     bg_z: float = 0.0
     """Vertical distance of the centre of gravity below the centre of buoyancy [m]."""
     munk_moment: bool = False
-    """Keep the added-mass Munk moments of C_A (PAPER_NOTES: off; they destabilise)."""
+    """Keep the added-mass Munk moments of C_A (off: they destabilise; docs/decisions.md
+    "Vehicle")."""
     coriolis_form: CoriolisForm = "omega"
-    """Parametrisation of C_RB used when C is frozen inside a prediction (PAPER_NOTES)."""
+    """Parametrisation of C_RB used when C is frozen inside a prediction (docs/decisions.md
+    "Vehicle": the omega form)."""
     sources: str = field(default="", compare=False)
     """Where the numbers come from."""
 
@@ -210,7 +212,7 @@ class VehicleParameters:
 
 
 def torpedo() -> VehicleParameters:
-    """The default fully actuated torpedo AUV of PAPER_NOTES.md ("Vehicle")."""
+    """The default fully actuated torpedo AUV (docs/decisions.md "Vehicle")."""
     return VehicleParameters(
         name="torpedo",
         mass=185.0,
@@ -222,8 +224,8 @@ def torpedo() -> VehicleParameters:
         buoyancy=1813.0,
         bg_z=0.0,
         sources=(
-            "PAPER_NOTES.md: Pettersen & Egeland style torpedo set used in AUV formation "
-            "papers; M* = diag(215, 265, 265, 80, 80), m = 185 kg"
+            "Pettersen & Egeland style torpedo set used in AUV formation papers; "
+            "M* = diag(215, 265, 265, 80, 80), m = 185 kg (docs/decisions.md 'Vehicle')"
         ),
     )
 
