@@ -58,7 +58,9 @@ def run_once(scenario: Any, comm: CommSettings | None, seed: int) -> dict[str, f
     runner.build_setup = build
     try:
         t0 = time.perf_counter()
+        c0 = time.process_time()
         run = runner.simulate(scenario, seed=seed)
+        cpu = time.process_time() - c0
         wall = time.perf_counter() - t0
     finally:
         runner.build_setup = _build
@@ -70,6 +72,7 @@ def run_once(scenario: Any, comm: CommSettings | None, seed: int) -> dict[str, f
     out = {
         "seed": seed,
         "wall_s": wall,
+        "cpu_s": cpu,
         "complete": float(m["complete"]),
         "min_dist_m": m["min_pair_distance_m"],
         "settling_s": m["settling_time_s"],

@@ -96,6 +96,27 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str, str]] = {
         TAU_COMPONENTS,
         "force commanded by the controller (present with actuator faults)",
     ),
+    # present with a comm section other than the default (docs/communication.md)
+    "bytes_sent": (
+        ("period", "auv"),
+        "byte",
+        "",
+        "bytes this vehicle put on the wire in the period, headers included",
+    ),
+    "messages_sent": (("period", "auv"), "1", "", "plan messages (packets) sent"),
+    "messages_received": (("period", "auv"), "1", "", "plan messages decoded by this vehicle"),
+    "messages_lost": (
+        ("period", "auv"),
+        "1",
+        "",
+        "packets lost at this vehicle (link loss, collision, half-duplex)",
+    ),
+    "messages_corrupt": (
+        ("period", "auv"),
+        "1",
+        "",
+        "frames dropped by this vehicle's decoder (checksum, length, version)",
+    ),
 }
 
 #: Variables and attributes that hold wall times (the only run-to-run differences).

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,6 +45,15 @@ from auvdmpc.comm.trigger import EventTrigger, TriggerSettings
 from auvdmpc.network import LEADER, Message, PlanExchange
 
 FloatArray = NDArray[np.float64]
+
+#: Per-period, per-vehicle log arrays of the link (docs/results.md): name, dtype.
+COUNTER_ARRAYS: dict[str, type] = {
+    "bytes_sent": np.float64,
+    "messages_sent": np.int32,
+    "messages_received": np.int32,
+    "messages_lost": np.int32,
+    "messages_corrupt": np.int32,
+}
 
 #: Bytes of a raw plan on the ideal channel: sender, stamp and Np x 5 values, 8 bytes each.
 RAW_WORD_BYTES = 8
@@ -152,6 +161,12 @@ class CommExchange(PlanExchange):
     def counters(self, k: int) -> PeriodCounters:
         """Counters of period k (zeros for a period without traffic); forgets them."""
         return self._counters.pop(k, None) or _zero_counters(self.n_auv)
+
+    def record(self, k: int, arrays: dict[str, NDArray[Any]], row: int) -> None:
+        """Write period k's counters into row ``row`` of the :data:`COUNTER_ARRAYS` logs."""
+        counters = self.counters(k)
+        for name in COUNTER_ARRAYS:
+            arrays[name][row] = getattr(counters, name)
 
     def _row(self, k: int) -> PeriodCounters:
         if k not in self._counters:
@@ -340,4 +355,11 @@ def utilisation(bits_on_wire: float, bit_rate: float, duration: float) -> float:
     return bits_on_wire / (bit_rate * duration)
 
 
-__all__ = ["RAW_WORD_BYTES", "CommExchange", "CommSettings", "PeriodCounters", "utilisation"]
+__all__ = [
+    "COUNTER_ARRAYS",
+    "RAW_WORD_BYTES",
+    "CommExchange",
+    "CommSettings",
+    "PeriodCounters",
+    "utilisation",
+]

@@ -8,6 +8,7 @@ import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
 
+from auvdmpc.metrics.comm import comm_metrics
 from auvdmpc.metrics.observer import (
     chattering,
     error_statistics,
@@ -125,6 +126,7 @@ def compute_metrics(
         "max_formation_error_m": float(err[half].max()) if half.any() else float("nan"),
         "final_formation_error_m": float(err[-1].max()) if t.size else float("nan"),
     }
+    m.update(comm_metrics(ds))
     m["observers"] = observer_metrics(ds)
     return m
 
