@@ -116,3 +116,34 @@ def test_a_frame_longer_than_a_packet_is_rejected() -> None:
     small = AcousticSettings(max_payload=16)
     with pytest.raises(ValueError, match="max_payload"):
         CommExchange(N, ADJ, CommSettings(kind=ChannelKind.ACOUSTIC, acoustic=small), TS, NP)
+
+
+def test_proximity_compares_the_shifted_copies_at_common_samples() -> None:
+    """Two vehicles 8 m apart, one closing at 1 m/s on the other: a candidate within 6 m
+    only once the copy, shifted by its age, comes that close at a common sample."""
+    n = 2
+    ex = CommExchange(n, np.ones((n, n)) - np.eye(n), CommSettings(), TS, NP)
+    t = TS * np.arange(1, NP + 1)
+
+    def plans(k: int, speed: float) -> list[Message]:
+        still = np.zeros((NP, 5))
+        still[:, 0] = 8.0
+        moving = np.zeros((NP, 5))
+        moving[:, 0] = speed * (t + TS * k)
+        return [Message(0, k, moving), Message(1, k, still)]
+
+    ex.post(plans(0, 0.0))
+    assert [c.tolist() for c in ex.proximity_candidates(6.0)] == [[], []]
+    ex.post(plans(1, 0.25))  # 0 reaches 8 - 6 = 2 m at t = 8 s, within the horizon
+    assert [c.tolist() for c in ex.proximity_candidates(6.0)] == [[1], [0]]
+    # sent once, then silent (receivers continue the copy exactly): the copy, extrapolated
+    # by its age, and the trigger's threshold (the copy's bound, 1 m) decide
+    trig = TriggerSettings(threshold=1.0, max_silence=1000)
+    ex = CommExchange(n, np.ones((n, n)) - np.eye(n), CommSettings(trigger=trig), TS, NP)
+    ex.post(plans(0, 0.05))  # 0.5 m at the end of the horizon: 7.5 m > 6 + 1
+    assert ex.proximity_candidates(6.0)[1].tolist() == []
+    for k in range(1, 25):
+        ex.post(plans(k, 0.05))
+    assert ex.received(1, 0).stamp == 0  # never sent again
+    # age 25: the copy's last sample is continued to 0.5 + 25 x 0.025 = 1.125 m: 6.875 m
+    assert ex.proximity_candidates(6.0)[1].tolist() == [0]

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from auvdmpc.comm.channel import AcousticChannel, AcousticSettings, ChannelKind, Outcome
@@ -143,12 +144,14 @@ class CommExchange(PlanExchange):
         # what receiver i holds from sender j (column n_auv: the leader), with its bound
         self._inbox: list[list[Message | None]] = [[None] * (n_auv + 1) for _ in range(n_auv)]
         self._bound = np.zeros((n_auv, n_auv + 1))
-        self._centre = np.zeros((n_auv, n_auv, 3))
-        self._span = np.full((n_auv, n_auv), np.nan)
-        self._step = np.zeros((n_auv, n_auv))
+        # positions of the held plans and of every vehicle's own newest plan (proximity)
+        self._held_pos = np.zeros((n_auv, n_auv, horizon, 3))
+        self._has = np.zeros((n_auv, n_auv), dtype=np.bool_)
         self._held_stamp = np.zeros((n_auv, n_auv), dtype=np.int64)
-        self._own_centre = np.zeros((n_auv, 3))
-        self._own_span = np.full(n_auv, np.nan)
+        self._own_pos = np.zeros((n_auv, horizon, 3))
+        self._has_own = np.zeros(n_auv, dtype=np.bool_)
+        self._close = np.zeros((n_auv, n_auv), dtype=np.bool_)
+        self._linear = settings.trigger.extrapolation == "linear"
         self._now = 0
         self._counters: dict[int, PeriodCounters] = {}
         self.frames_sent = 0
@@ -181,10 +184,8 @@ class CommExchange(PlanExchange):
         stamp = max(m.stamp for m in messages)
         for m in messages:
             self._newest[m.sender] = m
-            p = m.y_plan[:, :3]
-            lo, hi = p.min(axis=0), p.max(axis=0)
-            self._own_centre[m.sender] = 0.5 * (lo + hi)
-            self._own_span[m.sender] = 0.5 * float(np.linalg.norm(hi - lo))
+            self._own_pos[m.sender] = m.y_plan[:, :3]
+            self._has_own[m.sender] = True
         self._now = stamp + 1
         if stamp < 0:  # the poses before the first solve: known at launch
             for m in messages:
@@ -287,7 +288,7 @@ class CommExchange(PlanExchange):
         self._inbox[i][j] = msg
         self._bound[i, j] = got.bound + (0.0 if j == self.n_auv else self._threshold)
         if j < self.n_auv:
-            self._keep_sphere(i, j, msg)
+            self._keep_held(i, j, msg)
 
     def _hold_everywhere(self, msg: Message, bound: float) -> None:
         j = msg.sender
@@ -295,14 +296,11 @@ class CommExchange(PlanExchange):
             if i != j:
                 self._inbox[i][j] = msg
                 self._bound[i, j] = bound + (self._threshold if msg.stamp >= 0 else 0.0)
-                self._keep_sphere(i, j, msg)
+                self._keep_held(i, j, msg)
 
-    def _keep_sphere(self, i: int, j: int, msg: Message) -> None:
-        p = msg.y_plan[:, :3]
-        lo, hi = p.min(axis=0), p.max(axis=0)
-        self._centre[i, j] = 0.5 * (lo + hi)
-        self._span[i, j] = 0.5 * float(np.linalg.norm(hi - lo))
-        self._step[i, j] = float(np.linalg.norm(p[-1] - p[-2])) if len(p) > 1 else 0.0
+    def _keep_held(self, i: int, j: int, msg: Message) -> None:
+        self._held_pos[i, j] = msg.y_plan[:, :3]
+        self._has[i, j] = True
         self._held_stamp[i, j] = msg.stamp
 
     def received(self, i: int, j: int) -> Message | None:
@@ -328,24 +326,54 @@ class CommExchange(PlanExchange):
         return float(self._bound[i, self.n_auv if j == LEADER else j])
 
     def proximity_candidates(self, radius: float) -> list[NDArray[np.intp]]:
-        """For every AUV i, the AUVs j whose plan as i holds it may come within ``radius``
-        of i's own newest plan.
+        """For every AUV i, the AUVs j whose plan as i holds it comes within ``radius`` plus
+        its bound of i's own plan at a common sample.
 
-        Bounding spheres of the held plans, widened by how far the receiver's extrapolation
-        carries them past their end (age times the last planned step) and by their
-        bound; one vectorised comparison per period.
+        Both plans are shifted to the next period as the agent shifts them (its own by one
+        sample, held; the other's by its age, held while at most one period old, then
+        continued with the receivers' extrapolation), so this is the comparison of (26)
+        on what each receiver holds; one compiled pass over the pairs, O(N^2 Np).
         """
-        n = self.n_auv
         age = np.maximum(self._now - self._held_stamp, 0)
-        reach = self._span + age * self._step + self._bound[:, :n]
-        gap = (
-            np.linalg.norm(self._centre - self._own_centre[:, None, :], axis=2)
-            - self._own_span[:, None]
-            - reach
-        )
-        close = gap < radius  # NaN (nothing held, no own plan): False
-        np.fill_diagonal(close, False)
-        return [np.flatnonzero(close[i]) for i in range(n)]
+        _held_close(
+            self._own_pos, self._has_own, self._held_pos, self._has, age,
+            self._bound[:, : self.n_auv], radius, self._linear, self._close,
+        )  # fmt: skip
+        return [np.flatnonzero(self._close[i]) for i in range(self.n_auv)]
+
+
+@njit(cache=True)
+def _held_close(
+    own: FloatArray, has_own: NDArray[np.bool_], held: FloatArray, has: NDArray[np.bool_],
+    age: NDArray[np.int64], bound: FloatArray, radius: float, linear: bool,
+    out: NDArray[np.bool_],
+) -> None:  # fmt: skip
+    """out[i, j]: i's own plan and its copy of j's, both shifted to the next period, come
+    within radius + bound[i, j] at a common sample (see ``proximity_candidates``)."""
+    n, horizon, _ = own.shape
+    last = horizon - 1
+    for i in range(n):
+        for j in range(n):
+            out[i, j] = False
+            if i == j or not has[i, j] or not has_own[i]:
+                continue
+            a = age[i, j]
+            r2 = (radius + bound[i, j]) ** 2
+            for m in range(horizon):
+                o = min(m + 1, last)
+                src = m + a
+                past = src - last if src > last else 0
+                s = min(src, last)
+                d2 = 0.0
+                for c in range(3):
+                    p = held[i, j, s, c]
+                    if past > 0 and linear and a > 1 and horizon > 1:
+                        p += past * (held[i, j, last, c] - held[i, j, last - 1, c])
+                    d = own[i, o, c] - p
+                    d2 += d * d
+                if d2 < r2:
+                    out[i, j] = True
+                    break
 
 
 def utilisation(bits_on_wire: float, bit_rate: float, duration: float) -> float:
