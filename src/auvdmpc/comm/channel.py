@@ -284,34 +284,27 @@ class AcousticChannel:
         if not done:
             return []
         self._pending = [r for r in self._pending if r.end > t1]
+        at: dict[int, list[Reception]] = {}  # every packet reaching a receiver, by receiver
+        for other in (*done, *self._pending):
+            at.setdefault(other.receiver, []).append(other)
+        talks: dict[int, list[Transmission]] = {}
+        for tx in self._sent:
+            talks.setdefault(tx.node, []).append(tx)
         out: list[Reception] = []
         for r in sorted(done, key=lambda x: (x.end, x.receiver, x.sender)):
             outcome = r.outcome
             if outcome == Outcome.RECEIVED:
-                if self._talking(r.receiver, r.start, r.end):
+                if any(tx.start < r.end and r.start < tx.end for tx in talks.get(r.receiver, ())):
                     outcome = Outcome.HALF_DUPLEX
-                elif self._overlapped(r, done):
+                elif any(
+                    o.sender != r.sender and o.start < r.end and r.start < o.end
+                    for o in at[r.receiver]
+                ):  # another packet (lost or not, it carries energy) overlaps it
                     outcome = Outcome.COLLISION
             out.append(r._replace(outcome=outcome))
         horizon = t1 - 2.0 * self.cycle - self.settings.max_range / self.settings.sound_speed
         self._sent = [tx for tx in self._sent if tx.end > horizon]
         return out
-
-    def _talking(self, node: int, start: float, end: float) -> bool:
-        return any(tx.node == node and tx.start < end and start < tx.end for tx in self._sent)
-
-    def _overlapped(self, r: Reception, done: list[Reception]) -> bool:
-        """Another packet (lost or not, it still carries energy) overlaps ``r`` at its
-        receiver."""
-        for other in (*done, *self._pending):
-            if (
-                other.receiver == r.receiver
-                and other.sender != r.sender
-                and other.start < r.end
-                and r.start < other.end
-            ):
-                return True
-        return False
 
     def wire_bits(self, t0: float, t1: float) -> FloatArray:
         """Bits each node put on the wire during ``[t0, t1)`` (a packet is split by time)."""

@@ -256,7 +256,8 @@ class CommExchange(PlanExchange):
                 self.frames_sent += 1
         row = self._row(k)
         row.bytes_sent[:] += self.channel.wire_bits(t0, t1)[: self.n_auv] / 8.0
-        decoded: dict[bytes, DecodedPlan | DecodeError] = {}  # one decode per distinct frame
+        # one decode and one message per distinct frame, shared by its receivers
+        decoded: dict[bytes, tuple[DecodedPlan, Message] | DecodeError] = {}
         for r in self.channel.receptions(t1):
             if r.receiver >= self.n_auv:  # the surface node listens to nobody
                 continue
@@ -266,25 +267,32 @@ class CommExchange(PlanExchange):
                 continue
             got = decoded.get(r.frame)
             if got is None:
-                got = decoded[r.frame] = self.codec.decode(r.frame)
-            if not isinstance(got, DecodedPlan):
+                got = decoded[r.frame] = self._message(r.frame, k)
+            if isinstance(got, DecodeError):
                 row.messages_corrupt[r.receiver] += 1
                 self.messages_lost += 1
                 continue
             row.messages_received[r.receiver] += 1
             self.messages_delivered += 1
-            self._hold(r.receiver, got, unwrap_stamp(got.stamp_mod, k))
+            self._hold(r.receiver, *got)
+
+    def _message(self, frame: bytes, k: int) -> tuple[DecodedPlan, Message] | DecodeError:
+        """A frame decoded in period k, and the message its receivers hold (true stamp)."""
+        assert self.codec is not None
+        got = self.codec.decode(frame)
+        if isinstance(got, DecodeError):
+            return got
+        sender = LEADER if got.sender == SENDER_LEADER else got.sender
+        return got, Message(sender, unwrap_stamp(got.stamp_mod, k), got.y_plan, got.active)
 
     # -- receiving -------------------------------------------------------------------------
-    def _hold(self, i: int, got: DecodedPlan, stamp: int) -> None:
-        j = self.n_auv if got.sender == SENDER_LEADER else got.sender
+    def _hold(self, i: int, got: DecodedPlan, msg: Message) -> None:
+        j = self.n_auv if msg.sender == LEADER else msg.sender
         if j == i or j > self.n_auv:
             return
         held = self._inbox[i][j]
-        if held is not None and held.stamp >= stamp:
+        if held is not None and held.stamp >= msg.stamp:
             return  # an older frame overtaken by a newer one
-        sender = LEADER if j == self.n_auv else j
-        msg = Message(sender, stamp, got.y_plan, got.active)
         self._inbox[i][j] = msg
         self._bound[i, j] = got.bound + (0.0 if j == self.n_auv else self._threshold)
         if j < self.n_auv:

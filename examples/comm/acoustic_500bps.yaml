@@ -1,0 +1,11 @@
+# The paper scenario over a 500 bit/s acoustic modem, TDMA, one 32-byte plan frame per
+# packet (docs/communication.md): 64 header bits, 0.1 s guard, a 150 m propagation guard,
+# so a 0.84 s slot and a 3.36 s cycle for the 4 AUVs. The leader's reference is the
+# mission loaded before the dive.
+#
+#   auvdmpc run examples/comm/acoustic_500bps.yaml --out results/acoustic_500bps
+name: acoustic-500bps
+comm:
+  channel: acoustic
+  acoustic:
+    bit_rate: 500.0
