@@ -12,16 +12,26 @@ from pathlib import Path
 
 import numpy as np
 
-from auvdmpc.comm.codec import DecodedPlan, PlanCodec
+from auvdmpc.comm.codec import CodecSettings, DecodedPlan, PlanCodec
+
+#: Layouts compared (docs/communication.md "Codec").
+LAYOUTS = {
+    "default": CodecSettings(),
+    "wide": CodecSettings(
+        position_bits=(11, 8, 7, 5, 4, 3), angle_bits=(6, 4), anchor_bits=20, anchor_angle_bits=10
+    ),
+}
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("plans", type=Path)
+    parser.add_argument("--layout", choices=sorted(LAYOUTS), default="default")
     args = parser.parse_args(argv)
     data = np.load(args.plans)
     plans = data["plans"]
-    codec = PlanCodec(plans.shape[1])
+    stamps = data["ids"][:, 2]
+    codec = PlanCodec(plans.shape[1], LAYOUTS[args.layout])
     pos = np.empty(len(plans))
     ang = np.empty(len(plans))
     bound = np.empty(len(plans))
@@ -40,6 +50,11 @@ def main(argv: list[str] | None = None) -> int:
             f"{name}: max {v.max():.4f} p99 {np.percentile(v, 99):.4f} "
             f"p50 {np.median(v):.4f} {unit}"
         )
+    late = stamps >= 120
+    print(
+        f"position error from 60 s on: max {pos[late].max():.4f} m; above 3 cm before: "
+        f"{int((pos[~late] > 0.03).sum())}, after: {int((pos[late] > 0.03).sum())}"
+    )
     print(f"bound / error: max {np.max(bound / np.maximum(pos, 1e-12)):.3f}")
     print(f"encode + decode: {per * 1e6:.0f} us per plan")
     return 0

@@ -1,0 +1,85 @@
+"""Cost of the link model in the closed loop (docs/communication.md "Speed").
+
+Runs the closed loop of one scenario (600 s, seed 0) with today's exchange, then with the
+link settings below, alternately, ``--repeat`` times in one process (compiled code warm),
+and prints the best wall and CPU time of each and the ratio to today's:
+
+    python benchmarks/comm_speed.py --repeat 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Any
+
+from auvdmpc.comm.channel import AcousticSettings, ChannelKind
+from auvdmpc.comm.exchange import CommExchange, CommSettings
+from auvdmpc.comm.trigger import TriggerSettings
+from auvdmpc.config import builtin_scenario, load_scenario
+from auvdmpc.sim.build import build_setup
+from auvdmpc.sim.closed_loop import run_closed_loop
+
+CASES: dict[str, CommSettings | None] = {
+    "today's exchange": None,
+    "ideal, periodic, CommExchange": CommSettings(),
+    "acoustic 500 bit/s": CommSettings(
+        kind=ChannelKind.ACOUSTIC, acoustic=AcousticSettings(bit_rate=500.0)
+    ),
+    "acoustic 80 bit/s": CommSettings(
+        kind=ChannelKind.ACOUSTIC, acoustic=AcousticSettings(bit_rate=80.0)
+    ),
+    "ideal, event-triggered 0.3 m": CommSettings(
+        trigger=TriggerSettings(threshold=0.3, max_silence=10)
+    ),
+}
+
+
+def one(scenario: Any, comm: CommSettings | None) -> tuple[float, float]:
+    """Wall and CPU time of one closed loop (the build excluded)."""
+    setup = build_setup(scenario)
+    setup.record_timings = False
+    if comm is not None:
+        old = setup.exchange
+        ex = CommExchange(old.n_auv, old.adjacency, comm, setup.controller_period, setup.horizon)
+        setup.exchange = ex
+        advance = setup.plant.advance
+
+        def advance_and_observe(*a: Any, **kw: Any) -> Any:
+            out = advance(*a, **kw)
+            ex.observe(a[6][-1])
+            return out
+
+        setup.plant.advance = advance_and_observe
+    w0, c0 = time.perf_counter(), time.process_time()
+    run_closed_loop(setup)
+    return time.perf_counter() - w0, time.process_time() - c0
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--scenario", default="paper")
+    p.add_argument("--repeat", type=int, default=3)
+    args = p.parse_args(argv)
+    scenario = (
+        load_scenario(args.scenario)
+        if args.scenario.endswith(".yaml")
+        else builtin_scenario(args.scenario)
+    )
+    best: dict[str, tuple[float, float]] = {}
+    for comm in CASES.values():  # warm every compiled path once
+        one(scenario.model_copy(update={"duration": 20.0}), comm)
+    for _ in range(args.repeat):
+        for name, comm in CASES.items():
+            w, c = one(scenario, comm)
+            bw, bc = best.get(name, (float("inf"), float("inf")))
+            best[name] = (min(bw, w), min(bc, c))
+    w_ref, c_ref = best["today's exchange"]
+    print(f"{'case':32s} {'wall s':>8s} {'ratio':>6s} {'cpu s':>8s} {'ratio':>6s}")
+    for name, (w, c) in best.items():
+        print(f"{name:32s} {w:8.3f} {w / w_ref:6.2f} {c:8.3f} {c / c_ref:6.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
