@@ -173,67 +173,135 @@ def _basis(n: int, degree: int) -> FloatArray:
     return out
 
 
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+@njit(cache=True)
+def _add_column(
+    plan: FloatArray, col: int, basis: FloatArray, e: int, q: NDArray[np.int64], unit: float
+) -> None:
+    """plan[:, col] += sum_j q[j] 2^e unit basis[:, j] (the encoder's and the decoder's)."""
+    step = unit * 2.0**e
+    for m in range(basis.shape[0]):
+        acc = 0.0
+        for j in range(basis.shape[1]):
+            acc += basis[m, j] * (q[j] * step)
+        plan[m, col] += acc
 
 
 @njit(cache=True)
-def _quantise_group(
-    r: FloatArray,
-    fit: FloatArray,
-    refit: FloatArray,
-    basis: FloatArray,
-    lims: FloatArray,
-    unit: float,
-    e_out: NDArray[np.int64],
-    q_out: NDArray[np.int64],
-) -> None:
-    """Exponents (m,) and integer coefficients (m, degree) of residual columns ``r``.
+def _code_group(
+    y: FloatArray, base: FloatArray, first: int, count: int, fit: FloatArray,
+    refit: FloatArray, basis: FloatArray, lims: FloatArray, unit: float,
+    values: NDArray[np.int64], f: int, plan: FloatArray,
+) -> int:  # fmt: skip
+    """Exponent and integer coefficients of columns ``first..first+count`` into
+    ``values[f:]``, their reconstruction added to ``plan``; returns the next field.
 
     The step 2^e unit is the smallest that holds the least-squares coefficients
-    (``fit @ r``); each order is then rounded after re-fitting the orders left
-    (``refit[j]``) to what the rounded ones before it left over.
+    (``fit``); each order is then rounded after re-fitting the orders left (``refit[j]``)
+    to what the rounded ones before it left over.
     """
-    n, m = r.shape
-    d = basis.shape[1]
+    n, d = basis.shape
     rest = np.empty(n)
-    for c in range(m):
+    for c in range(first, first + count):
         peak = 0.0
         for j in range(d):
             acc = 0.0
-            for l in range(n):
-                acc += fit[j, l] * r[l, c]
+            for m in range(n):
+                acc += fit[j, m] * (y[m, c] - base[c])
             peak = max(peak, abs(acc) / lims[j])
         peak /= unit
         e = 0 if peak <= 1.0 else min(7, int(np.ceil(np.log2(peak) - 1e-12)))
         step = unit * 2.0**e
-        for l in range(n):
-            rest[l] = r[l, c]
+        for m in range(n):
+            rest[m] = y[m, c] - base[c]
+        values[f] = e
         for j in range(d):
             acc = 0.0
-            for l in range(n):
-                acc += refit[j, l] * rest[l]
+            for m in range(n):
+                acc += refit[j, m] * rest[m]
             qj = min(max(np.rint(acc / step), -lims[j]), lims[j])
-            q_out[c, j] = int(qj)
-            for l in range(n):
-                rest[l] -= basis[l, j] * qj * step
-        e_out[c] = e
+            values[f + 1 + j] = int(qj)
+            for m in range(n):
+                rest[m] -= basis[m, j] * qj * step
+        _add_column(plan, c, basis, e, values[f + 1 : f + 1 + d], unit)
+        f += 1 + d
+    return f
 
 
 @njit(cache=True)
-def _add_columns(
-    plan: FloatArray, first: int, basis: FloatArray, e: NDArray[np.int64],
-    q: NDArray[np.int64], unit: float,
+def _anchor_into(values: NDArray[np.int64], res: float, astep: float, plan: FloatArray) -> None:
+    """Every row of ``plan`` = the anchor of fields 6..10."""
+    for m in range(plan.shape[0]):
+        for c in range(3):
+            plan[m, c] = values[6 + c] * res
+        for c in range(2):
+            plan[m, 3 + c] = values[9 + c] * astep
+
+
+@njit(cache=True)
+def _encode_plan(
+    y: FloatArray, res: float, lim: float, astep: float, ahalf: int,
+    pfit: FloatArray, prefit: FloatArray, pbasis: FloatArray, plims: FloatArray, punit: float,
+    afit: FloatArray, arefit: FloatArray, abasis: FloatArray, alims: FloatArray, aunit: float,
+    values: NDArray[np.int64], plan: FloatArray,
+) -> float:  # fmt: skip
+    """Fields 6.. of a plan's frame into ``values`` and its reconstruction into ``plan``
+    (positions ``p*``, angles ``a*``); returns the largest position error over the horizon."""
+    two_pi = 2.0 * np.pi
+    for c in range(3):
+        values[6 + c] = int(min(max(np.rint(y[0, c] / res), -lim), lim))
+    for c in range(2):
+        wrapped = (y[0, 3 + c] + np.pi) % two_pi - np.pi
+        v = int(np.rint(wrapped / astep)) % (2 * ahalf)  # pi wraps to -pi
+        values[9 + c] = v - 2 * ahalf if v >= ahalf else v
+    _anchor_into(values, res, astep, plan)
+    # residuals from the quantised anchor (the fit absorbs part of its rounding); the
+    # angles' anchor on the branch of the sender's unwrapped first sample
+    base = np.empty(5)
+    for c in range(3):
+        base[c] = plan[0, c]
+    for c in range(3, 5):
+        base[c] = y[0, c] + ((plan[0, c] - y[0, c] + np.pi) % two_pi - np.pi)
+    f = _code_group(y, base, 0, 3, pfit, prefit, pbasis, plims, punit, values, 11, plan)
+    _code_group(y, base, 3, 2, afit, arefit, abasis, alims, aunit, values, f, plan)
+    err = 0.0
+    for m in range(y.shape[0]):
+        d2 = 0.0
+        for c in range(3):
+            d2 += (plan[m, c] - y[m, c]) ** 2
+        err = max(err, np.sqrt(d2))
+    return err
+
+
+@njit(cache=True)
+def _decode_plan(
+    values: NDArray[np.int64], res: float, astep: float, pbasis: FloatArray, punit: float,
+    abasis: FloatArray, aunit: float, plan: FloatArray,
 ) -> None:  # fmt: skip
-    """plan[:, first + c] += sum_j q[c, j] 2^e[c] unit basis[:, j] (encoder and decoder)."""
-    n, d = basis.shape
-    for c in range(e.shape[0]):
-        step = unit * 2.0 ** e[c]
-        for l in range(n):
-            acc = 0.0
-            for j in range(d):
-                acc += basis[l, j] * (q[c, j] * step)
-            plan[l, first + c] += acc
+    """The plan of a frame's fields (the encoder's reconstruction, operation for operation)."""
+    _anchor_into(values, res, astep, plan)
+    f = 11
+    dp = pbasis.shape[1]
+    for c in range(3):
+        _add_column(plan, c, pbasis, values[f], values[f + 1 : f + 1 + dp], punit)
+        f += 1 + dp
+    da = abasis.shape[1]
+    for c in range(3, 5):
+        _add_column(plan, c, abasis, values[f], values[f + 1 : f + 1 + da], aunit)
+        f += 1 + da
+
+
+@njit(cache=True)
+def _pack(values: NDArray[np.int64], widths: NDArray[np.int64], out: NDArray[np.uint8]) -> None:
+    """The fields, big-endian bit after bit (two's complement), into ``out`` (zero-padded)."""
+    out[:] = 0
+    pos = 0
+    for f in range(values.shape[0]):
+        w = widths[f]
+        v = values[f] & ((1 << w) - 1)
+        for b in range(w - 1, -1, -1):
+            if (v >> b) & 1:
+                out[pos >> 3] |= np.uint8(1 << (7 - (pos & 7)))
+            pos += 1
 
 
 @njit(cache=True)
@@ -325,38 +393,20 @@ class PlanCodec:
         if stamp < 0:
             raise ValueError(f"stamp: expected an integer >= 0, got {stamp}")
         s = self.settings
-        lim = (1 << (s.anchor_bits - 1)) - 1
-        half = 1 << (s.anchor_angle_bits - 1)
-        fields = [FRAME_VERSION, int(active), self.n_samples - 1, sender, stamp % STAMP_MODULUS, 0]
-        fields += [
-            min(max(round(float(y[0, c]) / s.anchor_resolution), -lim), lim) for c in range(3)
-        ]
-        # two's complement over [-pi, pi): pi wraps to -pi
-        angles = [round(_wrap(float(y[0, c])) / self._angle_step) % (2 * half) for c in (3, 4)]
-        fields += [a - 2 * half if a >= half else a for a in angles]
-        values = np.array(fields, dtype=np.int64)
-        plan = self._reconstruct_anchor(values)
-        # residuals from the quantised anchor (the fit absorbs part of its rounding); the
-        # angles' anchor is taken on the branch of the sender's unwrapped first sample
-        base = plan[0].copy()
-        base[3:] = y[0, 3:] + np.angle(np.exp(1j * (base[3:] - y[0, 3:])))
-        for g in self._groups:
-            m = g.columns.stop - g.columns.start
-            e = np.empty(m, dtype=np.int64)
-            q = np.empty((m, len(g.bits)), dtype=np.int64)
-            r = np.ascontiguousarray(y[:, g.columns] - base[g.columns])
-            _quantise_group(r, g.fit, g.refit, g.basis, g.lims, g.unit, e, q)
-            for c in range(m):
-                fields += [int(e[c]), *(int(v) for v in q[c])]
-            _add_columns(plan, g.columns.start, g.basis, e, q, g.unit)
-        err = float(np.sqrt(((plan[:, :3] - y[:, :3]) ** 2).sum(axis=1)).max())
-        code = bound_code(err)
-        fields[5] = code
-        acc = 0
-        for v, w in zip(fields, self._widths, strict=True):
-            acc = (acc << w) | (v & ((1 << w) - 1))
-        body = (acc << (8 * self._body_bytes - sum(self._widths))).to_bytes(self._body_bytes, "big")
-        frame = body + binascii.crc_hqx(body, 0xFFFF).to_bytes(2, "big")
+        p, g = self._groups
+        values = np.zeros(len(self._widths), dtype=np.int64)
+        values[:5] = (FRAME_VERSION, int(active), self.n_samples - 1, sender, stamp % STAMP_MODULUS)
+        plan = np.empty((self.n_samples, 5))
+        err = _encode_plan(
+            y, s.anchor_resolution, float((1 << (s.anchor_bits - 1)) - 1), self._angle_step,
+            1 << (s.anchor_angle_bits - 1), p.fit, p.refit, p.basis, p.lims, p.unit,
+            g.fit, g.refit, g.basis, g.lims, g.unit, values, plan,
+        )  # fmt: skip
+        values[5] = code = bound_code(err)
+        body = np.empty(self._body_bytes, dtype=np.uint8)
+        _pack(values, self._widths_array, body)
+        data = body.tobytes()
+        frame = data + binascii.crc_hqx(data, 0xFFFF).to_bytes(2, "big")
         return frame, DecodedPlan(sender, stamp % STAMP_MODULUS, active, plan, bound_value(code))
 
     def encode(self, sender: int, stamp: int, y_plan: FloatArray, active: bool = True) -> bytes:
@@ -369,13 +419,6 @@ class PlanCodec:
             plan that is not (n_samples, 5) and finite.
         """
         return self.encode_decoded(sender, stamp, y_plan, active)[0]
-
-    def _reconstruct_anchor(self, values: NDArray[np.int64]) -> FloatArray:
-        """The plan's anchor (fields 6..10) repeated over the horizon."""
-        anchor = np.empty(5)
-        anchor[:3] = values[6:9] * self.settings.anchor_resolution
-        anchor[3:] = values[9:11] * self._angle_step
-        return np.repeat(anchor[None, :], self.n_samples, axis=0)
 
     # -- decoding --------------------------------------------------------------------------
     def check(self, frame: bytes) -> DecodeError | None:
@@ -405,17 +448,12 @@ class PlanCodec:
             return why
         body = np.frombuffer(data, dtype=np.uint8, count=self._body_bytes)
         values = _unpack(body, self._widths_array, self._signed)
-        plan = self._reconstruct_anchor(values)
-        f = 11
-        for g in self._groups:
-            m = g.columns.stop - g.columns.start
-            d = len(g.bits)
-            block = values[f : f + m * (d + 1)].reshape(m, d + 1)
-            f += m * (d + 1)
-            _add_columns(
-                plan, g.columns.start, g.basis, np.ascontiguousarray(block[:, 0]),
-                np.ascontiguousarray(block[:, 1:]), g.unit,
-            )  # fmt: skip
+        p, g = self._groups
+        plan = np.empty((self.n_samples, 5))
+        _decode_plan(
+            values, self.settings.anchor_resolution, self._angle_step, p.basis, p.unit,
+            g.basis, g.unit, plan,
+        )  # fmt: skip
         return DecodedPlan(
             int(values[3]), int(values[4]), bool(values[1]), plan, bound_value(int(values[5]))
         )
