@@ -22,7 +22,7 @@ def line_plan(k: int, speed: float = 1.2, x0: float = 0.0) -> np.ndarray:
 
 
 def test_threshold_zero_sends_every_time() -> None:
-    trig = EventTrigger(TriggerSettings(threshold=0.0), NP)
+    trig = EventTrigger(TriggerSettings(threshold=0.0))
     for k in range(5):
         assert trig.should_send(k, line_plan(k))
         trig.sent(k, line_plan(k))
@@ -31,7 +31,7 @@ def test_threshold_zero_sends_every_time() -> None:
 def test_a_plan_the_receivers_extrapolate_exactly_is_sent_only_as_a_heartbeat() -> None:
     # from age 2 on receivers continue the plan linearly: exact for a straight line; at
     # age 1 they hold its last sample, v Ts = 0.6 m short (below the threshold here)
-    trig = EventTrigger(TriggerSettings(threshold=0.65, max_silence=8), NP)
+    trig = EventTrigger(TriggerSettings(threshold=0.65, max_silence=8))
     sent = []
     for k in range(30):
         if trig.should_send(k, line_plan(k)):
@@ -39,7 +39,7 @@ def test_a_plan_the_receivers_extrapolate_exactly_is_sent_only_as_a_heartbeat() 
             trig.sent(k, line_plan(k))
     assert sent == [0, 8, 16, 24]
     # one period old: the receivers hold the last sample, 1.2 * 0.5 = 0.6 m short at the end
-    trig = EventTrigger(TriggerSettings(threshold=0.5, max_silence=50), NP)
+    trig = EventTrigger(TriggerSettings(threshold=0.5, max_silence=50))
     trig.sent(0, line_plan(0))
     assert trig.should_send(1, line_plan(1))
     assert trig.last_drift == pytest.approx(0.6)
@@ -47,7 +47,7 @@ def test_a_plan_the_receivers_extrapolate_exactly_is_sent_only_as_a_heartbeat() 
 
 def test_a_jump_beyond_the_threshold_is_sent_and_the_drift_is_the_receivers_error() -> None:
     settings = TriggerSettings(threshold=0.5, max_silence=100)
-    trig = EventTrigger(settings, NP)
+    trig = EventTrigger(settings)
     trig.sent(0, line_plan(0))
     for k in range(2, 6):
         assert not trig.should_send(k, line_plan(k))

@@ -125,7 +125,7 @@ class CommExchange(PlanExchange):
         self.acoustic = settings.kind == ChannelKind.ACOUSTIC
         encoded = self.acoustic or settings.encode
         self.codec = PlanCodec(horizon, settings.codec) if encoded else None
-        self._triggers = [EventTrigger(settings.trigger, horizon) for _ in range(n_auv)]
+        self._triggers = [EventTrigger(settings.trigger) for _ in range(n_auv)]
         self._threshold = settings.trigger.threshold
         n_nodes = n_auv + (1 if self.acoustic and settings.surface_node else 0)
         self.channel = AcousticChannel(n_nodes, settings.acoustic) if self.acoustic else None

@@ -21,9 +21,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
-from auvdmpc.network import Extrapolation, shift_plan_into
+from auvdmpc.network import Extrapolation
 
 FloatArray = NDArray[np.float64]
 
@@ -55,24 +56,37 @@ class TriggerSettings:
         return self.threshold == 0.0
 
 
+@njit(cache=True)
+def _drift(copy: FloatArray, age: int, linear: bool, plan: FloatArray) -> float:
+    """max_l || p(k+l|k) - p_hat(k+l) ||: ``copy`` shifted by ``age`` (held past its end, or
+    continued by its last increment when ``linear``) against ``plan``, positions only
+    (:func:`auvdmpc.network.shift_plan`'s rule, without its copy)."""
+    n = copy.shape[0]
+    last = n - 1
+    worst = 0.0
+    for m in range(n):
+        src = m + age
+        past = src - last if src > last else 0
+        s = min(src, last)
+        d2 = 0.0
+        for c in range(3):
+            p = copy[s, c]
+            if linear and past > 0 and n > 1:
+                p += past * (copy[last, c] - copy[last - 1, c])
+            d2 += (p - plan[m, c]) ** 2
+        worst = max(worst, math.sqrt(d2))
+    return worst
+
+
 class EventTrigger:
     """The send decision of one vehicle (see the module text)."""
 
-    def __init__(self, settings: TriggerSettings, n_samples: int) -> None:
+    def __init__(self, settings: TriggerSettings) -> None:
         self.settings = settings
         self._copy: FloatArray | None = None
         self._stamp = 0
-        self._shifted = np.empty((n_samples, 3))
         self.last_drift = math.nan
         """Drift (m) found by the last :meth:`should_send` (NaN before a frame was sent)."""
-
-    def receivers_copy(self, k: int) -> FloatArray | None:
-        """Positions (Np, 3) the receivers reconstruct at period k, None before any frame."""
-        if self._copy is None:
-            return None
-        age = max(k - self._stamp, 0)
-        how: Extrapolation = "hold" if age <= 1 else self.settings.extrapolation
-        return shift_plan_into(self._shifted, self._copy, age, how)
 
     def should_send(self, k: int, y_plan: FloatArray) -> bool:
         """Whether the plan of period k (``y_plan``, (Np, >= 3)) must be sent now."""
@@ -82,10 +96,9 @@ class EventTrigger:
             return True
         if k - self._stamp >= s.max_silence:
             return True
-        copy = self.receivers_copy(k)
-        assert copy is not None
-        diff = copy - y_plan[:, :3]
-        self.last_drift = float(np.sqrt((diff * diff).sum(axis=1)).max())
+        age = max(k - self._stamp, 0)
+        linear = age > 1 and s.extrapolation == "linear"
+        self.last_drift = _drift(self._copy, age, linear, np.asarray(y_plan, dtype=np.float64))
         return self.last_drift > s.threshold
 
     def sent(self, stamp: int, decoded_plan: FloatArray) -> None:
