@@ -36,6 +36,7 @@ from auvdmpc.agent import Agent, AgentStep
 from auvdmpc.network import LEADER, Message, PlanExchange
 from auvdmpc.observers.bank import ObserverBank
 from auvdmpc.sim.faults import FaultSchedule, Sensors
+from auvdmpc.sim.stop import StopReason
 
 FloatArray = NDArray[np.float64]
 
@@ -61,6 +62,10 @@ MAX_PITCH = math.radians(80.0)
 
 class SimulationAborted(RuntimeError):
     """The state left the model's range (NaN, |theta| near pi/2, ...); the run stops."""
+
+    def __init__(self, message: str, stop: StopReason) -> None:
+        super().__init__(message)
+        self.stop = stop
 
 
 class LogSink(Protocol):
@@ -139,6 +144,9 @@ class ClosedLoopLogs:
     logging_time: float = 0.0
     complete: bool = False
     reason: str = ""
+    """Why the run stopped early, for people (result.nc's ``reason``; empty when complete)."""
+    stop: StopReason = StopReason.COMPLETED
+    """Why the run ended, for code (:class:`auvdmpc.sim.stop.StopReason`)."""
     stale_events: int = 0
     counters: dict[str, int] = field(default_factory=dict)
     """Fault counters: messages lost and delivered, QP failures injected."""
@@ -257,7 +265,240 @@ def _abort_not_finite(traj_eta: FloatArray, traj_nu: FloatArray, t0: float, dt: 
     bad = ~(np.isfinite(traj_eta).all(axis=2) & np.isfinite(traj_nu).all(axis=2))
     if bad.any():
         step, auv = (int(x[0]) for x in np.nonzero(bad))
-        raise SimulationAborted(f"state of AUV {auv + 1} became NaN at t = {t0 + step * dt:.2f} s")
+        raise SimulationAborted(
+            f"state of AUV {auv + 1} became NaN at t = {t0 + step * dt:.2f} s",
+            StopReason.NOT_FINITE,
+        )
+
+
+def _check_state(eta: FloatArray, nu: FloatArray, t: float) -> None:
+    """Raise :class:`SimulationAborted` when the state at ``t`` left the model's range."""
+    # one sum is NaN or inf when any state is (the precise check only then)
+    if not math.isfinite(float(eta.sum() + nu.sum())):
+        bad = ~np.isfinite(eta).all(axis=1) | ~np.isfinite(nu).all(axis=1)
+        if bad.any():
+            raise SimulationAborted(
+                f"state of AUV {int(np.flatnonzero(bad)[0]) + 1} became NaN at t = {t:.2f} s",
+                StopReason.NOT_FINITE,
+            )
+    if float(np.abs(eta[:, 3]).max()) >= MAX_PITCH:
+        i = int(np.flatnonzero(np.abs(eta[:, 3]) >= MAX_PITCH)[0])
+        raise SimulationAborted(
+            f"AUV {i + 1} pitched to {np.rad2deg(eta[i, 3]):.1f} deg at t = {t:.2f} s "
+            "(|theta| >= 80 deg: J of eq. (3) is near-singular)",
+            StopReason.PITCH_LIMIT,
+        )
+
+
+class _Grid(NamedTuple):
+    """The run's sizes: periods, plant substeps per period, logged samples, block sizes."""
+
+    n_periods: int
+    n_sub: int
+    n_log: int
+    block_periods: int
+    block_rows: int
+
+    @classmethod
+    def of(cls, setup: ClosedLoopSetup) -> _Grid:
+        n_sub = round(setup.controller_period / setup.plant_step)
+        n_periods = int(np.floor(setup.duration / setup.controller_period + 1e-9))
+        L = setup.log_every
+        n_log = -(-(n_periods * n_sub) // L)
+        if setup.sink is None:
+            return cls(n_periods, n_sub, n_log, max(n_periods, 1), n_log)
+        block_periods = max(1, min(int(setup.sink.block_periods), n_periods))
+        return cls(
+            n_periods, n_sub, n_log, block_periods, min(n_log, block_periods * n_sub // L + 2)
+        )
+
+
+class _Run:
+    """The working state of one run and the closed loop's steps (module docstring, 0-5)."""
+
+    def __init__(self, setup: ClosedLoopSetup) -> None:
+        self.setup = setup
+        self.grid = grid = _Grid.of(setup)
+        self.logs = _allocate(
+            setup, grid.n_periods, grid.n_log, grid.block_periods, grid.block_rows
+        )
+        n, n_sub = len(setup.agents), grid.n_sub
+        self.n_obs = len(setup.observer_names)
+        self.eta = np.array(setup.eta0, dtype=float)
+        self.nu = np.array(setup.nu0, dtype=float)
+        # Row 0: the state at the start of the period; row j + 1: after plant step j. Rows
+        # 0..n_sub-1 are then the measurements at the start of each step (the observers' input).
+        self.traj_eta = np.empty((n_sub + 1, n, 5))
+        self.traj_nu = np.empty((n_sub + 1, n, 5))
+        self.buf_tau_d = np.empty((n_sub, n, 5))
+        self.buf_tau_c = np.empty((n_sub, n, 5))
+        # est[o, j]: observer o's estimate valid at the start of step j (row 0 carried over
+        # from the previous period: the output of its last update).
+        self.est = np.zeros((self.n_obs, n_sub + 1, n, 5))
+        self.bank = ObserverBank([agent.observers for agent in setup.agents])
+        self.tau = np.zeros((n, 5))
+        self.v_cmd = np.full((n, 5), np.nan)
+        self.no_candidates = [np.empty(0, dtype=np.intp)] * n
+        self.active = 0 if setup.agents and setup.agents[0].observer is not None else -1
+        self.period_logs = _PeriodLogs(*(self.logs.arrays[name] for name in _PeriodLogs._fields))
+
+    def start(self) -> None:
+        """Reset the observers on the first measurement; every vehicle "broadcasts" its pose."""
+        setup, eta, nu = self.setup, self.eta, self.nu
+        sensors = setup.sensors
+        meas_eta, meas_nu = (eta, nu) if sensors is None else sensors.measure(0, eta, nu)
+        for i, agent in enumerate(setup.agents):
+            agent.reset_observers(meas_eta[i], meas_nu[i])
+        H = setup.horizon
+        setup.exchange.post(
+            [
+                Message(sender=i, stamp=-1, y_plan=np.repeat(eta[i : i + 1], H, axis=0))
+                for i in range(len(setup.agents))
+            ]
+        )
+
+    def period(self, k: int) -> None:
+        """One controller period k: steps 0-5, the logging, then the state check."""
+        setup, logs = self.setup, self.logs
+        kb = k - logs.period0  # period index inside the current block
+        self.begin_period(k)
+        messages = self.plan(k, kb)
+        applied = self.advance(k)
+        self.observe(k)
+        l0 = time.perf_counter()
+        self.log_samples(k, applied)
+        self.est[:, 0] = self.est[:, -1]
+        self.eta = self.traj_eta[-1].copy()
+        self.nu = self.traj_nu[-1].copy()
+        setup.exchange.post(messages)  # 5
+        logs.periods_done = k + 1
+        if setup.sink is not None and logs.periods_done - logs.period0 == self.grid.block_periods:
+            _flush(setup, logs)
+        logs.logging_time += time.perf_counter() - l0
+        _check_state(self.eta, self.nu, (k + 1) * setup.controller_period)
+
+    def begin_period(self, k: int) -> None:
+        """0: the faults due at k take effect; the leader broadcasts eta_r(k+1..k+Np)."""
+        setup = self.setup
+        if setup.faults is not None:
+            setup.faults.begin_period(k, setup.agents)
+        H = setup.horizon
+        setup.exchange.post_leader(
+            Message(sender=LEADER, stamp=k, y_plan=setup.leader_grid[k + 1 : k + 1 + H])
+        )
+
+    def plan(self, k: int, kb: int) -> list[Message]:
+        """1-3: every vehicle measures its state and plans; returns the plans to broadcast."""
+        setup, logs = self.setup, self.logs
+        exchange, sensors = setup.exchange, setup.sensors
+        c0 = time.perf_counter()
+        if sensors is not None:
+            meas_eta, meas_nu = sensors.measure(k, self.eta, self.nu)
+            logs.arrays["position_fix_age"][kb] = sensors.fix_age
+        else:
+            meas_eta, meas_nu = self.eta, self.nu
+        candidates = (
+            exchange.proximity_candidates(setup.ca_radius)
+            if setup.ca_radius > 0
+            else self.no_candidates
+        )
+        tau, v_cmd, period_logs, timings = (
+            self.tau,
+            self.v_cmd,
+            self.period_logs,
+            setup.record_timings,
+        )
+        messages: list[Message] = []
+        for i, agent in enumerate(setup.agents):
+            leader = exchange.received(i, LEADER) if agent.config.hears_leader else None
+            inbox = [exchange.received(i, j) for j in agent.config.neighbours]
+            near = [m for j in candidates[i] if (m := exchange.received(i, int(j))) is not None]
+            step = agent.step(k, meas_eta[i], meas_nu[i], leader, inbox, near)
+            tau[i] = step.tau
+            v_cmd[i] = step.v_cmd
+            messages.append(step.message)
+            _record_stats(period_logs, kb, i, step, timings)
+            logs.stale_events += len(step.stale_neighbours)
+        logs.controller_time += time.perf_counter() - c0
+        return messages
+
+    def advance(self, k: int) -> FloatArray:
+        """4: the true actuators, then the true plant with the applied tau held (returned)."""
+        setup = self.setup
+        p0 = time.perf_counter()
+        n_sub, dt = self.grid.n_sub, setup.plant_step
+        t0 = k * setup.controller_period
+        applied = self.tau if setup.faults is None else setup.faults.actuators.apply(k, self.tau)
+        current = None
+        if setup.current is not None:
+            current = setup.current(t0 + dt * np.arange(n_sub + 1, dtype=np.float64))
+        self.traj_eta[0] = self.eta
+        self.traj_nu[0] = self.nu
+        setup.plant.advance(
+            self.eta, self.nu, applied, t0, n_sub, current, self.traj_eta[1:], self.traj_nu[1:],
+            self.buf_tau_d, self.buf_tau_c,
+        )  # fmt: skip
+        self.logs.plant_time += time.perf_counter() - p0
+        return applied
+
+    def observe(self, k: int) -> None:
+        """4: the observers, fed the plant-rate measurements and the commanded tau."""
+        setup = self.setup
+        o0 = time.perf_counter()
+        nu_seq = self.traj_nu[:-1]
+        obs_in = nu_seq if setup.sensors is None else setup.sensors.measure_fine(nu_seq)
+        if self.n_obs:
+            try:
+                self.bank.run(
+                    obs_in, self.traj_eta[:-1], self.tau, setup.plant_step, self.est[:, 1:]
+                )
+            except ValueError:  # the plant's state left the finite range in this period
+                t0 = k * setup.controller_period
+                _abort_not_finite(self.traj_eta, self.traj_nu, t0, setup.plant_step)
+                raise
+        self.logs.observer_time += time.perf_counter() - o0
+
+    def log_samples(self, k: int, applied: FloatArray) -> None:
+        """Log the samples of period k (the state at the start of each logged plant step).
+
+        Steps first, first + L, ... are the consecutive rows from (g0 + first) / L on.
+        """
+        logs, a, L, n_sub = self.logs, self.logs.arrays, self.setup.log_every, self.grid.n_sub
+        g0 = k * n_sub
+        first = (-g0) % L
+        if first >= n_sub:
+            return
+        r0 = (g0 + first) // L - logs.row0
+        r1 = r0 + len(range(first, n_sub, L))
+        a["eta"][r0:r1] = self.traj_eta[:-1][first::L]
+        a["nu"][r0:r1] = self.traj_nu[:-1][first::L]
+        a["tau"][r0:r1] = applied
+        a["tau_d"][r0:r1] = self.buf_tau_d[first::L]
+        a["v_cmd"][r0:r1] = self.v_cmd
+        if "tau_cmd" in a:
+            a["tau_cmd"][r0:r1] = self.tau
+        a["tau_d_hat_all"][:, r0:r1] = self.est[:, first:n_sub:L]
+        if self.active >= 0:
+            a["tau_d_hat"][r0:r1] = self.est[self.active, first:n_sub:L]
+        logs.samples_done = logs.row0 + r1
+
+    def finish(self, wall_start: float) -> None:
+        """Flush the last block (or fill the references) and the fault counters."""
+        setup, logs = self.setup, self.logs
+        if setup.sink is not None:
+            if logs.periods_done > logs.period0 or logs.samples_done > logs.row0:
+                _flush(setup, logs)
+        else:
+            _fill_references(setup, logs)
+        logs.counters = {
+            "messages_lost": setup.exchange.messages_lost,
+            "messages_delivered": setup.exchange.messages_delivered,
+            "qp_failures_injected": 0 if setup.faults is None else setup.faults.injected_failures,
+        }
+        if setup.record_timings:
+            logs.wall_time = time.perf_counter() - wall_start
+        else:
+            logs.controller_time = logs.plant_time = logs.observer_time = logs.logging_time = 0.0
 
 
 def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
@@ -265,186 +506,30 @@ def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
 
     A state that becomes NaN or leaves the model's range (|theta| >= 80 deg, where J of
     eq. (3) is near-singular) stops the run; the logs hold everything up to that point
-    with ``complete = False`` and the reason. Ctrl-C (KeyboardInterrupt) stops it the same
-    way. With ``setup.sink`` every finished block, the last partial one included, has
-    been appended to the sink when this returns.
+    with ``complete = False``, the reason text and its :class:`StopReason`. Ctrl-C
+    (KeyboardInterrupt) stops it the same way. With ``setup.sink`` every finished block,
+    the last partial one included, has been appended to the sink when this returns.
     """
     wall_start = time.perf_counter()
-    Ts = setup.controller_period
-    dt = setup.plant_step
-    n_sub = round(Ts / dt)
-    n_periods = int(np.floor(setup.duration / Ts + 1e-9))
-    total_steps = n_periods * n_sub
-    L = setup.log_every
-    n_log = -(-total_steps // L)
-    n = len(setup.agents)
-    if setup.sink is None:
-        block_periods, block_rows = max(n_periods, 1), n_log
-    else:
-        block_periods = max(1, min(int(setup.sink.block_periods), n_periods))
-        block_rows = min(n_log, block_periods * n_sub // L + 2)
-    logs = _allocate(setup, n_periods, n_log, block_periods, block_rows)
-    a = logs.arrays
-    n_obs = len(setup.observer_names)
-    timings = setup.record_timings
-
-    eta = np.array(setup.eta0, dtype=float)
-    nu = np.array(setup.nu0, dtype=float)
-    # Row 0: the state at the start of the period; row j + 1: after plant step j. Rows
-    # 0..n_sub-1 are then the measurements at the start of each step (the observers' input).
-    traj_eta = np.empty((n_sub + 1, n, 5))
-    traj_nu = np.empty((n_sub + 1, n, 5))
-    buf_tau_d = np.empty((n_sub, n, 5))
-    buf_tau_c = np.empty((n_sub, n, 5))
-    # est[o, j]: observer o's estimate valid at the start of step j (row 0 carried over
-    # from the previous period: the output of its last update).
-    est = np.zeros((n_obs, n_sub + 1, n, 5))
-    bank = ObserverBank([agent.observers for agent in setup.agents])
-    tau = np.zeros((n, 5))
-    v_cmd = np.full((n, 5), np.nan)
-    H = setup.horizon
-    sensors = setup.sensors
-    faults = setup.faults
-    exchange = setup.exchange
-    meas_eta, meas_nu = (eta, nu) if sensors is None else sensors.measure(0, eta, nu)
-    for i, agent in enumerate(setup.agents):
-        agent.reset_observers(meas_eta[i], meas_nu[i])
-    # Before the first solve every vehicle "broadcasts" that it holds its pose.
-    exchange.post(
-        [Message(sender=i, stamp=-1, y_plan=np.repeat(eta[i : i + 1], H, axis=0)) for i in range(n)]
-    )
-    no_candidates = [np.empty(0, dtype=np.intp)] * n
-    active = 0 if setup.agents and setup.agents[0].observer is not None else -1
-    log_eta, log_nu, log_tau, log_tau_d = a["eta"], a["nu"], a["tau"], a["tau_d"]
-    log_v_cmd, log_hat, log_hat_all = a["v_cmd"], a["tau_d_hat"], a["tau_d_hat_all"]
-    log_tau_cmd = a.get("tau_cmd")
-    period_logs = _PeriodLogs(*(a[name] for name in _PeriodLogs._fields))
-
+    run = _Run(setup)
+    logs = run.logs
+    run.start()
+    n_periods = run.grid.n_periods
     try:
         for k in range(n_periods):
             if setup.should_stop is not None and setup.should_stop():
-                logs.reason = "interrupted"
+                logs.reason, logs.stop = "interrupted", StopReason.STOP_REQUESTED
                 break
-            t0 = k * Ts
-            kb = k - logs.period0  # period index inside the current block
-            # 0: faults due now; the leader's plan of this period
-            if faults is not None:
-                faults.begin_period(k, setup.agents)
-            exchange.post_leader(
-                Message(sender=LEADER, stamp=k, y_plan=setup.leader_grid[k + 1 : k + 1 + H])
-            )
-            # 1-3: measure, plan
-            c0 = time.perf_counter()
-            if sensors is not None:
-                meas_eta, meas_nu = sensors.measure(k, eta, nu)
-                a["position_fix_age"][kb] = sensors.fix_age
-            else:
-                meas_eta, meas_nu = eta, nu
-            candidates = (
-                exchange.proximity_candidates(setup.ca_radius)
-                if setup.ca_radius > 0
-                else no_candidates
-            )
-            messages: list[Message] = []
-            for i, agent in enumerate(setup.agents):
-                leader = exchange.received(i, LEADER) if agent.config.hears_leader else None
-                inbox = [exchange.received(i, j) for j in agent.config.neighbours]
-                near = [m for j in candidates[i] if (m := exchange.received(i, int(j))) is not None]
-                step = agent.step(k, meas_eta[i], meas_nu[i], leader, inbox, near)
-                tau[i] = step.tau
-                v_cmd[i] = step.v_cmd
-                messages.append(step.message)
-                _record_stats(period_logs, kb, i, step, timings)
-                logs.stale_events += len(step.stale_neighbours)
-            logs.controller_time += time.perf_counter() - c0
-            # 4: the true actuators, then the true plant with tau held
-            p0 = time.perf_counter()
-            applied = tau if faults is None else faults.actuators.apply(k, tau)
-            current = None
-            if setup.current is not None:
-                current = setup.current(t0 + dt * np.arange(n_sub + 1, dtype=np.float64))
-            traj_eta[0] = eta
-            traj_nu[0] = nu
-            setup.plant.advance(
-                eta, nu, applied, t0, n_sub, current, traj_eta[1:], traj_nu[1:], buf_tau_d,
-                buf_tau_c,
-            )  # fmt: skip
-            logs.plant_time += time.perf_counter() - p0
-            o0 = time.perf_counter()
-            eta_seq = traj_eta[:-1]
-            nu_seq = traj_nu[:-1]
-            obs_in = nu_seq if sensors is None else sensors.measure_fine(nu_seq)
-            if n_obs:
-                try:
-                    bank.run(obs_in, eta_seq, tau, dt, est[:, 1:])
-                except ValueError:  # the plant's state left the finite range in this period
-                    _abort_not_finite(traj_eta, traj_nu, t0, dt)
-                    raise
-            logs.observer_time += time.perf_counter() - o0
-            # log the samples of this period (state at the start of each logged step):
-            # steps first, first + L, ... are the consecutive rows from (g0 + first) / L on
-            l0 = time.perf_counter()
-            g0 = k * n_sub
-            first = (-g0) % L
-            if first < n_sub:
-                r0 = (g0 + first) // L - logs.row0
-                r1 = r0 + len(range(first, n_sub, L))
-                log_eta[r0:r1] = eta_seq[first::L]
-                log_nu[r0:r1] = nu_seq[first::L]
-                log_tau[r0:r1] = applied
-                log_tau_d[r0:r1] = buf_tau_d[first::L]
-                log_v_cmd[r0:r1] = v_cmd
-                if log_tau_cmd is not None:
-                    log_tau_cmd[r0:r1] = tau
-                log_hat_all[:, r0:r1] = est[:, first:n_sub:L]
-                if active >= 0:
-                    log_hat[r0:r1] = est[active, first:n_sub:L]
-                logs.samples_done = logs.row0 + r1
-            est[:, 0] = est[:, -1]
-            eta = traj_eta[-1].copy()
-            nu = traj_nu[-1].copy()
-            exchange.post(messages)
-            logs.periods_done = k + 1
-            if setup.sink is not None and logs.periods_done - logs.period0 == block_periods:
-                _flush(setup, logs)
-            logs.logging_time += time.perf_counter() - l0
-            # one sum is NaN or inf when any state is (the precise check only then)
-            if not math.isfinite(float(eta.sum() + nu.sum())):
-                bad = ~np.isfinite(eta).all(axis=1) | ~np.isfinite(nu).all(axis=1)
-                if bad.any():
-                    raise SimulationAborted(
-                        f"state of AUV {int(np.flatnonzero(bad)[0]) + 1} became NaN "
-                        f"at t = {t0 + Ts:.2f} s"
-                    )
-            if float(np.abs(eta[:, 3]).max()) >= MAX_PITCH:
-                i = int(np.flatnonzero(np.abs(eta[:, 3]) >= MAX_PITCH)[0])
-                raise SimulationAborted(
-                    f"AUV {i + 1} pitched to {np.rad2deg(eta[i, 3]):.1f} deg "
-                    f"at t = {t0 + Ts:.2f} s "
-                    "(|theta| >= 80 deg: J of eq. (3) is near-singular)"
-                )
+            run.period(k)
             if setup.progress is not None:
                 setup.progress(k + 1, n_periods)
         else:
             logs.complete = True
     except SimulationAborted as exc:
-        logs.reason = str(exc)
+        logs.reason, logs.stop = str(exc), exc.stop
     except KeyboardInterrupt:
-        logs.reason = "interrupted (Ctrl-C)"
-    if setup.sink is not None:
-        if logs.periods_done > logs.period0 or logs.samples_done > logs.row0:
-            _flush(setup, logs)
-    else:
-        _fill_references(setup, logs)
-    logs.counters = {
-        "messages_lost": exchange.messages_lost,
-        "messages_delivered": exchange.messages_delivered,
-        "qp_failures_injected": 0 if faults is None else faults.injected_failures,
-    }
-    if timings:
-        logs.wall_time = time.perf_counter() - wall_start
-    else:
-        logs.controller_time = logs.plant_time = logs.observer_time = logs.logging_time = 0.0
+        logs.reason, logs.stop = "interrupted (Ctrl-C)", StopReason.CTRL_C
+    run.finish(wall_start)
     return logs
 
 
@@ -477,6 +562,7 @@ __all__: Sequence[str] = [
     "ClosedLoopSetup",
     "LogSink",
     "SimulationAborted",
+    "StopReason",
     "run_closed_loop",
     "trim",
 ]
