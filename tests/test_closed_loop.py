@@ -15,6 +15,7 @@ from auvdmpc.experiments.runner import simulate, write_run
 from auvdmpc.metrics.run import position_errors
 from auvdmpc.sim.build import build_setup
 from auvdmpc.sim.closed_loop import run_closed_loop
+from auvdmpc.sim.stop import StopReason
 
 TWO_AUV = """
 name: two
@@ -95,6 +96,8 @@ def test_state_blow_up_stops_the_run_and_keeps_what_it_has(two_auv) -> None:
     logs = run_closed_loop(setup)
     assert not logs.complete
     assert "AUV 2" in logs.reason and "NaN" in logs.reason
+    assert logs.stop is StopReason.NOT_FINITE and logs.stop.diverged
+    assert not logs.stop.interrupted
     assert logs.periods_done == 4
     assert logs.samples_done == 4 * 5
     assert np.isfinite(logs.arrays["eta"][: logs.samples_done]).all()
@@ -110,7 +113,32 @@ def test_interruption_is_recorded(two_auv) -> None:
     run = simulate(two_auv, should_stop=stop)
     assert not run.complete
     assert run.metrics["reason"] == "interrupted"
+    assert run.stop_reason is StopReason.STOP_REQUESTED and run.stop_reason.interrupted
     assert run.metrics["duration_s"] == pytest.approx(1.5)
+
+
+def test_pitch_beyond_the_model_range_stops_the_run(two_auv) -> None:
+    """|theta| >= 80 deg (J of eq. 3 near-singular) ends the run with its own reason."""
+    setup = build_setup(two_auv)
+    advance = setup.plant.advance
+    calls = {"n": 0}
+
+    def pitching(eta, nu, tau, t0, n_steps, current, out_eta, out_nu, out_tau_d, out_tau_c):
+        advance(eta, nu, tau, t0, n_steps, current, out_eta, out_nu, out_tau_d, out_tau_c)
+        calls["n"] += 1
+        if calls["n"] == 3:
+            out_eta[-1, 0, 3] = np.deg2rad(81.0)
+
+    setup.plant.advance = pitching
+    logs = run_closed_loop(setup)
+    assert (logs.complete, logs.stop, logs.periods_done) == (False, StopReason.PITCH_LIMIT, 3)
+    assert "AUV 1 pitched to 81.0 deg" in logs.reason
+
+
+def test_a_complete_run_says_so(two_auv) -> None:
+    run = simulate(two_auv, duration=1.0)
+    assert run.complete and run.stop_reason is StopReason.COMPLETED
+    assert run.metrics["reason"] == ""
 
 
 def test_written_run_round_trips(tmp_path: Path, two_auv) -> None:

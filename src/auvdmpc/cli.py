@@ -212,8 +212,7 @@ def _run(args: argparse.Namespace) -> int:
     if not run.complete:
         sys.stderr.write(f"error: run incomplete: {m['reason']} (results written to {out})\n")
         # Ctrl-C: the partial results are written (marked incomplete) and the status says so
-        interrupted = str(m["reason"]).startswith("interrupted")
-        return EXIT_INTERRUPTED if interrupted else EXIT_INCOMPLETE
+        return EXIT_INTERRUPTED if run.stop_reason.interrupted else EXIT_INCOMPLETE
     return EXIT_OK
 
 

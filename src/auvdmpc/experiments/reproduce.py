@@ -106,7 +106,7 @@ def _interrupt_flag() -> Iterator[threading.Event]:
 
 def _interrupted(run: RunResult) -> bool:
     """Whether a run stopped because of Ctrl-C (it is not a finished result)."""
-    return not run.complete and str(run.metrics.get("reason", "")).startswith("interrupted")
+    return run.stop_reason.interrupted
 
 
 def _write_if_finished(future: Future[RunResult], directory: Path) -> None:

@@ -23,6 +23,7 @@ from auvdmpc.metrics.run import compute_metrics
 from auvdmpc.results import ResultStream, make_dataset, write_dataset, write_json
 from auvdmpc.sim.build import build_setup
 from auvdmpc.sim.closed_loop import run_closed_loop, trim
+from auvdmpc.sim.stop import StopReason
 
 
 @dataclass(frozen=True)
@@ -33,6 +34,8 @@ class RunResult:
     """The result Dataset (docs/results.md)."""
     metrics: dict[str, Any]
     """Every metric of docs/metrics.md."""
+    stop_reason: StopReason = StopReason.COMPLETED
+    """Why the run ended (``metrics["reason"]`` says it in words)."""
 
     @property
     def complete(self) -> bool:
@@ -132,7 +135,7 @@ def simulate(
             arrays=arrays,
             attrs=attrs,
         )
-    return RunResult(dataset=ds, metrics=compute_metrics(ds))
+    return RunResult(dataset=ds, metrics=compute_metrics(ds), stop_reason=logs.stop)
 
 
 def write_run(run: RunResult, directory: str | Path) -> Path:

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,6 +44,7 @@ from auvdmpc.mpc import (
 )
 from auvdmpc.network import NEVER, LinkFaults, PlanExchange
 from auvdmpc.observers import DisturbanceObserver, make_observer
+from auvdmpc.scheme import Scheme
 from auvdmpc.sim.closed_loop import ClosedLoopSetup, LogSink
 from auvdmpc.sim.faults import (
     Actuators,
@@ -110,9 +112,9 @@ def draw_initial_poses(scenario: Scenario, rng: np.random.Generator) -> FloatArr
     return eta
 
 
-def _laguerre(cfg: LaguerreConfig | None, scheme: str) -> LaguerreSettings | None:
-    """Laguerre parameterisation only in scheme (a) (PAPER_NOTES "Simulation")."""
-    if cfg is None or scheme != "a":
+def _laguerre(cfg: LaguerreConfig | None, scheme: Scheme) -> LaguerreSettings | None:
+    """Laguerre parameterisation only in scheme (a) (docs/decisions.md "Simulation")."""
+    if cfg is None or not scheme.laguerre:
         return None
     return LaguerreSettings(a=tuple(cfg.a), M=tuple(cfg.M))  # type: ignore[arg-type]
 
@@ -128,6 +130,7 @@ def controller_settings(
     scenario: Scenario, scheme: str
 ) -> tuple[OuterLoopSettings | SingleLoopSettings, InnerLoopSettings | None]:
     """The controller settings of one vehicle under ``scheme``."""
+    scheme = Scheme.parse(scheme)
     o = scenario.outer
     i = scenario.inner
     Ts = scenario.controller_period
@@ -140,7 +143,7 @@ def controller_settings(
         margin=col.margin,
         penalty=col.penalty,
     )
-    if scheme == "c":
+    if not scheme.dual_loop:
         single = SingleLoopSettings(
             Ts=Ts,
             Np=o.Np,
@@ -210,11 +213,12 @@ def plant_parameters(
 
 def observer_names(scenario: Scenario, scheme: str) -> list[str]:
     """Observers run per AUV: the active one (not in scheme c), then the compared ones."""
+    uses_observer = Scheme.parse(scheme).uses_observer
     obs = scenario.observer
-    names: list[str] = [] if scheme == "c" else [obs.kind]
+    names: list[str] = [obs.kind] if uses_observer else []
     if scenario.output.compare_observers:
         names += [k for k in obs.compare if k not in names]
-        if scheme == "c" and obs.kind not in names:
+        if not uses_observer and obs.kind not in names:
             names.insert(0, obs.kind)
     return names
 
@@ -310,6 +314,149 @@ def actuators(scenario: Scenario) -> Actuators | None:
     )
 
 
+def _with_collision(scenario: Scenario, collision: bool | None) -> Scenario:
+    """``scenario`` with ``outer.collision.enabled`` overridden (unchanged for None)."""
+    if collision is None:
+        return scenario
+    col = scenario.outer.collision.model_copy(update={"enabled": collision})
+    outer = scenario.outer.model_copy(update={"collision": col})
+    return scenario.model_copy(update={"outer": outer})
+
+
+class _Solvers:
+    """Makes every QP solver of a run; those of ``faults.numerical`` fail when told to."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.config = scenario.solver
+        self.failing_at: dict[int, set[int]] = {}
+        for failure in scenario.faults.numerical.fail_qp_at:
+            self.failing_at.setdefault(failure.auv - 1, set()).add(failure.period)
+        self.failing: list[FailingSolver] = []
+        """The wrapped solvers made so far (the fault schedule counts their failures)."""
+        self.force: list[QPSolver] = []
+        """Per AUV, the solver of the loop that plans tau (kept when that loop is rebuilt)."""
+
+    def new(self, i: int) -> QPSolver:
+        """A solver for AUV ``i`` (wrapped when one of its QPs is forced to fail)."""
+        cfg = self.config
+        base = make_solver(cfg.backend, cfg.max_iterations, cfg.tolerance)
+        if i not in self.failing_at:
+            return base
+        wrapped = FailingSolver(base, frozenset(self.failing_at[i]))
+        self.failing.append(wrapped)
+        return wrapped
+
+
+class _Controllers(NamedTuple):
+    """What every agent of a run is built from (one vehicle's settings serve all)."""
+
+    scheme: Scheme
+    outer: OuterLoopSettings | SingleLoopSettings
+    """Outer-loop settings, or the single loop's (scheme c)."""
+    inner: InnerLoopSettings | None
+    nominal: VehicleParameters
+    observer_names: list[str]
+
+
+def _agents(scenario: Scenario, ctl: _Controllers, solvers: _Solvers) -> list[Agent]:
+    """One agent per AUV: its place in the formation and the graph, its observers and its
+    dual loop (or single loop, scheme c)."""
+    offsets = scenario.formation.slots()
+    rel = relative_offsets(offsets)
+    graph = scenario.topology.graph()
+    agents: list[Agent] = []
+    for i in range(scenario.formation.n_auv):
+        nb = tuple(graph.neighbours(i))
+        cfg = AgentConfig(
+            index=i,
+            offset=offsets[i].copy(),
+            neighbours=nb,
+            neighbour_weights=tuple(graph.weight(i, j) for j in nb),
+            neighbour_offsets=np.array([rel[i, j] for j in nb]).reshape(len(nb), 5),
+            hears_leader=bool(graph.hears_leader[i]),
+            scheme=ctl.scheme,
+            stale_extrapolation=scenario.faults.comm.stale_extrapolation,
+        )
+        observers = [_make_observer(scenario, k, ctl.nominal) for k in ctl.observer_names]
+        if not ctl.scheme.dual_loop:
+            assert isinstance(ctl.outer, SingleLoopSettings)
+            solvers.force.append(solvers.new(i))
+            single = SingleLoop(ctl.outer, ctl.nominal, solvers.force[i])
+            agents.append(Agent(cfg, observer=None, single=single, shadow_observers=observers))
+            continue
+        assert isinstance(ctl.outer, OuterLoopSettings) and ctl.inner is not None
+        outer = OuterLoop(ctl.outer, solvers.new(i))
+        solvers.force.append(solvers.new(i))
+        inner = InnerLoop(ctl.inner, ctl.nominal, solvers.force[i])
+        agents.append(
+            Agent(
+                cfg, observer=observers[0], outer=outer, inner=inner, shadow_observers=observers[1:]
+            )
+        )
+    return agents
+
+
+def _five(v: FloatArray) -> tuple[float, float, float, float, float]:
+    """A per-DOF bound (5,) as the settings' tuple."""
+    return (float(v[0]), float(v[1]), float(v[2]), float(v[3]), float(v[4]))
+
+
+def _fault_schedule(
+    scenario: Scenario, ctl: _Controllers, solvers: _Solvers
+) -> FaultSchedule | None:
+    """Degraded and stopped actuators and forced QP failures (None when there are none)."""
+
+    def rebuild(i: int, tau_min: FloatArray, tau_max: FloatArray) -> InnerLoop | SingleLoop:
+        """AUV i's force-planning loop with the bounds (39) of a degraded actuator."""
+        lo, hi = _five(tau_min), _five(tau_max)
+        if isinstance(ctl.outer, SingleLoopSettings):
+            settings = replace(ctl.outer, tau_min=lo, tau_max=hi)
+            return SingleLoop(settings, ctl.nominal, solvers.force[i])
+        assert ctl.inner is not None
+        inner = replace(ctl.inner, tau_min=lo, tau_max=hi)
+        return InnerLoop(inner, ctl.nominal, solvers.force[i])
+
+    true_actuators = actuators(scenario)
+    if true_actuators is None and not solvers.failing:
+        return None
+    inner = scenario.inner
+    return FaultSchedule(
+        true_actuators or Actuators(inner.tau_min, inner.tau_max, scenario.n_auv),
+        solvers.failing,
+        rebuild,
+    )
+
+
+def _plant_and_current(
+    scenario: Scenario, nominal: VehicleParameters, seeds: Seeds
+) -> tuple[Plant, Callable[[FloatArray], FloatArray] | None]:
+    """The true plant of every AUV and the current's sampler (None without a current)."""
+    dist = scenario.disturbance
+    dt = scenario.plant_step
+    true_params = plant_parameters(scenario, nominal, seeds)
+    plant = Plant(
+        true_params, nominal, disturbance_gain=dist.paper_gain if dist.paper else 0.0, dt=dt
+    )
+    cur = dist.current
+    current_model = make_current(
+        cur.kind,
+        cur.velocity,
+        cur.sigma,
+        cur.time_constant,
+        int(seeds.current.generate_state(1)[0]),
+        step=dt,
+    )
+    return plant, None if current_model is None else current_model.sample
+
+
+def _initial_state(scenario: Scenario, seeds: Seeds) -> tuple[FloatArray, FloatArray]:
+    """eta0 (drawn or given) and nu0 (given, or at rest)."""
+    eta0 = draw_initial_poses(scenario, np.random.default_rng(seeds.initial))
+    nu = scenario.initial.nu
+    nu0 = np.zeros((scenario.formation.n_auv, 5)) if nu is None else np.array(nu, dtype=float)
+    return eta0, nu0
+
+
 def build_setup(
     scenario: Scenario,
     *,
@@ -334,155 +481,45 @@ def build_setup(
     sink
         Stream the logs there block by block (:class:`auvdmpc.results.ResultStream`).
     """
-    scheme = scenario.scheme if scheme is None else scheme
-    if scheme not in ("a", "b", "c"):
-        raise ValueError(f"scheme: expected 'a', 'b' or 'c', got {scheme!r}")
-    if collision is not None:
-        scenario = scenario.model_copy(
-            update={
-                "outer": scenario.outer.model_copy(
-                    update={
-                        "collision": scenario.outer.collision.model_copy(
-                            update={"enabled": collision}
-                        )
-                    }
-                )
-            }
-        )
+    chosen = Scheme.parse(scenario.scheme if scheme is None else scheme)
+    scenario = _with_collision(scenario, collision)
     seeds = Seeds.from_seed(scenario.seed)
-    n = scenario.formation.n_auv
     nominal = scenario.vehicle.parameters()
-    offsets = scenario.formation.slots()
-    rel = relative_offsets(offsets)
-    graph = scenario.topology.graph()
-    reference = scenario.reference.reference()
-    outer_s, inner_s = controller_settings(scenario, scheme)
+    outer_s, inner_s = controller_settings(scenario, chosen)
+    names = observer_names(scenario, chosen)
+    ctl = _Controllers(chosen, outer_s, inner_s, nominal, names)
+    solvers = _Solvers(scenario)
+    agents = _agents(scenario, ctl, solvers)
+    schedule = _fault_schedule(scenario, ctl, solvers)
     horizon = outer_s.Np
-    names = observer_names(scenario, scheme)
-    solver_cfg = scenario.solver
-    failing_at: dict[int, set[int]] = {}
-    for failure in scenario.faults.numerical.fail_qp_at:
-        failing_at.setdefault(failure.auv - 1, set()).add(failure.period)
-    failing: list[FailingSolver] = []
-
-    def new_solver(i: int) -> QPSolver:
-        base = make_solver(solver_cfg.backend, solver_cfg.max_iterations, solver_cfg.tolerance)
-        if i not in failing_at:
-            return base
-        wrapped = FailingSolver(base, frozenset(failing_at[i]))
-        failing.append(wrapped)
-        return wrapped
-
-    force_solvers: list[QPSolver] = []
-    """Per AUV, the solver of the loop that plans tau (kept when that loop is rebuilt)."""
-    agents: list[Agent] = []
-    for i in range(n):
-        nb = tuple(graph.neighbours(i))
-        cfg = AgentConfig(
-            index=i,
-            offset=offsets[i].copy(),
-            neighbours=nb,
-            neighbour_weights=tuple(graph.weight(i, j) for j in nb),
-            neighbour_offsets=np.array([rel[i, j] for j in nb]).reshape(len(nb), 5),
-            hears_leader=bool(graph.hears_leader[i]),
-            scheme=scheme,
-            stale_extrapolation=scenario.faults.comm.stale_extrapolation,
-        )
-        observers = [_make_observer(scenario, k, nominal) for k in names]
-        active = None if scheme == "c" else observers[0]
-        shadows = observers if scheme == "c" else observers[1:]
-        if scheme == "c":
-            assert isinstance(outer_s, SingleLoopSettings)
-            force_solvers.append(new_solver(i))
-            single = SingleLoop(outer_s, nominal, force_solvers[i])
-            agents.append(Agent(cfg, observer=None, single=single, shadow_observers=shadows))
-        else:
-            assert isinstance(outer_s, OuterLoopSettings) and inner_s is not None
-            outer = OuterLoop(outer_s, new_solver(i))
-            force_solvers.append(new_solver(i))
-            inner = InnerLoop(inner_s, nominal, force_solvers[i])
-            agents.append(
-                Agent(cfg, observer=active, outer=outer, inner=inner, shadow_observers=shadows)
-            )
-
-    def rebuild(i: int, tau_min: FloatArray, tau_max: FloatArray) -> InnerLoop | SingleLoop:
-        """AUV i's force-planning loop with the bounds (39) of a degraded actuator."""
-        lo = (
-            float(tau_min[0]),
-            float(tau_min[1]),
-            float(tau_min[2]),
-            float(tau_min[3]),
-            float(tau_min[4]),
-        )
-        hi = (
-            float(tau_max[0]),
-            float(tau_max[1]),
-            float(tau_max[2]),
-            float(tau_max[3]),
-            float(tau_max[4]),
-        )
-        if isinstance(outer_s, SingleLoopSettings):
-            return SingleLoop(replace(outer_s, tau_min=lo, tau_max=hi), nominal, force_solvers[i])
-        assert inner_s is not None
-        return InnerLoop(replace(inner_s, tau_min=lo, tau_max=hi), nominal, force_solvers[i])
-
-    true_actuators = actuators(scenario)
-    schedule = None
-    if true_actuators is not None or failing:
-        schedule = FaultSchedule(
-            true_actuators or Actuators(scenario.inner.tau_min, scenario.inner.tau_max, n),
-            failing,
-            rebuild,
-        )
-
     Ts = scenario.controller_period
-    dt = scenario.plant_step
-    n_periods = scenario.n_periods
-    grid_t = np.arange(n_periods + horizon + 1) * Ts
-    leader_grid = reference.evaluate(grid_t)[0]
+    reference = scenario.reference.reference()
+    leader_grid = reference.evaluate(np.arange(scenario.n_periods + horizon + 1) * Ts)[0]
 
     def reference_at(t: FloatArray) -> FloatArray:
         return reference.evaluate(t)[0]
 
-    dist = scenario.disturbance
-    true_params = plant_parameters(scenario, nominal, seeds)
-    plant = Plant(
-        true_params, nominal, disturbance_gain=dist.paper_gain if dist.paper else 0.0, dt=dt
-    )
-    cur = dist.current
-    current_model = make_current(
-        cur.kind,
-        cur.velocity,
-        cur.sigma,
-        cur.time_constant,
-        int(seeds.current.generate_state(1)[0]),
-        step=dt,
-    )
-    current = None if current_model is None else current_model.sample
-
-    eta0 = draw_initial_poses(scenario, np.random.default_rng(seeds.initial))
-    nu0 = (
-        np.zeros((n, 5))
-        if scenario.initial.nu is None
-        else np.array(scenario.initial.nu, dtype=float)
-    )
-    # Candidates for collision avoidance: plans whose bounding spheres come within r_d.
-    ca_radius = scenario.outer.collision.r_d
+    plant, current = _plant_and_current(scenario, nominal, seeds)
+    eta0, nu0 = _initial_state(scenario, seeds)
+    col = scenario.outer.collision
     return ClosedLoopSetup(
         agents=agents,
         plant=plant,
-        exchange=PlanExchange(n, graph.adjacency, link_faults(scenario, seeds)),
+        exchange=PlanExchange(
+            scenario.n_auv, scenario.topology.graph().adjacency, link_faults(scenario, seeds)
+        ),
         leader_grid=leader_grid,
         reference_at=reference_at,
-        offsets=offsets,
+        offsets=scenario.formation.slots(),
         eta0=eta0,
         nu0=nu0,
         duration=scenario.duration,
         controller_period=Ts,
-        plant_step=dt,
+        plant_step=scenario.plant_step,
         log_every=scenario.output.log_every,
         horizon=horizon,
-        ca_radius=ca_radius if scenario.outer.collision.enabled else 0.0,
+        # candidates for collision avoidance: plans whose bounding spheres come within r_d
+        ca_radius=col.r_d if col.enabled else 0.0,
         observer_names=names,
         sensors=sensors(scenario, seeds),
         faults=schedule,

@@ -165,6 +165,62 @@ def _row5(arr: FloatArray, j: int) -> Vec5:
 
 
 @njit(cache=True)
+def _inputs_finite(
+    eta0: FloatArray,
+    nu0: FloatArray,
+    tau: FloatArray,
+    n_steps: int,
+    has_current: bool,
+    current: FloatArray,
+) -> bool:
+    """Whether eta0, nu0, tau and (if used) the current samples 0..n_steps are finite."""
+    for i in range(eta0.shape[0]):
+        for a in range(5):
+            if not (np.isfinite(eta0[i, a]) and np.isfinite(nu0[i, a]) and np.isfinite(tau[i, a])):
+                return False
+    if has_current:
+        for k in range(n_steps + 1):
+            for a in range(3):
+                if not np.isfinite(current[k, a]):
+                    return False
+    return True
+
+
+@njit(cache=True)
+def _sine_table(gain: float, t0: float, half: float, n_steps: int) -> FloatArray:
+    """Time part of eq. (65) at t0 + j dt / 2, j = 0..2 n_steps: every RK4 stage time of
+    every AUV (the fleet shares it; only the sign part depends on the vehicle)."""
+    sine = np.zeros((2 * n_steps + 1, 5))
+    if gain != 0.0:
+        for j in range(2 * n_steps + 1):
+            t = t0 + j * half
+            for a in range(5):
+                sine[j, a] = SINE_AMPLITUDE[a] * np.sin(SINE_FREQUENCY[a] * t)
+    return sine
+
+
+@njit(cache=True)
+def _current_over_step(current: FloatArray, k: int, dt: float) -> tuple[Vec3, Vec3, Vec3, Vec3]:
+    """The current at the start, end and middle of plant step k, and its rate over it."""
+    vc0 = (current[k, 0], current[k, 1], current[k, 2])
+    vc1 = (current[k + 1, 0], current[k + 1, 1], current[k + 1, 2])
+    vcm = (0.5 * (vc0[0] + vc1[0]), 0.5 * (vc0[1] + vc1[1]), 0.5 * (vc0[2] + vc1[2]))
+    vc_dot = ((vc1[0] - vc0[0]) / dt, (vc1[1] - vc0[1]) / dt, (vc1[2] - vc0[2]) / dt)
+    return vc0, vc1, vcm, vc_dot
+
+
+@njit(cache=True)
+def _store5(
+    out: FloatArray, k: int, i: int, a0: float, a1: float, a2: float, a3: float, a4: float
+) -> None:
+    out[k, i, 0] = a0
+    out[k, i, 1] = a1
+    out[k, i, 2] = a2
+    out[k, i, 3] = a3
+    out[k, i, 4] = a4
+
+
+@njit(cache=True)
 def _advance(
     p_true: FloatArray,
     p_nominal: FloatArray,
@@ -188,26 +244,12 @@ def _advance(
     non-finite value (the caller names the argument). The RK4 loop itself works on
     scalars and tuples: no allocation, no reference counting.
     """
+    if not _inputs_finite(eta0, nu0, tau, n_steps, has_current, current):
+        return False
     n_auv = eta0.shape[0]
-    for i in range(n_auv):
-        for a in range(5):
-            if not (np.isfinite(eta0[i, a]) and np.isfinite(nu0[i, a]) and np.isfinite(tau[i, a])):
-                return False
-    if has_current:
-        for k in range(n_steps + 1):
-            for a in range(3):
-                if not np.isfinite(current[k, a]):
-                    return False
     half = 0.5 * dt
     sixth = dt / 6.0
-    # Time part of eq. (65) at t0 + j dt / 2, j = 0..2 n_steps: every RK4 stage time of
-    # every AUV (the fleet shares it; only the sign part depends on the vehicle).
-    sine = np.zeros((2 * n_steps + 1, 5))
-    if gain != 0.0:
-        for j in range(2 * n_steps + 1):
-            t = t0 + j * half
-            for a in range(5):
-                sine[j, a] = SINE_AMPLITUDE[a] * np.sin(SINE_FREQUENCY[a] * t)
+    sine = _sine_table(gain, t0, half, n_steps)
     zero3 = (0.0, 0.0, 0.0)
     for i in range(n_auv):
         st = scalar_model(p_true[i if p_true.shape[0] > 1 else 0])
@@ -218,10 +260,7 @@ def _advance(
         vc0 = vc1 = vcm = vc_dot = zero3
         for k in range(n_steps):
             if has_current:
-                vc0 = (current[k, 0], current[k, 1], current[k, 2])
-                vc1 = (current[k + 1, 0], current[k + 1, 1], current[k + 1, 2])
-                vcm = (0.5 * (vc0[0] + vc1[0]), 0.5 * (vc0[1] + vc1[1]), 0.5 * (vc0[2] + vc1[2]))
-                vc_dot = ((vc1[0] - vc0[0]) / dt, (vc1[1] - vc0[1]) / dt, (vc1[2] - vc0[2]) / dt)
+                vc0, vc1, vcm, vc_dot = _current_over_step(current, k, dt)
             nu = (u, v, w, q, r)
             cth, sth, cps, sps = np.cos(th), np.sin(th), np.cos(ps), np.sin(ps)
             e1, n1, tc = _rates(
@@ -268,16 +307,8 @@ def _advance(
             w += sixth * (n1[2] + 2.0 * n2[2] + 2.0 * n3[2] + n4[2])
             q += sixth * (n1[3] + 2.0 * n2[3] + 2.0 * n3[3] + n4[3])
             r += sixth * (n1[4] + 2.0 * n2[4] + 2.0 * n3[4] + n4[4])
-            out_eta[k, i, 0] = x
-            out_eta[k, i, 1] = y
-            out_eta[k, i, 2] = z
-            out_eta[k, i, 3] = th
-            out_eta[k, i, 4] = ps
-            out_nu[k, i, 0] = u
-            out_nu[k, i, 1] = v
-            out_nu[k, i, 2] = w
-            out_nu[k, i, 3] = q
-            out_nu[k, i, 4] = r
+            _store5(out_eta, k, i, x, y, z, th, ps)
+            _store5(out_nu, k, i, u, v, w, q, r)
     return True
 
 
@@ -306,6 +337,18 @@ def _fleet_array(
     if check_finite and not np.all(np.isfinite(arr)):
         raise ValueError(f"{name}: every value must be finite")
     return arr
+
+
+def _check_output(name: str, out: object, shape: tuple[int, int, int]) -> None:
+    """ValueError unless ``out`` is a writeable float64 array of ``shape``."""
+    if (
+        not isinstance(out, np.ndarray)
+        or out.shape != shape
+        or out.dtype != np.float64
+        or not out.flags.writeable
+    ):
+        got = out.shape if isinstance(out, np.ndarray) else type(out).__name__
+        raise ValueError(f"{name}: expected a writeable float64 array {shape}, got {got}")
 
 
 class Plant:
@@ -415,20 +458,10 @@ class Plant:
             raise ValueError(f"t0: expected a finite time, got {t0!r}")
         has_current, current_arr = self._current(current, int(n_steps))
         shape = (int(n_steps), n_auv, 5)
-        for name, out in (
-            ("out_eta", out_eta),
-            ("out_nu", out_nu),
-            ("out_tau_d", out_tau_d),
-            ("out_tau_c", out_tau_c),
-        ):
-            if (
-                not isinstance(out, np.ndarray)
-                or out.shape != shape
-                or out.dtype != np.float64
-                or not out.flags.writeable
-            ):
-                got = out.shape if isinstance(out, np.ndarray) else type(out).__name__
-                raise ValueError(f"{name}: expected a writeable float64 array {shape}, got {got}")
+        _check_output("out_eta", out_eta, shape)
+        _check_output("out_nu", out_nu, shape)
+        _check_output("out_tau_d", out_tau_d, shape)
+        _check_output("out_tau_c", out_tau_c, shape)
         finite = _advance(
             self._p_true,
             self._p_nominal,
