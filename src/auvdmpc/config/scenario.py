@@ -14,423 +14,79 @@ translated to :class:`~auvdmpc.config.errors.ScenarioError` by the loader).
 
 from __future__ import annotations
 
-import dataclasses
 import math
-import re
-import typing
-from typing import Annotated, Any, Literal
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import (
-    BaseModel,
-    ConfigDict,
     Field,
-    Strict,
-    TypeAdapter,
-    ValidationError,
-    ValidationInfo,
     field_validator,
     model_validator,
 )
-from scipy.spatial import cKDTree
 
-from auvdmpc.config.errors import InvalidField, describe_value, join_path
+from auvdmpc.config.errors import InvalidField, describe_value
+from auvdmpc.config.faults import (
+    ActuationFaults,
+    CommFaults,
+    DegradeFault,
+    DropoutFault,
+    Faults,
+    LinkDownFault,
+    NumericalFaults,
+    QPFailureFault,
+    SensingFaults,
+    StopFault,
+)
+from auvdmpc.config.fields import (
+    BACKEND_PATTERN,
+    DIAMOND_SIZE,
+    DIVISION_TOLERANCE,
+    MAX_PLANT_STEP,
+    NAME_PATTERN,
+    NU_COMPONENTS,
+    TAU_COMPONENTS,
+    Bit,
+    Count,
+    CountVec5,
+    Interval,
+    NonNegativeInt,
+    NonNegativeReal,
+    ObserverKind,
+    PoleVec5,
+    PositiveReal,
+    PositiveVec5,
+    Real,
+    Section,
+    StrictBool,
+    Vec3,
+    Vec5,
+    check_bounds,
+    field_error,
+)
+from auvdmpc.config.geometry import (
+    MAX_PLACEMENT_DENSITY,
+    closest_pair,
+    placement_density,
+    ring_adjacency,
+)
+from auvdmpc.config.memory import MEMORY_LIMIT_BYTES, gigabytes, pair_bytes, run_memory_bytes
+from auvdmpc.config.world import (
+    CurrentConfig,
+    DisturbanceConfig,
+    HelixConfig,
+    LemniscateConfig,
+    LineConfig,
+    ReferenceConfig,
+    SensorNoiseConfig,
+    UncertaintyConfig,
+    VehicleConfig,
+    WaypointsConfig,
+)
 from auvdmpc.formation import CommunicationGraph, formation_offsets
-from auvdmpc.reference import Helix, Lemniscate, Line, Waypoints
-from auvdmpc.vehicle import PRESETS, VehicleParameters, preset
-
-# -- value types ---------------------------------------------------------------------------
-Real = Annotated[float, Strict(), Field(allow_inf_nan=False)]
-PositiveReal = Annotated[float, Strict(), Field(gt=0, allow_inf_nan=False)]
-NonNegativeReal = Annotated[float, Strict(), Field(ge=0, allow_inf_nan=False)]
-Probability = Annotated[float, Strict(), Field(ge=0, le=1, allow_inf_nan=False)]
-LaguerrePole = Annotated[float, Strict(), Field(ge=0, lt=1, allow_inf_nan=False)]
-Count = Annotated[int, Strict(), Field(ge=1)]
-NonNegativeInt = Annotated[int, Strict(), Field(ge=0)]
-Bit = Annotated[int, Strict(), Field(ge=0, le=1)]
-StrictBool = Annotated[bool, Strict()]
-Vec3 = tuple[Real, Real, Real]
-Vec5 = tuple[Real, Real, Real, Real, Real]
-PositiveVec5 = tuple[PositiveReal, PositiveReal, PositiveReal, PositiveReal, PositiveReal]
-CountVec5 = tuple[Count, Count, Count, Count, Count]
-PoleVec5 = tuple[LaguerrePole, LaguerrePole, LaguerrePole, LaguerrePole, LaguerrePole]
-Interval = tuple[Real, Real]
-
-ObserverKind = Literal["fteso", "eso", "fteso68"]
-
-#: Component names used in messages, in the order of the 5-vectors.
-NU_COMPONENTS = ("u", "v", "w", "q", "r")
-TAU_COMPONENTS = ("X", "Y", "Z", "M", "N")
-
-#: Largest plant (and observer) step: PAPER_NOTES "Observers" measured a 4 N oscillation at
-#: 0.05 s and divergence at 0.1 s with the Table 1 gains; 0.02 s still converged.
-MAX_PLANT_STEP = 0.02
-
-#: Relative tolerance of "the plant step divides the controller period".
-DIVISION_TOLERANCE = 1e-9
-
-#: Largest estimated memory of one run (result Dataset plus per-pair arrays), bytes.
-MEMORY_LIMIT_BYTES = 8 * 10**9
-
-#: Largest packing density (N sphere volumes of diameter min_separation over the range box
-#: grown by min_separation) accepted for random initial positions. Measured with random
-#: sequential placement (the redraw rule of PAPER_NOTES 'Simulation', d = 4 m, boxes from
-#: 8 m to 100 m, flat ones included): placement jams at densities 0.23-0.35; at 0.15 every
-#: box filled within 12 draws per AUV, at 0.2 small boxes needed thousands.
-MAX_PLACEMENT_DENSITY = 0.15
-
-#: The diamond of Section 4 is defined for four vehicles.
-DIAMOND_SIZE = 4
-
-_LOG_VARIABLES_PER_AUV = 7
-"""5-vector variables logged per AUV and time sample: eta, nu, tau, tau_d, tau_d_hat,
-eta_des, v_cmd (docs/results.md)."""
-_PERIOD_VARIABLES_PER_AUV = 11
-"""Scalars logged per AUV and period: qp_time, qp_iterations, qp_status, active_set (two
-loops each), slack, controller_time, n_ca_constraints (docs/results.md)."""
-_PAIR_FLOATS = 6
-"""8-byte values held per ordered AUV pair: the adjacency (the scenario's and the
-CommunicationGraph's) and the pairwise slot differences (3) and distances of
-auvdmpc.formation.formation_offsets."""
-
-_BACKEND_PATTERN = re.compile(r"daqp|cvxpy|qpsolvers:[A-Za-z0-9_]+")
-_NAME_PATTERN = re.compile(r"[^\x00-\x1f\x7f]+")
-
-
-class _Section(BaseModel):
-    """Common configuration: unknown keys rejected, immutable, no NaN or infinity."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-
-
-def _field_error(exc: ValueError, strip: str = "") -> InvalidField:
-    """An InvalidField from a layer-0 ValueError whose message starts with a field path.
-
-    The model modules name the field in front of their messages (``formation.offsets: ...``,
-    ``mass: ...``, ``helix.omega: ...``); ``strip`` removes the part of that path the raising
-    model already has in its location. A message without a path is reported at the model.
-    """
-    text = str(exc)
-    head, sep, rest = text.partition(": ")
-    if sep and re.fullmatch(r"[A-Za-z_][\w.\[\]]*", head):
-        return InvalidField(head.removeprefix(strip), rest)
-    return InvalidField("", text)
-
-
-def _gigabytes(n_bytes: float) -> str:
-    return f"{n_bytes / 1e9:.3g} GB"
-
-
-def _pair_bytes(n_auv: int) -> int:
-    """Memory of the values kept per ordered AUV pair (see ``_PAIR_FLOATS``)."""
-    return 8 * _PAIR_FLOATS * n_auv**2
-
-
-def _check_bounds(
-    lower_name: str,
-    lower: tuple[float, ...],
-    upper_name: str,
-    upper: tuple[float, ...],
-    components: tuple[str, ...],
-) -> None:
-    """Check ``lower <= 0 <= upper`` component-wise (so zero is always feasible)."""
-    for p, (lo, hi) in enumerate(zip(lower, upper, strict=True)):
-        where = f"[{p}] ({components[p]})"
-        if lo > hi:
-            raise InvalidField(
-                lower_name,
-                f"{lower_name}{where} = {lo:g} is above {upper_name}{where} = {hi:g}; "
-                f"allowed: {lower_name} <= {upper_name} in every component",
-            )
-        if lo > 0:
-            raise InvalidField(
-                lower_name,
-                f"{lower_name}{where} = {lo:g} is above 0; allowed: {lower_name} <= 0 so that "
-                "zero (no change, or rest at k = 0) is feasible",
-            )
-        if hi < 0:
-            raise InvalidField(
-                upper_name,
-                f"{upper_name}{where} = {hi:g} is below 0; allowed: {upper_name} >= 0 so that "
-                "zero (no change, or rest at k = 0) is feasible",
-            )
-
-
-# -- vehicle and model uncertainty ---------------------------------------------------------
-_VEHICLE_FIELDS = tuple(f.name for f in dataclasses.fields(VehicleParameters))
-_VEHICLE_HINTS = typing.get_type_hints(VehicleParameters)
-_OVERRIDE_CONFIG = ConfigDict(strict=True, allow_inf_nan=False)
-
-
-def _override_value(key: str, value: object) -> object:
-    """Type-check one vehicle override against the VehicleParameters field type."""
-    candidate = tuple(value) if isinstance(value, list) else value
-    items = typing.get_args(_VEHICLE_HINTS[key])
-    fixed_length = typing.get_origin(_VEHICLE_HINTS[key]) is tuple and Ellipsis not in items
-    if fixed_length and isinstance(candidate, tuple) and len(candidate) != len(items):
-        raise InvalidField(
-            key, f"expected {len(items)} values, got {len(candidate)} ({describe_value(value)})"
-        )
-    adapter: TypeAdapter[Any] = TypeAdapter(_VEHICLE_HINTS[key], config=_OVERRIDE_CONFIG)
-    try:
-        return adapter.validate_python(candidate)
-    except ValidationError as exc:
-        first = exc.errors()[0]
-        raise InvalidField(
-            join_path(key, *first["loc"]),
-            f"{first['msg'][0].lower()}{first['msg'][1:]} (got {describe_value(value)})",
-        ) from None
-
-
-class VehicleConfig(_Section):
-    """The vehicle model, eqs. (1)-(4): a shipped preset with optional overrides."""
-
-    preset: str = Field(
-        default="torpedo",
-        description="Shipped parameter set, a key of auvdmpc.vehicle.PRESETS (torpedo, "
-        "remus100); torpedo is the default vehicle of PAPER_NOTES 'Vehicle'.",
-    )
-    overrides: dict[str, Any] = Field(
-        default_factory=dict,
-        description="Replacements of any auvdmpc.vehicle.VehicleParameters field, "
-        "validated by building the parameters.",
-    )
-
-    @field_validator("preset")
-    @classmethod
-    def _shipped(cls, name: str) -> str:
-        """Only the presets of auvdmpc.vehicle.PRESETS."""
-        if name not in PRESETS:
-            raise ValueError(f"unknown preset {name!r}; allowed: {', '.join(sorted(PRESETS))}")
-        return name
-
-    @field_validator("overrides", mode="after")
-    @classmethod
-    def _build_parameters(cls, overrides: dict[str, Any], info: ValidationInfo) -> dict[str, Any]:
-        """Build the VehicleParameters once; store each override in its normalised form."""
-        for key in overrides:
-            if key not in _VEHICLE_FIELDS:
-                raise InvalidField("", unknown_key=key, valid_keys=_VEHICLE_FIELDS)
-        typed = {key: _override_value(key, value) for key, value in overrides.items()}
-        if "preset" not in info.data:
-            return typed
-        try:
-            params = preset(info.data["preset"]).with_changes(**typed)
-        except ValueError as exc:
-            raise _field_error(exc) from None
-        return {key: getattr(params, key) for key in typed}
-
-    def parameters(self) -> VehicleParameters:
-        """The nominal VehicleParameters: the preset with the overrides applied."""
-        return preset(self.preset).with_changes(**self.overrides)
-
-
-class UncertaintyConfig(_Section):
-    """True plant versus the nominal model the controllers know (Section 4, eq. (4))."""
-
-    kind: Literal["none", "scale", "random"] = Field(
-        default="scale",
-        description="none: plant = nominal; scale: plant M, C, D = scale x nominal; random: "
-        "independent uniform errors on every coefficient, drawn from the seed.",
-    )
-    scale: PositiveReal = Field(
-        default=0.8,
-        description="Plant/nominal ratio of M, C and D for kind 'scale' (Section 4: 0.8).",
-    )
-    random_relative: Annotated[float, Strict(), Field(ge=0, lt=1, allow_inf_nan=False)] = Field(
-        default=0.2, description="Half-width of the relative errors for kind 'random' (+-20 %)."
-    )
-
-
-# -- environment ---------------------------------------------------------------------------
-class CurrentConfig(_Section):
-    """Ocean current in the earth frame, entering through the relative velocity."""
-
-    kind: Literal["none", "constant", "gauss_markov"] = Field(
-        default="none",
-        description="none, a constant current, or a first-order Gauss-Markov current.",
-    )
-    velocity: Vec3 = Field(
-        default=(0.0, 0.0, 0.0),
-        description="Earth-frame current [m/s]: the constant value, or the Gauss-Markov mean.",
-    )
-    time_constant: PositiveReal = Field(
-        default=60.0, description="Gauss-Markov correlation time [s]."
-    )
-    sigma: NonNegativeReal = Field(
-        default=0.05, description="Gauss-Markov stationary standard deviation per axis [m/s]."
-    )
-
-
-class SensorNoiseConfig(_Section):
-    """White measurement noise added to what the controllers and observers see."""
-
-    position_sigma: NonNegativeReal = Field(
-        default=0.0, description="Standard deviation of the x, y, z measurement [m] (USBL-like)."
-    )
-    attitude_sigma: NonNegativeReal = Field(
-        default=0.0, description="Standard deviation of the theta, psi measurement [rad]."
-    )
-    velocity_sigma: NonNegativeReal = Field(
-        default=0.0, description="Standard deviation of the nu measurement [m/s, rad/s]."
-    )
-
-
-class DisturbanceConfig(_Section):
-    """External disturbance tau_c of eq. (4)."""
-
-    paper: StrictBool = Field(default=True, description="Apply the disturbance of eq. (65).")
-    paper_gain: NonNegativeReal = Field(default=1.0, description="Factor multiplying eq. (65).")
-    current: CurrentConfig = Field(
-        default_factory=CurrentConfig, description="Ocean current (PAPER_NOTES 'Vehicle')."
-    )
-    sensor_noise: SensorNoiseConfig = Field(
-        default_factory=SensorNoiseConfig, description="Measurement noise."
-    )
-
-
-# -- reference -----------------------------------------------------------------------------
-# Each block is checked by building the auvdmpc.reference object it describes, so a block
-# that validates here is one the reference module accepts (vertical tangents, coinciding
-# waypoints, corner radii too large for a segment, ... are its rules).
-class HelixConfig(_Section):
-    """Helix of eq. (66): x = x0 + R cos(omega t), y = y0 + R sin(omega t), z = z0 + z_rate t."""
-
-    radius: PositiveReal = Field(default=30.0, description="Radius R [m].")
-    omega: Real = Field(
-        default=0.005 * math.pi,
-        description="Angular rate [rad/s], non-zero (negative turns clockwise from above).",
-    )
-    z0: Real = Field(default=-3.0, description="z at t = 0 [m].")
-    z_rate: Real = Field(default=-0.05, description="Vertical rate dz/dt [m/s].")
-    x0: Real = Field(default=0.0, description="Centre x [m].")
-    y0: Real = Field(default=0.0, description="Centre y [m].")
-
-    @model_validator(mode="after")
-    def _buildable(self) -> HelixConfig:
-        """Valid exactly when the reference module accepts the block."""
-        self.reference()
-        return self
-
-    def reference(self) -> Helix:
-        """The :class:`auvdmpc.reference.Helix` of this block."""
-        try:
-            return Helix(**self.model_dump())
-        except ValueError as exc:
-            raise _field_error(exc, strip="helix.") from None
-
-
-class LineConfig(_Section):
-    """Straight line at constant velocity: p(t) = start + velocity t."""
-
-    start: Vec3 = Field(description="Position at t = 0 [m], earth frame.")
-    velocity: Vec3 = Field(
-        description="Constant earth-frame velocity [m/s], with a horizontal part."
-    )
-
-    @model_validator(mode="after")
-    def _buildable(self) -> LineConfig:
-        """Valid exactly when the reference module accepts the block."""
-        self.reference()
-        return self
-
-    def reference(self) -> Line:
-        """The :class:`auvdmpc.reference.Line` of this block."""
-        try:
-            return Line(start=self.start, velocity=self.velocity)
-        except ValueError as exc:
-            raise _field_error(exc, strip="line.") from None
-
-
-class LemniscateConfig(_Section):
-    """Horizontal figure eight (lemniscate of Gerono) at constant depth.
-
-    x = x_c + a sin(omega t), y = y_c + (a / 2) sin(2 omega t), z = z_c.
-    """
-
-    a: PositiveReal = Field(description="Half-width along x [m].")
-    omega: Real = Field(description="Rate [rad/s], non-zero; period 2 pi / |omega|.")
-    center: Vec3 = Field(description="Centre [x_c, y_c, z_c] [m], earth frame.")
-
-    @model_validator(mode="after")
-    def _buildable(self) -> LemniscateConfig:
-        """Valid exactly when the reference module accepts the block."""
-        self.reference()
-        return self
-
-    def reference(self) -> Lemniscate:
-        """The :class:`auvdmpc.reference.Lemniscate` of this block."""
-        try:
-            return Lemniscate(a=self.a, omega=self.omega, center=self.center)
-        except ValueError as exc:
-            raise _field_error(exc, strip="lemniscate.") from None
-
-
-class WaypointsConfig(_Section):
-    """Waypoints joined by straight segments with blended corners, at constant speed."""
-
-    points: tuple[Vec3, ...] = Field(
-        description="Waypoints [[x, y, z], ...] [m], earth frame, at least two."
-    )
-    speed: PositiveReal = Field(default=0.5, description="Speed along the path [m/s].")
-    corner_radius: PositiveReal = Field(
-        default=5.0, description="Radius of the equivalent corner arcs [m]."
-    )
-
-    @model_validator(mode="after")
-    def _buildable(self) -> WaypointsConfig:
-        """Valid exactly when the reference module accepts the block."""
-        self.reference()
-        return self
-
-    def reference(self) -> Waypoints:
-        """The :class:`auvdmpc.reference.Waypoints` of this block."""
-        try:
-            return Waypoints(points=self.points, speed=self.speed, corner_radius=self.corner_radius)
-        except ValueError as exc:
-            raise _field_error(exc, strip="waypoints.") from None
-
-
-class ReferenceConfig(_Section):
-    """Trajectory of the virtual leader eta_r (eq. (66) by default).
-
-    Only the block named by ``kind`` is used; blocks of other kinds may stay in the file
-    (handy when switching kinds in a sweep).
-    """
-
-    kind: Literal["helix", "line", "lemniscate", "waypoints"] = Field(
-        default="helix", description="Which reference block is used."
-    )
-    helix: HelixConfig = Field(default_factory=HelixConfig, description="Eq. (66).")
-    line: LineConfig | None = Field(default=None, description="Required when kind is 'line'.")
-    lemniscate: LemniscateConfig | None = Field(
-        default=None, description="Required when kind is 'lemniscate'."
-    )
-    waypoints: WaypointsConfig | None = Field(
-        default=None, description="Required when kind is 'waypoints'."
-    )
-
-    @model_validator(mode="after")
-    def _selected_present(self) -> ReferenceConfig:
-        """The block of the selected kind must be given."""
-        if getattr(self, self.kind) is None:
-            raise InvalidField(
-                self.kind, f"required when reference.kind is {self.kind!r}, got null/missing"
-            )
-        return self
-
-    def reference(self) -> Helix | Line | Lemniscate | Waypoints:
-        """The reference object (``auvdmpc.reference``) of the selected kind."""
-        block: HelixConfig | LineConfig | LemniscateConfig | WaypointsConfig | None = getattr(
-            self, self.kind
-        )
-        if block is None:  # model_construct skips the validator that requires the block
-            raise ValueError(f"reference.{self.kind}: required when kind is {self.kind!r}")
-        return block.reference()
 
 
 # -- formation and communication -----------------------------------------------------------
-class FormationConfig(_Section):
+class FormationConfig(Section):
     """Formation offsets r_if (Section 2, PAPER_NOTES 'Reference and formation')."""
 
     kind: Literal["diamond", "line", "wedge", "circle", "grid", "explicit"] = Field(
@@ -483,11 +139,11 @@ class FormationConfig(_Section):
     @classmethod
     def _pairs_fit(cls, n_auv: int) -> int:
         """Reject a fleet whose pairwise arrays alone exceed the memory limit."""
-        need = _pair_bytes(n_auv)
+        need = pair_bytes(n_auv)
         if need > MEMORY_LIMIT_BYTES:
             raise ValueError(
-                f"{n_auv} AUVs would need at least {_gigabytes(need)} (the values kept per "
-                f"AUV pair alone); allowed: at most {_gigabytes(MEMORY_LIMIT_BYTES)} per run"
+                f"{n_auv} AUVs would need at least {gigabytes(need)} (the values kept per "
+                f"AUV pair alone); allowed: at most {gigabytes(MEMORY_LIMIT_BYTES)} per run"
             )
         return n_auv
 
@@ -502,43 +158,10 @@ class FormationConfig(_Section):
         try:
             return formation_offsets(self.kind, self.n_auv, self.spacing, self.offsets)
         except ValueError as exc:
-            raise _field_error(exc) from None
+            raise field_error(exc) from None
 
 
-def closest_pair(points: np.ndarray) -> tuple[int, int, float] | None:
-    """The two closest of ``points`` (rows) as (i, j, distance) with i < j, or None if < 2.
-
-    A k-d tree keeps it O(N log N), so large fleets are checked quickly.
-    """
-    if points.shape[0] < 2:
-        return None
-    distances, indices = cKDTree(points).query(points, k=2)
-    # With coincident points the nearest "other" may be listed first: take the one != i.
-    i = int(np.argmin(distances[:, 1]))
-    j = int(indices[i, 1]) if int(indices[i, 1]) != i else int(indices[i, 0])
-    return min(i, j), max(i, j), float(distances[i, 1])
-
-
-def ring_adjacency(n_auv: int) -> tuple[tuple[int, ...], ...]:
-    """Default graph: AUV i hears AUV i-1 (AUV 1 hears AUV N), PAPER_NOTES 'Communication'.
-
-    For N = 4 this is the paper's a_21 = a_32 = a_43 = a_14 = 1. A single AUV has no
-    neighbour. Rows are listeners: ``adjacency[i][j] = 1`` when AUV i+1 hears AUV j+1.
-    """
-    if n_auv < 1:
-        raise ValueError(f"n_auv: expected an integer >= 1, got {n_auv}")
-    zeros = (0,) * n_auv
-    if n_auv == 1:
-        return (zeros,)
-    rows = []
-    for i in range(n_auv):
-        row = list(zeros)
-        row[(i - 1) % n_auv] = 1
-        rows.append(tuple(row))
-    return tuple(rows)
-
-
-class TopologyConfig(_Section):
+class TopologyConfig(Section):
     """Directed communication graph (Section 2.2; PAPER_NOTES 'Communication').
 
     When omitted, the scenario fills in :func:`ring_adjacency` and every AUV hearing the
@@ -566,11 +189,11 @@ class TopologyConfig(_Section):
         try:
             return CommunicationGraph(self.adjacency, self.hears_leader)
         except ValueError as exc:
-            raise _field_error(exc) from None
+            raise field_error(exc) from None
 
 
 # -- initial states ------------------------------------------------------------------------
-class InitialConfig(_Section):
+class InitialConfig(Section):
     """Initial states (Section 4): drawn from ranges with the seed, or given explicitly."""
 
     kind: Literal["random", "explicit"] = Field(
@@ -625,7 +248,7 @@ class InitialConfig(_Section):
 
 
 # -- observer and controllers ---------------------------------------------------------------
-class ObserverConfig(_Section):
+class ObserverConfig(Section):
     """Disturbance observer: FTESO (7), ESO (67) or FTESO (68); PAPER_NOTES 'Observers'."""
 
     kind: ObserverKind = Field(
@@ -672,7 +295,7 @@ class ObserverConfig(_Section):
         return self
 
 
-class LaguerreConfig(_Section):
+class LaguerreConfig(Section):
     """Laguerre parameterisation of the increments, eqs. (43)-(53), one per input."""
 
     a: PoleVec5 = Field(description="Pole a_p per input, in [0, 1) (Table 1: 0.7).")
@@ -707,7 +330,7 @@ def _check_horizon_settings(
         )
 
 
-class CollisionConfig(_Section):
+class CollisionConfig(Section):
     """Collision avoidance of eqs. (26)-(28) (PAPER_NOTES 'Outer loop')."""
 
     enabled: StrictBool = Field(default=True, description="Impose the collision constraints.")
@@ -735,7 +358,7 @@ class CollisionConfig(_Section):
         return self
 
 
-class OuterConfig(_Section):
+class OuterConfig(Section):
     """Outer (kinematic) loop, eqs. (18)-(33): velocity references from positions."""
 
     Np: Count = Field(default=20, description="Prediction horizon N_p1 (Table 1).")
@@ -771,19 +394,19 @@ class OuterConfig(_Section):
     def _consistent(self) -> OuterConfig:
         """Horizons and bound pairs agree."""
         _check_horizon_settings(self.Np, self.Nc, self.laguerre, self.constraint_samples)
-        _check_bounds("du_min", self.du_min, "du_max", self.du_max, NU_COMPONENTS)
-        _check_bounds("u_min", self.u_min, "u_max", self.u_max, NU_COMPONENTS)
+        check_bounds("du_min", self.du_min, "du_max", self.du_max, NU_COMPONENTS)
+        check_bounds("u_min", self.u_min, "u_max", self.u_max, NU_COMPONENTS)
         return self
 
 
-class TerminalConfig(_Section):
+class TerminalConfig(Section):
     """Soft terminal constraint on the velocity error (Section 3.5; PAPER_NOTES)."""
 
     enabled: StrictBool = Field(default=False, description="Penalise the terminal velocity error.")
     penalty: PositiveReal = Field(default=1.0e4, description="Weight of the terminal error.")
 
 
-class InnerConfig(_Section):
+class InnerConfig(Section):
     """Inner (dynamic) loop, eqs. (34)-(42): forces from the velocity reference."""
 
     Np: Count = Field(default=10, description="Prediction horizon N_p2 (Table 1).")
@@ -821,12 +444,12 @@ class InnerConfig(_Section):
     def _consistent(self) -> InnerConfig:
         """Horizons and bound pairs agree."""
         _check_horizon_settings(self.Np, self.Nc, self.laguerre, self.constraint_samples)
-        _check_bounds("du_min", self.du_min, "du_max", self.du_max, TAU_COMPONENTS)
-        _check_bounds("tau_min", self.tau_min, "tau_max", self.tau_max, TAU_COMPONENTS)
+        check_bounds("du_min", self.du_min, "du_max", self.du_max, TAU_COMPONENTS)
+        check_bounds("tau_min", self.tau_min, "tau_max", self.tau_max, TAU_COMPONENTS)
         return self
 
 
-class SolverConfig(_Section):
+class SolverConfig(Section):
     """QP solver of both loops."""
 
     backend: str = Field(
@@ -839,7 +462,7 @@ class SolverConfig(_Section):
     @classmethod
     def _known_backend(cls, backend: str) -> str:
         """Only the supported backends."""
-        if not _BACKEND_PATTERN.fullmatch(backend):
+        if not BACKEND_PATTERN.fullmatch(backend):
             raise ValueError(
                 f"unknown backend {backend!r}; allowed: 'daqp', 'cvxpy' or "
                 "'qpsolvers:<name>' (e.g. 'qpsolvers:quadprog')"
@@ -847,7 +470,7 @@ class SolverConfig(_Section):
         return backend
 
 
-class OutputConfig(_Section):
+class OutputConfig(Section):
     """What is logged (docs/results.md)."""
 
     log_every: Count = Field(default=10, description="Plant steps between logged samples.")
@@ -866,185 +489,13 @@ class OutputConfig(_Section):
     )
 
 
-# -- faults --------------------------------------------------------------------------------
-class LinkDownFault(_Section):
-    """A communication link that stops at a given time."""
-
-    model_config = ConfigDict(populate_by_name=True)
-
-    from_: NonNegativeInt = Field(
-        alias="from", description="Sending AUV (1-based); 0 is the virtual leader."
-    )
-    to: Count = Field(description="Listening AUV (1-based).")
-    at: NonNegativeReal = Field(description="Time the link goes down [s].")
-
-
-class CommFaults(_Section):
-    """Faults of the communication network (Section 2.2), applied to every directed link."""
-
-    loss_probability: Probability = Field(
-        default=0.0,
-        description="Long-run fraction of the messages lost on every link (the leader's "
-        "included), in [0, 1].",
-    )
-    burst_length: Count = Field(
-        default=1,
-        description="Messages lost in a row once a loss starts (1: independent losses).",
-    )
-    delay_periods: NonNegativeInt = Field(
-        default=0, description="Controller periods every message is delayed."
-    )
-    link_down: tuple[LinkDownFault, ...] = Field(
-        default=(), description="Links that stop: [{from, to, at}, ...]."
-    )
-    stale_extrapolation: Literal["hold", "linear"] = Field(
-        default="linear",
-        description="How a receiver continues a stale plan (a neighbour's older than one "
-        "period, the leader's older than the current one) past its last sample: hold it, or "
-        "continue its last increment; fresh plans always hold (PAPER_NOTES 'Communication').",
-    )
-
-
-class DropoutFault(_Section):
-    """An interval without position fixes."""
-
-    start: NonNegativeReal = Field(description="Start of the dropout [s].")
-    end: NonNegativeReal = Field(description="End of the dropout [s], > start.")
-    auv: Count | None = Field(
-        default=None, description="AUV (1-based) that loses its fixes; null: every AUV."
-    )
-    mode: Literal["hold", "dead_reckoning"] = Field(
-        default="hold",
-        description="hold: the last valid fix is reported; dead_reckoning: it is propagated "
-        "with the measured velocity and attitude (eq. (3)).",
-    )
-
-    @model_validator(mode="after")
-    def _ordered(self) -> DropoutFault:
-        """A dropout has positive length."""
-        if self.end <= self.start:
-            raise InvalidField(
-                "end", f"{self.end:g} is not after start = {self.start:g}; allowed: end > start"
-            )
-        return self
-
-
-class SensingFaults(_Section):
-    """Faults of the navigation sensors."""
-
-    position_sigma: NonNegativeReal = Field(
-        default=0.0,
-        description="Extra position noise [m] (USBL-like), added in quadrature to "
-        "disturbance.sensor_noise.",
-    )
-    velocity_sigma: NonNegativeReal = Field(
-        default=0.0,
-        description="Extra velocity noise [m/s, rad/s], added in quadrature to "
-        "disturbance.sensor_noise.",
-    )
-    dropout: DropoutFault | None = Field(default=None, description="Position dropout, or null.")
-
-
-class DegradeFault(_Section):
-    """An actuator that loses part of its authority."""
-
-    auv: Count = Field(description="AUV (1-based).")
-    dof: Annotated[int, Strict(), Field(ge=0, le=4)] = Field(
-        description="Index into tau = [X, Y, Z, M, N] (0..4, as the results' dof)."
-    )
-    fraction: Probability = Field(
-        description="Remaining fraction of both force bounds tau_min, tau_max of (39) for "
-        "this dof, in [0, 1]; the plant clips the commanded force to them."
-    )
-    at: NonNegativeReal = Field(description="Time of the degradation [s].")
-    controller_told: StrictBool = Field(
-        default=False,
-        description="Whether the controller is given the reduced bounds (else it keeps "
-        "commanding up to the nominal ones).",
-    )
-
-
-class StopFault(_Section):
-    """An AUV whose actuators all stop: it drifts, and broadcasts its sensed pose."""
-
-    auv: Count = Field(description="AUV (1-based).")
-    at: NonNegativeReal = Field(description="Time of the stop [s].")
-
-
-class ActuationFaults(_Section):
-    """Faults of the actuators."""
-
-    degrade: tuple[DegradeFault, ...] = Field(
-        default=(), description="[{auv, dof, fraction, at, controller_told}, ...]."
-    )
-    stop: tuple[StopFault, ...] = Field(default=(), description="[{auv, at}, ...].")
-
-
-class QPFailureFault(_Section):
-    """A forced QP failure (the controller must fall back to its shifted plan)."""
-
-    auv: Count = Field(description="AUV (1-based).")
-    period: NonNegativeInt = Field(description="Controller period index (0-based).")
-
-
-class NumericalFaults(_Section):
-    """Forced numerical failures."""
-
-    fail_qp_at: tuple[QPFailureFault, ...] = Field(
-        default=(), description="[{auv, period}, ...]: QPs reported failed."
-    )
-
-
-class Faults(_Section):
-    """Injected faults; everything is off by default (the paper has none)."""
-
-    comm: CommFaults = Field(default_factory=CommFaults, description="Network faults.")
-    sensing: SensingFaults = Field(default_factory=SensingFaults, description="Sensor faults.")
-    actuation: ActuationFaults = Field(
-        default_factory=ActuationFaults, description="Actuator faults."
-    )
-    numerical: NumericalFaults = Field(
-        default_factory=NumericalFaults, description="Numerical faults."
-    )
-
-
 # -- the scenario --------------------------------------------------------------------------
-def run_memory_bytes(
-    n_auv: int,
-    duration: float,
-    controller_period: float,
-    plant_step: float,
-    log_every: int,
-    n_observers: int,
-) -> int:
-    """Estimated memory of one run: the result Dataset plus the N x N graph arrays.
-
-    Counts the float64 variables of docs/results.md: seven 5-vectors per AUV and logged
-    sample plus one per observer (``tau_d_hat_all``), the 5-vector ``eta_ref``, eleven
-    scalars per AUV and period, and six values per AUV pair (adjacency copies, pairwise slot
-    geometry).
-
-    Parameters
-    ----------
-    n_auv, duration, controller_period, plant_step, log_every
-        As in the scenario (N, s, s, s, plant steps).
-    n_observers
-        Observers whose estimate is logged (the active one plus the compared ones).
-    """
-    n_samples = math.floor(duration / (plant_step * log_every) + DIVISION_TOLERANCE) + 1
-    n_periods = math.floor(duration / controller_period + DIVISION_TOLERANCE)
-    per_sample = 5 * n_auv * (_LOG_VARIABLES_PER_AUV + n_observers) + 5
-    per_period = _PERIOD_VARIABLES_PER_AUV * n_auv
-    floats = n_samples * per_sample + n_periods * per_period
-    return 8 * floats + _pair_bytes(n_auv)
-
-
 def _raw_section(data: dict[str, Any], name: str) -> dict[str, Any]:
     value = data.get(name)
     return value if isinstance(value, dict) else {}
 
 
-class Scenario(_Section):
+class Scenario(Section):
     """A complete, validated simulation setup (immutable).
 
     Build one with :func:`auvdmpc.config.load_scenario` (YAML),
@@ -1098,7 +549,7 @@ class Scenario(_Section):
     @classmethod
     def _printable_name(cls, name: str) -> str:
         """One printable line."""
-        if not _NAME_PATTERN.fullmatch(name) or name.strip() != name:
+        if not NAME_PATTERN.fullmatch(name) or name.strip() != name:
             raise ValueError(
                 f"{describe_value(name)}; allowed: a non-empty single line of printable "
                 "characters without leading or trailing spaces"
@@ -1114,7 +565,7 @@ class Scenario(_Section):
         paper_n = FormationConfig().n_auv
         n_auv = _raw_section(data, "formation").get("n_auv", paper_n)
         valid = isinstance(n_auv, int) and not isinstance(n_auv, bool) and n_auv >= 1
-        if not valid or _pair_bytes(n_auv) > MEMORY_LIMIT_BYTES:
+        if not valid or pair_bytes(n_auv) > MEMORY_LIMIT_BYTES:
             # formation.n_auv reports the error; the paper's graph keeps the rest checkable.
             n_auv = paper_n
         raw_topology = data.get("topology")
@@ -1209,7 +660,7 @@ class Scenario(_Section):
                 "formation.n_auv",
                 f"{self.n_auv} AUVs over {self.duration:g} s (logging every "
                 f"{self.output.log_every} plant steps of {self.plant_step:g} s) would need "
-                f"about {_gigabytes(need)}; allowed: at most {_gigabytes(MEMORY_LIMIT_BYTES)} "
+                f"about {gigabytes(need)}; allowed: at most {gigabytes(MEMORY_LIMIT_BYTES)} "
                 "per run: fewer AUVs, a shorter duration or a larger output.log_every",
             )
 
@@ -1270,8 +721,8 @@ class Scenario(_Section):
                 "allowed: >= r_s (PAPER_NOTES 'Simulation' uses r_s + 1)",
             )
         d = initial.min_separation
-        box = math.prod(hi - lo + d for lo, hi in (initial.x, initial.y, initial.z))
-        density = n * math.pi / 6 * d**3 / box  # box > 0: d >= r_s > 0
+        # the box is > 0: d >= r_s > 0
+        density = placement_density(n, d, initial.x, initial.y, initial.z)
         if n > 1 and density > MAX_PLACEMENT_DENSITY:
             raise InvalidField(
                 "initial.min_separation",
@@ -1328,3 +779,50 @@ class Scenario(_Section):
                     f"faults.numerical.fail_qp_at[{k}].period",
                     f"{failure.period}; allowed: 0..{self.n_periods - 1} (n_periods)",
                 )
+
+
+__all__ = [
+    "DIVISION_TOLERANCE",
+    "MAX_PLACEMENT_DENSITY",
+    "MAX_PLANT_STEP",
+    "MEMORY_LIMIT_BYTES",
+    "ActuationFaults",
+    "CollisionConfig",
+    "CommFaults",
+    "Count",
+    "CurrentConfig",
+    "DegradeFault",
+    "DisturbanceConfig",
+    "DropoutFault",
+    "Faults",
+    "FormationConfig",
+    "HelixConfig",
+    "InitialConfig",
+    "InnerConfig",
+    "LaguerreConfig",
+    "LemniscateConfig",
+    "LineConfig",
+    "LinkDownFault",
+    "NonNegativeInt",
+    "NumericalFaults",
+    "ObserverConfig",
+    "OuterConfig",
+    "OutputConfig",
+    "PositiveReal",
+    "QPFailureFault",
+    "ReferenceConfig",
+    "Scenario",
+    "SensingFaults",
+    "SensorNoiseConfig",
+    "SolverConfig",
+    "StopFault",
+    "StrictBool",
+    "TerminalConfig",
+    "TopologyConfig",
+    "UncertaintyConfig",
+    "VehicleConfig",
+    "WaypointsConfig",
+    "closest_pair",
+    "ring_adjacency",
+    "run_memory_bytes",
+]
