@@ -71,3 +71,14 @@ def test_the_intended_difference_is_the_laguerre_of_scheme_a() -> None:
     assert OuterLoopSettings().laguerre is None and InnerLoopSettings().laguerre is None
     assert outer.laguerre is not None and inner is not None and inner.laguerre is not None
     assert outer.laguerre.a == (0.7,) * 5 and outer.laguerre.M == (3,) * 5
+
+
+def test_constraint_sample_count_becomes_evenly_spread_indices() -> None:
+    """The scenario's ``constraint_samples`` is a count; the settings get indices."""
+    from auvdmpc.sim.build import constraint_sample_indices
+
+    assert constraint_sample_indices(None, 20) is None
+    assert constraint_sample_indices(20, 20) is None  # every sample
+    idx = constraint_sample_indices(5, 20)
+    assert idx is not None and len(idx) == 5 and idx[0] == 0 and idx[-1] == 19
+    assert list(idx) == sorted(set(idx))

@@ -1,7 +1,7 @@
 """Scenario files: validated, immutable pydantic models and their YAML form.
 
 ``load_scenario(path_or_text)`` and ``builtin_scenario(name)`` give a :class:`Scenario`
-whose every omitted field is the paper's (Section 4 with the decisions of PAPER_NOTES.md);
+whose every omitted field is the paper's (Section 4 with the decisions of docs/decisions.md);
 docs/scenario.md documents every field. Any problem raises :class:`ScenarioError`, a
 ``ValueError`` whose message names the field path, the bad value and what is allowed.
 """

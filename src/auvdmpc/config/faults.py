@@ -56,7 +56,7 @@ class CommFaults(Section):
         default="linear",
         description="How a receiver continues a stale plan (a neighbour's older than one "
         "period, the leader's older than the current one) past its last sample: hold it, or "
-        "continue its last increment; fresh plans always hold (PAPER_NOTES 'Communication').",
+        "continue its last increment; fresh plans always hold (docs/decisions.md 'Communication').",
     )
 
 

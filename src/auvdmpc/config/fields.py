@@ -38,7 +38,7 @@ ObserverKind = Literal["fteso", "eso", "fteso68"]
 NU_COMPONENTS = ("u", "v", "w", "q", "r")
 TAU_COMPONENTS = ("X", "Y", "Z", "M", "N")
 
-#: Largest plant (and observer) step: PAPER_NOTES "Observers" measured a 4 N oscillation at
+#: Largest plant (and observer) step: docs/decisions.md "Observers" measured a 4 N oscillation at
 #: 0.05 s and divergence at 0.1 s with the Table 1 gains; 0.02 s still converged.
 MAX_PLANT_STEP = 0.02
 

@@ -10,7 +10,7 @@ from scipy.spatial import cKDTree
 
 #: Largest packing density (N sphere volumes of diameter min_separation over the range box
 #: grown by min_separation) accepted for random initial positions. Measured with random
-#: sequential placement (the redraw rule of PAPER_NOTES 'Simulation', d = 4 m, boxes from
+#: sequential placement (the redraw rule of docs/decisions.md 'Simulation', d = 4 m, boxes from
 #: 8 m to 100 m, flat ones included): placement jams at densities 0.23-0.35; at 0.15 every
 #: box filled within 12 draws per AUV, at 0.2 small boxes needed thousands.
 MAX_PLACEMENT_DENSITY = 0.15
@@ -31,7 +31,7 @@ def closest_pair(points: np.ndarray) -> tuple[int, int, float] | None:
 
 
 def ring_adjacency(n_auv: int) -> tuple[tuple[int, ...], ...]:
-    """Default graph: AUV i hears AUV i-1 (AUV 1 hears AUV N), PAPER_NOTES 'Communication'.
+    """Default graph: AUV i hears AUV i-1 (AUV 1 hears AUV N), docs/decisions.md 'Communication'.
 
     For N = 4 this is the paper's a_21 = a_32 = a_43 = a_14 = 1. A single AUV has no
     neighbour. Rows are listeners: ``adjacency[i][j] = 1`` when AUV i+1 hears AUV j+1.

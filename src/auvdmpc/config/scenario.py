@@ -2,7 +2,7 @@
 
 One model per section of the scenario YAML (``src/auvdmpc/config/scenarios/paper.yaml``
 is the reference; docs/scenario.md documents every field). The default of every field is
-the paper's Section 4 setup with the decisions of PAPER_NOTES.md, so a scenario file only
+the paper's Section 4 setup with the decisions of docs/decisions.md, so a scenario file only
 lists what differs: ``name: x`` alone is the paper scenario named ``x``.
 
 Every number must be finite and in range; checks that involve several fields (the plant
@@ -87,7 +87,7 @@ from auvdmpc.formation import CommunicationGraph, formation_offsets
 
 # -- formation and communication -----------------------------------------------------------
 class FormationConfig(Section):
-    """Formation offsets r_if (Section 2, PAPER_NOTES 'Reference and formation')."""
+    """Formation offsets r_if (Section 2, docs/decisions.md 'Reference and formation')."""
 
     kind: Literal["diamond", "line", "wedge", "circle", "grid", "explicit"] = Field(
         default="diamond", description="Shape; diamond is Section 4's (four AUVs)."
@@ -162,7 +162,7 @@ class FormationConfig(Section):
 
 
 class TopologyConfig(Section):
-    """Directed communication graph (Section 2.2; PAPER_NOTES 'Communication').
+    """Directed communication graph (Section 2.2; docs/decisions.md 'Communication').
 
     When omitted, the scenario fills in :func:`ring_adjacency` and every AUV hearing the
     leader.
@@ -184,7 +184,7 @@ class TopologyConfig(Section):
         Raises
         ------
         InvalidField
-            Self-loops, or an AUV the leader cannot reach (PAPER_NOTES 'Communication').
+            Self-loops, or an AUV the leader cannot reach (docs/decisions.md 'Communication').
         """
         try:
             return CommunicationGraph(self.adjacency, self.hears_leader)
@@ -249,7 +249,7 @@ class InitialConfig(Section):
 
 # -- observer and controllers ---------------------------------------------------------------
 class ObserverConfig(Section):
-    """Disturbance observer: FTESO (7), ESO (67) or FTESO (68); PAPER_NOTES 'Observers'."""
+    """Disturbance observer: FTESO (7), ESO (67) or FTESO (68); docs/decisions.md 'Observers'."""
 
     kind: ObserverKind = Field(
         default="fteso", description="Observer whose estimate is compensated."
@@ -331,7 +331,7 @@ def _check_horizon_settings(
 
 
 class CollisionConfig(Section):
-    """Collision avoidance of eqs. (26)-(28) (PAPER_NOTES 'Outer loop')."""
+    """Collision avoidance of eqs. (26)-(28) (docs/decisions.md 'Outer loop')."""
 
     enabled: StrictBool = Field(default=True, description="Impose the collision constraints.")
     r_s: PositiveReal = Field(default=3.0, description="Safety distance r_s [m] (Section 4).")
@@ -339,7 +339,8 @@ class CollisionConfig(Section):
         default=6.0, description="Detection radius r_d [m] (Section 4), > r_s."
     )
     form: Literal["midpoint", "paper"] = Field(
-        default="midpoint", description="midpoint half-plane (PAPER_NOTES) or the paper's eq. (27)."
+        default="midpoint",
+        description="midpoint half-plane (docs/decisions.md 'Outer loop') or the paper's eq. (27).",
     )
     margin: NonNegativeReal = Field(
         default=0.2, description="Extra distance of the midpoint form [m] per vehicle."
@@ -377,14 +378,18 @@ class OuterConfig(Section):
     u_max: Vec5 = Field(default=(1.5, 1.0, 1.0, 0.05, 0.2), description="u_iv max, eq. (24).")
     u_min: Vec5 = Field(default=(-1.5, -1.0, -1.0, -0.05, -0.2), description="u_iv min, eq. (24).")
     jacobian: Literal["plan", "frozen"] = Field(
-        default="plan", description="J along the previous plan (PAPER_NOTES) or frozen, eq. (19)."
+        default="plan",
+        description="J along the previous plan (docs/decisions.md 'Outer loop') or frozen, "
+        "eq. (19).",
     )
     laguerre: LaguerreConfig | None = Field(
         default_factory=_paper_laguerre,
         description="Laguerre settings (scheme a only); null: standard increments.",
     )
     constraint_samples: Count | None = Field(
-        default=None, description="Horizon samples where constraints are imposed; null: all Np."
+        default=None,
+        description="How many horizon samples (a count, spread evenly over Np) carry the "
+        "constraints; null: all Np.",
     )
     collision: CollisionConfig = Field(
         default_factory=CollisionConfig, description="Collision avoidance."
@@ -400,7 +405,8 @@ class OuterConfig(Section):
 
 
 class TerminalConfig(Section):
-    """Soft terminal constraint on the velocity error (Section 3.5; PAPER_NOTES)."""
+    """Soft terminal constraint on the velocity error (Section 3.5; docs/decisions.md
+    "Terminal constraint")."""
 
     enabled: StrictBool = Field(default=False, description="Penalise the terminal velocity error.")
     penalty: PositiveReal = Field(default=1.0e4, description="Weight of the terminal error.")
@@ -414,7 +420,7 @@ class InnerConfig(Section):
     Q: PositiveVec5 = Field(default=(10.0,) * 5, description="Diagonal of Q_iv, eq. (41).")
     R: PositiveVec5 = Field(
         default=(1.0e-4,) * 5,
-        description="Diagonal of R_i2, eq. (41); 1e-4, not Table 1's 0.1 (PAPER_NOTES "
+        description="Diagonal of R_i2, eq. (41); 1e-4, not Table 1's 0.1 (docs/decisions.md "
         "'Inner loop').",
     )
     du_max: Vec5 = Field(
@@ -434,7 +440,9 @@ class InnerConfig(Section):
         description="Laguerre settings (scheme a only); null: standard increments.",
     )
     constraint_samples: Count | None = Field(
-        default=None, description="Horizon samples where constraints are imposed; null: all Np."
+        default=None,
+        description="How many horizon samples (a count, spread evenly over Np) carry the "
+        "constraints; null: all Np.",
     )
     terminal: TerminalConfig = Field(
         default_factory=TerminalConfig, description="Terminal constraint (Section 3.5)."
@@ -633,7 +641,7 @@ class Scenario(Section):
             raise InvalidField(
                 "plant_step",
                 f"{self.plant_step:g} s is above {MAX_PLANT_STEP:g} s; the observers run at "
-                "this step and become oscillatory or unstable above it (PAPER_NOTES "
+                "this step and become oscillatory or unstable above it (docs/decisions.md "
                 "'Observers'); allowed: 0 < plant_step <= 0.02",
             )
         if self.controller_period > self.duration:
@@ -711,14 +719,14 @@ class Scenario(Section):
                 raise InvalidField(
                     "initial.eta",
                     f"AUVs {i + 1} and {j + 1} start {distance:.3g} m apart; allowed: at "
-                    f"least outer.collision.r_s = {r_s:g} m (PAPER_NOTES 'Simulation')",
+                    f"least outer.collision.r_s = {r_s:g} m (docs/decisions.md 'Simulation')",
                 )
             return
         if initial.min_separation < r_s:
             raise InvalidField(
                 "initial.min_separation",
                 f"{initial.min_separation:g} m is below outer.collision.r_s = {r_s:g} m; "
-                "allowed: >= r_s (PAPER_NOTES 'Simulation' uses r_s + 1)",
+                "allowed: >= r_s (docs/decisions.md 'Simulation' uses r_s + 1)",
             )
         d = initial.min_separation
         # the box is > 0: d >= r_s > 0

@@ -18,7 +18,7 @@ depends only on ``random.seed``, ``k`` and the field path:
 * with ``random.vary_seed`` (the default) draw ``k`` also gets its own scenario seed,
   ``SeedSequence(random.seed, spawn_key=(k,)).generate_state(1, uint64)[0] >> 11`` (53
   bits), which draws the initial states from the scenario's ``initial`` ranges (Section 4
-  of the paper, with the redraw rule of PAPER_NOTES.md "Simulation"), the random model
+  of the paper, with the redraw rule of docs/decisions.md "Simulation"), the random model
   errors and the noise.
 
 A run's id is ``<scheme>-<16 hex digits>``: the SHA-256 of the resolved base scenario and

@@ -68,7 +68,7 @@ class VehicleConfig(Section):
     preset: str = Field(
         default="torpedo",
         description="Shipped parameter set, a key of auvdmpc.vehicle.PRESETS (torpedo, "
-        "remus100); torpedo is the default vehicle of PAPER_NOTES 'Vehicle'.",
+        "remus100); torpedo is the default vehicle of docs/decisions.md 'Vehicle'.",
     )
     overrides: dict[str, Any] = Field(
         default_factory=dict,
@@ -162,7 +162,7 @@ class DisturbanceConfig(Section):
     paper: StrictBool = Field(default=True, description="Apply the disturbance of eq. (65).")
     paper_gain: NonNegativeReal = Field(default=1.0, description="Factor multiplying eq. (65).")
     current: CurrentConfig = Field(
-        default_factory=CurrentConfig, description="Ocean current (PAPER_NOTES 'Vehicle')."
+        default_factory=CurrentConfig, description="Ocean current (docs/decisions.md 'Vehicle')."
     )
     sensor_noise: SensorNoiseConfig = Field(
         default_factory=SensorNoiseConfig, description="Measurement noise."

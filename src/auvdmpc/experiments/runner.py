@@ -22,7 +22,7 @@ from auvdmpc.config import Scenario, scenario_to_yaml
 from auvdmpc.metrics.run import compute_metrics
 from auvdmpc.results import ResultStream, make_dataset, write_dataset, write_json
 from auvdmpc.sim.build import build_setup
-from auvdmpc.sim.closed_loop import run_closed_loop, trim
+from auvdmpc.sim.closed_loop import ClosedLoopLogs, ClosedLoopSetup, run_closed_loop, trim
 from auvdmpc.sim.stop import StopReason
 
 
@@ -87,16 +87,40 @@ def simulate(
         # validate again: a new duration must still be a multiple of the period, etc.
         scenario = type(scenario).model_validate({**scenario.model_dump(), **updates})
     setup = build_setup(scenario, collision=collision, progress=progress, should_stop=should_stop)
-    limit = scenario.output.stream_above_mb * 1e6
-    if scenario.memory_bytes() > limit:
-        per_period = scenario.memory_bytes() / max(scenario.n_periods, 1)
-        setup.sink = ResultStream(
-            len(setup.agents), setup.observer_names, max(1, int(limit / 8 / per_period))
-        )
+    setup.sink = _stream_if_large(scenario, setup)
     logs = run_closed_loop(setup)
+    attrs = _attributes(scenario, logs, collision)
+    if isinstance(setup.sink, ResultStream):
+        ds = setup.sink.finish(attrs)
+    else:
+        time_s, period_s, arrays = trim(logs)
+        ds = make_dataset(
+            time=time_s,
+            period=period_s,
+            n_auv=len(setup.agents),
+            observers=setup.observer_names,
+            arrays=arrays,
+            attrs=attrs,
+        )
+    return RunResult(dataset=ds, metrics=compute_metrics(ds), stop_reason=logs.stop)
+
+
+def _stream_if_large(scenario: Scenario, setup: ClosedLoopSetup) -> ResultStream | None:
+    """A stream for the logs when they would exceed ``output.stream_above_mb``, else None."""
+    limit = scenario.output.stream_above_mb * 1e6
+    if scenario.memory_bytes() <= limit:
+        return None
+    per_period = scenario.memory_bytes() / max(scenario.n_periods, 1)
+    return ResultStream(
+        len(setup.agents), setup.observer_names, max(1, int(limit / 8 / per_period))
+    )
+
+
+def _attributes(scenario: Scenario, logs: ClosedLoopLogs, collision: bool | None) -> dict[str, Any]:
+    """The result's attributes (docs/results.md): the run's setup, outcome and timings."""
     col = scenario.outer.collision
     ca_on = col.enabled if collision is None else collision
-    attrs = {
+    return {
         "title": f"auvdmpc run of scenario {scenario.name!r}",
         "scenario": scenario_to_yaml(scenario),
         "scenario_name": scenario.name,
@@ -123,19 +147,6 @@ def simulate(
         "stale_neighbour_events": logs.stale_events,
         **logs.counters,
     }
-    if isinstance(setup.sink, ResultStream):
-        ds = setup.sink.finish(attrs)
-    else:
-        time_s, period_s, arrays = trim(logs)
-        ds = make_dataset(
-            time=time_s,
-            period=period_s,
-            n_auv=len(setup.agents),
-            observers=setup.observer_names,
-            arrays=arrays,
-            attrs=attrs,
-        )
-    return RunResult(dataset=ds, metrics=compute_metrics(ds), stop_reason=logs.stop)
 
 
 def write_run(run: RunResult, directory: str | Path) -> Path:

@@ -79,7 +79,7 @@ TASKS_PER_THREAD = 4
 #: Fewest tasks kept submitted, so workers that join later find work at once.
 MIN_SUBMITTED = 16
 
-#: Relative tolerance of a bound (PAPER_NOTES.md "Bounds": 1e-6 relative, no more).
+#: Relative tolerance of a bound (docs/decisions.md "Bounds": 1e-6 relative, no more).
 BOUND_RELATIVE_TOLERANCE = 1e-6
 
 #: Folder of the run folders inside the sweep's output folder.
@@ -490,7 +490,7 @@ def _violated(excess: Any, lower: tuple[float, ...], upper: tuple[float, ...]) -
     """Whether a bound-excess metric is above 1e-6 of the smallest bound magnitude.
 
     The metrics give the absolute excess over the whole run; the strictest reading of
-    PAPER_NOTES.md "Bounds" (1e-6 relative) scales it by the smallest bound.
+    docs/decisions.md "Bounds" (1e-6 relative) scales it by the smallest bound.
     """
     if excess is None:
         return None

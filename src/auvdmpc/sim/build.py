@@ -8,7 +8,7 @@ Seeds: one ``numpy.random.SeedSequence(seed)`` is split into independent streams
 initial conditions, the model errors, the current, the sensor noise and the faults (message
 losses), so changing one option never changes the draws of another.
 
-Faults (the scenario's ``faults`` section, issue "Faults and bad input") are mapped onto
+Faults (the scenario's ``faults`` section, docs/faults.md) are mapped onto
 :class:`auvdmpc.network.LinkFaults` (loss, delay, links down), :class:`auvdmpc.sim.faults.Sensors`
 (noise, position dropout) and :class:`auvdmpc.sim.faults.FaultSchedule` (degraded and
 stopped actuators, forced QP failures). A fault at time t acts from the first controller
@@ -82,7 +82,7 @@ class Seeds:
 def draw_initial_poses(scenario: Scenario, rng: np.random.Generator) -> FloatArray:
     """Initial eta per AUV (Section 4 ranges), redrawing any AUV too close to an earlier one.
 
-    PAPER_NOTES "Simulation": a vehicle drawn closer than ``min_separation`` (r_s + 1 m)
+    docs/decisions.md "Simulation": a vehicle drawn closer than ``min_separation`` (r_s + 1 m)
     to an earlier one is drawn again.
     """
     ini = scenario.initial
@@ -119,11 +119,15 @@ def _laguerre(cfg: LaguerreConfig | None, scheme: Scheme) -> LaguerreSettings | 
     return LaguerreSettings(a=tuple(cfg.a), M=tuple(cfg.M))  # type: ignore[arg-type]
 
 
-def _samples(n: int | None, Np: int) -> tuple[int, ...] | None:
-    """``constraint_samples: n`` -> n sample indices spread evenly over the horizon."""
-    if n is None or n >= Np:
+def constraint_sample_indices(count: int | None, Np: int) -> tuple[int, ...] | None:
+    """The scenario's ``constraint_samples`` (a count) as the settings' sample indices.
+
+    ``count`` indices spread evenly over 0..Np-1; None (every sample) for None or
+    ``count >= Np`` (docs/decisions.md "Orchestration and typed seams").
+    """
+    if count is None or count >= Np:
         return None
-    return tuple(sorted({round(float(v)) for v in np.linspace(0, Np - 1, n)}))
+    return tuple(sorted({round(float(v)) for v in np.linspace(0, Np - 1, count)}))
 
 
 def controller_settings(
@@ -158,7 +162,7 @@ def controller_settings(
             u_min=o.u_min,
             u_max=o.u_max,
             laguerre=None,
-            constraint_samples=_samples(o.constraint_samples, o.Np),
+            constraint_samples=constraint_sample_indices(o.constraint_samples, o.Np),
             jacobian=o.jacobian,
             collision=collision,
         )
@@ -175,7 +179,7 @@ def controller_settings(
         u_min=o.u_min,
         u_max=o.u_max,
         laguerre=_laguerre(o.laguerre, scheme),
-        constraint_samples=_samples(o.constraint_samples, o.Np),
+        constraint_samples=constraint_sample_indices(o.constraint_samples, o.Np),
         jacobian=o.jacobian,
         collision=collision,
     )
@@ -190,7 +194,7 @@ def controller_settings(
         tau_min=i.tau_min,
         tau_max=i.tau_max,
         laguerre=_laguerre(i.laguerre, scheme),
-        constraint_samples=_samples(i.constraint_samples, i.Np),
+        constraint_samples=constraint_sample_indices(i.constraint_samples, i.Np),
         terminal=TerminalSettings(enabled=i.terminal.enabled, penalty=i.terminal.penalty),
     )
     return outer, inner

@@ -1,6 +1,6 @@
 """The closed-loop formation system of Figure 2, period by period, for N vehicles.
 
-Per controller period k (PAPER_NOTES "Communication", issue "Closed loop"):
+Per controller period k (docs/decisions.md "Communication" and "Simulation"):
 
 0. the faults due at k take effect (:class:`auvdmpc.sim.faults.FaultSchedule`), and the
    virtual leader broadcasts eta_r(k+1..k+Np);

@@ -1,9 +1,9 @@
-"""Faults the simulator injects (issue "Faults and bad input"): actuators, sensors, QPs.
+"""Faults the simulator injects (docs/faults.md): actuators, sensors, QPs.
 
 Communication faults live in :mod:`auvdmpc.network` (they act on message delivery). The
 ones here act on the true plant's input, on what the sensors report, and on the QP
 backends of one vehicle. Every fault takes effect at the first controller period that
-starts at or after its time (tau is held over a period, PAPER_NOTES "Simulation"), and
+starts at or after its time (tau is held over a period, docs/decisions.md "Simulation"), and
 every random draw comes from the scenario seed (:class:`auvdmpc.sim.build.Seeds`).
 
 * :class:`Actuators`: a degraded actuator delivers at most ``fraction`` of its bound

@@ -1,6 +1,6 @@
 """The true plant of every AUV: fixed-step RK4 with the exact compound disturbance of eq. (4).
 
-True dynamics (per AUV, true parameters M, C, D, g; PAPER_NOTES.md "Vehicle"):
+True dynamics (per AUV, true parameters M, C, D, g; docs/decisions.md "Vehicle"):
 
 * kinematics, eq. (1) and (3): ``eta_dot = J(eta) nu``;
 * kinetics with an irrotational ocean current ``v_c^n`` (earth frame) entering through the
@@ -30,7 +30,7 @@ Compound disturbance (eq. (4)), logged exactly: with the nominal (starred) model
 controllers and observers know,
 ``tau_d = M* nu_dot + C*(nu) nu + D*(nu) nu + g*(eta) - tau``, where nu_dot is the true
 acceleration. With a uniform scale s of M, C, D, no current and g = 0 it equals
-``(1/s - 1) tau + tau_c / s`` (0.25 tau + 1.25 tau_c for s = 0.8, PAPER_NOTES.md
+``(1/s - 1) tau + tau_c / s`` (0.25 tau + 1.25 tau_c for s = 0.8, docs/decisions.md
 "Observers").
 """
 
@@ -366,7 +366,7 @@ class Plant:
     disturbance_gain : float
         Factor on the external disturbance tau_c of eq. (65); 0 switches it off.
     dt : float
-        RK4 step [s], > 0 (default 0.01 s, PAPER_NOTES.md "Simulation").
+        RK4 step [s], > 0 (default 0.01 s, docs/decisions.md "Simulation").
     """
 
     def __init__(

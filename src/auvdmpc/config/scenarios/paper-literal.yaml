@@ -1,7 +1,7 @@
 # Table 1 of Zhang et al. (JMSE 2023, 11, 1897) exactly as printed: the inner-loop weight
 # R_i2 = diag(0.1, 0.1, 0.1, 0.1, 0.1). Everything else is identical to paper.yaml.
 #
-# Why the default (paper.yaml) differs (PAPER_NOTES.md, "Inner loop"): with forces in newtons
+# Why the default (paper.yaml) differs (docs/decisions.md, "Inner loop"): with forces in newtons
 # and Q_iv = diag(10), R_i2 = 0.1 makes the inner loop about 7 times slower than the
 # uncontrolled vehicle (90 % of a velocity step in about 22 s), while the outer loop assumes
 # its velocity reference is reached at once; in a prototype the cascade diverged for every
@@ -47,7 +47,7 @@ formation:
   offsets: null              # explicit: list of [x, y, z] per AUV (earth frame)
 
 topology:
-  adjacency:                 # a_ij = 1: AUV i hears AUV j (PAPER_NOTES "Communication")
+  adjacency:                 # a_ij = 1: AUV i hears AUV j (docs/decisions.md "Communication")
     - [0, 0, 0, 1]
     - [1, 0, 0, 0]
     - [0, 1, 0, 0]
@@ -93,7 +93,7 @@ outer:
     enabled: true
     r_s: 3.0
     r_d: 6.0
-    form: midpoint           # midpoint (PAPER_NOTES) | paper (eq. 27)
+    form: midpoint           # midpoint (docs/decisions.md "Outer loop") | paper (eq. 27)
     margin: 0.2
     penalty: 1.0e7
 

@@ -1,5 +1,5 @@
 # The paper's Section 4 scenario (Zhang et al., JMSE 2023, 11, 1897), with the decisions of
-# PAPER_NOTES.md. Every field is documented in docs/scenario.md.
+# docs/decisions.md. Every field is documented in docs/scenario.md.
 name: paper
 seed: 47                     # Section 4 ranges; without CA a pair comes within 1.1 m (deepest of seeds 0-49)
 duration: 600.0              # s
@@ -39,7 +39,7 @@ formation:
   offsets: null              # explicit: list of [x, y, z] per AUV (earth frame)
 
 topology:
-  adjacency:                 # a_ij = 1: AUV i hears AUV j (PAPER_NOTES "Communication")
+  adjacency:                 # a_ij = 1: AUV i hears AUV j (docs/decisions.md "Communication")
     - [0, 0, 0, 1]
     - [1, 0, 0, 0]
     - [0, 1, 0, 0]
@@ -85,7 +85,7 @@ outer:
     enabled: true
     r_s: 3.0
     r_d: 6.0
-    form: midpoint           # midpoint (PAPER_NOTES) | paper (eq. 27)
+    form: midpoint           # midpoint (docs/decisions.md "Outer loop") | paper (eq. 27)
     margin: 0.2
     penalty: 1.0e7
 
@@ -93,7 +93,7 @@ inner:
   Np: 10
   Nc: 5
   Q: [10.0, 10.0, 10.0, 10.0, 10.0]
-  R: [1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4]    # PAPER_NOTES "Inner loop": Table 1's 0.1 diverges
+  R: [1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4]    # docs/decisions.md "Inner loop": Table 1's 0.1 diverges
   du_max: [50.0, 50.0, 100.0, 5.0, 5.0]
   du_min: [-50.0, -50.0, -100.0, -5.0, -5.0]
   tau_max: [300.0, 500.0, 500.0, 7.0, 10.0]
