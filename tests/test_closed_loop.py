@@ -81,19 +81,27 @@ def test_same_seed_same_result_and_other_seed_differs() -> None:
     assert not np.array_equal(a.dataset["eta"].values[0], c.dataset["eta"].values[0])
 
 
-def test_state_blow_up_stops_the_run_and_keeps_what_it_has(two_auv) -> None:
-    setup = build_setup(two_auv)
+def _run_with_tampered_plant(scenario, at_call: int, tamper):
+    """Run ``scenario`` with ``tamper(out_eta, out_nu)`` applied after plant call ``at_call``."""
+    setup = build_setup(scenario)
     advance = setup.plant.advance
     calls = {"n": 0}
 
-    def failing(eta, nu, tau, t0, n_steps, current, out_eta, out_nu, out_tau_d, out_tau_c):
+    def tampered(eta, nu, tau, t0, n_steps, current, out_eta, out_nu, out_tau_d, out_tau_c):
         advance(eta, nu, tau, t0, n_steps, current, out_eta, out_nu, out_tau_d, out_tau_c)
         calls["n"] += 1
-        if calls["n"] == 4:
-            out_nu[-1, 1, 0] = np.nan
+        if calls["n"] == at_call:
+            tamper(out_eta, out_nu)
 
-    setup.plant.advance = failing
-    logs = run_closed_loop(setup)
+    setup.plant.advance = tampered
+    return run_closed_loop(setup)
+
+
+def test_state_blow_up_stops_the_run_and_keeps_what_it_has(two_auv) -> None:
+    def blow_up(out_eta, out_nu) -> None:
+        out_nu[-1, 1, 0] = np.nan
+
+    logs = _run_with_tampered_plant(two_auv, 4, blow_up)
     assert not logs.complete
     assert "AUV 2" in logs.reason and "NaN" in logs.reason
     assert logs.stop is StopReason.NOT_FINITE and logs.stop.diverged
@@ -119,18 +127,11 @@ def test_interruption_is_recorded(two_auv) -> None:
 
 def test_pitch_beyond_the_model_range_stops_the_run(two_auv) -> None:
     """|theta| >= 80 deg (J of eq. 3 near-singular) ends the run with its own reason."""
-    setup = build_setup(two_auv)
-    advance = setup.plant.advance
-    calls = {"n": 0}
 
-    def pitching(eta, nu, tau, t0, n_steps, current, out_eta, out_nu, out_tau_d, out_tau_c):
-        advance(eta, nu, tau, t0, n_steps, current, out_eta, out_nu, out_tau_d, out_tau_c)
-        calls["n"] += 1
-        if calls["n"] == 3:
-            out_eta[-1, 0, 3] = np.deg2rad(81.0)
+    def pitch(out_eta, out_nu) -> None:
+        out_eta[-1, 0, 3] = np.deg2rad(81.0)
 
-    setup.plant.advance = pitching
-    logs = run_closed_loop(setup)
+    logs = _run_with_tampered_plant(two_auv, 3, pitch)
     assert (logs.complete, logs.stop, logs.periods_done) == (False, StopReason.PITCH_LIMIT, 3)
     assert "AUV 1 pitched to 81.0 deg" in logs.reason
 

@@ -7,6 +7,17 @@ docs/scenario.md documents every field. Any problem raises :class:`ScenarioError
 """
 
 from auvdmpc.config.errors import ScenarioError
+from auvdmpc.config.faults import (
+    ActuationFaults,
+    CommFaults,
+    DegradeFault,
+    DropoutFault,
+    LinkDownFault,
+    NumericalFaults,
+    QPFailureFault,
+    SensingFaults,
+    StopFault,
+)
 from auvdmpc.config.loader import (
     builtin_scenario,
     builtin_scenario_names,
@@ -19,40 +30,33 @@ from auvdmpc.config.loader import (
     with_overrides,
 )
 from auvdmpc.config.scenario import (
-    ActuationFaults,
     CollisionConfig,
-    CommFaults,
-    CurrentConfig,
-    DegradeFault,
     DisturbanceConfig,
-    DropoutFault,
     Faults,
     FormationConfig,
-    HelixConfig,
     InitialConfig,
     InnerConfig,
     LaguerreConfig,
-    LemniscateConfig,
-    LineConfig,
-    LinkDownFault,
-    NumericalFaults,
     ObserverConfig,
     OuterConfig,
     OutputConfig,
-    QPFailureFault,
     ReferenceConfig,
     Scenario,
-    SensingFaults,
-    SensorNoiseConfig,
     SolverConfig,
-    StopFault,
     TerminalConfig,
     TopologyConfig,
     UncertaintyConfig,
     VehicleConfig,
-    WaypointsConfig,
     ring_adjacency,
     run_memory_bytes,
+)
+from auvdmpc.config.world import (
+    CurrentConfig,
+    HelixConfig,
+    LemniscateConfig,
+    LineConfig,
+    SensorNoiseConfig,
+    WaypointsConfig,
 )
 
 __all__ = [

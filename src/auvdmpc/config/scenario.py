@@ -26,16 +26,7 @@ from pydantic import (
 
 from auvdmpc.config.errors import InvalidField, describe_value
 from auvdmpc.config.faults import (
-    ActuationFaults,
-    CommFaults,
-    DegradeFault,
-    DropoutFault,
     Faults,
-    LinkDownFault,
-    NumericalFaults,
-    QPFailureFault,
-    SensingFaults,
-    StopFault,
 )
 from auvdmpc.config.fields import (
     BACKEND_PATTERN,
@@ -71,16 +62,10 @@ from auvdmpc.config.geometry import (
 )
 from auvdmpc.config.memory import MEMORY_LIMIT_BYTES, gigabytes, pair_bytes, run_memory_bytes
 from auvdmpc.config.world import (
-    CurrentConfig,
     DisturbanceConfig,
-    HelixConfig,
-    LemniscateConfig,
-    LineConfig,
     ReferenceConfig,
-    SensorNoiseConfig,
     UncertaintyConfig,
     VehicleConfig,
-    WaypointsConfig,
 )
 from auvdmpc.formation import CommunicationGraph, formation_offsets
 
@@ -787,50 +772,3 @@ class Scenario(Section):
                     f"faults.numerical.fail_qp_at[{k}].period",
                     f"{failure.period}; allowed: 0..{self.n_periods - 1} (n_periods)",
                 )
-
-
-__all__ = [
-    "DIVISION_TOLERANCE",
-    "MAX_PLACEMENT_DENSITY",
-    "MAX_PLANT_STEP",
-    "MEMORY_LIMIT_BYTES",
-    "ActuationFaults",
-    "CollisionConfig",
-    "CommFaults",
-    "Count",
-    "CurrentConfig",
-    "DegradeFault",
-    "DisturbanceConfig",
-    "DropoutFault",
-    "Faults",
-    "FormationConfig",
-    "HelixConfig",
-    "InitialConfig",
-    "InnerConfig",
-    "LaguerreConfig",
-    "LemniscateConfig",
-    "LineConfig",
-    "LinkDownFault",
-    "NonNegativeInt",
-    "NumericalFaults",
-    "ObserverConfig",
-    "OuterConfig",
-    "OutputConfig",
-    "PositiveReal",
-    "QPFailureFault",
-    "ReferenceConfig",
-    "Scenario",
-    "SensingFaults",
-    "SensorNoiseConfig",
-    "SolverConfig",
-    "StopFault",
-    "StrictBool",
-    "TerminalConfig",
-    "TopologyConfig",
-    "UncertaintyConfig",
-    "VehicleConfig",
-    "WaypointsConfig",
-    "closest_pair",
-    "ring_adjacency",
-    "run_memory_bytes",
-]
