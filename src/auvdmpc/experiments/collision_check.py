@@ -4,8 +4,7 @@ The acceptance check of docs/decisions.md "Outer loop": over 50 seeded random in
 conditions from the Section 4 ranges (80 s each, schemes (a) and (b)) no pair is ever
 closer than r_s with collision avoidance; without it the same draws show how many pairs
 would have come closer. Runs are independent, so they are spread over worker processes;
-each result depends only on (seed, scheme, CA),
-never on the number of workers.
+each result depends only on (seed, scheme, CA), never on the number of workers.
 """
 
 from __future__ import annotations
