@@ -23,43 +23,27 @@ rows), the exact translation/rotation blocks of the QP (:mod:`auvdmpc.mpc.blocks
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from auvdmpc.mpc.blocks import (
-    BlockLayout,
-    BlockSolver,
-    fill_blocks,
-)
-from auvdmpc.mpc.outer_loop import (
+from auvdmpc.mpc.blocks import fill_blocks
+from auvdmpc.mpc.core import (
     BLOCKS_FILLED,
     NOT_FINITE,
     WHOLE_QP,
+    LoopCore,
+    PlanArguments,
     check_loop_arguments,
-    clip_move,
     fill_arguments,
     load_into,
     plans_from_decision,
-    solve_decision,
-    structure_of,
 )
-from auvdmpc.mpc.prediction import (
-    free_response_error,
-)
-from auvdmpc.mpc.qp import (
-    DaqpSolver,
-    QpProblem,
-    QPSolver,
-    SoftRows,
-    SolveStats,
-    soft_problem,
-    weighted_gram,
-)
+from auvdmpc.mpc.prediction import free_response_error
+from auvdmpc.mpc.qp import QpProblem, QPSolver, SoftRows, SolveStats, soft_problem, weighted_gram
 from auvdmpc.mpc.settings import InnerLoopSettings
-from auvdmpc.mpc.views import ControllerViews
 from auvdmpc.vehicle.model import (
     FORM_OMEGA,
     coriolis_form_code,
@@ -186,7 +170,7 @@ def _inner_prediction(
     error: FloatArray,
     row_weight: FloatArray,
     fill: int,
-    index: NDArray[np.int64],
+    block_index: NDArray[np.int64],
     row_data: FloatArray,
     R_flat: FloatArray,
     H_flat: FloatArray,
@@ -197,8 +181,8 @@ def _inner_prediction(
     """Model (35), prediction (37), cost terms of (41) and, with ``fill``, the QP blocks.
 
     ``phi`` ((Np + 1) * 5, 10) and ``gamma`` ((Np + 1) * 5, n_z) are stacked by sample
-    (sample 0 is the current one). Returns :data:`NOT_FINITE`, :data:`BLOCKS_FILLED` or
-    :data:`WHOLE_QP` as :func:`auvdmpc.mpc.outer_loop._outer_prediction` does.
+    (sample 0 is the current one). Returns the :class:`~auvdmpc.mpc.core.KernelOutcome` as
+    :func:`auvdmpc.mpc.outer_loop._outer_prediction` does.
     """
     Np = v_ref.shape[0]
     n_z = columns.shape[0]
@@ -218,7 +202,7 @@ def _inner_prediction(
             if not np.isfinite(predicted[i, c]):
                 return NOT_FINITE
     if fill and fill_blocks(
-        predicted, row_weight, error, tau_prev, index, row_data, R_flat, H_flat, f_flat,
+        predicted, row_weight, error, tau_prev, block_index, row_data, R_flat, H_flat, f_flat,
         lower_flat, upper_flat,
     ):  # fmt: skip
         return BLOCKS_FILLED
@@ -240,7 +224,35 @@ class InnerResult:
     constraint is enabled and had to be relaxed)."""
 
 
-class InnerLoop(ControllerViews):
+class InnerPredictionData(NamedTuple):
+    """The fixed trailing arguments of :func:`_inner_prediction` (named as its parameters,
+    checked by a test): the model, the settings and the work arrays, bound once."""
+
+    p: FloatArray
+    form: int
+    Ts: float
+    Q: FloatArray
+    columns: NDArray[np.int64]
+    values: FloatArray
+    A: FloatArray
+    D: FloatArray
+    phi: FloatArray
+    gamma: FloatArray
+    offset: FloatArray
+    free: FloatArray
+    error: FloatArray
+    row_weight: FloatArray
+    fill: int
+    block_index: NDArray[np.int64]
+    row_data: FloatArray
+    R_flat: FloatArray
+    H_flat: FloatArray
+    f_flat: FloatArray
+    lower_flat: FloatArray
+    upper_flat: FloatArray
+
+
+class InnerLoop(LoopCore):
     """Inner-loop DMPC of one vehicle (eqs. 34-42, 50-53); see the module docstring.
 
     Parameters
@@ -252,25 +264,22 @@ class InnerLoop(ControllerViews):
         QP backend, one per controller.
     """
 
+    settings: InnerLoopSettings
+
     def __init__(
         self, settings: InnerLoopSettings, params: VehicleParameters, solver: QPSolver
     ) -> None:
         check_loop_arguments(settings, InnerLoopSettings, solver, params)
-        self.settings = settings
-        self.params = params
-        self._solver = solver
         s = settings
-        Np = s.Np
+        self.params = params
         self._packed = params.packed()
         self._form = coriolis_form_code(params)
-        structure = structure_of(s, (s.tau_min, s.tau_max))
-        self._basis, self._bounds = structure.basis, structure.bounds
-        self._R, self._shift = structure.R, structure.shift
+        # Exact split (auvdmpc.mpc.blocks): C* in the omega form without Munk moments
+        # couples u, v, w among themselves only; the terminal rows share one slack.
+        separable = self._form == FORM_OMEGA and not params.munk_moment and not s.terminal.enabled
+        self._set_up_core(s, solver, (s.tau_min, s.tau_max), split=separable)
+        Np = s.Np
         self._Q = np.array(s.Q)
-        self._du_min = np.array(s.du_min)
-        self._du_max = np.array(s.du_max)
-        self._tau_min = np.array(s.tau_min)
-        self._tau_max = np.array(s.tau_max)
         n_z = self._basis.n_parameters
         self._nu = np.empty(5)
         self._tau_prev = np.empty(5)
@@ -279,7 +288,6 @@ class InnerLoop(ControllerViews):
         self._A = np.empty((10, 10))
         self._D = np.empty(10)
         self._phi2 = np.empty(((Np + 1) * 5, 10))
-        self._phi = self._phi2.reshape(Np + 1, 5, 10)
         self._gamma2 = np.empty(((Np + 1) * 5, n_z))
         self._gamma = self._gamma2.reshape(Np + 1, 5, n_z)
         # rows of nu(k+1|k) .. nu(k+Np|k) (the outputs of (37))
@@ -289,40 +297,17 @@ class InnerLoop(ControllerViews):
         self._work = np.empty((Np * 5, n_z))
         self._error = np.empty(Np * 5)
         self._row_weight = np.empty(Np * 5)
-        self._no_rows = SoftRows(np.zeros((0, n_z)), np.zeros(0), 0.0, 1.0)
-        self._layout: BlockLayout | None = None
-        self._blocks: BlockSolver | None = None
-        # Exact split (auvdmpc.mpc.blocks): C* in the omega form without Munk moments
-        # couples u, v, w among themselves only; the terminal rows share one slack.
-        separable = self._form == FORM_OMEGA and not params.munk_moment and not s.terminal.enabled
-        if isinstance(solver, DaqpSolver) and separable and structure.layout is not None:
-            self._layout = structure.layout.with_own_buffers()
-            if self._layout is not None:
-                self._blocks = BlockSolver(self._layout, solver)
-        self._fill_args = fill_arguments(self._layout)
         # The kernels' arguments that never change, bound once (they are called per period).
-        self._prediction_args: tuple[Any, ...] = (
+        self._prediction_data = InnerPredictionData(
             self._packed, self._form, s.Ts, self._Q, self._basis.input_of_column,
             self._basis.values, self._A, self._D, self._phi2, self._gamma2, self._offset,
-            self._free, self._error, self._row_weight, *self._fill_args,
+            self._free, self._error, self._row_weight, *fill_arguments(self._layout),
         )  # fmt: skip
-        self._plan_args: tuple[Any, ...] = (
+        self._plan_args = PlanArguments(
             self._basis.cumulative, self._free, self._gamma_nu, self._du_min, self._du_max,
-            self._tau_min, self._tau_max,
+            self._lower, self._upper,
         )  # fmt: skip
-        self._last_problem: QpProblem | None = None
-        self._last_inputs: tuple[FloatArray, FloatArray] | None = None
         self.reset()
-
-    def reset(self) -> None:
-        """Forget the previous plan and warm start."""
-        self._prev_tau_plan: FloatArray | None = None
-        self._prev_z: FloatArray | None = None
-        self._fallbacks = 0
-        self._last_problem = None
-        self._last_inputs = None
-        if self._blocks is not None:
-            self._blocks.reset()
 
     def solve(
         self, nu: ArrayLike, tau_prev: ArrayLike, tau_d_hat: ArrayLike, v_ref: ArrayLike
@@ -339,7 +324,7 @@ class InnerLoop(ControllerViews):
             Compound-disturbance estimate, frozen over the horizon.
         v_ref : array_like, shape (Np, 5)
             Row l-1 is the target of nu(k+l|k) (the caller supplies the outer plan shifted
-            as PAPER_NOTES "Outer loop" says).
+            as docs/decisions.md "Outer loop" says).
 
         Returns
         -------
@@ -350,46 +335,28 @@ class InnerLoop(ControllerViews):
         ValueError
             For arguments of the wrong shape or with non-finite values.
         """
-        s = self.settings
-        Np = s.Np
+        Np = self.settings.Np
         nu = load_into(self._nu, "nu", nu)
         tau_prev = load_into(self._tau_prev, "tau_prev", tau_prev)
         tau_d_hat = load_into(self._tau_d_hat, "tau_d_hat", tau_d_hat)
         v_ref = load_into(self._v_ref, "v_ref", v_ref)
-        outcome = _inner_prediction(nu, tau_prev, tau_d_hat, v_ref, *self._prediction_args)
+        outcome = _inner_prediction(nu, tau_prev, tau_d_hat, v_ref, *self._prediction_data)
         if outcome == NOT_FINITE:
             raise ValueError("nu, tau_prev, tau_d_hat, v_ref: expected finite values")
         self._last_problem = None
         self._last_inputs = (tau_prev, v_ref)
         if outcome == BLOCKS_FILLED:
-            assert self._blocks is not None
-            z = np.empty(self._basis.n_parameters)
-            ok, status, iterations, solve_time, active, _ = self._blocks.solve(z, self._warm_start)
-            slack = 0.0
+            result = self._solve_blocks()
         else:
-            ok, status, iterations, solve_time, active, z, slack = self._solve_whole(
-                tau_prev, v_ref
-            )
-        if ok:
+            result = self._solve_whole(tau_prev, v_ref)
+        if result.ok:
             tau_plan = np.empty((Np, 5))
             nu_plan = np.empty((Np, 5))
-            plans_from_decision(z, tau_prev, tau_plan, nu_plan, *self._plan_args)
-            self._prev_z = z
-            fallback = False
+            plans_from_decision(result.z, tau_prev, tau_plan, nu_plan, *self._plan_args)
         else:
-            x0 = np.concatenate([nu, tau_prev])
-            tau_plan, nu_plan = self._fallback_plan(x0, tau_prev)
-            slack = 0.0
-            self._prev_z = None
-            self._fallbacks += 1
-            fallback = True
-        self._prev_tau_plan = tau_plan
-        stats = SolveStats(status, iterations, solve_time, active, slack, fallback)
+            tau_plan, nu_plan = self._fallback_plan(nu, tau_prev)
+        stats = self._conclude(result, tau_plan)
         return InnerResult(tau_plan[0].copy(), tau_plan, nu_plan, stats)
-
-    def _warm_start(self) -> FloatArray | None:
-        """The shifted previous decision (the candidate of Section 3.5), or None."""
-        return None if self._prev_z is None else self._shift @ self._prev_z
 
     def _full_problem(
         self, tau_prev: FloatArray, v_ref: FloatArray
@@ -415,36 +382,17 @@ class InnerLoop(ControllerViews):
             H, f, self._bounds.z_lower, self._bounds.z_upper, self._bounds.A, bl, bu, (soft,)
         )
 
-    def _solve_whole(
-        self, tau_prev: FloatArray, v_ref: FloatArray
-    ) -> tuple[bool, str, int, float, int, FloatArray, float]:
-        """Solve the whole QP with the controller's backend."""
-        n_z = self._basis.n_parameters
-        problem, slack_index = self._full_problem(tau_prev, v_ref)
-        self._last_problem = problem
-        return solve_decision(self._solver, problem, self._warm_start(), n_z, slack_index[0])
-
-    def _clip(self, value: FloatArray, tau_prev: FloatArray) -> FloatArray:
-        return clip_move(value, tau_prev, self._du_min, self._du_max, self._tau_min, self._tau_max)
-
-    def _fallback_plan(self, x0: FloatArray, tau_prev: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def _fallback_plan(self, nu: FloatArray, tau_prev: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Shifted previous plan (tau(k) = previous tau_plan[1]), else tau(k-1) held.
 
         The velocities follow the fallback forces through this period's model (35).
         """
-        Np = self.settings.Np
-        if self._prev_tau_plan is not None:
-            tau_plan = np.empty((Np, 5))
-            tau_plan[:-1] = self._prev_tau_plan[1:]
-            tau_plan[-1] = self._prev_tau_plan[-1]
-        else:
-            tau_plan = np.tile(tau_prev, (Np, 1))
-        tau_plan[0] = self._clip(tau_plan[0], tau_prev)
-        nu_plan = np.empty((Np, 5))
+        tau_plan = self._held_plan(tau_prev)
+        nu_plan = np.empty((self.settings.Np, 5))
         state = np.zeros(10)
-        state[:5] = x0[:5]
+        state[:5] = nu
         # Rare path (solver failure): a plain simulation of (35) with tau given directly.
-        for l in range(Np):
+        for l in range(nu_plan.shape[0]):
             state[5:] = tau_plan[l]
             state = self._A @ state + self._D
             nu_plan[l] = state[:5]

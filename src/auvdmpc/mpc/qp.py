@@ -34,7 +34,7 @@ import importlib.util
 import time
 import warnings
 from dataclasses import dataclass
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import daqp
 import numpy as np
@@ -251,8 +251,33 @@ class SoftRows:
     """Quadratic slack weight (> 0)."""
 
 
+class SoftAssembly(NamedTuple):
+    """The arguments of :func:`assemble_soft` (named as its parameters, checked by a test)."""
+
+    H: FloatArray
+    f: FloatArray
+    lb: FloatArray
+    ub: FloatArray
+    A: FloatArray
+    bl: FloatArray
+    bu: FloatArray
+    soft_A: FloatArray
+    soft_columns: NDArray[np.int64]
+    soft_lower: FloatArray
+    soft_slack: NDArray[np.int64]
+    slack_penalty: FloatArray
+    slack_weight: FloatArray
+    out_H: FloatArray
+    out_f: FloatArray
+    out_lb: FloatArray
+    out_ub: FloatArray
+    out_A: FloatArray
+    out_bl: FloatArray
+    out_bu: FloatArray
+
+
 @njit(cache=True)
-def _assemble_soft(
+def assemble_soft(
     H: FloatArray,
     f: FloatArray,
     lb: FloatArray,
@@ -261,6 +286,7 @@ def _assemble_soft(
     bl: FloatArray,
     bu: FloatArray,
     soft_A: FloatArray,
+    soft_columns: NDArray[np.int64],
     soft_lower: FloatArray,
     soft_slack: NDArray[np.int64],
     slack_penalty: FloatArray,
@@ -273,6 +299,14 @@ def _assemble_soft(
     out_bl: FloatArray,
     out_bu: FloatArray,
 ) -> None:
+    """A QP (n variables, m rows) plus k slacks ``s >= 0`` and the soft rows
+    ``soft_A[r, soft_columns] z + s[soft_slack[r]] >= soft_lower[r]``, into ``out_*``.
+
+    The slacks follow the variables, the soft rows follow the hard ones; slack s costs
+    ``slack_penalty[s] s + slack_weight[s] s^2 / 2``. ``soft_columns`` maps each of the n
+    variables to its column of ``soft_A`` (the outer loop's translation block takes its
+    columns of the whole decision's collision rows).
+    """
     n = f.shape[0]
     k = slack_penalty.shape[0]
     m = A.shape[0]
@@ -291,7 +325,8 @@ def _assemble_soft(
     out_bl[:m] = bl
     out_bu[:m] = bu
     for r in range(soft_A.shape[0]):
-        out_A[m + r, :n] = soft_A[r]
+        for i in range(n):
+            out_A[m + r, i] = soft_A[r, soft_columns[i]]
         out_A[m + r, n + soft_slack[r]] = 1.0
         out_bl[m + r] = soft_lower[r]
         out_bu[m + r] = np.inf
@@ -346,27 +381,14 @@ def soft_problem(
         np.empty(m_total),
         np.empty(m_total),
     )
-    _assemble_soft(
-        H,
-        f,
-        lb,
-        ub,
-        A,
-        bl,
-        bu,
-        np.ascontiguousarray(soft_A, dtype=float),
-        np.ascontiguousarray(soft_lower, dtype=float),
-        soft_slack,
-        np.array([block.penalty for block in present]),
-        np.array([block.weight for block in present]),
-        out.H,
-        out.f,
-        out.lb,
-        out.ub,
-        out.A,
-        out.bl,
-        out.bu,
-    )
+    arguments = SoftAssembly(
+        H, f, lb, ub, A, bl, bu, np.ascontiguousarray(soft_A, dtype=float),
+        np.arange(n, dtype=np.int64), np.ascontiguousarray(soft_lower, dtype=float),
+        soft_slack, np.array([block.penalty for block in present]),
+        np.array([block.weight for block in present]), out.H, out.f, out.lb, out.ub, out.A,
+        out.bl, out.bu,
+    )  # fmt: skip
+    assemble_soft(*arguments)
     return out, tuple(index)
 
 

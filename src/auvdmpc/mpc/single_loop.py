@@ -1,4 +1,4 @@
-"""Scheme (c): the standard single-loop DMPC (PAPER_NOTES "Simulation").
+"""Scheme (c): the standard single-loop DMPC (docs/decisions.md "Simulation").
 
 One prediction model for ``x = [eta; nu; tau(k-1)]`` (15 states) with the force
 increments as inputs and no disturbance estimate: ``nu(k+1) = A nu + B tau(k)`` as (34)
@@ -18,18 +18,18 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from auvdmpc.mpc.inner_loop import velocity_model
-from auvdmpc.mpc.outer_loop import (
-    Neighbour,
-    TrackingTerms,
+from auvdmpc.mpc.core import (
+    LoopCore,
+    SolveOutcome,
     check_loop_arguments,
     checked_shape,
-    clip_move,
-    collision_rows,
+    shift_and_hold,
+    slack_at,
     solve_safely,
-    stack_others,
-    structure_of,
+    usable,
+    warm_vector,
 )
+from auvdmpc.mpc.inner_loop import velocity_model
 from auvdmpc.mpc.prediction import (
     chain_over_velocity_kernel,
     free_response_error,
@@ -37,7 +37,7 @@ from auvdmpc.mpc.prediction import (
 )
 from auvdmpc.mpc.qp import QPSolver, SoftRows, SolveStats, soft_problem, weighted_gram
 from auvdmpc.mpc.settings import SingleLoopSettings
-from auvdmpc.mpc.views import ControllerViews
+from auvdmpc.mpc.terms import Neighbour, TrackingTerms, collision_rows, stack_others
 from auvdmpc.vehicle.model import coriolis_form_code, kinematics_matrix
 from auvdmpc.vehicle.parameters import VehicleParameters
 
@@ -64,7 +64,7 @@ class SingleResult:
     """Number of collision-avoidance rows in this QP."""
 
 
-class SingleLoop(ControllerViews):
+class SingleLoop(LoopCore):
     """Standard single-loop DMPC of one vehicle (scheme (c)); see the module docstring.
 
     Parameters
@@ -77,25 +77,20 @@ class SingleLoop(ControllerViews):
         QP backend, one per controller.
     """
 
+    settings: SingleLoopSettings
+
     def __init__(
         self, settings: SingleLoopSettings, params: VehicleParameters, solver: QPSolver
     ) -> None:
         check_loop_arguments(settings, SingleLoopSettings, solver, params)
-        self.settings = settings
-        self.params = params
-        self._solver = solver
         s = settings
-        Np = s.Np
+        self.params = params
         self._packed = params.packed()
         self._form = coriolis_form_code(params)
-        structure = structure_of(s, (s.tau_min, s.tau_max))
-        self._basis, self._bounds = structure.basis, structure.bounds
-        self._R, self._shift = structure.R, structure.shift
+        # the whole QP is built at every solve (no split, nothing lazy)
+        self._set_up_core(s, solver, (s.tau_min, s.tau_max), split=False)
+        Np = s.Np
         self._terms = TrackingTerms(Np, np.array(s.Q_f), np.array(s.Q_n))
-        self._du_min = np.array(s.du_min)
-        self._du_max = np.array(s.du_max)
-        self._tau_min = np.array(s.tau_min)
-        self._tau_max = np.array(s.tau_max)
         self._u_min = np.array(s.u_min)
         self._u_max = np.array(s.u_max)
         samples = np.arange(Np) if s.constraint_samples is None else np.array(s.constraint_samples)
@@ -114,20 +109,13 @@ class SingleLoop(ControllerViews):
         self._work = np.empty((Np * 5, n_z))
         self._error = np.empty(Np * 5)
         self._row_weight = np.empty(Np * 5)
-        self._no_rows = SoftRows(np.zeros((0, n_z)), np.zeros(0), 0.0, 1.0)
-        # ControllerViews: the whole QP is built at every solve (no split, nothing lazy)
-        self._blocks = None
-        self._last_inputs = None
         self.reset()
 
     def reset(self) -> None:
         """Forget the previous plan (next solve: frozen J, no warm start)."""
+        super().reset()
         self._prev_y_plan: FloatArray | None = None
-        self._prev_tau_plan: FloatArray | None = None
-        self._prev_z: FloatArray | None = None
         self._plan_from_qp = False
-        self._fallbacks = 0
-        self._last_problem = None
 
     def _targets(
         self, eta: FloatArray, y_f: FloatArray | None, neighbours: Sequence[Neighbour]
@@ -179,64 +167,23 @@ class SingleLoop(ControllerViews):
         weight, target = self._targets(eta, y_f, neighbours)
         others_arr = stack_others(others, Np)
 
-        velocity_model(self._packed, nu, self._zero5, s.Ts, self._form, self._A, self._D)
-        self._B[:5] = self._A[:5, 5:]
-        vel_gamma = np.empty((Np + 1, 5, n_z))
-        lti_kernel(
-            self._A,
-            self._B,
-            self._C,
-            self._D,
-            self._basis.input_of_column,
-            self._basis.values,
-            self._vel_phi,
-            vel_gamma,
-            self._vel_offset,
-        )
-        nominal = np.empty((Np, 5))
-        nominal[0] = eta
-        if s.jacobian == "plan" and self._plan_from_qp and self._prev_y_plan is not None:
-            nominal[1:] = self._prev_y_plan[1:]
-        else:
-            nominal[1:] = eta
+        # Prediction: velocities (34), then the poses along the nominal J.
+        vel_gamma = self._velocity_prediction(nu)
+        nominal = self._nominal(eta)
         gamma_eta = np.empty((Np, 5, n_z))
         chain_over_velocity_kernel(
             nominal, s.Ts, self._vel_phi, vel_gamma, self._phi_eta, gamma_eta
         )
         x0 = np.concatenate([eta, nu, tau_prev])
         free = np.empty((Np, 5))
-        free_response_error(
-            self._phi_eta, self._no_offset, x0, target, weight, 0, free, self._error,
-            self._row_weight,
-        )  # fmt: skip
-        gamma2 = gamma_eta.reshape(Np * 5, n_z)
-        H = np.empty((n_z, n_z))
-        f = np.empty(n_z)
-        if not weighted_gram(gamma2, self._row_weight, self._error, self._R, self._work, H, f):
-            raise ValueError("eta, nu, tau_prev, y_f, neighbours: expected finite values")
+        H, f = self._cost(x0, target, weight, free, gamma_eta)
         bl, bu = self._bounds.row_bounds(tau_prev)
 
-        # Soft velocity bounds (24) on nu(k+i+1|k) at the constraint samples.
+        # Soft rows: velocity bounds (24) on nu(k+i+1|k), collision avoidance (26)-(28).
         nu_gamma = vel_gamma[1:]
         nu_free = np.einsum("lrc,c->lr", self._vel_phi[1:], x0[5:])
-        g_v = nu_gamma[self._velocity_samples].reshape(-1, n_z)
-        f_v = nu_free[self._velocity_samples]
-        velocity_rows = SoftRows(
-            np.vstack([g_v, -g_v]),
-            np.concatenate([(self._u_min - f_v).ravel(), (f_v - self._u_max).ravel()]),
-            s.velocity_penalty,
-            s.velocity_slack_weight,
-        )
-        collision = self._no_rows
-        if s.collision.enabled and others_arr.shape[0]:
-            if self._prev_y_plan is not None:
-                own = np.empty((Np, 3))
-                own[:-1] = self._prev_y_plan[1:, :3]
-                own[-1] = self._prev_y_plan[-1, :3]
-            else:
-                own = free[:, :3]
-            A_ca, lower = collision_rows(own, others_arr, free, gamma_eta, s.collision)
-            collision = SoftRows(A_ca, lower, s.collision.penalty, s.collision.slack_weight)
+        velocity_rows = self._velocity_rows(nu_gamma, nu_free)
+        collision = self._collision(others_arr, free, gamma_eta)
         problem, slack_index = soft_problem(
             H,
             f,
@@ -248,46 +195,128 @@ class SingleLoop(ControllerViews):
             (collision, velocity_rows),
         )
         self._last_problem = problem
-        warm = None
-        if self._prev_z is not None:
-            warm = np.zeros(problem.n_variables)
-            warm[:n_z] = self._shift @ self._prev_z
+        warm = warm_vector(problem, self._warm_start(), n_z)
         solution = solve_safely(self._solver, problem, warm)
         x = solution.x
-        if solution.success and x is not None and x.shape == (problem.n_variables,):
+
+        # Plans: from the decision, or the fallback (shifted previous plan).
+        z = np.empty(0)
+        ca_slack = v_slack = 0.0
+        ok = usable(solution, problem) and x is not None
+        if ok and x is not None:
             z = x[:n_z]
-            ca_slack = max(float(x[slack_index[0]]), 0.0) if slack_index[0] >= 0 else 0.0
-            v_slack = max(float(x[slack_index[1]]), 0.0) if slack_index[1] >= 0 else 0.0
+            ca_slack = slack_at(x, slack_index[0])
+            v_slack = slack_at(x, slack_index[1])
             tau_plan = tau_prev + (self._basis.cumulative @ z).reshape(Np, 5)
             tau_plan[0] = self._clip(tau_plan[0], tau_prev)
-            y_plan = free + (gamma2 @ z).reshape(Np, 5)
+            y_plan = free + (gamma_eta.reshape(Np * 5, n_z) @ z).reshape(Np, 5)
             nu_plan = nu_free + (nu_gamma.reshape(Np * 5, n_z) @ z).reshape(Np, 5)
-            self._prev_z = z.copy()
-            self._plan_from_qp = True
-            fallback = False
+            z = z.copy()
         else:
             tau_plan, y_plan, nu_plan = self._fallback_plan(eta, nu, tau_prev, nominal)
-            ca_slack = v_slack = 0.0
-            self._prev_z = None
-            self._plan_from_qp = False
-            self._fallbacks += 1
-            fallback = True
-        self._prev_tau_plan = tau_plan
-        self._prev_y_plan = y_plan
-        stats = SolveStats(
+        result = SolveOutcome(
+            ok,
             solution.status,
             solution.iterations,
             solution.solve_time,
             solution.active_set_size,
+            z,
             ca_slack,
-            fallback,
         )
+        stats = self._conclude(result, tau_plan)
+        self._plan_from_qp = ok
+        self._prev_y_plan = y_plan
         return SingleResult(
             tau_plan[0].copy(), y_plan, tau_plan, stats, nu_plan, v_slack, collision.A.shape[0]
         )
 
-    def _clip(self, value: FloatArray, tau_prev: FloatArray) -> FloatArray:
-        return clip_move(value, tau_prev, self._du_min, self._du_max, self._tau_min, self._tau_max)
+    def _velocity_prediction(self, nu: FloatArray) -> FloatArray:
+        """Model (34) at the current nu and its prediction; returns Gamma (Np + 1, 5, n_z)
+        of the velocities (Phi in ``self._vel_phi``)."""
+        s = self.settings
+        velocity_model(self._packed, nu, self._zero5, s.Ts, self._form, self._A, self._D)
+        self._B[:5] = self._A[:5, 5:]
+        vel_gamma = np.empty((s.Np + 1, 5, self._basis.n_parameters))
+        lti_kernel(
+            self._A,
+            self._B,
+            self._C,
+            self._D,
+            self._basis.input_of_column,
+            self._basis.values,
+            self._vel_phi,
+            vel_gamma,
+            self._vel_offset,
+        )
+        return vel_gamma
+
+    def _nominal(self, eta: FloatArray) -> FloatArray:
+        """Poses J is evaluated at: eta(k), then the previous plan (``jacobian='plan'``,
+        when it came from a QP) or eta(k) throughout (docs/decisions.md "Outer loop")."""
+        nominal = np.empty((self.settings.Np, 5))
+        nominal[0] = eta
+        if (
+            self.settings.jacobian == "plan"
+            and self._plan_from_qp
+            and self._prev_y_plan is not None
+        ):
+            nominal[1:] = self._prev_y_plan[1:]
+        else:
+            nominal[1:] = eta
+        return nominal
+
+    def _cost(
+        self,
+        x0: FloatArray,
+        target: FloatArray,
+        weight: FloatArray,
+        free: FloatArray,
+        gamma_eta: FloatArray,
+    ) -> tuple[FloatArray, FloatArray]:
+        """H and f of (30) with R on the increments; fills ``free`` (the poses for z = 0).
+
+        Raises
+        ------
+        ValueError
+            When the prediction or the targets are not finite.
+        """
+        n_z = self._basis.n_parameters
+        free_response_error(
+            self._phi_eta, self._no_offset, x0, target, weight, 0, free, self._error,
+            self._row_weight,
+        )  # fmt: skip
+        H = np.empty((n_z, n_z))
+        f = np.empty(n_z)
+        gamma2 = gamma_eta.reshape(-1, n_z)
+        if not weighted_gram(gamma2, self._row_weight, self._error, self._R, self._work, H, f):
+            raise ValueError("eta, nu, tau_prev, y_f, neighbours: expected finite values")
+        return H, f
+
+    def _velocity_rows(self, nu_gamma: FloatArray, nu_free: FloatArray) -> SoftRows:
+        """The soft velocity bounds (24) at the constraint samples (one shared slack)."""
+        s = self.settings
+        n_z = self._basis.n_parameters
+        g_v = nu_gamma[self._velocity_samples].reshape(-1, n_z)
+        f_v = nu_free[self._velocity_samples]
+        return SoftRows(
+            np.vstack([g_v, -g_v]),
+            np.concatenate([(self._u_min - f_v).ravel(), (f_v - self._u_max).ravel()]),
+            s.velocity_penalty,
+            s.velocity_slack_weight,
+        )
+
+    def _collision(self, others: FloatArray, free: FloatArray, gamma_eta: FloatArray) -> SoftRows:
+        """Collision rows (26)-(28) around the previous plan shifted (or the free
+        response before the first plan), exactly as in the outer loop."""
+        s = self.settings
+        if not (s.collision.enabled and others.shape[0]):
+            return self._no_rows
+        if self._prev_y_plan is not None:
+            own = shift_and_hold(np.empty((s.Np, 3)), self._prev_y_plan, 1)
+        else:
+            own = free[:, :3]
+        A_ca, lower = collision_rows(own, others, free, gamma_eta, s.collision)
+        return SoftRows(A_ca, lower, s.collision.penalty, s.collision.slack_weight)
 
     def _fallback_plan(
         self, eta: FloatArray, nu: FloatArray, tau_prev: FloatArray, nominal: FloatArray
@@ -295,13 +324,7 @@ class SingleLoop(ControllerViews):
         """Shifted previous force plan, else tau(k-1) held; clipped; outputs simulated."""
         s = self.settings
         Np = s.Np
-        if self._prev_tau_plan is not None:
-            tau_plan = np.empty((Np, 5))
-            tau_plan[:-1] = self._prev_tau_plan[1:]
-            tau_plan[-1] = self._prev_tau_plan[-1]
-        else:
-            tau_plan = np.tile(tau_prev, (Np, 1))
-        tau_plan[0] = self._clip(tau_plan[0], tau_prev)
+        tau_plan = self._held_plan(tau_prev)
         y_plan = np.empty((Np, 5))
         nu_plan = np.empty((Np, 5))
         pose = eta.copy()
