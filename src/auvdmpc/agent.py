@@ -5,14 +5,14 @@ model, its own measurements and the messages it receives (the virtual leader's r
 and neighbours' plans); it never sees the true plant or another agent's state. Given a
 measurement and its inbox it returns the force to apply and the message to broadcast.
 
-Schemes (PAPER_NOTES "Simulation"):
+Schemes (docs/decisions.md "Simulation"):
 
 * ``a``/``b``: FTESO + dual loop; the outer loop (eqs. 18-33) plans the velocity, the inner
   loop (eqs. 34-42) plans tau with the disturbance estimate fed forward. Scheme (a) uses
   Laguerre parameterisation (eqs. 43-53) in both loops, (b) standard increments.
 * ``c``: the standard single-loop DMPC (no observer).
 
-Under faults (issue "Faults and bad input") the agent works with what it has:
+Under faults (docs/faults.md) the agent works with what it has:
 
 * a neighbour's or the leader's plan that is older than usual is shifted by its age and
   continued past its end (``AgentConfig.stale_extrapolation``); a plan older than its
@@ -40,13 +40,23 @@ from numpy.typing import NDArray
 from auvdmpc.mpc import InnerLoop, OuterLoop, SingleLoop, SolveStats
 from auvdmpc.network import LEADER, Extrapolation, Message, shift_plan, shift_plan_into
 from auvdmpc.observers import DisturbanceObserver
+from auvdmpc.scheme import Scheme
 
 FloatArray = NDArray[np.float64]
+
+#: ``AgentStep.leader_age`` when no leader plan was used (logged as is).
+NO_LEADER_PLAN = -1
 
 
 @dataclass(frozen=True)
 class AgentConfig:
-    """What one vehicle knows about its place in the fleet (never another's state)."""
+    """What one vehicle knows about its place in the fleet (never another's state).
+
+    Raises
+    ------
+    ValueError
+        For a scheme that is not one of :class:`~auvdmpc.scheme.Scheme`.
+    """
 
     index: int
     """0-based vehicle index (AUV number - 1)."""
@@ -60,12 +70,16 @@ class AgentConfig:
     """r_ij = r_if - r_jf per neighbour, shape (len(neighbours), 5)."""
     hears_leader: bool
     """Whether the y_if term of (30) is present (the vehicle hears the virtual leader)."""
-    scheme: str
-    """``a``, ``b`` or ``c``."""
+    scheme: Scheme | str
+    """The scheme (:class:`~auvdmpc.scheme.Scheme`; a letter ``a``, ``b`` or ``c`` is
+    converted on construction)."""
     stale_extrapolation: Extrapolation = "linear"
     """How a stale plan (a neighbour's older than one period, the leader's older than this
-    period) is continued past its last sample; fresh plans follow PAPER_NOTES
+    period) is continued past its last sample; fresh plans follow docs/decisions.md
     "Communication" (hold the last sample)."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "scheme", Scheme.parse(self.scheme))
 
 
 @dataclass
@@ -86,8 +100,8 @@ class AgentStep:
     plan_age: int = 0
     """Age k - stamp of the oldest neighbour or proximity plan used (periods; 0: none)."""
     leader_age: int = 0
-    """Age of the leader's plan used (0 fresh; -1 none: not heard, none arrived or expired,
-    and the y_if term of (30) is dropped)."""
+    """Age of the leader's plan used (0 fresh; :data:`NO_LEADER_PLAN` none: not heard, none
+    arrived or expired, and the y_if term of (30) is dropped)."""
 
 
 class Agent:
@@ -121,14 +135,14 @@ class Agent:
         shadow_observers: Sequence[DisturbanceObserver] = (),
         tau0: FloatArray | None = None,
     ) -> None:
-        if config.scheme in ("a", "b"):
+        scheme = Scheme.parse(config.scheme)
+        if scheme.dual_loop:
             if outer is None or inner is None:
-                raise ValueError(f"scheme {config.scheme!r} needs an outer and an inner loop")
-        elif config.scheme == "c":
-            if single is None:
-                raise ValueError("scheme 'c' needs a single-loop controller")
-        else:
-            raise ValueError(f"scheme: expected 'a', 'b' or 'c', got {config.scheme!r}")
+                raise ValueError(f"scheme {scheme.value!r} needs an outer and an inner loop")
+        elif single is None:
+            raise ValueError(f"scheme {scheme.value!r} needs a single-loop controller")
+        self.scheme = scheme
+        self._dual_loop = scheme.dual_loop
         self.config = config
         self.observer = observer
         self.shadow_observers = tuple(shadow_observers)
@@ -171,10 +185,10 @@ class Agent:
         ValueError
             When ``controller`` is not the kind of loop this agent's scheme uses.
         """
-        expected = SingleLoop if self.config.scheme == "c" else InnerLoop
+        expected = InnerLoop if self._dual_loop else SingleLoop
         if not isinstance(controller, expected):
             raise ValueError(
-                f"controller: expected {expected.__name__} for scheme {self.config.scheme!r}, "
+                f"controller: expected {expected.__name__} for scheme {self.scheme.value!r}, "
                 f"got {type(controller).__name__}"
             )
         s = controller.settings
@@ -304,7 +318,7 @@ class Agent:
             if isinstance(leader_plan, np.ndarray)
             else leader_plan
         )
-        leader_age = -1
+        leader_age = NO_LEADER_PLAN
         y_f = None
         if leader is not None and cfg.hears_leader and not self._expired(k, leader):
             leader_age = k - leader.stamp
@@ -314,7 +328,7 @@ class Agent:
             y_f = self._own_target(k, eta)
         others, others_age = self._others_near(k, proximity)
         inner_stats: SolveStats | None = None
-        if cfg.scheme == "c":
+        if not self._dual_loop:
             assert self.single is not None
             res = self.single.solve(eta, nu, self.tau_prev, y_f, neighbours, others)
             tau = res.tau
@@ -326,7 +340,7 @@ class Agent:
             assert self.outer is not None and self.inner is not None
             out = self.outer.solve(eta, self.v_prev, y_f, neighbours, others)
             n_inner = self.inner.settings.Np
-            # PAPER_NOTES "Outer loop", last bullet: nu(k+l|k) tracks v(k+l-1|k).
+            # docs/decisions.md "Outer loop": nu(k+l|k) tracks v(k+l-1|k).
             v_plan = out.v_plan
             if v_plan.shape[0] >= n_inner:
                 v_ref = v_plan[:n_inner]
@@ -374,11 +388,11 @@ class Agent:
             compute_time=time.perf_counter() - start,
             stale_neighbours=(),
             plan_age=0,
-            leader_age=-1,
+            leader_age=NO_LEADER_PLAN,
         )
 
     def _horizon(self) -> int:
         """Length Np of the broadcast plans (the outer or single loop's horizon)."""
-        loop = self.single if self.config.scheme == "c" else self.outer
+        loop = self.outer if self._dual_loop else self.single
         assert loop is not None
         return int(loop.settings.Np)

@@ -1,6 +1,6 @@
 """What crosses between vehicles: plan messages, the communication graph and proximity.
 
-PAPER_NOTES "Communication": each AUV broadcasts its predicted output sequence from its
+docs/decisions.md "Communication": each AUV broadcasts its predicted output sequence from its
 last solve; at period k a vehicle uses its neighbours' sequences from period k-1, shifted
 by one sample and padded with the last sample (Jacobi, one exchange per period). The
 virtual leader "broadcasts" eta_r(k+1..k+Np) at period k (eq. (30)'s y_if term).
@@ -11,13 +11,13 @@ Two channels are modelled:
   AUVs j with a_ij > 0;
 * the **proximity channel** used by collision avoidance (eqs. (26)-(28)): every vehicle
   whose plan may come within r_d of this one is heard (plans are exchanged anyway,
-  PAPER_NOTES "Outer loop"). Every plan's bounding sphere is computed once, when it
+  docs/decisions.md "Outer loop"). Every plan's bounding sphere is computed once, when it
   arrives; up to 48 vehicles one compiled pass compares every pair of spheres (cheaper
   than building a tree), above that a k-d tree over the centres keeps the search
   O(N log N), not O(N^2). Without link faults two plans of the same period must also
   come within r_d at a common sample (what (26) compares).
 
-Faults (issue "Faults and bad input"; :class:`LinkFaults`) are applied here, when a
+Faults (docs/faults.md; :class:`LinkFaults`) are applied here, when a
 message is delivered, never inside a controller: every directed link (receiver, sender),
 the leader's included, loses messages independently or in bursts, every message is
 delayed by a whole number of periods, and a link may go down for good. Without faults
@@ -34,6 +34,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
+
+from auvdmpc.mpc.core import shift_and_hold
 
 FloatArray = NDArray[np.float64]
 
@@ -81,9 +83,10 @@ def shift_plan(y_plan: FloatArray, steps: int, extrapolation: Extrapolation = "h
     """Shift a plan forward by ``steps`` samples and continue it past its last sample.
 
     A plan computed at period s holds y(s+1..s+Np); at period k = s + steps the receiver
-    needs y(k+1..k+Np) (PAPER_NOTES "Communication"). The ``steps`` samples past the end
-    are the last sample repeated (``"hold"``, PAPER_NOTES' rule, a constant
-    extrapolation) or the last sample plus m times the last increment, m = 1, 2, ...
+    needs y(k+1..k+Np) (docs/decisions.md "Communication"). The ``steps`` samples past the
+    end are the last sample repeated (``"hold"``, the rule of that section, a constant
+    extrapolation; :func:`auvdmpc.mpc.core.shift_and_hold`) or the last sample plus m
+    times the last increment, m = 1, 2, ...
     (``"linear"``: the sender keeps its final planned velocity; a one-sample plan is held).
     Returns a new array (:func:`shift_plan_into` writes into one).
 
@@ -112,11 +115,10 @@ def shift_plan_into(
         raise ValueError(
             f"y_plan: expected {n} rows and at least {cols} columns, got {y_plan.shape}"
         )
-    src = y_plan if cols == y_plan.shape[1] else y_plan[:, :cols]
+    shift_and_hold(out, y_plan, steps)
     keep = max(n - steps, 0)
-    out[:keep] = src[steps:]
-    out[keep:] = src[-1]
     if extrapolation == "linear" and n >= 2 and keep < n:
+        src = y_plan if cols == y_plan.shape[1] else y_plan[:, :cols]
         # sample keep + m lies (steps - n + keep + m + 1) samples past the plan's end
         past = np.arange(keep, n) + steps - n + 1
         out[keep:] += past[:, None] * (src[-1] - src[-2])
@@ -125,7 +127,7 @@ def shift_plan_into(
 
 @dataclass(frozen=True)
 class LinkFaults:
-    """Communication faults applied by :class:`PlanExchange` (issue "Faults").
+    """Communication faults applied by :class:`PlanExchange` (docs/faults.md).
 
     Attributes
     ----------

@@ -21,10 +21,12 @@ from auvdmpc.mpc.prediction import (
 from auvdmpc.mpc.qp import (
     CvxpyReference,
     DaqpSolver,
+    LoopSlot,
     QpProblem,
     QpSolution,
     QPSolver,
     QpsolversSolver,
+    QpStatus,
     SolveStats,
     make_solver,
 )
@@ -47,6 +49,7 @@ __all__ = [
     "InnerLoopSettings",
     "InnerResult",
     "LaguerreSettings",
+    "LoopSlot",
     "OuterLoop",
     "OuterLoopSettings",
     "OuterResult",
@@ -54,6 +57,7 @@ __all__ = [
     "QPSolver",
     "QpProblem",
     "QpSolution",
+    "QpStatus",
     "QpsolversSolver",
     "SingleLoop",
     "SingleLoopSettings",

@@ -7,7 +7,7 @@ The QPs of both loops separate exactly; nothing is approximated:
   (32) is block diagonal in {columns driving u, v, w} and {columns driving q, r}; every
   bound row of (24)-(25) bounds one input, and the collision rows (26)-(28) involve the
   positions only (S = diag(1, 1, 1, 0, 0)).
-* inner loop (34)-(42): with C* in the omega form of PAPER_NOTES "Vehicle" and no Munk
+* inner loop (34)-(42): with C* in the omega form of docs/decisions.md "Vehicle" and no Munk
   moment, C*(nu) couples (u, v, w) among themselves only and M*, D* are diagonal, so the
   Markov parameters ``C A^m B`` of (37) are block diagonal in {X, Y, Z} and {M, N}.
 
@@ -38,7 +38,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from auvdmpc.mpc.prediction import IncrementConstraints
-from auvdmpc.mpc.qp import DAQP_RAISED, DaqpSolver, DaqpWorkspace, daqp_status
+from auvdmpc.mpc.qp import DaqpSolver, DaqpWorkspace
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -453,15 +453,6 @@ def solve_unconstrained(
     return count
 
 
-def workspace_status(ws: DaqpWorkspace, exitflag: int, iterations: int) -> str:
-    """The status string of a failed :meth:`DaqpWorkspace.solve` (as DaqpSolver reports it)."""
-    if exitflag == DAQP_RAISED:
-        return f"error: {ws.last_error}"
-    if iterations < 0:
-        return f"setup_failed ({exitflag})"
-    return daqp_status(exitflag)
-
-
 def block_workspaces(layout: BlockLayout, solver: DaqpSolver) -> list[DaqpWorkspace]:
     """One persistent DAQP model per block, over the layout's buffers."""
     return [solver.workspace(*layout.views(g)) for g in range(layout.n_blocks)]
@@ -587,9 +578,7 @@ class BlockSolver:
                 guess[: cols.size] = shifted[cols]
             x, flag, its, seconds, n_active = ws.solve(guess, rows_changed=ws is first)
             if x is None:
-                return BlockOutcome(
-                    False, workspace_status(ws, flag, its), its, seconds, n_active, None
-                )
+                return BlockOutcome(False, ws.status(flag, its), its, seconds, n_active, None)
             iterations += its
             solve_time += seconds
             active += n_active

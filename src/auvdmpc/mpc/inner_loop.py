@@ -5,12 +5,12 @@ Model (34)-(35) with state ``x = [nu(k); tau(k-1)]`` and the force increments as
     A = [[I - M^-1 Ts (C* + D*), M^-1 Ts], [0, I]],  B = [M^-1 Ts; I],
     D_iv = [M^-1 Ts tau_d_hat; 0],
 
-C* (in the parameters' ``coriolis_form``, default the omega form of PAPER_NOTES
+C* (in the parameters' ``coriolis_form``, default the omega form of docs/decisions.md
 "Vehicle") and D* evaluated at the current nu and frozen over the horizon, tau_d_hat
-frozen (PAPER_NOTES "Inner loop"). The cost (41) weighs ``nu(k+l|k) - v_ref(k+l)`` with
+frozen (docs/decisions.md "Inner loop"). The cost (41) weighs ``nu(k+l|k) - v_ref(k+l)`` with
 Q and the increments with R (on K for the Laguerre form, eq. (52)); the bounds (38)-(39)
 hold at every sample (or at ``constraint_samples``); the optional terminal constraint of
-Section 3.5 is soft and acts on the terminal velocity error (PAPER_NOTES "Terminal
+Section 3.5 is soft and acts on the terminal velocity error (docs/decisions.md "Terminal
 constraint"). The applied tau(k) always satisfies (38)-(39) (clipped; fallback to the
 shifted previous plan or to the held previous force, clipped).
 

@@ -2,7 +2,7 @@
 
 State ``x = [eta(k); v(k-1)]``, inputs the velocity increments ``du(k+j)``; the
 prediction (19)-(23) evaluates J along the vehicle's own previous plan shifted by one
-step (PAPER_NOTES "Outer loop"; ``jacobian='frozen'`` gives the paper's J(eta(k))). The
+step (docs/decisions.md "Outer loop"; ``jacobian='frozen'`` gives the paper's J(eta(k))). The
 cost (30) weighs the tracking error to ``y_if`` with Q_f, the error to every neighbour's
 shifted plan plus ``r_ij`` with ``a_ij Q_n`` and the increments with R (on K for the
 Laguerre form, eq. (52)). The bounds (24)-(25) hold at every sample of the horizon (or at
@@ -12,7 +12,7 @@ sequences and soft (:func:`collision_rows`). The applied ``v(k)`` of (33) always
 of order 1e-12) and, if the solver fails, the shifted previous plan or the held previous
 command is used instead, clipped too.
 
-Solve path (issue "Speed"). One compiled kernel forms the prediction, the cost terms, the
+Solve path (BENCHMARKS.md). One compiled kernel forms the prediction, the cost terms, the
 collision rows and, with a DAQP backend, the two exact blocks of the QP (translation and
 rotation, :mod:`auvdmpc.mpc.blocks`); a block whose unconstrained minimiser satisfies its
 bounds is solved by that check, the others by their own persistent DAQP model. Any other

@@ -8,7 +8,7 @@ to the stacked input increments ``[du(k); ...; du(k+Np-1)]``:
 * move blocking, eq. (22): ``z`` holds ``du(k) .. du(k+Nc-1)`` and the increments are
   zero after ``Nc`` (``Gamma`` is the ``H_iu`` of (23) and (37));
 * Laguerre, eq. (47): ``z = bar K`` and ``du(k+l) = bar L(l)^T bar K`` over the whole
-  prediction horizon (PAPER_NOTES "Laguerre"), so ``Gamma`` is the ``mu(l)^T`` of (49).
+  prediction horizon (docs/decisions.md "Laguerre"), so ``Gamma`` is the ``mu(l)^T`` of (49).
 
 Each basis column drives exactly one input, so ``du(k+j)[p(c)] += values[j, c] z[c]``;
 the compiled kernels use that to form ``Gamma`` in ``O(Np n_z n_y)`` (outer loop) and
@@ -128,7 +128,7 @@ def move_blocking_basis(n_inputs: int, Np: int, Nc: int) -> IncrementBasis:
 
 
 def laguerre_increment_basis(a: ArrayLike, M: ArrayLike, Np: int) -> IncrementBasis:
-    """Laguerre increments over the whole horizon, eq. (47) (PAPER_NOTES "Laguerre").
+    """Laguerre increments over the whole horizon, eq. (47) (docs/decisions.md "Laguerre").
 
     Parameters
     ----------

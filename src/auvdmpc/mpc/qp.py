@@ -34,6 +34,7 @@ import importlib.util
 import time
 import warnings
 from dataclasses import dataclass
+from enum import IntEnum
 from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import daqp
@@ -152,6 +153,26 @@ class SolveStats:
     """Collision-avoidance slack used (m); 0 when no collision rows were present."""
     fallback: bool
     """Whether the applied move came from a fallback instead of the QP."""
+
+
+class QpStatus(IntEnum):
+    """The per-solve code the closed loop logs (``qp_status`` of result.nc)."""
+
+    NOT_RUN = -1
+    """No QP in this slot (a stopped vehicle, or the inner slot of scheme (c))."""
+    FALLBACK = 0
+    """The applied move came from a fallback (:attr:`SolveStats.fallback`)."""
+    SOLVED = 1
+    """The applied move came from the QP."""
+
+
+class LoopSlot(IntEnum):
+    """Which controller a logged solve statistic belongs to (the ``loop`` dimension)."""
+
+    OUTER = 0
+    """The outer loop, or the single loop of scheme (c)."""
+    INNER = 1
+    """The inner loop."""
 
 
 @runtime_checkable
@@ -399,6 +420,10 @@ def _failure(status: str, started: float) -> QpSolution:
 #: Exit flag reported by :class:`DaqpWorkspace` when DAQP raised an exception.
 DAQP_RAISED = -100
 
+#: Iterations reported by :class:`DaqpWorkspace` when the setup or update itself failed
+#: (or DAQP raised): no solve was attempted.
+SETUP_FAILED = -1
+
 
 def daqp_status(exitflag: int) -> str:
     """The status string of a DAQP exit flag (``'optimal'``, ``'infeasible'``, ...)."""
@@ -459,6 +484,15 @@ class DaqpWorkspace:
         self.setups = 0
         #: The message of the last exception DAQP raised (exit flag DAQP_RAISED).
         self.last_error = ""
+
+    def status(self, exitflag: int, iterations: int) -> str:
+        """The status string of a :meth:`solve` that returned ``exitflag`` and
+        ``iterations`` (the exception's message, ``setup_failed``, else DAQP's status)."""
+        if exitflag == DAQP_RAISED:
+            return f"error: {self.last_error}"
+        if iterations == SETUP_FAILED:
+            return f"setup_failed ({exitflag})"
+        return daqp_status(exitflag)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -525,12 +559,12 @@ class DaqpWorkspace:
                 )
             if flag < 0:
                 self._model = None
-                return None, int(flag), -1, 0.0, -1
+                return None, int(flag), SETUP_FAILED, 0.0, -1
             x, _fval, exitflag, info = self._model.solve()
         except Exception as exc:  # a backend failure must never escape a controller
             self._model = None
             self.last_error = f"{type(exc).__name__}: {exc}"
-            return None, DAQP_RAISED, -1, 0.0, -1
+            return None, DAQP_RAISED, SETUP_FAILED, 0.0, -1
         exitflag = int(exitflag)
         lam = info["lam"]
         active = int(np.count_nonzero(lam))
@@ -628,14 +662,13 @@ class DaqpSolver:
         if warm_start is not None and warm_start.shape == (n,):
             guess = np.ascontiguousarray(warm_start, dtype=float)
         x, exitflag, iterations, solve_time, active = ws.solve(guess)
-        if exitflag == DAQP_RAISED:
-            return _failure(f"error: {ws.last_error}", started)
-        if iterations < 0:  # the setup or update itself failed
-            return _failure(f"setup_failed ({exitflag})", started)
+        status = ws.status(exitflag, iterations)
+        if iterations == SETUP_FAILED:  # no solve was attempted
+            return _failure(status, started)
         return QpSolution(
             x,
             x is not None,
-            daqp_status(exitflag),
+            status,
             iterations,
             solve_time,
             active,

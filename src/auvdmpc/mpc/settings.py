@@ -1,7 +1,7 @@
 """Frozen, validated settings of the controllers of Section 3 (Zhang et al., 2023).
 
 Defaults are the paper's Table 1 and Section 4 values with the decisions of
-PAPER_NOTES.md (Laguerre off by default; the scenario files switch it on for scheme (a)).
+docs/decisions.md (Laguerre off by default; the scenario files switch it on for scheme (a)).
 Vectors are stored as tuples so that the settings are immutable and hashable; every
 5-vector is ordered like the loop's inputs (``u, v, w, q, r`` for the outer loop and the
 velocity bounds, ``X, Y, Z, M, N`` for forces).
@@ -20,7 +20,7 @@ JacobianMode = Literal["plan", "frozen"]
 CollisionForm = Literal["midpoint", "paper"]
 LaguerreWeight = Literal["parameters", "increments"]
 
-#: Section 4 bounds of the paper (PAPER_NOTES "Bounds").
+#: Section 4 bounds of the paper (docs/decisions.md "Bounds").
 PAPER_DU_V_MAX: Vec5 = (0.2, 0.1, 0.2, 0.05, 0.05)
 PAPER_U_V_MAX: Vec5 = (1.5, 1.0, 1.0, 0.05, 0.2)
 PAPER_DU_TAU_MAX: Vec5 = (50.0, 50.0, 100.0, 5.0, 5.0)
@@ -128,7 +128,7 @@ def _samples(value: object, Np: int) -> tuple[int, ...] | None:
 class LaguerreSettings:
     """Laguerre parameterisation of the increments of one loop, eqs. (43)-(53).
 
-    PAPER_NOTES "Laguerre": scheme (a) uses ``a = 0.7`` and ``M = 3`` for every input and
+    docs/decisions.md "Laguerre": scheme (a) uses ``a = 0.7`` and ``M = 3`` for every input and
     the increments run over the whole prediction horizon Np.
     """
 
@@ -174,7 +174,7 @@ class LaguerreSettings:
 
 @dataclass(frozen=True)
 class CollisionSettings:
-    """Soft collision avoidance of eqs. (26)-(28), PAPER_NOTES "Outer loop"."""
+    """Soft collision avoidance of eqs. (26)-(28), docs/decisions.md "Outer loop"."""
 
     enabled: bool = True
     """Whether collision-avoidance rows are added to the QP at all."""
@@ -183,15 +183,15 @@ class CollisionSettings:
     r_d: float = 6.0
     """Detection radius r_d [m]: a vehicle whose nominal predicted trajectory comes within
     r_d of this vehicle's nominal at some horizon sample is in Xi_i, and the constraint
-    is imposed at those samples (PAPER_NOTES)."""
+    is imposed at those samples (docs/decisions.md "Outer loop")."""
     form: CollisionForm = "midpoint"
     """``'midpoint'``: mutual half-plane through the midpoint of the nominal positions,
-    ``n^T (p_i - (pbar_i + pbar_j)/2) >= r_s/2 + margin`` (PAPER_NOTES default);
+    ``n^T (p_i - (pbar_i + pbar_j)/2) >= r_s/2 + margin`` (docs/decisions.md "Outer loop");
     ``'paper'``: eq. (27), ``n^T (p_i - pbar_j) >= r_s`` (unsafe under simultaneous
-    Jacobi updates, PAPER_NOTES)."""
+    Jacobi updates, docs/decisions.md "Outer loop")."""
     margin: float = 0.2
     """Extra clearance of the midpoint form [m] (absorbs the inner loop reaching v(k) at the
-    end of the step only, PAPER_NOTES)."""
+    end of the step only, docs/decisions.md "Outer loop")."""
     penalty: float = 1.0e7
     """Exact (L1) penalty per metre of the shared slack s (linear term ``penalty * s``)."""
     slack_weight: float = 1.0
@@ -224,7 +224,7 @@ class CollisionSettings:
 class TerminalSettings:
     """Soft terminal constraint of Section 3.5 on the terminal velocity error.
 
-    PAPER_NOTES "Terminal constraint": ``x_iv(k + Np2) = 0`` read literally would stop the
+    docs/decisions.md "Terminal constraint": ``x_iv(k + Np2) = 0`` read literally would stop the
     vehicle, so the option constrains ``nu(k + Np2|k) - v_ref(k + Np2)`` to zero instead,
     softly (one shared L-infinity slack with an exact penalty), off by default.
     """
@@ -273,7 +273,7 @@ class OuterLoopSettings:
     """Prediction horizon N_p1 (Table 1)."""
     Nc: int = 8
     """Control horizon N_c1 of the standard form (increments zero after it); the Laguerre
-    form runs its increments over the whole Np (PAPER_NOTES "Laguerre")."""
+    form runs its increments over the whole Np (docs/decisions.md "Laguerre")."""
     Q_f: Vec5 = (100.0, 100.0, 100.0, 100.0, 100.0)
     """Diagonal of Q_if, the weight on y - y_if (eq. 30), > 0."""
     Q_n: Vec5 = (100.0, 100.0, 100.0, 10.0, 10.0)
@@ -292,9 +292,10 @@ class OuterLoopSettings:
     """Laguerre parameterisation (eqs. 43-53) or None for the standard increments (22)."""
     constraint_samples: tuple[int, ...] | None = None
     """Horizon samples i (0-based: du(k+i), v(k+i), y(k+i+1)) where (24), (25) are imposed;
-    None = every sample (PAPER_NOTES "Laguerre"). Sample 0 is always included."""
+    None = every sample (docs/decisions.md "Laguerre"). Sample 0 is always included."""
     jacobian: JacobianMode = "plan"
-    """``'plan'``: J along the vehicle's own previous plan, shifted (PAPER_NOTES default);
+    """``'plan'``: J along the vehicle's own previous plan, shifted (docs/decisions.md
+    "Outer loop");
     ``'frozen'``: J(eta(k)) over the whole horizon as in (19)."""
     collision: CollisionSettings = field(default_factory=CollisionSettings)
     """Collision-avoidance settings (eqs. 26-28)."""
@@ -333,7 +334,7 @@ class InnerLoopSettings:
     """Diagonal of Q_iv on the velocity error (eq. 41), > 0."""
     R: Vec5 = (1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4)
     """Diagonal of R_i2 on the force increments (eq. 41) or on K (eq. 52), > 0.
-    PAPER_NOTES "Inner loop": Table 1's 0.1 diverges in the cascade; 1e-4 is shipped."""
+    docs/decisions.md "Inner loop": Table 1's 0.1 diverges in the cascade; 1e-4 is shipped."""
     du_min: Vec5 = PAPER_DU_TAU_MIN
     """Lower bound of the force increments (eq. 38), <= 0."""
     du_max: Vec5 = PAPER_DU_TAU_MAX
@@ -348,7 +349,8 @@ class InnerLoopSettings:
     """Horizon samples (0-based) where (38), (39) are imposed; None = every sample.
     Sample 0 is always included."""
     terminal: TerminalSettings = field(default_factory=TerminalSettings)
-    """Soft terminal velocity-error constraint (Section 3.5, PAPER_NOTES)."""
+    """Soft terminal velocity-error constraint (Section 3.5, docs/decisions.md
+    "Terminal constraint")."""
 
     def __post_init__(self) -> None:
         ts, np_, nc = _common_horizon(self.Ts, self.Np, self.Nc)
@@ -369,7 +371,7 @@ class InnerLoopSettings:
 
 @dataclass(frozen=True)
 class SingleLoopSettings:
-    """Scheme (c): the standard single-loop DMPC (PAPER_NOTES "Simulation").
+    """Scheme (c): the standard single-loop DMPC (docs/decisions.md "Simulation").
 
     State ``[eta; nu; tau(k-1)]``, force increments as inputs, no disturbance estimate;
     horizons and position weights of the outer loop, R_i2 and the force bounds of the inner
@@ -449,7 +451,7 @@ class SingleLoopSettings:
         laguerre: LaguerreSettings | None = None,
         velocity_penalty: float = 1.0e7,
     ) -> SingleLoopSettings:
-        """Combine the dual-loop settings as scheme (c) does (PAPER_NOTES "Simulation").
+        """Combine the dual-loop settings as scheme (c) does (docs/decisions.md "Simulation").
 
         Horizons, Q_f, Q_n, J mode, velocity bounds, constraint samples and collision
         settings come from ``outer``; R (R_i2) and the force bounds from ``inner``.

@@ -35,7 +35,7 @@ def combine_terms(
     Term t is ``weights[t] * (sequences[t] + offsets[t])`` (diagonal weights: Q_f for
     y_if, a_ij Q_ij for a neighbour), for ``first <= t < stop``. Theta and psi of ``sequence +
     offset`` are shifted by the multiple of 2 pi that puts the first sample within pi of
-    the vehicle's own angle (PAPER_NOTES "Reference and formation": angle errors are
+    the vehicle's own angle (docs/decisions.md "Reference and formation": angle errors are
     wrapped); one multiple per column keeps an unwrapped reference continuous.
     """
     n_rows = weighted.shape[0]
@@ -193,7 +193,7 @@ def collision_rows(
 
     Xi_i holds every vehicle whose nominal trajectory comes within ``r_d`` of this
     vehicle's nominal at some horizon sample, and a row is imposed at each such sample
-    (PAPER_NOTES "Outer loop"). With ``n = (pbar_i - pbar_j) / ||pbar_i - pbar_j||``
+    (docs/decisions.md "Outer loop"). With ``n = (pbar_i - pbar_j) / ||pbar_i - pbar_j||``
     (S = diag(1, 1, 1, 0, 0): positions only) the row is
 
     * ``'midpoint'``: ``n^T (p_i(k+l) - (pbar_i + pbar_j) / 2) >= r_s / 2 + margin``;
