@@ -30,6 +30,14 @@ from auvdmpc.sim.closed_loop import run_closed_loop
 Totals = dict[str, list[float]]
 
 
+def _terms_module() -> Any:
+    """auvdmpc.mpc.terms (the cost terms), or outer_loop in a tree from before it."""
+    try:
+        return importlib.import_module("auvdmpc.mpc.terms")
+    except ImportError:
+        return outer_module
+
+
 def _optional_module(name: str) -> Any:
     try:
         return importlib.import_module(name)
@@ -69,6 +77,7 @@ def instrument(totals: Totals) -> None:
         (blocks_module, "solve_unconstrained"),
         (outer_module, "accumulate_target"),
         (outer_module, "combine_terms"),
+        (_terms_module(), "combine_terms"),
     )
     for module, name in kernels:
         if hasattr(module, name):

@@ -16,7 +16,7 @@ import pytest
 from auvdmpc.mpc.core import FillArguments, PlanArguments, plans_from_decision, shift_and_hold
 from auvdmpc.mpc.inner_loop import InnerPredictionData, _inner_prediction
 from auvdmpc.mpc.outer_loop import OuterPredictionData, PlanUse, _outer_prediction
-from auvdmpc.mpc.qp import SoftAssembly, assemble_soft
+from auvdmpc.mpc.soft import SoftAssembly, assemble_soft
 
 
 def parameters(kernel: Any) -> list[str]:

@@ -10,11 +10,10 @@ from auvdmpc.mpc.qp import (
     DaqpSolver,
     QpProblem,
     QpsolversSolver,
-    SoftRows,
     make_solver,
     quadratic_cost,
-    soft_problem,
 )
+from auvdmpc.mpc.soft import SoftRows, soft_problem
 
 RNG = np.random.default_rng(7)
 

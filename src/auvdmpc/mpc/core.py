@@ -34,7 +34,6 @@ from auvdmpc.mpc.qp import (
     QpProblem,
     QpSolution,
     QPSolver,
-    SoftRows,
     SolveStats,
 )
 from auvdmpc.mpc.settings import (
@@ -43,6 +42,7 @@ from auvdmpc.mpc.settings import (
     OuterLoopSettings,
     SingleLoopSettings,
 )
+from auvdmpc.mpc.soft import SoftRows
 from auvdmpc.mpc.views import ControllerViews
 from auvdmpc.vehicle.parameters import VehicleParameters
 
@@ -236,7 +236,7 @@ def warm_vector(problem: QpProblem, shifted: FloatArray | None, n_z: int) -> Flo
 
 def slack_at(x: FloatArray, index: int) -> float:
     """The slack at ``index`` of a solution (clipped at 0), or 0 when ``index < 0``
-    (:func:`auvdmpc.mpc.qp.soft_problem`'s "no such block")."""
+    (:func:`auvdmpc.mpc.soft.soft_problem`'s "no such block")."""
     return max(float(x[index]), 0.0) if index >= 0 else 0.0
 
 

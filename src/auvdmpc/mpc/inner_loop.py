@@ -42,8 +42,9 @@ from auvdmpc.mpc.core import (
     plans_from_decision,
 )
 from auvdmpc.mpc.prediction import free_response_error
-from auvdmpc.mpc.qp import QpProblem, QPSolver, SoftRows, SolveStats, soft_problem, weighted_gram
+from auvdmpc.mpc.qp import QpProblem, QPSolver, SolveStats, weighted_gram
 from auvdmpc.mpc.settings import InnerLoopSettings
+from auvdmpc.mpc.soft import SoftRows, soft_problem
 from auvdmpc.vehicle.model import (
     FORM_OMEGA,
     coriolis_form_code,

@@ -51,14 +51,11 @@ from auvdmpc.mpc.qp import (
     DaqpWorkspace,
     QpProblem,
     QPSolver,
-    SoftAssembly,
-    SoftRows,
     SolveStats,
-    assemble_soft,
-    soft_problem,
     weighted_gram,
 )
 from auvdmpc.mpc.settings import CollisionSettings, OuterLoopSettings
+from auvdmpc.mpc.soft import SoftAssembly, SoftRows, assemble_soft, soft_problem
 from auvdmpc.mpc.terms import Neighbour, TrackingTerms, _collision_kernel, stack_others
 
 FloatArray = NDArray[np.float64]
@@ -206,8 +203,8 @@ def _outer_prediction(
 class SoftBlock:
     """The translation block with the collision rows and their slack (26)-(28).
 
-    Same construction as :func:`auvdmpc.mpc.qp.soft_problem` on the block
-    (:func:`~auvdmpc.mpc.qp.assemble_soft`): the slack is the last variable, the soft rows
+    Same construction as :func:`auvdmpc.mpc.soft.soft_problem` on the block
+    (:func:`~auvdmpc.mpc.soft.assemble_soft`): the slack is the last variable, the soft rows
     follow the bound rows. The arrays are views of buffers sized for the most rows seen;
     a new DAQP model is set up only when the number of collision rows changes.
     """

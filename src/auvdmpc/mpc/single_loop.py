@@ -35,8 +35,9 @@ from auvdmpc.mpc.prediction import (
     free_response_error,
     lti_kernel,
 )
-from auvdmpc.mpc.qp import QPSolver, SoftRows, SolveStats, soft_problem, weighted_gram
+from auvdmpc.mpc.qp import QPSolver, SolveStats, weighted_gram
 from auvdmpc.mpc.settings import SingleLoopSettings
+from auvdmpc.mpc.soft import SoftRows, soft_problem
 from auvdmpc.mpc.terms import Neighbour, TrackingTerms, collision_rows, stack_others
 from auvdmpc.vehicle.model import coriolis_form_code, kinematics_matrix
 from auvdmpc.vehicle.parameters import VehicleParameters
