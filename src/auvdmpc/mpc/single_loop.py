@@ -178,58 +178,56 @@ class SingleLoop(LoopCore):
         x0 = np.concatenate([eta, nu, tau_prev])
         free = np.empty((Np, 5))
         H, f = self._cost(x0, target, weight, free, gamma_eta)
-        bl, bu = self._bounds.row_bounds(tau_prev)
 
         # Soft rows: velocity bounds (24) on nu(k+i+1|k), collision avoidance (26)-(28).
         nu_gamma = vel_gamma[1:]
         nu_free = np.einsum("lrc,c->lr", self._vel_phi[1:], x0[5:])
         velocity_rows = self._velocity_rows(nu_gamma, nu_free)
         collision = self._collision(others_arr, free, gamma_eta)
-        problem, slack_index = soft_problem(
-            H,
-            f,
-            self._bounds.z_lower,
-            self._bounds.z_upper,
-            self._bounds.A,
-            bl,
-            bu,
-            (collision, velocity_rows),
-        )
-        self._last_problem = problem
-        warm = warm_vector(problem, self._warm_start(), n_z)
-        solution = solve_safely(self._solver, problem, warm)
-        x = solution.x
+        result, v_slack = self._solve_qp(H, f, tau_prev, (collision, velocity_rows))
 
         # Plans: from the decision, or the fallback (shifted previous plan).
-        z = np.empty(0)
-        ca_slack = v_slack = 0.0
-        ok = usable(solution, problem) and x is not None
-        if ok and x is not None:
-            z = x[:n_z]
-            ca_slack = slack_at(x, slack_index[0])
-            v_slack = slack_at(x, slack_index[1])
+        if result.ok:
+            z = result.z
             tau_plan = tau_prev + (self._basis.cumulative @ z).reshape(Np, 5)
             tau_plan[0] = self._clip(tau_plan[0], tau_prev)
             y_plan = free + (gamma_eta.reshape(Np * 5, n_z) @ z).reshape(Np, 5)
             nu_plan = nu_free + (nu_gamma.reshape(Np * 5, n_z) @ z).reshape(Np, 5)
-            z = z.copy()
         else:
             tau_plan, y_plan, nu_plan = self._fallback_plan(eta, nu, tau_prev, nominal)
-        result = SolveOutcome(
+        stats = self._conclude(result, tau_plan)
+        self._plan_from_qp = result.ok
+        self._prev_y_plan = y_plan
+        return SingleResult(
+            tau_plan[0].copy(), y_plan, tau_plan, stats, nu_plan, v_slack, collision.A.shape[0]
+        )
+
+    def _solve_qp(
+        self, H: FloatArray, f: FloatArray, tau_prev: FloatArray, soft: tuple[SoftRows, ...]
+    ) -> tuple[SolveOutcome, float]:
+        """The whole QP with the bounds (38)-(39) and the soft rows (collision, velocity),
+        solved by the backend. Returns the outcome (its slack: the collision slack) and the
+        velocity slack."""
+        n_z = self._basis.n_parameters
+        bl, bu = self._bounds.row_bounds(tau_prev)
+        b = self._bounds
+        problem, slack_index = soft_problem(H, f, b.z_lower, b.z_upper, b.A, bl, bu, soft)
+        self._last_problem = problem
+        warm = warm_vector(problem, self._warm_start(), n_z)
+        solution = solve_safely(self._solver, problem, warm)
+        x = solution.x
+        ok = usable(solution, problem) and x is not None
+        z = np.empty(0) if x is None or not ok else x[:n_z].copy()
+        outcome = SolveOutcome(
             ok,
             solution.status,
             solution.iterations,
             solution.solve_time,
             solution.active_set_size,
             z,
-            ca_slack,
+            slack_at(x, slack_index[0]) if ok and x is not None else 0.0,
         )
-        stats = self._conclude(result, tau_plan)
-        self._plan_from_qp = ok
-        self._prev_y_plan = y_plan
-        return SingleResult(
-            tau_plan[0].copy(), y_plan, tau_plan, stats, nu_plan, v_slack, collision.A.shape[0]
-        )
+        return outcome, slack_at(x, slack_index[1]) if ok and x is not None else 0.0
 
     def _velocity_prediction(self, nu: FloatArray) -> FloatArray:
         """Model (34) at the current nu and its prediction; returns Gamma (Np + 1, 5, n_z)
