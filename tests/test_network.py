@@ -1,4 +1,4 @@
-"""Plan exchange: shifting (PAPER_NOTES "Communication") and the proximity search."""
+"""Plan exchange: shifting (docs/decisions.md "Communication") and the proximity search."""
 
 from __future__ import annotations
 

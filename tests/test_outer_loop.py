@@ -19,7 +19,7 @@ NO_CA = CollisionSettings(enabled=False)
 
 
 def helix(t: np.ndarray) -> np.ndarray:
-    """Eq. (66) with the tangent attitudes of PAPER_NOTES."""
+    """Eq. (66) with the tangent attitudes of docs/decisions.md "Reference and formation"."""
     w = 0.005 * np.pi
     out = np.zeros((t.size, 5))
     out[:, 0] = 30 * np.cos(w * t)
@@ -106,7 +106,7 @@ def test_variable_count_of_the_laguerre_qp() -> None:
 
 @pytest.mark.parametrize("wide", [True, False], ids=["unconstrained", "paper-bounds"])
 def test_laguerre_with_zero_pole_equals_standard(wide: bool) -> None:
-    """PAPER_NOTES "Laguerre": a = 0, M = Nc gives the standard controller's moves."""
+    """docs/decisions.md "Laguerre": a = 0, M = Nc gives the standard controller's moves."""
     rng = np.random.default_rng(3)
     Nc = 4
     extra = WIDE if wide else {}
@@ -181,7 +181,8 @@ def test_commanded_velocity_respects_24_and_25(laguerre: LaguerreSettings | None
 
 
 def test_angle_references_are_wrapped() -> None:
-    """A reference psi shifted by whole turns gives the same command (PAPER_NOTES)."""
+    """A reference psi shifted by whole turns gives the same command (docs/decisions.md
+    "Reference and formation")."""
     s = OuterLoopSettings(collision=NO_CA)
     state = random_state(np.random.default_rng(6), s)
     shifted = dict(state)

@@ -345,6 +345,18 @@ WHOLE_QP = int(KernelOutcome.WHOLE_QP)
 
 
 @njit(cache=True)
+def prediction_finite(error: FloatArray, gamma: FloatArray) -> bool:
+    """Whether a prediction kernel's error rows and Gamma (same rows) are all finite."""
+    for i in range(error.shape[0]):
+        if not np.isfinite(error[i]):
+            return False
+        for c in range(gamma.shape[1]):
+            if not np.isfinite(gamma[i, c]):
+                return False
+    return True
+
+
+@njit(cache=True)
 def plans_from_decision(
     z: FloatArray,
     previous: FloatArray,

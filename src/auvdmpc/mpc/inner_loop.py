@@ -40,6 +40,7 @@ from auvdmpc.mpc.core import (
     fill_arguments,
     load_into,
     plans_from_decision,
+    prediction_finite,
 )
 from auvdmpc.mpc.prediction import free_response_error
 from auvdmpc.mpc.qp import QpProblem, QPSolver, SolveStats, weighted_gram
@@ -196,12 +197,8 @@ def _inner_prediction(
         x0[5 + r] = tau_prev[r]
     free_response_error(phi3, offset, x0, v_ref, Q, 1, free, error, row_weight)
     predicted = gamma[5:]
-    for i in range(error.shape[0]):
-        if not np.isfinite(error[i]):
-            return NOT_FINITE
-        for c in range(n_z):
-            if not np.isfinite(predicted[i, c]):
-                return NOT_FINITE
+    if not prediction_finite(error, predicted):
+        return NOT_FINITE
     if fill and fill_blocks(
         predicted, row_weight, error, tau_prev, block_index, row_data, R_flat, H_flat, f_flat,
         lower_flat, upper_flat,

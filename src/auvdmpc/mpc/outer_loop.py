@@ -43,6 +43,7 @@ from auvdmpc.mpc.core import (
     fill_arguments,
     load_into,
     plans_from_decision,
+    prediction_finite,
     shift_and_hold,
 )
 from auvdmpc.mpc.prediction import integrator_chain_kernel
@@ -176,12 +177,8 @@ def _outer_prediction(
     gamma3 = gamma.reshape(Np, 5, n_z)
     integrator_chain_kernel(nominal, Ts, columns, values, jac, gamma3)
     _chain_free_error(eta, v_prev, jac, weighted, weight, free, error, row_weight)
-    for i in range(error.shape[0]):
-        if not np.isfinite(error[i]):
-            return NOT_FINITE, 0
-        for c in range(n_z):
-            if not np.isfinite(gamma[i, c]):
-                return NOT_FINITE, 0
+    if not prediction_finite(error, gamma):
+        return NOT_FINITE, 0
     n_ca = 0
     if collision_on and others.shape[0] > 0:
         own = np.empty((Np, 3))
