@@ -31,7 +31,6 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
-from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -458,20 +457,6 @@ def block_workspaces(layout: BlockLayout, solver: DaqpSolver) -> list[DaqpWorksp
     return [solver.workspace(*layout.views(g)) for g in range(layout.n_blocks)]
 
 
-class BlockOutcome(NamedTuple):
-    """What :meth:`BlockSolver.solve` gave; the statistics as
-    :class:`~auvdmpc.mpc.qp.SolveStats` reports them (status of the failing block when not
-    ok)."""
-
-    ok: bool
-    status: str
-    iterations: int
-    solve_time: float
-    active_set_size: int
-    first_solution: FloatArray | None
-    """DAQP's whole solution of the replacement block (with its extra variables), or None."""
-
-
 class BlockSolver:
     """Solves the blocks of a :class:`BlockLayout`: the unconstrained check, then DAQP.
 
@@ -517,7 +502,7 @@ class BlockSolver:
         z: FloatArray,
         warm_start: Callable[[], FloatArray | None],
         first: DaqpWorkspace | None = None,
-    ) -> BlockOutcome:
+    ) -> tuple[bool, str, int, float, int, FloatArray | None]:
         """Solve every block into ``z`` (n_z,).
 
         Parameters
@@ -533,7 +518,12 @@ class BlockSolver:
 
         Returns
         -------
-        BlockOutcome
+        ok, status, iterations, solve_time, active
+            As :class:`~auvdmpc.mpc.qp.SolveStats` reports them (status of the failing
+            block when not ok).
+        first_solution
+            DAQP's whole solution of the replacement block (with its extra variables), or
+            None.
         """
         start = time.perf_counter()
         try:
@@ -548,7 +538,7 @@ class BlockSolver:
         warm_start: Callable[[], FloatArray | None],
         first: DaqpWorkspace | None,
         start: float,
-    ) -> BlockOutcome:
+    ) -> tuple[bool, str, int, float, int, FloatArray | None]:
         layout = self.layout
         # the replacement block always goes to DAQP; without the check every block does
         checked_from = 0 if first is None else 1
@@ -561,7 +551,7 @@ class BlockSolver:
         solve_time = time.perf_counter() - start
         self.unconstrained_solves += solved
         if solved == self._n_blocks:  # the common case: no bound active anywhere
-            return BlockOutcome(True, "optimal", 0, solve_time, 0, None)
+            return True, "optimal", 0, solve_time, 0, None
         iterations = 0
         active = 0
         first_solution = None
@@ -578,11 +568,11 @@ class BlockSolver:
                 guess[: cols.size] = shifted[cols]
             x, flag, its, seconds, n_active = ws.solve(guess, rows_changed=ws is first)
             if x is None:
-                return BlockOutcome(False, ws.status(flag, its), its, seconds, n_active, None)
+                return False, ws.status(flag, its), its, seconds, n_active, None
             iterations += its
             solve_time += seconds
             active += n_active
             z[cols] = x[: cols.size]
             if ws is first:
                 first_solution = x
-        return BlockOutcome(True, "optimal", iterations, solve_time, active, first_solution)
+        return True, "optimal", iterations, solve_time, active, first_solution

@@ -512,20 +512,13 @@ class LoopCore(ControllerViews):
         block (it carries a slack as last variable)."""
         assert self._blocks is not None and self._layout is not None
         z = np.empty(self._basis.n_parameters)
-        result = self._blocks.solve(z, self._warm_start, soft)
-        slack = 0.0
-        first = result.first_solution
-        if result.ok and first is not None:
-            slack = max(float(first[self._layout.cols[0].size]), 0.0)
-        return SolveOutcome(
-            result.ok,
-            result.status,
-            result.iterations,
-            result.solve_time,
-            result.active_set_size,
-            z,
-            slack,
+        ok, status, iterations, solve_time, active, first = self._blocks.solve(
+            z, self._warm_start, soft
         )
+        slack = 0.0
+        if ok and first is not None:
+            slack = max(float(first[self._layout.cols[0].size]), 0.0)
+        return SolveOutcome(ok, status, iterations, solve_time, active, z, slack)
 
     def _clip(self, value: FloatArray, previous: FloatArray) -> FloatArray:
         return clip_move(value, previous, self._du_min, self._du_max, self._lower, self._upper)
