@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from auvdmpc.metrics.comm import comm_metrics
+from auvdmpc.metrics.comm import comm_metrics, comm_summary
 
 
 def dataset(rate: float) -> xr.Dataset:
@@ -39,3 +39,11 @@ def test_bit_rates_and_utilisation() -> None:
 def test_ideal_channel_has_no_utilisation_and_old_runs_no_link_metrics() -> None:
     assert math.isnan(comm_metrics(dataset(0.0))["channel_utilisation"])
     assert comm_metrics(xr.Dataset()) == {}
+
+
+def test_summary_line() -> None:
+    line = comm_summary(comm_metrics(dataset(1000.0)))
+    assert line is not None and "1000 bit/s channel" in line and "utilisation 28.0%" in line
+    ideal = comm_summary(comm_metrics(dataset(0.0)))
+    assert ideal is not None and "ideal channel" in ideal and "utilisation" not in ideal
+    assert comm_summary({"rms_formation_error_m": 0.1}) is None

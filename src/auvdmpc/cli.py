@@ -186,6 +186,7 @@ def _scenario_from(arg: str) -> Scenario:
 # -- run -----------------------------------------------------------------------------------
 def _run(args: argparse.Namespace) -> int:
     from auvdmpc.experiments.runner import simulate, write_run
+    from auvdmpc.metrics.comm import comm_summary
 
     scenario = _scenario_from(args.scenario)
     if args.duration is not None and not args.duration > 0:
@@ -209,6 +210,8 @@ def _run(args: argparse.Namespace) -> int:
             f"error {m['rms_formation_error_m']:.4f} m, min pair distance "
             f"{m['min_pair_distance_m']:.2f} m, QP fallbacks {m['qp_fallbacks']}"
         )
+        if (link := comm_summary(m)) is not None:
+            print(link)
     if not run.complete:
         sys.stderr.write(f"error: run incomplete: {m['reason']} (results written to {out})\n")
         # Ctrl-C: the partial results are written (marked incomplete) and the status says so

@@ -44,4 +44,20 @@ def comm_metrics(ds: xr.Dataset) -> dict[str, Any]:
     return m
 
 
-__all__ = ["MESSAGE_ARRAYS", "comm_metrics"]
+def comm_summary(m: dict[str, Any]) -> str | None:
+    """One line of link metrics for ``auvdmpc run``; None for a run without a link."""
+    if "fleet_bit_rate_bps" not in m:
+        return None
+    rate = m["channel_bit_rate_bps"]
+    util = m["channel_utilisation"]
+    channel = "ideal channel" if rate <= 0 else f"{rate:g} bit/s channel"
+    used = "" if rate <= 0 or not math.isfinite(util) else f", utilisation {util:.1%}"
+    return (
+        f"link ({channel}): fleet {m['fleet_bit_rate_bps']:.1f} bit/s (busiest period "
+        f"{m['fleet_bit_rate_max_period_bps']:.1f}), {m['bit_rate_per_vehicle_bps']:.1f} bit/s "
+        f"per vehicle{used}; messages sent {m['messages_sent']}, received "
+        f"{m['messages_received']}, lost {m['messages_lost']}, corrupt {m['messages_corrupt']}"
+    )
+
+
+__all__ = ["MESSAGE_ARRAYS", "comm_metrics", "comm_summary"]
