@@ -173,13 +173,13 @@ class AcousticChannel:
         self.settings = settings
         self.slot_length = settings.slot_length
         self.cycle = self.slot_length * n_nodes
-        self._slot_index = np.empty(n_nodes, dtype=np.int64)
-        self._slot_index[list(order)] = np.arange(n_nodes)
+        self._order = order
         self._rng = np.random.default_rng(settings.seed)
         self._bad = np.zeros((n_nodes, n_nodes), dtype=np.bool_)
         self._next_aloha = self._rng.exponential(self.cycle, n_nodes)
         self._sent: list[Transmission] = []
         self._pending: list[Reception] = []
+        self._first_end = math.inf
         self.transmissions = 0
         self.bits_sent = 0
         self.airtime = 0.0
@@ -190,14 +190,12 @@ class AcousticChannel:
         """Transmission opportunities (time, node) in ``[t0, t1)``, in time order."""
         if self.settings.mac == Mac.TDMA:
             out: list[tuple[float, int]] = []
-            first = math.floor(t0 / self.cycle) * self.cycle
-            for c in range(math.ceil((t1 - first) / self.cycle) + 1):
-                base = first + c * self.cycle
-                for node in range(self.n_nodes):
-                    t = base + self._slot_index[node] * self.slot_length
-                    if t0 <= t < t1:
-                        out.append((t, node))
-            out.sort()
+            # slot s of the schedule starts at s * slot_length (cycle s // n, position s % n)
+            s = math.ceil(t0 / self.slot_length - 1e-9)
+            while (t := s * self.slot_length) < t1:
+                if t >= t0:
+                    out.append((t, self._order[s % self.n_nodes]))
+                s += 1
             return out
         events: list[tuple[float, int]] = []
         for node in range(self.n_nodes):
@@ -269,9 +267,9 @@ class AcousticChannel:
             lost = self._link_lost(receiver, node, d)
             data = frame if lost else self._flip_bits(frame)
             outcome = Outcome.LOST if lost else Outcome.RECEIVED
-            self._pending.append(
-                Reception(receiver, node, data, start + delay, start + delay + duration, outcome)
-            )
+            end = start + delay + duration
+            self._pending.append(Reception(receiver, node, data, start + delay, end, outcome))
+            self._first_end = min(self._first_end, end)
         return tx
 
     def receptions(self, t1: float) -> list[Reception]:
@@ -280,10 +278,11 @@ class AcousticChannel:
         Call only once every opportunity before ``t1`` has been sent or passed: a
         reception is judged against every transmission that started before it ended.
         """
-        done = [r for r in self._pending if r.end <= t1]
-        if not done:
+        if not self._pending or self._first_end > t1:
             return []
+        done = [r for r in self._pending if r.end <= t1]
         self._pending = [r for r in self._pending if r.end > t1]
+        self._first_end = min((r.end for r in self._pending), default=math.inf)
         at: dict[int, list[Reception]] = {}  # every packet reaching a receiver, by receiver
         for other in (*done, *self._pending):
             at.setdefault(other.receiver, []).append(other)
@@ -310,7 +309,9 @@ class AcousticChannel:
         """Bits each node put on the wire during ``[t0, t1)`` (a packet is split by time)."""
         out = np.zeros(self.n_nodes)
         rate = self.settings.bit_rate
-        for tx in self._sent:
+        for tx in reversed(self._sent):  # newest first: stop at the first that ended before t0
+            if tx.end <= t0 and tx.start < t0 - self.cycle:
+                break
             overlap = min(tx.end, t1) - max(tx.start, t0)
             if overlap > 0:
                 out[tx.node] += overlap * rate

@@ -254,11 +254,16 @@ class CommExchange(PlanExchange):
                 if node < self.n_auv:
                     self._row(k).messages_sent[node] += 1
                 self.frames_sent += 1
+        bits = self.channel.wire_bits(t0, t1)[: self.n_auv]
+        if bits.any():
+            self._row(k).bytes_sent[:] += bits / 8.0
+        receptions = self.channel.receptions(t1)
+        if not receptions:
+            return
         row = self._row(k)
-        row.bytes_sent[:] += self.channel.wire_bits(t0, t1)[: self.n_auv] / 8.0
         # one decode and one message per distinct frame, shared by its receivers
         decoded: dict[bytes, tuple[DecodedPlan, Message] | DecodeError] = {}
-        for r in self.channel.receptions(t1):
+        for r in receptions:
             if r.receiver >= self.n_auv:  # the surface node listens to nobody
                 continue
             if r.outcome != Outcome.RECEIVED:
@@ -347,7 +352,8 @@ class CommExchange(PlanExchange):
             self._own_pos, self._has_own, self._held_pos, self._has, age,
             self._bound[:, : self.n_auv], radius, self._linear, self._close,
         )  # fmt: skip
-        return [np.flatnonzero(self._close[i]) for i in range(self.n_auv)]
+        rows, cols = np.nonzero(self._close)
+        return np.split(cols, np.searchsorted(rows, np.arange(1, self.n_auv)))
 
 
 @njit(cache=True)
