@@ -35,8 +35,10 @@ CASES: dict[str, CommSettings | None] = {
 }
 
 
-def one(scenario: Any, comm: CommSettings | None) -> tuple[float, float]:
-    """Wall and CPU time of one closed loop (the build excluded)."""
+def one(scenario: Any, comm: CommSettings | None) -> tuple[float, float, float]:
+    """Wall and CPU time of one closed loop (the build excluded), and the CPU time spent
+    in the link model itself (``CommExchange.post`` and ``proximity_candidates``)."""
+    inside = [0.0]
     setup = build_setup(scenario)
     setup.record_timings = False
     if comm is not None:
@@ -51,9 +53,21 @@ def one(scenario: Any, comm: CommSettings | None) -> tuple[float, float]:
             return out
 
         setup.plant.advance = advance_and_observe
+        for name in ("post", "proximity_candidates"):
+            setattr(ex, name, _timed(getattr(ex, name), inside))
     w0, c0 = time.perf_counter(), time.process_time()
     run_closed_loop(setup)
-    return time.perf_counter() - w0, time.process_time() - c0
+    return time.perf_counter() - w0, time.process_time() - c0, inside[0]
+
+
+def _timed(method: Any, total: list[float]) -> Any:
+    def call(*a: Any) -> Any:
+        t0 = time.process_time()
+        out = method(*a)
+        total[0] += time.process_time() - t0
+        return out
+
+    return call
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -66,18 +80,21 @@ def main(argv: list[str] | None = None) -> int:
         if args.scenario.endswith(".yaml")
         else builtin_scenario(args.scenario)
     )
-    best: dict[str, tuple[float, float]] = {}
+    best: dict[str, tuple[float, float, float]] = {}
     for comm in CASES.values():  # warm every compiled path once
         one(scenario.model_copy(update={"duration": 20.0}), comm)
     for _ in range(args.repeat):
         for name, comm in CASES.items():
-            w, c = one(scenario, comm)
-            bw, bc = best.get(name, (float("inf"), float("inf")))
-            best[name] = (min(bw, w), min(bc, c))
-    w_ref, c_ref = best["today's exchange"]
-    print(f"{'case':32s} {'wall s':>8s} {'ratio':>6s} {'cpu s':>8s} {'ratio':>6s}")
-    for name, (w, c) in best.items():
-        print(f"{name:32s} {w:8.3f} {w / w_ref:6.2f} {c:8.3f} {c / c_ref:6.2f}")
+            w, c, m = one(scenario, comm)
+            bw, bc, bm = best.get(name, (float("inf"), float("inf"), float("inf")))
+            best[name] = (min(bw, w), min(bc, c), min(bm, m))
+    w_ref, c_ref, _ = best["today's exchange"]
+    print(f"{'case':32s} {'wall s':>7s} {'ratio':>6s} {'cpu s':>7s} {'ratio':>6s} {'link s':>7s}")
+    for name, (w, c, m) in best.items():
+        print(
+            f"{name:32s} {w:7.3f} {w / w_ref:6.2f} {c:7.3f} {c / c_ref:6.2f} {m:7.3f} "
+            f"({m / c_ref:.0%} of today's loop)"
+        )
     return 0
 
 
