@@ -38,7 +38,6 @@ import binascii
 import math
 from dataclasses import dataclass
 from enum import StrEnum
-from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
@@ -160,6 +159,20 @@ class CodecSettings:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name}: expected a finite value > 0, got {value!r}")
+
+    def fields(self) -> tuple[list[int], list[bool]]:
+        """Width and signedness of every field before the checksum, in order."""
+        widths = [4, 1, 5, 6, 12, 8] + [self.anchor_bits] * 3 + [self.anchor_angle_bits] * 2
+        signed = [False] * 6 + [True] * 5
+        for bits, columns in ((self.position_bits, 3), (self.angle_bits, 2)):
+            widths += [_EXPONENT_BITS, *bits] * columns
+            signed += [False, *[True] * len(bits)] * columns
+        return widths, signed
+
+    @property
+    def frame_bytes(self) -> int:
+        """Length of every frame of this layout (header, payload, checksum), any Np."""
+        return -(-sum(self.fields()[0]) // 8) + _CRC_BYTES
 
 
 def _basis(n: int, degree: int) -> FloatArray:
@@ -361,22 +374,13 @@ class PlanCodec:
             lims = np.array([(1 << (b - 1)) - 1 for b in bits], dtype=np.float64)
             self._groups.append(_Group(cols, tuple(bits), unit, basis, fit, refit, lims))
         self._angle_step = 2.0 * math.pi / (1 << s.anchor_angle_bits)
-        # every field of the frame before the checksum: width and signedness, in order
-        widths = [4, 1, 5, 6, 12, 8] + [s.anchor_bits] * 3 + [s.anchor_angle_bits] * 2
-        signed = [False] * 6 + [True] * 5
-        for g in self._groups:
-            for _ in range(g.columns.stop - g.columns.start):
-                widths += [_EXPONENT_BITS, *g.bits]
-                signed += [False] + [True] * len(g.bits)
+        widths, signed = s.fields()
         self._widths = widths
         self._widths_array = np.array(widths, dtype=np.int64)
         self._signed = np.array(signed, dtype=np.bool_)
         self._body_bytes = -(-sum(widths) // 8)
-
-    @cached_property
-    def frame_bytes(self) -> int:
+        self.frame_bytes = s.frame_bytes
         """Length of every frame of this codec (header, payload, checksum)."""
-        return self._body_bytes + _CRC_BYTES
 
     # -- encoding --------------------------------------------------------------------------
     def encode_decoded(
