@@ -258,17 +258,22 @@ class AcousticChannel:
         self.transmissions += 1
         self.bits_sent += bits
         self.airtime += duration
-        ranges = np.linalg.norm(positions - positions[node], axis=1)
+        delays = np.linalg.norm(positions - positions[node], axis=1) / s.sound_speed
+        lossy = (
+            s.burst_enter > 0
+            or s.loss_probability > 0
+            or math.isfinite(s.loss_range_start)
+            or self._bad[:, node].any()
+        )
         for receiver in range(self.n_nodes):
             if receiver == node:
                 continue
-            d = float(ranges[receiver])
-            delay = d / s.sound_speed
-            lost = self._link_lost(receiver, node, d)
+            d = float(delays[receiver])
+            lost = lossy and self._link_lost(receiver, node, d * s.sound_speed)
             data = frame if lost else self._flip_bits(frame)
             outcome = Outcome.LOST if lost else Outcome.RECEIVED
-            end = start + delay + duration
-            self._pending.append(Reception(receiver, node, data, start + delay, end, outcome))
+            end = start + d + duration
+            self._pending.append(Reception(receiver, node, data, start + d, end, outcome))
             self._first_end = min(self._first_end, end)
         return tx
 

@@ -150,7 +150,8 @@ class CommExchange(PlanExchange):
         self._held_stamp = np.zeros((n_auv, n_auv), dtype=np.int64)
         self._own_pos = np.zeros((n_auv, horizon, 3))
         self._has_own = np.zeros(n_auv, dtype=np.bool_)
-        self._close = np.zeros((n_auv, n_auv), dtype=np.bool_)
+        self._starts = np.zeros(n_auv + 1, dtype=np.intp)
+        self._others = np.zeros(n_auv * n_auv, dtype=np.intp)
         self._linear = settings.trigger.extrapolation == "linear"
         self._now = 0
         self._counters: dict[int, PeriodCounters] = {}
@@ -347,31 +348,35 @@ class CommExchange(PlanExchange):
         continued with the receivers' extrapolation), so this is the comparison of (26)
         on what each receiver holds; one compiled pass over the pairs, O(N^2 Np).
         """
-        age = np.maximum(self._now - self._held_stamp, 0)
+        n = self.n_auv
         _held_close(
-            self._own_pos, self._has_own, self._held_pos, self._has, age,
-            self._bound[:, : self.n_auv], radius, self._linear, self._close,
+            self._own_pos, self._has_own, self._held_pos, self._has, self._now,
+            self._held_stamp, self._bound, radius, self._linear, self._starts, self._others,
         )  # fmt: skip
-        rows, cols = np.nonzero(self._close)
-        return np.split(cols, np.searchsorted(rows, np.arange(1, self.n_auv)))
+        found = self._others[: self._starts[n]].copy()
+        return [found[self._starts[i] : self._starts[i + 1]] for i in range(n)]
 
 
 @njit(cache=True)
 def _held_close(
     own: FloatArray, has_own: NDArray[np.bool_], held: FloatArray, has: NDArray[np.bool_],
-    age: NDArray[np.int64], bound: FloatArray, radius: float, linear: bool,
-    out: NDArray[np.bool_],
+    now: int, stamps: NDArray[np.int64], bound: FloatArray, radius: float, linear: bool,
+    starts: NDArray[np.intp], others: NDArray[np.intp],
 ) -> None:  # fmt: skip
-    """out[i, j]: i's own plan and its copy of j's, both shifted to the next period, come
-    within radius + bound[i, j] at a common sample (see ``proximity_candidates``)."""
+    """The candidates of every i as CSR rows (``others[starts[i]:starts[i + 1]]``): the j
+    whose copy at i, shifted to period ``now`` (age ``now - stamps[i, j]``), and i's own
+    plan shifted by one come within radius + bound[i, j] at a common sample."""
     n, horizon, _ = own.shape
     last = horizon - 1
+    count = 0
     for i in range(n):
+        starts[i] = count
+        if not has_own[i]:
+            continue
         for j in range(n):
-            out[i, j] = False
-            if i == j or not has[i, j] or not has_own[i]:
+            if i == j or not has[i, j]:
                 continue
-            a = age[i, j]
+            a = max(now - stamps[i, j], 0)
             r2 = (radius + bound[i, j]) ** 2
             for m in range(horizon):
                 o = min(m + 1, last)
@@ -386,8 +391,10 @@ def _held_close(
                     d = own[i, o, c] - p
                     d2 += d * d
                 if d2 < r2:
-                    out[i, j] = True
+                    others[count] = j
+                    count += 1
                     break
+    starts[n] = count
 
 
 def utilisation(bits_on_wire: float, bit_rate: float, duration: float) -> float:
