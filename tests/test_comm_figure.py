@@ -42,3 +42,13 @@ def test_bad_tables(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     csv = tmp_path / "t.csv"
     table().to_csv(csv, index=False)
     assert main([str(csv), str(tmp_path / "ok.png")]) == 0
+
+
+def test_group_read_from_a_section_valued_column(tmp_path: Path) -> None:
+    t = table()
+    t["comm"] = [
+        repr({"channel": "acoustic", "trigger": {"threshold": thr}})
+        for thr in t.pop("comm.trigger.threshold")
+    ]
+    out = bandwidth_figure(t, tmp_path / "bw.png", group="comm.trigger.threshold")
+    assert out.exists()

@@ -13,13 +13,24 @@ duration: 600.0
 keep_results: false
 grid:
   comm:
-    - {channel: ideal, trigger: {max_silence: 10}}
-    - {channel: acoustic, acoustic: {bit_rate: 5000.0}, trigger: {max_silence: 10}}
-    - {channel: acoustic, acoustic: {bit_rate: 1000.0}, trigger: {max_silence: 10}}
-    - {channel: acoustic, acoustic: {bit_rate: 500.0}, trigger: {max_silence: 10}}
-    - {channel: acoustic, acoustic: {bit_rate: 200.0}, trigger: {max_silence: 10}}
-    - {channel: acoustic, acoustic: {bit_rate: 80.0}, trigger: {max_silence: 10}}
-  comm.trigger.threshold: [0.0, 0.3, 1.0]
+    - {channel: ideal, trigger: {threshold: 0.0, max_silence: 10}}
+    - {channel: ideal, trigger: {threshold: 0.3, max_silence: 10}}
+    - {channel: ideal, trigger: {threshold: 1.0, max_silence: 10}}
+    - {channel: acoustic, acoustic: {bit_rate: 5000.0}, trigger: {threshold: 0.0, max_silence: 10}}
+    - {channel: acoustic, acoustic: {bit_rate: 5000.0}, trigger: {threshold: 0.3, max_silence: 10}}
+    - {channel: acoustic, acoustic: {bit_rate: 5000.0}, trigger: {threshold: 1.0, max_silence: 10}}
+    - {channel: acoustic, acoustic: {bit_rate: 1000.0}, trigger: {threshold: 0.0, max_silence: 10}}
+    - {channel: acoustic, acoustic: {bit_rate: 1000.0}, trigger: {threshold: 0.3, max_silence: 10}}
+    - {channel: acoustic, acoustic: {bit_rate: 1000.0}, trigger: {threshold: 1.0, max_silence: 10}}
+    - {channel: acoustic, acoustic: {bit_rate: 500.0}, trigger: {threshold: 0.0, max_silence: 10}}
+    - {channel: acoustic, acoustic: {bit_rate: 500.0}, trigger: {threshold: 0.3, max_silence: 10}}
+    - {channel: acoustic, acoustic: {bit_rate: 500.0}, trigger: {threshold: 1.0, max_silence: 10}}
+    - {channel: acoustic, acoustic: {bit_rate: 200.0}, trigger: {threshold: 0.0, max_silence: 10}}
+    - {channel: acoustic, acoustic: {bit_rate: 200.0}, trigger: {threshold: 0.3, max_silence: 10}}
+    - {channel: acoustic, acoustic: {bit_rate: 200.0}, trigger: {threshold: 1.0, max_silence: 10}}
+    - {channel: acoustic, acoustic: {bit_rate: 80.0}, trigger: {threshold: 0.0, max_silence: 10}}
+    - {channel: acoustic, acoustic: {bit_rate: 80.0}, trigger: {threshold: 0.3, max_silence: 10}}
+    - {channel: acoustic, acoustic: {bit_rate: 80.0}, trigger: {threshold: 1.0, max_silence: 10}}
 random:
   count: 50
   seed: 15

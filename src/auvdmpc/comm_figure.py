@@ -12,6 +12,7 @@ runs (for instance the trigger threshold); one PNG (docs/communication.md "Figur
 from __future__ import annotations
 
 import argparse
+import ast
 import sys
 from pathlib import Path
 
@@ -38,6 +39,8 @@ def bandwidth_figure(
     ValueError
         For a table without the columns of :data:`COLUMNS` (or ``group``), or empty.
     """
+    if group is not None and group not in table.columns:
+        table = _with_nested(table, group)
     missing = [c for c in (*COLUMNS, *([group] if group else [])) if c not in table.columns]
     if missing or table.empty:
         raise ValueError(
@@ -72,6 +75,35 @@ def bandwidth_figure(
         err_ax.legend(fontsize=8)
     fig.suptitle("Formation over a limited link")
     return _save(fig, path)
+
+
+def _with_nested(table: pd.DataFrame, path: str) -> pd.DataFrame:
+    """``table`` with a column ``path`` read from inside a section-valued column.
+
+    A sweep that varies a whole section (``grid: {comm: [{...}, ...]}``) has one column
+    ``comm`` holding mappings (their Python text in ``summary.csv``); ``comm.trigger.threshold``
+    is then the value at ``trigger.threshold`` in each (None where absent). Returned as it
+    is when no column is a prefix of ``path``.
+    """
+    parents = [c for c in table.columns if isinstance(c, str) and path.startswith(c + ".")]
+    if not parents:
+        return table
+    parent = max(parents, key=len)
+    keys = path[len(parent) + 1 :].split(".")
+
+    def lookup(value: object) -> object:
+        if isinstance(value, str):
+            try:
+                value = ast.literal_eval(value)
+            except (ValueError, SyntaxError):
+                return None
+        for key in keys:
+            if not isinstance(value, dict):
+                return None
+            value = value.get(key)
+        return value
+
+    return table.assign(**{path: table[parent].map(lookup)})
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -24,6 +24,7 @@ from pydantic import (
     model_validator,
 )
 
+from auvdmpc.config.comm import CommConfig
 from auvdmpc.config.errors import InvalidField, describe_value
 from auvdmpc.config.faults import (
     Faults,
@@ -537,6 +538,9 @@ class Scenario(Section):
     solver: SolverConfig = Field(default_factory=SolverConfig, description="QP solver.")
     output: OutputConfig = Field(default_factory=OutputConfig, description="Logging.")
     faults: Faults = Field(default_factory=Faults, description="Injected faults (off).")
+    comm: CommConfig = Field(
+        default_factory=CommConfig, description="Link between the vehicles (ideal)."
+    )
 
     @field_validator("name")
     @classmethod
@@ -578,6 +582,7 @@ class Scenario(Section):
         self._check_slots()
         self._check_initial()
         self._check_faults()
+        self.comm.check(self)
         return self
 
     # -- derived quantities ----------------------------------------------------------------

@@ -136,6 +136,7 @@ def _attributes(scenario: Scenario, logs: ClosedLoopLogs, collision: bool | None
         "r_s": col.r_s,
         "r_d": col.r_d,
         "collision_avoidance": bool(ca_on),
+        **({} if scenario.comm.is_default else {"channel_bit_rate": scenario.comm.bit_rate}),
         "tau_min": np.asarray(scenario.inner.tau_min),
         "tau_max": np.asarray(scenario.inner.tau_max),
         "u_v_min": np.asarray(scenario.outer.u_min),

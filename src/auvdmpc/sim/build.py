@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvdmpc.agent import Agent, AgentConfig
+from auvdmpc.comm.exchange import CommExchange
 from auvdmpc.config.scenario import LaguerreConfig, Scenario
 from auvdmpc.environment import SensorNoise, make_current
 from auvdmpc.formation import relative_offsets
@@ -461,6 +462,15 @@ def _initial_state(scenario: Scenario, seeds: Seeds) -> tuple[FloatArray, FloatA
     return eta0, nu0
 
 
+def _exchange(scenario: Scenario, seeds: Seeds, horizon: int) -> PlanExchange:
+    """Today's exchange, or the link of the ``comm`` section (docs/communication.md)."""
+    adjacency = scenario.topology.graph().adjacency
+    if scenario.comm.is_default:
+        return PlanExchange(scenario.n_auv, adjacency, link_faults(scenario, seeds))
+    settings = scenario.comm.settings(scenario.seed, scenario.faults.comm.stale_extrapolation)
+    return CommExchange(scenario.n_auv, adjacency, settings, scenario.controller_period, horizon)
+
+
 def build_setup(
     scenario: Scenario,
     *,
@@ -509,9 +519,7 @@ def build_setup(
     return ClosedLoopSetup(
         agents=agents,
         plant=plant,
-        exchange=PlanExchange(
-            scenario.n_auv, scenario.topology.graph().adjacency, link_faults(scenario, seeds)
-        ),
+        exchange=_exchange(scenario, seeds, horizon),
         leader_grid=leader_grid,
         reference_at=reference_at,
         offsets=scenario.formation.slots(),

@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvdmpc.agent import Agent, AgentStep
+from auvdmpc.comm.exchange import COUNTER_ARRAYS, CommExchange
 from auvdmpc.network import LEADER, Message, PlanExchange
 from auvdmpc.observers.bank import ObserverBank
 from auvdmpc.sim.faults import FaultSchedule, Sensors
@@ -53,6 +54,7 @@ PERIOD_ARRAYS = (
     "plan_age",
     "leader_age",
     "position_fix_age",
+    *COUNTER_ARRAYS,
 )
 
 
@@ -183,6 +185,8 @@ def _allocate(
     }
     if setup.faults is not None:
         spec["tau_cmd"] = ((rows, n, 5), np.float64, nan)
+    if isinstance(setup.exchange, CommExchange):  # the link's counters (docs/communication.md)
+        spec.update({name: ((periods, n), dtype, 0) for name, dtype in COUNTER_ARRAYS.items()})
     dt_log = setup.plant_step * setup.log_every
     return ClosedLoopLogs(
         time=np.arange(n_log, dtype=np.float64) * dt_log,
@@ -370,7 +374,12 @@ class _Run:
         self.est[:, 0] = self.est[:, -1]
         self.eta = self.traj_eta[-1].copy()
         self.nu = self.traj_nu[-1].copy()
-        setup.exchange.post(messages)  # 5
+        if isinstance(setup.exchange, CommExchange):  # 5, over the link from the true poses
+            setup.exchange.observe(self.eta)
+            setup.exchange.post(messages)
+            setup.exchange.record(k, logs.arrays, kb)
+        else:
+            setup.exchange.post(messages)  # 5
         logs.periods_done = k + 1
         if setup.sink is not None and logs.periods_done - logs.period0 == self.grid.block_periods:
             _flush(setup, logs)
