@@ -95,8 +95,12 @@ class CommConfig(Section):
         default=False,
         description="Ideal channel: send codec frames, not float64 plans (acoustic: always).",
     )
-    acoustic: AcousticConfig = Field(default_factory=AcousticConfig)
-    trigger: TriggerConfig = Field(default_factory=TriggerConfig)
+    acoustic: AcousticConfig = Field(
+        default_factory=AcousticConfig, description="The acoustic channel (channel: acoustic)."
+    )
+    trigger: TriggerConfig = Field(
+        default_factory=TriggerConfig, description="When a vehicle sends its plan."
+    )
 
     @model_validator(mode="after")
     def _check(self) -> CommConfig:

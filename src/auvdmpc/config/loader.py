@@ -249,10 +249,15 @@ def scenario_to_yaml(scenario: Scenario) -> str:
     """YAML text of a scenario, with every field explicit; ``load_scenario`` reads it back.
 
     Floats are written with Python's shortest round-trip representation, so
-    ``load_scenario(scenario_to_yaml(s)) == s`` exactly.
+    ``load_scenario(scenario_to_yaml(s)) == s`` exactly. The ``comm`` section is left out
+    while it is the default (the paper's ideal exchange), so a run's ``scenario`` attribute
+    is what it was before the section existed.
     """
+    data = scenario_to_dict(scenario)
+    if scenario.comm.is_default:
+        del data["comm"]
     body = yaml.safe_dump(
-        scenario_to_dict(scenario),
+        data,
         sort_keys=False,
         default_flow_style=None,
         allow_unicode=True,
