@@ -6,7 +6,7 @@ and ``min_pair_distance_m`` (docs/metrics.md), and optionally a column that grou
 runs (for instance the trigger threshold); one PNG (docs/communication.md "Figure").
 
     python -m auvdmpc.comm_figure results/bandwidth/summary.csv bandwidth.png \
-        --group comm.trigger.threshold
+        --group comm.trigger.threshold --point comm
 """
 
 from __future__ import annotations
@@ -28,11 +28,19 @@ COLUMNS = ("bit_rate_per_vehicle_bps", "rms_formation_error_m", "min_pair_distan
 
 
 def bandwidth_figure(
-    table: pd.DataFrame, path: str | Path, *, group: str | None = None, r_s: float = 3.0
+    table: pd.DataFrame,
+    path: str | Path,
+    *,
+    group: str | None = None,
+    point: str | None = None,
+    r_s: float = 3.0,
 ) -> Path:
     """Two panels over log bits per second per vehicle: the steady RMS formation error
     (median and range over the runs of each point) and the minimum pair distance (the
-    worst run, with r_s); one series per value of ``group``.
+    worst run of each point, with r_s); one series per value of ``group``.
+
+    The runs with one value of ``point`` (for instance the channel) form one point at
+    their median bit rate; without it every run is a point of its own.
 
     Raises
     ------
@@ -41,27 +49,27 @@ def bandwidth_figure(
     """
     if group is not None and group not in table.columns:
         table = _with_nested(table, group)
-    missing = [c for c in (*COLUMNS, *([group] if group else [])) if c not in table.columns]
+    keys = [c for c in (group, point) if c is not None]
+    missing = [c for c in (*COLUMNS, *keys) if c not in table.columns]
     if missing or table.empty:
         raise ValueError(
-            f"table: expected rows with columns {[*COLUMNS, *([group] if group else [])]}, "
-            f"missing {missing or 'rows'}"
+            f"table: expected rows with columns {[*COLUMNS, *keys]}, missing {missing or 'rows'}"
         )
-    fig = Figure(figsize=(9.0, 3.8))
+    fig = Figure(figsize=(10.0, 4.2), layout="constrained")
     FigureCanvasAgg(fig)
     err_ax, dist_ax = fig.subplots(1, 2)
     groups = [(None, table)] if group is None else list(table.groupby(group, sort=True))
     for value, rows in groups:
-        by_rate = rows.groupby("bit_rate_per_vehicle_bps", sort=True)
-        x = np.array(list(by_rate.groups))
-        err = by_rate["rms_formation_error_m"]
+        by = rows.groupby(point, sort=False) if point else rows.groupby(rows.index)
+        x = by["bit_rate_per_vehicle_bps"].median().to_numpy()
+        order = np.argsort(x)
+        err = by["rms_formation_error_m"]
+        med = err.median().to_numpy()[order]
+        lo, hi = err.min().to_numpy()[order], err.max().to_numpy()[order]
         label = None if group is None else f"{group.rsplit('.', 1)[-1]} = {value}"
-        med = err.median().to_numpy()
-        err_ax.errorbar(
-            x, med, yerr=[med - err.min().to_numpy(), err.max().to_numpy() - med],
-            marker="o", capsize=3, label=label,
-        )  # fmt: skip
-        dist_ax.plot(x, by_rate["min_pair_distance_m"].min().to_numpy(), marker="o", label=label)
+        style = {"marker": "o", "linestyle": "-" if point else "none", "label": label}
+        err_ax.errorbar(x[order], med, yerr=[med - lo, hi - med], capsize=3, **style)
+        dist_ax.plot(x[order], by["min_pair_distance_m"].min().to_numpy()[order], **style)
     dist_ax.axhline(r_s, color="k", linestyle="--", linewidth=1, label=f"r_s = {r_s:g} m")
     for ax in (err_ax, dist_ax):
         ax.set_xscale("log")
@@ -112,11 +120,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("table", type=Path)
     parser.add_argument("out", type=Path)
     parser.add_argument("--group", default=None)
+    parser.add_argument("--point", default=None)
     parser.add_argument("--r-s", type=float, default=3.0)
     args = parser.parse_args(argv)
     try:
         table = pd.read_csv(args.table)
-        out = bandwidth_figure(table, args.out, group=args.group, r_s=args.r_s)
+        out = bandwidth_figure(table, args.out, group=args.group, point=args.point, r_s=args.r_s)
     except (OSError, ValueError, pd.errors.ParserError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
