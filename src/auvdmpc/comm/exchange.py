@@ -25,7 +25,6 @@ collision, half-duplex) and corrupt (dropped by the codec) at that vehicle as re
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
@@ -397,18 +396,10 @@ def _held_close(
     starts[n] = count
 
 
-def utilisation(bits_on_wire: float, bit_rate: float, duration: float) -> float:
-    """Fraction of the channel's capacity used: bits / (bit rate x time); NaN if ideal."""
-    if bit_rate <= 0 or duration <= 0:
-        return math.nan
-    return bits_on_wire / (bit_rate * duration)
-
-
 __all__ = [
     "COUNTER_ARRAYS",
     "RAW_WORD_BYTES",
     "CommExchange",
     "CommSettings",
     "PeriodCounters",
-    "utilisation",
 ]
