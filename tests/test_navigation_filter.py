@@ -24,6 +24,7 @@ from auvdmpc.navigation.filter import (
     N_STATE,
     clone_position,
     continuous_jacobian,
+    fleet_nees,
     predict,
     update_scalar,
     wrap_angle,
@@ -346,3 +347,21 @@ def test_position_uncertainty_grows_in_a_fix_outage_and_collapses_after() -> Non
     assert end_outage > 3 * before
     assert after < 1.5 * before
     assert np.all(err[60:140] < 3 * std[60:140] + 0.05)
+
+
+def test_fleet_nees_equals_the_quadratic_form() -> None:
+    rng = np.random.default_rng(2)
+    n = 3
+    P = np.zeros((n, N_STATE, N_STATE))
+    for i in range(n):
+        B = rng.normal(size=(N_STATE, N_STATE))
+        P[i] = B @ B.T + 0.1 * np.eye(N_STATE)
+    x = rng.normal(size=(n, N_STATE))
+    eta, nu = rng.normal(size=(n, 5)), rng.normal(size=(n, 5))
+    eta[0, 4] = x[0, 4] + 2 * np.pi + 0.1  # the heading error is wrapped
+    out = np.empty(n)
+    fleet_nees(P, x, eta, nu, out)
+    for i in range(n):
+        e = x[i, :10] - np.concatenate([eta[i], nu[i]])
+        e[4] = wrap_angle(e[4])
+        np.testing.assert_allclose(out[i], e @ np.linalg.solve(P[i, :10, :10], e), rtol=1e-10)

@@ -4,6 +4,7 @@ Layer 1 (on-board): imports the vehicle model only, never the simulator or the s
 """
 
 from auvdmpc.navigation.filter import FilterSettings, NavigationFilter, initial_estimate
+from auvdmpc.navigation.fleet import BOUND_SIGMAS_95, FleetNavigation, NavigationSettings
 from auvdmpc.navigation.sensors import (
     AhrsSettings,
     DepthSettings,
@@ -15,12 +16,15 @@ from auvdmpc.navigation.sensors import (
 )
 
 __all__ = [
+    "BOUND_SIGMAS_95",
     "AhrsSettings",
     "DepthSettings",
     "DvlSettings",
     "FilterSettings",
     "FixSettings",
+    "FleetNavigation",
     "NavigationFilter",
+    "NavigationSettings",
     "SensorSchedule",
     "SensorSuite",
     "initial_estimate",

@@ -386,6 +386,38 @@ def _run_fleet(
     return True
 
 
+@njit(cache=True)
+def fleet_nees(
+    P: FloatArray, x: FloatArray, eta: FloatArray, nu: FloatArray, out: FloatArray
+) -> None:
+    """NEES ``e' P^-1 e`` of [eta, nu] per vehicle, e = estimate - truth (psi wrapped).
+
+    A diagnostic for whoever knows the truth (the simulator): ``P`` (N, 18, 18), ``x``
+    (N, 18), true ``eta``, ``nu`` (N, 5); solved by Cholesky of the 10 x 10 block.
+    """
+    L = np.zeros((N_NAV, N_NAV))
+    e = np.zeros(N_NAV)
+    for i in range(x.shape[0]):
+        for a in range(5):
+            e[a] = x[i, a] - eta[i, a]
+            e[5 + a] = x[i, 5 + a] - nu[i, a]
+        e[PSI] = wrap_angle(e[PSI])
+        for r in range(N_NAV):  # Cholesky P = L L'
+            for c in range(r + 1):
+                s = P[i, r, c]
+                for t in range(c):
+                    s -= L[r, t] * L[c, t]
+                L[r, c] = math.sqrt(s) if r == c else s / L[c, c]
+        total = 0.0
+        for r in range(N_NAV):  # forward substitution L y = e, NEES = y' y
+            s = e[r]
+            for t in range(r):
+                s -= L[r, t] * e[t]
+            e[r] = s / L[r, r]
+            total += e[r] * e[r]
+        out[i] = total
+
+
 class NavigationFilter:
     """The EKF of every AUV of a fleet, advanced one controller period at a time.
 
@@ -499,6 +531,7 @@ __all__ = [
     "NavigationFilter",
     "clone_position",
     "continuous_jacobian",
+    "fleet_nees",
     "initial_estimate",
     "predict",
     "update_scalar",
