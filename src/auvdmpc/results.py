@@ -96,6 +96,28 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str, str]] = {
         TAU_COMPONENTS,
         "force commanded by the controller (present with actuator faults)",
     ),
+    # present with a navigation section (docs/navigation.md)
+    "eta_hat": (("time", "auv", "dof"), ETA_UNITS, ETA_COMPONENTS, "navigation estimate of eta"),
+    "nu_hat": (("time", "auv", "dof"), NU_UNITS, NU_COMPONENTS, "navigation estimate of nu"),
+    "eta_hat_std": (
+        ("time", "auv", "dof"),
+        ETA_UNITS,
+        ETA_COMPONENTS,
+        "standard deviation of eta_hat",
+    ),
+    "nu_hat_std": (("time", "auv", "dof"), NU_UNITS, NU_COMPONENTS, "standard deviation of nu_hat"),
+    "nav_nees": (
+        ("period", "auv"),
+        "1",
+        "",
+        "NEES of [eta_hat, nu_hat] against the truth (10 dof)",
+    ),
+    "position_bound": (
+        ("period", "auv"),
+        "m",
+        "",
+        "position bound the vehicle reports (k sqrt(tr P_pos))",
+    ),
 }
 
 #: Variables and attributes that hold wall times (the only run-to-run differences).

@@ -166,32 +166,51 @@ def continuous_jacobian(sm: ScalarModel, x: FloatArray, A: FloatArray) -> None:
 
 
 @njit(cache=True)
-def _times_f(A: FloatArray, dt: float, src: FloatArray, dst: FloatArray) -> None:
-    """dst = (I + dt A) src for the structure of :func:`continuous_jacobian` (rows 0..9)."""
+def _f_rows_times(A: FloatArray, dt: float, P: FloatArray, G: FloatArray) -> None:
+    """G[:10] = rows 0..9 of F P, F = I + dt A (structure of :func:`continuous_jacobian`)."""
     n = N_STATE
     for i in range(3):
         a3, a4, a5, a6, a7 = dt * A[i, 3], dt * A[i, 4], dt * A[i, 5], dt * A[i, 6], dt * A[i, 7]
         for c in range(n):
-            dst[i, c] = src[i, c] + (
-                a3 * src[3, c] + a4 * src[4, c] + a5 * src[5, c] + a6 * src[6, c] + a7 * src[7, c]
+            G[i, c] = P[i, c] + (
+                a3 * P[3, c] + a4 * P[4, c] + a5 * P[5, c] + a6 * P[6, c] + a7 * P[7, c]
             )
     for c in range(n):
-        dst[3, c] = src[3, c] + dt * src[8, c]
+        G[3, c] = P[3, c] + dt * P[8, c]
     a3, a9 = dt * A[4, 3], dt * A[4, 9]
     for c in range(n):
-        dst[4, c] = src[4, c] + (a3 * src[3, c] + a9 * src[9, c])
+        G[4, c] = P[4, c] + (a3 * P[3, c] + a9 * P[9, c])
     for i in range(5, N_NAV):
-        a3, a5, a6, a7 = dt * A[i, 3], dt * A[i, 5], dt * A[i, 6], dt * A[i, 7]
-        a8, a9, ad = dt * A[i, 8], dt * A[i, 9], dt * A[i, DISTURBANCE + i - 5]
         b = DISTURBANCE + i - 5
+        a3, a5, a6, a7 = dt * A[i, 3], dt * A[i, 5], dt * A[i, 6], dt * A[i, 7]
+        a8, a9, ab = dt * A[i, 8], dt * A[i, 9], dt * A[i, b]
         for c in range(n):
-            dst[i, c] = src[i, c] + (
-                a3 * src[3, c] + a5 * src[5, c] + a6 * src[6, c] + a7 * src[7, c]
-                + a8 * src[8, c] + a9 * src[9, c] + ad * src[b, c]
+            G[i, c] = P[i, c] + (
+                a3 * P[3, c] + a5 * P[5, c] + a6 * P[6, c] + a7 * P[7, c]
+                + a8 * P[8, c] + a9 * P[9, c] + ab * P[b, c]
             )  # fmt: skip
-    for i in range(N_NAV, N_STATE):
-        for c in range(n):
-            dst[i, c] = src[i, c]
+
+
+@njit(cache=True)
+def _f_row_times(A: FloatArray, dt: float, i: int, src: FloatArray, r: int) -> float:
+    """Row i of (F - I) times column r of src', i.e. dt * sum_k A[i, k] src[r, k] (i < 10).
+
+    The columns k are the structural non-zeros of row i of :func:`continuous_jacobian`.
+    """
+    if i < 3:
+        return dt * (
+            A[i, 3] * src[r, 3] + A[i, 4] * src[r, 4] + A[i, 5] * src[r, 5]
+            + A[i, 6] * src[r, 6] + A[i, 7] * src[r, 7]
+        )  # fmt: skip
+    if i == 3:
+        return dt * src[r, 8]
+    if i == 4:
+        return dt * (A[4, 3] * src[r, 3] + A[4, 9] * src[r, 9])
+    return dt * (
+        A[i, 3] * src[r, 3] + A[i, 5] * src[r, 5] + A[i, 6] * src[r, 6] + A[i, 7] * src[r, 7]
+        + A[i, 8] * src[r, 8] + A[i, 9] * src[r, 9]
+        + A[i, DISTURBANCE + i - 5] * src[r, DISTURBANCE + i - 5]
+    )  # fmt: skip
 
 
 @njit(cache=True)
@@ -208,17 +227,17 @@ def predict(
     """One forward-Euler EKF prediction in place (module docstring); A, G are workspaces."""
     continuous_jacobian(sm, x, A)
     n = N_STATE
-    _times_f(A, dt, P, G)  # G = F P
-    for r in range(n):  # P = G' (contiguous), then P = F G' = F P F'
-        for c in range(n):
-            P[r, c] = G[c, r]
-    _times_f(A, dt, P, G)
-    for r in range(n):
-        P[r, r] = G[r, r]
-        for c in range(r + 1, n):
-            s = 0.5 * (G[r, c] + G[c, r])
-            P[r, c] = s
-            P[c, r] = s
+    # F = [[F1, F2], [0, I]] (rows 10.. of F are those of I): with G = F1-rows of F P,
+    # P' = F P F' has P'[:10, :10] = G F1', P'[:10, 10:] = G[:, 10:], P'[10:, 10:] = P.
+    _f_rows_times(A, dt, P, G)
+    for r in range(N_NAV):
+        for c in range(r, N_NAV):
+            val = G[r, c] + _f_row_times(A, dt, c, G, r)
+            P[r, c] = val
+            P[c, r] = val
+        for c in range(N_NAV, n):
+            P[r, c] = G[r, c]
+            P[c, r] = G[r, c]
     for i in range(n):
         P[i, i] += qd[i]
     # mean
