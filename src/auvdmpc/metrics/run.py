@@ -8,6 +8,7 @@ import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
 
+from auvdmpc.metrics.navigation import navigation_metrics
 from auvdmpc.metrics.observer import (
     chattering,
     error_statistics,
@@ -126,6 +127,7 @@ def compute_metrics(
         "final_formation_error_m": float(err[-1].max()) if t.size else float("nan"),
     }
     m["observers"] = observer_metrics(ds)
+    m.update(navigation_metrics(ds))
     return m
 
 
