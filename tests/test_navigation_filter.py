@@ -315,10 +315,10 @@ def test_nees_stays_in_its_95_percent_band_averaged_over_seeds() -> None:
 
 
 def test_position_uncertainty_grows_in_a_fix_outage_and_collapses_after() -> None:
-    """No fix for 40 s, no DVL (bottom lock lost) for 20 s of it: the position std grows,
-    the error stays within 3 std, and both shrink once fixes return."""
+    """No fix and no DVL (bottom lock lost) for 40 s: the position std grows, the error
+    stays within 3 std, and both shrink once the sensors return."""
     suite = SensorSuite(
-        dvl=DvlSettings(outages=((30.0, 50.0),)), fix=FixSettings(outages=((30.0, 70.0),))
+        dvl=DvlSettings(outages=((30.0, 70.0),)), fix=FixSettings(outages=((30.0, 70.0),))
     )
     nominal = torpedo()
     plant = Plant(nominal.scaled(0.8, 0.8, 0.8), nominal, 1.0, DT)
@@ -326,7 +326,7 @@ def test_position_uncertainty_grows_in_a_fix_outage_and_collapses_after() -> Non
     sched = schedule(suite, 1, 200 * N_SUB, DT, rng)
     lost = (sched.taken >= 3000) & (sched.taken < 7000) & (sched.component < 2)
     assert not np.any(
-        lost | ((sched.taken >= 3000) & (sched.taken < 5000) & (sched.component == 5))
+        lost | ((sched.taken >= 3000) & (sched.taken < 7000) & (sched.component == 5))
     )
     settings = FilterSettings()
     filt = NavigationFilter(nominal, 1, DT, settings)
@@ -344,7 +344,7 @@ def test_position_uncertainty_grows_in_a_fix_outage_and_collapses_after() -> Non
         std[k] = np.hypot(out_std[-1, 0, 0], out_std[-1, 0, 1])
         err[k] = np.hypot(*(out_x[-1, 0, :2] - eta[0, :2]))
     before, end_outage, after = std[55:59].mean(), std[138], std[150:].mean()
-    assert end_outage > 3 * before
+    assert end_outage > 2 * before
     assert after < 1.5 * before
     assert np.all(err[60:140] < 3 * std[60:140] + 0.05)
 

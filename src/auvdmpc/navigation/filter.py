@@ -73,19 +73,19 @@ class FilterSettings:
     Densities are per square root of a second (the per-step variance is density^2 dt).
     """
 
-    position_noise: float = 2e-3
+    position_noise: float = 1e-3
     """m/sqrt(s): random walk of x, y, z beyond eq. (3) (the Euler step)."""
-    attitude_noise: float = 3e-4
+    attitude_noise: float = 1e-4
     """rad/sqrt(s) on theta, psi."""
-    velocity_noise: float = 2e-3
+    velocity_noise: float = 1e-3
     """(m/s)/sqrt(s) on u, v, w."""
-    rate_noise: float = 1e-3
+    rate_noise: float = 3e-4
     """(rad/s)/sqrt(s) on q, r."""
-    force_noise: float = 2.0
+    force_noise: float = 0.3
     """N/sqrt(s): random walk of the disturbance forces (X, Y, Z)."""
-    moment_noise: float = 1.0
+    moment_noise: float = 0.1
     """N m/sqrt(s) on the disturbance moments (M, N)."""
-    force_model_uncertainty: float = 0.3
+    force_model_uncertainty: float = 0.1
     """kappa: relative error of the nominal force response, per change of tau."""
     initial_position_std: float = 0.5
     initial_attitude_std: float = 0.01

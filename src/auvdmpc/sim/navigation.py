@@ -18,12 +18,25 @@ positions.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from auvdmpc.navigation.fleet import FleetNavigation
+from auvdmpc.navigation import (
+    AhrsSettings,
+    DepthSettings,
+    DvlSettings,
+    FilterSettings,
+    FixSettings,
+    FleetNavigation,
+    NavigationSettings,
+    SensorSuite,
+)
+from auvdmpc.vehicle.parameters import VehicleParameters
+
+if TYPE_CHECKING:
+    from auvdmpc.config.navigation import NavigationConfig
 
 FloatArray = NDArray[np.float64]
 
@@ -36,6 +49,32 @@ SAMPLE_ARRAYS = {
 }
 #: Logged arrays indexed by controller period.
 PERIOD_ARRAYS = ("nav_nees", "position_bound")
+
+
+def _timing(block: Any) -> dict[str, Any]:
+    return {
+        "latency": block.latency,
+        "dropout_probability": block.dropout_probability,
+        "outages": tuple((float(a), float(b)) for a, b in block.outages),
+    }
+
+
+def navigation_settings(cfg: NavigationConfig) -> NavigationSettings:
+    """The :class:`~auvdmpc.navigation.NavigationSettings` of a scenario's section."""
+    d, a, z, f = cfg.dvl, cfg.ahrs, cfg.depth, cfg.fix
+    suite = SensorSuite(
+        dvl=None if d is None else DvlSettings(rate=d.rate, sigma=d.sigma, **_timing(d)),
+        ahrs=None
+        if a is None
+        else AhrsSettings(rate=a.rate, sigma=a.sigma, rate_sigma=a.rate_sigma, **_timing(a)),
+        depth=None if z is None else DepthSettings(rate=z.rate, sigma=z.sigma, **_timing(z)),
+        fix=None if f is None else FixSettings(rate=f.rate, sigma=f.sigma, **_timing(f)),
+    )
+    return NavigationSettings(
+        sensors=suite,
+        filter=FilterSettings(**cfg.filter.model_dump()),
+        bound_sigmas=cfg.bound_sigmas,
+    )
 
 
 class NavigationLoop:
@@ -114,4 +153,26 @@ class NavigationLoop:
         arrays["position_bound"][kb] = self.navigation.position_bound()
 
 
-__all__ = ["PERIOD_ARRAYS", "SAMPLE_ARRAYS", "NavigationLoop"]
+def navigation_loop(
+    cfg: NavigationConfig,
+    nominal: VehicleParameters,
+    n_auv: int,
+    plant_step: float,
+    n_sub: int,
+    n_steps: int,
+    rng: np.random.Generator,
+) -> NavigationLoop | None:
+    """The navigation of a run (None when the section is off: nothing is drawn)."""
+    if not cfg.enabled:
+        return None
+    fleet = FleetNavigation(navigation_settings(cfg), nominal, n_auv, plant_step, n_steps, rng)
+    return NavigationLoop(fleet, n_sub)
+
+
+__all__ = [
+    "PERIOD_ARRAYS",
+    "SAMPLE_ARRAYS",
+    "NavigationLoop",
+    "navigation_loop",
+    "navigation_settings",
+]
