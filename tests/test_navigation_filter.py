@@ -10,10 +10,13 @@ from filterpy.kalman import ExtendedKalmanFilter
 from scipy.stats import chi2
 
 from auvdmpc.navigation import (
+    BOUND_SIGMAS_95,
     DvlSettings,
     FilterSettings,
     FixSettings,
+    FleetNavigation,
     NavigationFilter,
+    NavigationSettings,
     SensorSuite,
     initial_estimate,
     schedule,
@@ -365,3 +368,26 @@ def test_fleet_nees_equals_the_quadratic_form() -> None:
         e = x[i, :10] - np.concatenate([eta[i], nu[i]])
         e[4] = wrap_angle(e[4])
         np.testing.assert_allclose(out[i], e @ np.linalg.solve(P[i, :10, :10], e), rtol=1e-10)
+
+
+def test_fleet_navigation_reports_its_estimate_bound_and_nees() -> None:
+    nominal = torpedo()
+    plant = Plant(nominal.scaled(0.8, 0.8, 0.8), nominal, 1.0, DT)
+    rng = np.random.default_rng(4)
+    nav = FleetNavigation(NavigationSettings(), nominal, 2, DT, 10 * N_SUB, rng)
+    eta, nu = _start(2, rng)
+    nav.start(eta, nu)
+    before = nav.eta_hat.copy()
+    assert not np.allclose(before, eta)  # the prior mean is a draw around the truth
+    var = np.trace(nav.filter.P[0, :3, :3])
+    np.testing.assert_allclose(nav.position_bound()[0], BOUND_SIGMAS_95 * math.sqrt(var))
+    traj_eta, traj_nu = _truth_period(plant, eta, nu, _tau(0, 2, rng), 0.0)
+    est, std = nav.advance(0, _tau(0, 2, rng), traj_eta, traj_nu)
+    np.testing.assert_array_equal(est[0, :, :5], before)
+    np.testing.assert_array_equal(est[-1, :, :5], nav.eta_hat)
+    np.testing.assert_allclose(std[-1], np.sqrt(np.diagonal(nav.filter.P[:, :10, :10], 0, 1, 2)))
+    out = np.empty(2)
+    fleet_nees(nav.filter.P, nav.filter.x, traj_eta[-1], traj_nu[-1], out)
+    np.testing.assert_array_equal(nav.nees(traj_eta[-1], traj_nu[-1]), out)
+    with pytest.raises(ValueError, match="bound_sigmas"):
+        NavigationSettings(bound_sigmas=-1.0)
