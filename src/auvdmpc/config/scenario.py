@@ -61,6 +61,7 @@ from auvdmpc.config.geometry import (
     ring_adjacency,
 )
 from auvdmpc.config.memory import MEMORY_LIMIT_BYTES, gigabytes, pair_bytes, run_memory_bytes
+from auvdmpc.config.navigation import NavigationConfig
 from auvdmpc.config.world import (
     DisturbanceConfig,
     ReferenceConfig,
@@ -537,6 +538,10 @@ class Scenario(Section):
     solver: SolverConfig = Field(default_factory=SolverConfig, description="QP solver.")
     output: OutputConfig = Field(default_factory=OutputConfig, description="Logging.")
     faults: Faults = Field(default_factory=Faults, description="Injected faults (off).")
+    navigation: NavigationConfig = Field(
+        default_factory=NavigationConfig,
+        description="Sensors and navigation filter of every AUV (off: the truth is seen).",
+    )
 
     @field_validator("name")
     @classmethod
@@ -578,6 +583,7 @@ class Scenario(Section):
         self._check_slots()
         self._check_initial()
         self._check_faults()
+        self.navigation.check_plant_step(self.plant_step)
         return self
 
     # -- derived quantities ----------------------------------------------------------------

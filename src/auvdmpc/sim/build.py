@@ -54,13 +54,14 @@ from auvdmpc.sim.faults import (
     Sensors,
     first_period_at,
 )
+from auvdmpc.sim.navigation import navigation_loop
 from auvdmpc.sim.plant import Plant
 from auvdmpc.vehicle import VehicleParameters
 
 FloatArray = NDArray[np.float64]
 
 #: Streams split from the scenario seed (order fixed: appending keeps old draws).
-_STREAMS = ("initial", "uncertainty", "current", "noise", "faults")
+_STREAMS = ("initial", "uncertainty", "current", "noise", "faults", "navigation")
 
 
 @dataclass(frozen=True)
@@ -72,6 +73,7 @@ class Seeds:
     current: np.random.SeedSequence
     noise: np.random.SeedSequence
     faults: np.random.SeedSequence
+    navigation: np.random.SeedSequence
 
     @classmethod
     def from_seed(cls, seed: int) -> Seeds:
@@ -506,6 +508,11 @@ def build_setup(
     plant, current = _plant_and_current(scenario, nominal, seeds)
     eta0, nu0 = _initial_state(scenario, seeds)
     col = scenario.outer.collision
+    n_sub = scenario.steps_per_period
+    navigation = navigation_loop(
+        scenario.navigation, nominal, scenario.n_auv, scenario.plant_step, n_sub,
+        scenario.n_periods * n_sub, np.random.default_rng(seeds.navigation),
+    )  # fmt: skip
     return ClosedLoopSetup(
         agents=agents,
         plant=plant,
@@ -532,4 +539,5 @@ def build_setup(
         sink=sink,
         progress=progress,
         should_stop=should_stop,
+        navigation=navigation,
     )

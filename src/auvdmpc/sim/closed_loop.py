@@ -36,6 +36,8 @@ from auvdmpc.agent import Agent, AgentStep
 from auvdmpc.network import LEADER, Message, PlanExchange
 from auvdmpc.observers.bank import ObserverBank
 from auvdmpc.sim.faults import FaultSchedule, Sensors
+from auvdmpc.sim.navigation import PERIOD_ARRAYS as NAV_PERIOD_ARRAYS
+from auvdmpc.sim.navigation import NavigationLoop
 from auvdmpc.sim.stop import StopReason
 
 FloatArray = NDArray[np.float64]
@@ -53,6 +55,7 @@ PERIOD_ARRAYS = (
     "plan_age",
     "leader_age",
     "position_fix_age",
+    *NAV_PERIOD_ARRAYS,
 )
 
 
@@ -118,6 +121,8 @@ class ClosedLoopSetup:
     """Stream the logs to this sink block by block instead of holding the whole run."""
     progress: Callable[[int, int], None] | None = None
     should_stop: Callable[[], bool] | None = field(default=None)
+    navigation: NavigationLoop | None = None
+    """Navigation filters (docs/navigation.md): the agents see their estimates; None = off."""
 
 
 @dataclass
@@ -183,6 +188,8 @@ def _allocate(
     }
     if setup.faults is not None:
         spec["tau_cmd"] = ((rows, n, 5), np.float64, nan)
+    if setup.navigation is not None:
+        spec.update(setup.navigation.log_spec(rows, periods, n))
     dt_log = setup.plant_step * setup.log_every
     return ClosedLoopLogs(
         time=np.arange(n_log, dtype=np.float64) * dt_log,
@@ -345,8 +352,12 @@ class _Run:
     def start(self) -> None:
         """Reset the observers on the first measurement; every vehicle "broadcasts" its pose."""
         setup, eta, nu = self.setup, self.eta, self.nu
-        sensors = setup.sensors
-        meas_eta, meas_nu = (eta, nu) if sensors is None else sensors.measure(0, eta, nu)
+        sensors, nav = setup.sensors, setup.navigation
+        if nav is not None:
+            meas_eta, meas_nu = nav.start(eta, nu)
+            eta = meas_eta  # what each vehicle believes it holds
+        else:
+            meas_eta, meas_nu = (eta, nu) if sensors is None else sensors.measure(0, eta, nu)
         for i, agent in enumerate(setup.agents):
             agent.reset_observers(meas_eta[i], meas_nu[i])
         H = setup.horizon
@@ -370,6 +381,8 @@ class _Run:
         self.est[:, 0] = self.est[:, -1]
         self.eta = self.traj_eta[-1].copy()
         self.nu = self.traj_nu[-1].copy()
+        if setup.navigation is not None:
+            setup.navigation.log_period(logs.arrays, kb, self.eta, self.nu)
         setup.exchange.post(messages)  # 5
         logs.periods_done = k + 1
         if setup.sink is not None and logs.periods_done - logs.period0 == self.grid.block_periods:
@@ -392,7 +405,9 @@ class _Run:
         setup, logs = self.setup, self.logs
         exchange, sensors = setup.exchange, setup.sensors
         c0 = time.perf_counter()
-        if sensors is not None:
+        if setup.navigation is not None:
+            meas_eta, meas_nu = setup.navigation.measure()
+        elif sensors is not None:
             meas_eta, meas_nu = sensors.measure(k, self.eta, self.nu)
             logs.arrays["position_fix_age"][kb] = sensors.fix_age
         else:
@@ -445,17 +460,19 @@ class _Run:
         """4: the observers, fed the plant-rate measurements and the commanded tau."""
         setup = self.setup
         o0 = time.perf_counter()
-        nu_seq = self.traj_nu[:-1]
+        nu_seq, eta_seq = self.traj_nu[:-1], self.traj_eta[:-1]
         obs_in = nu_seq if setup.sensors is None else setup.sensors.measure_fine(nu_seq)
-        if self.n_obs:
-            try:
-                self.bank.run(
-                    obs_in, self.traj_eta[:-1], self.tau, setup.plant_step, self.est[:, 1:]
+        try:
+            if setup.navigation is not None:  # the observers read the plant-rate estimate
+                obs_in, eta_seq = setup.navigation.after_plant(
+                    k, self.tau, self.traj_eta, self.traj_nu
                 )
-            except ValueError:  # the plant's state left the finite range in this period
-                t0 = k * setup.controller_period
-                _abort_not_finite(self.traj_eta, self.traj_nu, t0, setup.plant_step)
-                raise
+            if self.n_obs:
+                self.bank.run(obs_in, eta_seq, self.tau, setup.plant_step, self.est[:, 1:])
+        except ValueError:  # the plant's state left the finite range in this period
+            t0 = k * setup.controller_period
+            _abort_not_finite(self.traj_eta, self.traj_nu, t0, setup.plant_step)
+            raise
         self.logs.observer_time += time.perf_counter() - o0
 
     def log_samples(self, k: int, applied: FloatArray) -> None:
@@ -480,6 +497,8 @@ class _Run:
         a["tau_d_hat_all"][:, r0:r1] = self.est[:, first:n_sub:L]
         if self.active >= 0:
             a["tau_d_hat"][r0:r1] = self.est[self.active, first:n_sub:L]
+        if self.setup.navigation is not None:
+            self.setup.navigation.log_samples(a, r0, r1, first, L)
         logs.samples_done = logs.row0 + r1
 
     def finish(self, wall_start: float) -> None:

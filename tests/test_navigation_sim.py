@@ -1,0 +1,89 @@
+"""Navigation in the closed loop: off by default, the agents see the estimate, logs, config."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import auvdmpc
+from auvdmpc.config import ScenarioError
+from auvdmpc.config.navigation import NavigationConfig
+from auvdmpc.navigation import NavigationSettings
+from auvdmpc.sim.build import build_setup
+from auvdmpc.sim.closed_loop import run_closed_loop, trim
+from auvdmpc.sim.navigation import navigation_settings
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "navigation"
+
+
+def _usbl_dvl(**changes: object) -> auvdmpc.Scenario:
+    text = (EXAMPLES / "usbl_dvl.yaml").read_text()
+    scenario = auvdmpc.load_scenario(text)
+    return scenario.model_copy(update={"duration": 20.0, **changes})
+
+
+def test_the_section_is_off_by_default_and_its_defaults_are_the_packages() -> None:
+    paper = auvdmpc.builtin_scenario("paper")
+    assert not paper.navigation.enabled
+    run = auvdmpc.simulate(paper, duration=2.0)
+    assert "eta_hat" not in run.dataset
+    assert "mean_nees" not in run.metrics
+    assert navigation_settings(NavigationConfig()) == NavigationSettings()
+
+
+def test_agents_plan_from_the_estimate_and_the_logs_hold_it() -> None:
+    scenario = _usbl_dvl()
+    setup = build_setup(scenario)
+    seen: list[np.ndarray] = []
+    agent = setup.agents[1]
+    step = agent.step
+
+    def recording(k, eta, nu, *args, **kwargs):  # type: ignore[no-untyped-def]
+        seen.append(np.array(eta, dtype=float))
+        return step(k, eta, nu, *args, **kwargs)
+
+    agent.step = recording  # type: ignore[method-assign]
+    logs = run_closed_loop(setup)
+    _, _, a = trim(logs)
+    assert logs.complete
+    every = round(setup.controller_period / setup.plant_step) // setup.log_every
+    starts = a["eta_hat"][::every, 1][: len(seen)]
+    np.testing.assert_array_equal(np.array(seen), starts)
+    truth = a["eta"][::every, 1][: len(seen)]
+    assert not np.allclose(np.array(seen), truth)  # the estimate, not the truth
+    err = np.linalg.norm(a["eta_hat"][..., :3] - a["eta"][..., :3], axis=-1)
+    bound = np.sqrt(np.sum(a["eta_hat_std"][..., :3] ** 2, axis=-1))
+    assert np.all(np.isfinite(bound)) and np.all(bound > 0)
+    assert np.mean(err <= 3 * bound) > 0.95
+    assert np.all(np.isfinite(a["nav_nees"])) and np.all(a["position_bound"] > 0)
+
+
+def test_navigation_runs_are_reproducible_and_seeded() -> None:
+    one = auvdmpc.simulate(_usbl_dvl(duration=5.0))
+    two = auvdmpc.simulate(_usbl_dvl(duration=5.0))
+    other = auvdmpc.simulate(_usbl_dvl(duration=5.0, seed=3))
+    np.testing.assert_array_equal(one.dataset["eta_hat"].values, two.dataset["eta_hat"].values)
+    assert not np.array_equal(one.dataset["eta_hat"].values, other.dataset["eta_hat"].values)
+    assert {"rms_navigation_error_m", "mean_nees", "rms_formation_error_settled_m"} <= set(
+        one.metrics
+    )
+
+
+@pytest.mark.parametrize(
+    ("yaml", "field"),
+    [
+        ("navigation: {fix: {rate: 1.0, latency: 1.5}}", "navigation.fix.latency"),
+        ("navigation: {dvl: {outages: [[50.0, 40.0]]}}", "navigation.dvl.outages"),
+        ("navigation: {ahrs: {rate: 3.0}}", "navigation.ahrs.rate"),
+        ("navigation: {depth: {dropout_probability: 1.0}}", "navigation.depth.dropout_probability"),
+        ("navigation: {filter: {initial_position_std: 0.0}}", "navigation.filter"),
+        ("navigation: {dvl: {sigma: -1.0}}", "navigation.dvl.sigma"),
+        ("navigation: {gps: {}}", "navigation.gps"),
+    ],
+)
+def test_bad_navigation_fields_are_named(yaml: str, field: str) -> None:
+    with pytest.raises(ScenarioError) as info:
+        auvdmpc.load_scenario(f"name: bad\n{yaml}\n")
+    assert field in str(info.value)
