@@ -9,7 +9,9 @@ The set: schemes a, b and c over the paper scenario's full duration (600 s), wit
 without collision avoidance, and every ``examples/faults/*.yaml`` (each with its own
 duration and scheme). ``--quick`` shortens the paper runs to 60 s. Wall-clock variables
 (``qp_time``, ``controller_time``) and timing attributes are left out: they differ between
-any two runs (docs/results.md, "Determinism"). Everything else - every data variable, every
+any two runs (docs/results.md, "Determinism"). The ``scenario`` attribute may gain a
+section added since the reference if that section is at its default (``same_scenario``).
+Everything else - every data variable, every
 coordinate and every other attribute - must be equal to the bit (NaNs in the same places).
 """
 
@@ -20,8 +22,10 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 import auvdmpc
+from auvdmpc.config.loader import scenario_to_dict
 
 WALL_TIME_VARIABLES = frozenset({"qp_time", "controller_time"})
 WALL_TIME_ATTRIBUTES = frozenset(
@@ -68,6 +72,18 @@ def equal(a: np.ndarray, b: np.ndarray) -> bool:
     return bool(np.array_equal(a, b))
 
 
+def same_scenario(reference: str, new: str) -> bool:
+    """The ``scenario`` attributes (YAML echoes) agree, up to sections added since the
+    reference that are at their default (a new, switched-off feature such as
+    ``navigation``); everything else must be the same, value for value."""
+    ref, now = yaml.safe_load(reference), yaml.safe_load(new)
+    defaults = scenario_to_dict(auvdmpc.load_scenario("name: default"))
+    added = [key for key in now if key not in ref]
+    if any(now[key] != defaults.get(key) for key in added):
+        return False
+    return {key: value for key, value in now.items() if key not in added} == ref
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("mode", choices=("record", "compare"))
@@ -90,7 +106,13 @@ def main(argv: list[str] | None = None) -> int:
             continue
         with np.load(path, allow_pickle=False) as ref:
             missing = sorted(set(ref.files) ^ set(arrays))
-            differing = [k for k in ref.files if k in arrays and not equal(ref[k], arrays[k])]
+            differing = [
+                k
+                for k in ref.files
+                if k in arrays
+                and not equal(ref[k], arrays[k])
+                and not (k == "attr/scenario" and same_scenario(str(ref[k]), str(arrays[k])))
+            ]
         ok = not missing and not differing
         failures += not ok
         status = "identical" if ok else f"DIFFERS {differing[:6]} missing/extra {missing[:6]}"

@@ -198,6 +198,13 @@ class Agent:
         else:
             self.inner = controller
 
+    def set_position_margin(self, margin: float) -> None:
+        """Widen this vehicle's collision rows by its own position uncertainty [m]
+        (docs/navigation.md "Collision margins"), from the next period on."""
+        loop = self.outer if self._dual_loop else self.single
+        assert loop is not None
+        loop.set_position_margin(margin)
+
     # -- plant rate -----------------------------------------------------------------------
     @property
     def observers(self) -> tuple[DisturbanceObserver, ...]:

@@ -321,6 +321,7 @@ class OuterLoop(LoopCore):
         col = s.collision
         midpoint = col.form == "midpoint"
         threshold = 0.5 * col.r_s + col.margin if midpoint else col.r_s
+        self._ca_threshold = threshold
         # Collision rows of the last solve (capacity grows with the number of others).
         self._ca_A = np.empty((0, n_z))
         self._ca_lower = np.empty(0)
@@ -342,6 +343,15 @@ class OuterLoop(LoopCore):
             assert isinstance(solver, DaqpSolver)
             self._soft = SoftBlock(self._layout, solver, col)
         self.reset()
+
+    def set_position_margin(self, margin: float) -> None:
+        """Add ``margin`` [m] to every collision row from the next solve on (0: eqs. (26)-(28)).
+
+        The vehicle's own position uncertainty (docs/navigation.md "Collision margins").
+        """
+        self._prediction_data = self._prediction_data._replace(
+            threshold=self._ca_threshold + float(margin)
+        )
 
     def reset(self) -> None:
         """Forget the previous plan (the next solve uses the frozen J and no warm start)."""

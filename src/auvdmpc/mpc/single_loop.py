@@ -110,7 +110,15 @@ class SingleLoop(LoopCore):
         self._work = np.empty((Np * 5, n_z))
         self._error = np.empty(Np * 5)
         self._row_weight = np.empty(Np * 5)
+        self._position_margin = 0.0
         self.reset()
+
+    def set_position_margin(self, margin: float) -> None:
+        """Add ``margin`` [m] to every collision row from the next solve on (0: eqs. (26)-(28)).
+
+        The vehicle's own position uncertainty (docs/navigation.md "Collision margins").
+        """
+        self._position_margin = float(margin)
 
     def reset(self) -> None:
         """Forget the previous plan (next solve: frozen J, no warm start)."""
@@ -314,7 +322,9 @@ class SingleLoop(LoopCore):
             own = shift_and_hold(np.empty((s.Np, 3)), self._prev_y_plan, 1)
         else:
             own = free[:, :3]
-        A_ca, lower = collision_rows(own, others, free, gamma_eta, s.collision)
+        A_ca, lower = collision_rows(
+            own, others, free, gamma_eta, s.collision, self._position_margin
+        )
         return SoftRows(A_ca, lower, s.collision.penalty, s.collision.slack_weight)
 
     def _fallback_plan(

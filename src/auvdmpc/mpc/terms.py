@@ -188,6 +188,7 @@ def collision_rows(
     free: FloatArray,
     gamma: FloatArray,
     settings: CollisionSettings,
+    position_margin: float = 0.0,
 ) -> tuple[FloatArray, FloatArray]:
     """Linearised collision-avoidance rows ``A z >= lower`` of eqs. (26)-(28).
 
@@ -199,7 +200,8 @@ def collision_rows(
     * ``'midpoint'``: ``n^T (p_i(k+l) - (pbar_i + pbar_j) / 2) >= r_s / 2 + margin``;
     * ``'paper'`` (27): ``n^T (p_i(k+l) - pbar_j) >= r_s``,
 
-    with ``p_i(k+l) = free[l-1, :3] + gamma[l-1, :3] @ z``.
+    with ``p_i(k+l) = free[l-1, :3] + gamma[l-1, :3] @ z``; ``position_margin`` [m] is added
+    to the right-hand side (the vehicle's own position uncertainty, docs/navigation.md).
 
     Parameters
     ----------
@@ -224,6 +226,7 @@ def collision_rows(
     lower = np.empty(n_o * Np)
     midpoint = settings.form == "midpoint"
     threshold = 0.5 * settings.r_s + settings.margin if midpoint else settings.r_s
+    threshold += position_margin
     count = _collision_kernel(own, others, free, gamma, settings.r_d, threshold, midpoint, A, lower)
     return A[:count], lower[:count]
 

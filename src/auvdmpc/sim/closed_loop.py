@@ -407,6 +407,8 @@ class _Run:
         c0 = time.perf_counter()
         if setup.navigation is not None:
             meas_eta, meas_nu = setup.navigation.measure()
+            for agent, margin in zip(setup.agents, setup.navigation.position_bound(), strict=True):
+                agent.set_position_margin(margin)
         elif sensors is not None:
             meas_eta, meas_nu = sensors.measure(k, self.eta, self.nu)
             logs.arrays["position_fix_age"][kb] = sensors.fix_age
