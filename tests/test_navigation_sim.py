@@ -87,3 +87,30 @@ def test_bad_navigation_fields_are_named(yaml: str, field: str) -> None:
     with pytest.raises(ScenarioError) as info:
         auvdmpc.load_scenario(f"name: bad\n{yaml}\n")
     assert field in str(info.value)
+
+
+def test_the_position_bound_widens_the_collision_rows() -> None:
+    from auvdmpc.mpc.settings import CollisionSettings
+    from auvdmpc.mpc.terms import collision_rows
+
+    rng = np.random.default_rng(0)
+    own = rng.normal(size=(4, 3))
+    others = own[None] + rng.normal(scale=0.5, size=(2, 4, 3))
+    free = rng.normal(size=(4, 5))
+    gamma = rng.normal(size=(4, 5, 6))
+    settings = CollisionSettings()
+    A0, lo0 = collision_rows(own, others, free, gamma, settings)
+    A1, lo1 = collision_rows(own, others, free, gamma, settings, 0.37)
+    assert lo0.size > 0
+    np.testing.assert_array_equal(A1, A0)
+    np.testing.assert_allclose(lo1 - lo0, 0.37, rtol=0, atol=1e-12)
+    # in closed loop every agent's outer loop carries its logged bound (plus the base)
+    setup = build_setup(_usbl_dvl(duration=2.0))
+    logs = run_closed_loop(setup)
+    _, _, a = trim(logs)
+    col = auvdmpc.builtin_scenario("paper").outer.collision
+    base = 0.5 * col.r_s + col.margin
+    last_bound = a["position_bound"][-2]  # set before the last period's solve
+    for agent, bound in zip(setup.agents, last_bound, strict=True):
+        assert agent.outer is not None
+        assert agent.outer._prediction_data.threshold == pytest.approx(base + bound)
