@@ -81,6 +81,10 @@ def test_navigation_runs_are_reproducible_and_seeded() -> None:
         ("navigation: {filter: {initial_position_std: 0.0}}", "navigation.filter"),
         ("navigation: {dvl: {sigma: -1.0}}", "navigation.dvl.sigma"),
         ("navigation: {gps: {}}", "navigation.gps"),
+        (
+            "navigation: {enabled: true}\nfaults: {sensing: {position_sigma: 0.5}}",
+            "navigation.enabled",
+        ),
     ],
 )
 def test_bad_navigation_fields_are_named(yaml: str, field: str) -> None:

@@ -156,8 +156,19 @@ class NavigationConfig(Section):
         "margins and reports to the others (2.7955: 95 % of an isotropic 3-D error).",
     )
 
-    def check_plant_step(self, plant_step: float) -> None:
-        """Every sensor's period is a whole number of plant steps (InvalidField if not)."""
+    def check_scenario(self, plant_step: float, white_noise_sensing: bool) -> None:
+        """Checks against the rest of the scenario (InvalidField naming the field).
+
+        Every sensor's period is a whole number of plant steps; and the white-noise sensor
+        model (``disturbance.sensor_noise``, ``faults.sensing``) is not also switched on,
+        since a vehicle with a navigation filter sees its estimate instead.
+        """
+        if self.enabled and white_noise_sensing:
+            raise InvalidField(
+                "navigation.enabled",
+                "true together with disturbance.sensor_noise or faults.sensing; allowed: one "
+                "sensor model (the navigation filter replaces the white-noise measurements)",
+            )
         for name in ("dvl", "ahrs", "depth", "fix"):
             block: _Timing | None = getattr(self, name)
             if block is not None:

@@ -583,7 +583,10 @@ class Scenario(Section):
         self._check_slots()
         self._check_initial()
         self._check_faults()
-        self.navigation.check_plant_step(self.plant_step)
+        noise, sensing = self.disturbance.sensor_noise, self.faults.sensing
+        white = max(noise.position_sigma, noise.attitude_sigma, noise.velocity_sigma) > 0
+        white |= max(sensing.position_sigma, sensing.velocity_sigma) > 0
+        self.navigation.check_scenario(self.plant_step, white or sensing.dropout is not None)
         return self
 
     # -- derived quantities ----------------------------------------------------------------
