@@ -118,3 +118,18 @@ def test_the_position_bound_widens_the_collision_rows() -> None:
     for agent, bound in zip(setup.agents, last_bound, strict=True):
         assert agent.outer is not None
         assert agent.outer._prediction_data.threshold == pytest.approx(base + bound)
+
+
+def test_the_navigation_examples_and_the_sweep_load() -> None:
+    from auvdmpc.config.sweep import load_sweep
+
+    dvl = auvdmpc.load_scenario(EXAMPLES / "usbl_dvl.yaml")
+    dropout = auvdmpc.load_scenario(EXAMPLES / "usbl_dropout.yaml")
+    assert dvl.navigation.enabled and dropout.navigation.enabled
+    assert dvl.navigation.fix is not None and dvl.navigation.fix.sigma == 0.5
+    assert dvl.navigation.dvl is not None and dvl.navigation.dvl.sigma == 0.01
+    assert dropout.navigation.fix is not None
+    assert [tuple(w) for w in dropout.navigation.fix.outages] == [(200.0, 260.0)]
+    sweep = load_sweep(EXAMPLES.parent / "sweeps" / "navigation_usbl_noise.yaml")
+    sigmas = {run.overrides()["navigation.fix.sigma"] for run in sweep.runs}
+    assert sigmas == {0.1, 0.5, 1.0, 2.0}
