@@ -25,6 +25,9 @@ def _usbl_dvl(**changes: object) -> auvdmpc.Scenario:
 
 
 def test_the_section_is_off_by_default_and_its_defaults_are_the_packages() -> None:
+    # switched off, its sensor rates are not checked against the plant step (20 Hz is not
+    # a whole number of 0.02 s steps)
+    assert not auvdmpc.load_scenario("name: x\nplant_step: 0.02\n").navigation.enabled
     paper = auvdmpc.builtin_scenario("paper")
     assert not paper.navigation.enabled
     run = auvdmpc.simulate(paper, duration=2.0)
@@ -76,7 +79,7 @@ def test_navigation_runs_are_reproducible_and_seeded() -> None:
     [
         ("navigation: {fix: {rate: 1.0, latency: 1.5}}", "navigation.fix.latency"),
         ("navigation: {dvl: {outages: [[50.0, 40.0]]}}", "navigation.dvl.outages"),
-        ("navigation: {ahrs: {rate: 3.0}}", "navigation.ahrs.rate"),
+        ("navigation: {enabled: true, ahrs: {rate: 3.0}}", "navigation.ahrs.rate"),
         ("navigation: {depth: {dropout_probability: 1.0}}", "navigation.depth.dropout_probability"),
         ("navigation: {filter: {initial_position_std: 0.0}}", "navigation.filter"),
         ("navigation: {dvl: {sigma: -1.0}}", "navigation.dvl.sigma"),

@@ -159,11 +159,13 @@ class NavigationConfig(Section):
     def check_scenario(self, plant_step: float, white_noise_sensing: bool) -> None:
         """Checks against the rest of the scenario (InvalidField naming the field).
 
-        Every sensor's period is a whole number of plant steps; and the white-noise sensor
-        model (``disturbance.sensor_noise``, ``faults.sensing``) is not also switched on,
-        since a vehicle with a navigation filter sees its estimate instead.
+        Only when enabled: every sensor's period is a whole number of plant steps, and the
+        white-noise sensor model (``disturbance.sensor_noise``, ``faults.sensing``) is not
+        also switched on, since a vehicle with a navigation filter sees its estimate.
         """
-        if self.enabled and white_noise_sensing:
+        if not self.enabled:  # the sensors are not built: nothing to check
+            return
+        if white_noise_sensing:
             raise InvalidField(
                 "navigation.enabled",
                 "true together with disturbance.sensor_noise or faults.sensing; allowed: one "
