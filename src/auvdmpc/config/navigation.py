@@ -129,12 +129,18 @@ class FilterConfig(Section):
         default=0.1,
         description="kappa: disturbance variance (kappa * change of tau)^2 added per period",
     )
-    initial_position_std: PositiveReal = Field(default=0.5)
-    initial_attitude_std: PositiveReal = Field(default=0.01)
-    initial_velocity_std: PositiveReal = Field(default=0.02)
-    initial_rate_std: PositiveReal = Field(default=0.005)
-    initial_force_std: PositiveReal = Field(default=20.0)
-    initial_moment_std: PositiveReal = Field(default=5.0)
+    initial_position_std: PositiveReal = Field(
+        default=0.5, description="Prior standard deviation of x, y, z [m]."
+    )
+    initial_attitude_std: PositiveReal = Field(default=0.01, description="... of theta, psi [rad].")
+    initial_velocity_std: PositiveReal = Field(default=0.02, description="... of u, v, w [m/s].")
+    initial_rate_std: PositiveReal = Field(default=0.005, description="... of q, r [rad/s].")
+    initial_force_std: PositiveReal = Field(
+        default=20.0, description="... of the disturbance forces [N]."
+    )
+    initial_moment_std: PositiveReal = Field(
+        default=5.0, description="... of the disturbance moments [N m]."
+    )
 
 
 class NavigationConfig(Section):
