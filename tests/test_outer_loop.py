@@ -317,7 +317,7 @@ def test_paper_form_builds_rows_and_reports_slack() -> None:
         ({"u_min": (2, -1, -1, -1, -1)}, "u_min"),
         ({"du_min": (0.1, -1, -1, -1, -1)}, "du_min"),
         ({"jacobian": "exact"}, "jacobian"),
-        ({"constraint_samples": (0, 25)}, "constraint_samples"),
+        ({"constraint_sample_indices": (0, 25)}, "constraint_sample_indices"),
         ({"laguerre": LaguerreSettings(M=(3, 3, 3, 3, 30))}, "laguerre.M"),
         ({"Ts": 0.0}, "Ts"),
     ],

@@ -31,6 +31,7 @@ from auvdmpc.config import (
     load_scenario,
 )
 from auvdmpc.mpc.qp import SolverUnavailable
+from auvdmpc.scheme import Scheme
 
 EXIT_OK = 0
 EXIT_INTERNAL = 1
@@ -224,7 +225,7 @@ def _register_run(subparsers: argparse._SubParsersAction[_Parser]) -> None:
         "DIR/result.nc and DIR/metrics.json.",
     )
     parser.add_argument("scenario", help="scenario YAML file or builtin scenario name")
-    parser.add_argument("--scheme", choices=("a", "b", "c"), help="override the scheme")
+    parser.add_argument("--scheme", choices=tuple(Scheme), help="override the scheme")
     parser.add_argument("--seed", type=_non_negative_int, help="override the seed")
     parser.add_argument("--duration", type=float, help="override the duration [s]")
     parser.add_argument("--collision", choices=("on", "off"), help="collision avoidance")
@@ -325,7 +326,7 @@ def _register_check_collisions(subparsers: argparse._SubParsersAction[_Parser]) 
     parser.add_argument("scenario", nargs="?", default="paper", help="file or builtin name")
     parser.add_argument("--seeds", type=_positive_int, default=50, help="number of seeds")
     parser.add_argument("--duration", type=float, default=80.0, help="seconds per run")
-    parser.add_argument("--schemes", nargs="+", choices=("a", "b", "c"), default=["a", "b"])
+    parser.add_argument("--schemes", nargs="+", choices=tuple(Scheme), default=["a", "b"])
     parser.add_argument("--workers", type=_positive_int, default=2, help="worker processes")
     parser.add_argument("--out", help="write every run's numbers to this JSON file")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -68,6 +68,7 @@ from auvdmpc.config.world import (
     VehicleConfig,
 )
 from auvdmpc.formation import CommunicationGraph, formation_offsets
+from auvdmpc.scheme import Scheme
 
 
 # -- formation and communication -----------------------------------------------------------
@@ -605,7 +606,7 @@ class Scenario(Section):
         """Laguerre settings in effect for ``loop``: only scheme (a) uses them (Section 4)."""
         if loop not in ("outer", "inner"):
             raise ValueError(f"loop: expected 'outer' or 'inner', got {loop!r}")
-        if self.scheme != "a":
+        if not Scheme(self.scheme).laguerre:
             return None
         return self.outer.laguerre if loop == "outer" else self.inner.laguerre
 

@@ -43,6 +43,7 @@ import pandas as pd
 from auvdmpc.config import scenario_from_mapping, scenario_to_dict, with_overrides
 from auvdmpc.config.sweep import COLLISION_PATH, PlannedRun, Sweep, sweep_to_yaml
 from auvdmpc.results import atomic_write_bytes, atomic_write_text, write_dataset, write_json
+from auvdmpc.scheme import Scheme
 
 #: Metrics that measure wall-clock time: the only ones that differ between two executions of
 #: the same run (docs/metrics.md).
@@ -550,7 +551,7 @@ def summary_table(sweep: Sweep, out: str | os.PathLike[str]) -> pd.DataFrame:
         # scheme (c) bounds the realised velocity softly (docs/metrics.md): not a violation
         row["velocity_bound_violated"] = (
             _violated(metrics.get("max_velocity_violation"), outer.u_min, outer.u_max)
-            if run.scheme != "c"
+            if Scheme(run.scheme).dual_loop
             else None
         )
         metric_columns.update(dict.fromkeys(metrics))

@@ -14,9 +14,19 @@ from auvdmpc.metrics.observer import (
     settling_time,
     settling_time_absolute,
 )
+from auvdmpc.scheme import Scheme
 
 #: Default position-error threshold of ``settling_time_s`` [m] (docs/decisions.md "Metrics").
 SETTLING_THRESHOLD_M = 0.5
+
+
+def _commands_velocity(scheme: str) -> bool:
+    """Whether ``v_cmd`` is an outer loop's command bounded by (24) (a dual-loop scheme, or a
+    result that does not say its scheme); scheme (c) bounds the realised velocity softly."""
+    try:
+        return Scheme(scheme).dual_loop
+    except ValueError:
+        return True
 
 
 def position_errors(ds: xr.Dataset) -> NDArray[np.float64]:
@@ -93,6 +103,7 @@ def compute_metrics(
     qp_time = ds["qp_time"].values[ran]
     ctrl = ds["controller_time"].values
     scheme = str(attrs.get("scheme", ""))
+    commanded = v_cmd if _commands_velocity(scheme) else nu
 
     m: dict[str, Any] = {
         "scheme": scheme,
@@ -116,7 +127,7 @@ def compute_metrics(
         "min_pair_distance_m": float(dist.min()) if dist.size else float("inf"),
         "time_below_safe_distance_s": float((min_dist_t < r_s).sum() * dt_log),
         "max_tau_violation": _bound_violation(tau, tau_lo, tau_hi),
-        "max_velocity_violation": _bound_violation(v_cmd if scheme != "c" else nu, u_lo, u_hi),
+        "max_velocity_violation": _bound_violation(commanded, u_lo, u_hi),
         "max_realised_velocity_excess": _bound_violation(nu, u_lo, u_hi),
         "settling_time_s": settling_time_below(t, err, settling_threshold),
         "rms_formation_error_m": float(np.sqrt(np.mean(err[half] ** 2)))

@@ -164,7 +164,13 @@ def structure_of(
     bounds."""
     s = settings
     return loop_structure(
-        s.Np, s.Nc, s.laguerre, s.constraint_samples, (s.du_min, s.du_max), amplitude_bounds, s.R
+        s.Np,
+        s.Nc,
+        s.laguerre,
+        s.constraint_sample_indices,
+        (s.du_min, s.du_max),
+        amplitude_bounds,
+        s.R,
     )
 
 

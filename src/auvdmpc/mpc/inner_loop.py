@@ -9,7 +9,7 @@ C* (in the parameters' ``coriolis_form``, default the omega form of docs/decisio
 "Vehicle") and D* evaluated at the current nu and frozen over the horizon, tau_d_hat
 frozen (docs/decisions.md "Inner loop"). The cost (41) weighs ``nu(k+l|k) - v_ref(k+l)`` with
 Q and the increments with R (on K for the Laguerre form, eq. (52)); the bounds (38)-(39)
-hold at every sample (or at ``constraint_samples``); the optional terminal constraint of
+hold at every sample (or at ``constraint_sample_indices``); the optional terminal constraint of
 Section 3.5 is soft and acts on the terminal velocity error (docs/decisions.md "Terminal
 constraint"). The applied tau(k) always satisfies (38)-(39) (clipped; fallback to the
 shifted previous plan or to the held previous force, clipped).

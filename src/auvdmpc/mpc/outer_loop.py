@@ -6,7 +6,7 @@ step (docs/decisions.md "Outer loop"; ``jacobian='frozen'`` gives the paper's J(
 cost (30) weighs the tracking error to ``y_if`` with Q_f, the error to every neighbour's
 shifted plan plus ``r_ij`` with ``a_ij Q_n`` and the increments with R (on K for the
 Laguerre form, eq. (52)). The bounds (24)-(25) hold at every sample of the horizon (or at
-``constraint_samples``). Collision avoidance (26)-(28) is linearised around the nominal
+``constraint_sample_indices``). Collision avoidance (26)-(28) is linearised around the nominal
 sequences and soft (:func:`collision_rows`). The applied ``v(k)`` of (33) always satisfies
 (24)-(25): the QP's answer is clipped into the bounds (solver tolerance leaves excursions
 of order 1e-12) and, if the solver fails, the shifted previous plan or the held previous

@@ -113,11 +113,12 @@ def _samples(value: object, Np: int) -> tuple[int, ...] | None:
         exact = all(float(v) == int(v) for v in value)  # type: ignore[attr-defined]
     except (TypeError, ValueError):
         raise ValueError(
-            f"constraint_samples: expected None or a sequence of sample indices, got {value!r}"
+            "constraint_sample_indices: expected None or a sequence of sample indices, "
+            f"got {value!r}"
         ) from None
     if not exact or any(v < 0 or v >= Np for v in raw):
         raise ValueError(
-            f"constraint_samples: expected integer indices in [0, Np - 1] = [0, {Np - 1}], "
+            f"constraint_sample_indices: expected integer indices in [0, Np - 1] = [0, {Np - 1}], "
             f"got {value!r}"
         )
     # Sample 0 carries the applied move, which must always respect the bounds.
@@ -290,7 +291,7 @@ class OuterLoopSettings:
     """Upper bound of the commanded velocity (eq. 24)."""
     laguerre: LaguerreSettings | None = None
     """Laguerre parameterisation (eqs. 43-53) or None for the standard increments (22)."""
-    constraint_samples: tuple[int, ...] | None = None
+    constraint_sample_indices: tuple[int, ...] | None = None
     """Horizon samples i (0-based: du(k+i), v(k+i), y(k+i+1)) where (24), (25) are imposed;
     None = every sample (docs/decisions.md "Laguerre"). Sample 0 is always included."""
     jacobian: JacobianMode = "plan"
@@ -313,7 +314,9 @@ class OuterLoopSettings:
         _increment_bounds("du_min", self.du_min, "du_max", self.du_max)
         _ordered("u_min", self.u_min, "u_max", self.u_max)
         _check_laguerre(self.laguerre, np_)
-        object.__setattr__(self, "constraint_samples", _samples(self.constraint_samples, np_))
+        object.__setattr__(
+            self, "constraint_sample_indices", _samples(self.constraint_sample_indices, np_)
+        )
         if self.jacobian not in ("plan", "frozen"):
             raise ValueError(f"jacobian: expected 'plan' or 'frozen', got {self.jacobian!r}")
         if not isinstance(self.collision, CollisionSettings):
@@ -345,7 +348,7 @@ class InnerLoopSettings:
     """Upper actuator limit (eq. 39) [N, N m]."""
     laguerre: LaguerreSettings | None = None
     """Laguerre parameterisation (eqs. 47-53) or None for the standard increments."""
-    constraint_samples: tuple[int, ...] | None = None
+    constraint_sample_indices: tuple[int, ...] | None = None
     """Horizon samples (0-based) where (38), (39) are imposed; None = every sample.
     Sample 0 is always included."""
     terminal: TerminalSettings = field(default_factory=TerminalSettings)
@@ -364,7 +367,9 @@ class InnerLoopSettings:
         _increment_bounds("du_min", self.du_min, "du_max", self.du_max)
         _ordered("tau_min", self.tau_min, "tau_max", self.tau_max)
         _check_laguerre(self.laguerre, np_)
-        object.__setattr__(self, "constraint_samples", _samples(self.constraint_samples, np_))
+        object.__setattr__(
+            self, "constraint_sample_indices", _samples(self.constraint_sample_indices, np_)
+        )
         if not isinstance(self.terminal, TerminalSettings):
             raise ValueError(f"terminal: expected a TerminalSettings, got {self.terminal!r}")
 
@@ -408,7 +413,7 @@ class SingleLoopSettings:
     """Quadratic weight on the velocity slack (keeps the Hessian positive definite)."""
     laguerre: LaguerreSettings | None = None
     """Optional Laguerre parameterisation of the force increments over the whole Np."""
-    constraint_samples: tuple[int, ...] | None = None
+    constraint_sample_indices: tuple[int, ...] | None = None
     """Horizon samples (0-based) where the bounds are imposed; None = every sample."""
     jacobian: JacobianMode = "plan"
     """J along the previous plan (``'plan'``) or frozen at eta(k) (``'frozen'``)."""
@@ -437,7 +442,9 @@ class SingleLoopSettings:
             _positive_float("velocity_slack_weight", self.velocity_slack_weight),
         )
         _check_laguerre(self.laguerre, np_)
-        object.__setattr__(self, "constraint_samples", _samples(self.constraint_samples, np_))
+        object.__setattr__(
+            self, "constraint_sample_indices", _samples(self.constraint_sample_indices, np_)
+        )
         if self.jacobian not in ("plan", "frozen"):
             raise ValueError(f"jacobian: expected 'plan' or 'frozen', got {self.jacobian!r}")
         if not isinstance(self.collision, CollisionSettings):
@@ -481,7 +488,7 @@ class SingleLoopSettings:
             u_max=outer.u_max,
             velocity_penalty=velocity_penalty,
             laguerre=laguerre,
-            constraint_samples=outer.constraint_samples,
+            constraint_sample_indices=outer.constraint_sample_indices,
             jacobian=outer.jacobian,
             collision=outer.collision,
         )

@@ -94,7 +94,11 @@ class SingleLoop(LoopCore):
         self._terms = TrackingTerms(Np, np.array(s.Q_f), np.array(s.Q_n))
         self._u_min = np.array(s.u_min)
         self._u_max = np.array(s.u_max)
-        samples = np.arange(Np) if s.constraint_samples is None else np.array(s.constraint_samples)
+        samples = (
+            np.arange(Np)
+            if s.constraint_sample_indices is None
+            else np.array(s.constraint_sample_indices)
+        )
         self._velocity_samples = samples
         n_z = self._basis.n_parameters
         self._zero5 = np.zeros(5)

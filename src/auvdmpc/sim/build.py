@@ -162,7 +162,7 @@ def controller_settings(
             u_min=o.u_min,
             u_max=o.u_max,
             laguerre=None,
-            constraint_samples=constraint_sample_indices(o.constraint_samples, o.Np),
+            constraint_sample_indices=constraint_sample_indices(o.constraint_samples, o.Np),
             jacobian=o.jacobian,
             collision=collision,
         )
@@ -179,7 +179,7 @@ def controller_settings(
         u_min=o.u_min,
         u_max=o.u_max,
         laguerre=_laguerre(o.laguerre, scheme),
-        constraint_samples=constraint_sample_indices(o.constraint_samples, o.Np),
+        constraint_sample_indices=constraint_sample_indices(o.constraint_samples, o.Np),
         jacobian=o.jacobian,
         collision=collision,
     )
@@ -194,7 +194,7 @@ def controller_settings(
         tau_min=i.tau_min,
         tau_max=i.tau_max,
         laguerre=_laguerre(i.laguerre, scheme),
-        constraint_samples=constraint_sample_indices(i.constraint_samples, i.Np),
+        constraint_sample_indices=constraint_sample_indices(i.constraint_samples, i.Np),
         terminal=TerminalSettings(enabled=i.terminal.enabled, penalty=i.terminal.penalty),
     )
     return outer, inner

@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvdmpc.agent import Agent, AgentStep
+from auvdmpc.mpc.qp import LoopSlot, QpStatus
 from auvdmpc.network import LEADER, Message, PlanExchange
 from auvdmpc.observers.bank import ObserverBank
 from auvdmpc.sim.faults import FaultSchedule, Sensors
@@ -55,6 +56,9 @@ PERIOD_ARRAYS = (
     "position_fix_age",
 )
 
+
+#: Solve statistics logged per AUV and period: one per :class:`LoopSlot` (the ``loop`` dimension).
+N_SLOTS = len(LoopSlot)
 
 #: |theta| at which a run stops: J of eq. (3) is near-singular at pi/2.
 MAX_PITCH = math.radians(80.0)
@@ -169,10 +173,10 @@ def _allocate(
         "eta_ref": ((rows, 5), np.float64, nan),
         "eta_des": ((rows, n, 5), np.float64, nan),
         "v_cmd": ((rows, n, 5), np.float64, nan),
-        "qp_time": ((periods, n, 2), np.float64, nan),
-        "qp_iterations": ((periods, n, 2), np.int32, -1),
-        "qp_status": ((periods, n, 2), np.int8, -1),
-        "active_set": ((periods, n, 2), np.int32, -1),
+        "qp_time": ((periods, n, N_SLOTS), np.float64, nan),
+        "qp_iterations": ((periods, n, N_SLOTS), np.int32, -1),
+        "qp_status": ((periods, n, N_SLOTS), np.int8, QpStatus.NOT_RUN),
+        "active_set": ((periods, n, N_SLOTS), np.int32, -1),
         "slack": ((periods, n), np.float64, nan),
         "controller_time": ((periods, n), np.float64, nan),
         "n_ca_constraints": ((periods, n), np.int32, 0),
@@ -210,12 +214,12 @@ class _PeriodLogs(NamedTuple):
 
 
 def _record_stats(logs: _PeriodLogs, k: int, i: int, step: AgentStep, record_timings: bool) -> None:
-    for loop, stats in ((0, step.outer_stats), (1, step.inner_stats)):
+    for loop, stats in ((LoopSlot.OUTER, step.outer_stats), (LoopSlot.INNER, step.inner_stats)):
         if stats is None:
             continue
         logs.qp_time[k, i, loop] = stats.solve_time if record_timings else 0.0
         logs.qp_iterations[k, i, loop] = stats.iterations
-        logs.qp_status[k, i, loop] = 0 if stats.fallback else 1
+        logs.qp_status[k, i, loop] = QpStatus.FALLBACK if stats.fallback else QpStatus.SOLVED
         logs.active_set[k, i, loop] = stats.active_set_size
     logs.slack[k, i] = step.slack
     logs.controller_time[k, i] = step.compute_time if record_timings else 0.0
