@@ -3,8 +3,8 @@
 The data are not a simulation: every vehicle converges exponentially from an initial pose
 to its desired pose ``eta_des = eta_r + r_if`` on the helix of eq. (66) of Zhang et al.
 (2023), velocities follow from the poses through the kinematics of eq. (3) (roll removed),
-forces stay inside the Section 4 bounds, the compound disturbance is the one PAPER_NOTES.md
-("Observers") derives for a uniform 0.8 plant scale (``tau_d = 0.25 tau + 1.25 tau_c`` with
+forces stay inside the Section 4 bounds, the compound disturbance is the one docs/decisions.md
+"Vehicle" derives for a uniform 0.8 plant scale (``tau_d = 0.25 tau + 1.25 tau_c`` with
 ``tau_c`` of eq. (65)), and the observer estimates converge to it at different rates. What
 the figures and the report need is there and has known values: the minimum distance of the
 designed close pair, the bounds, the observer ordering and the solver statistics.
@@ -25,7 +25,7 @@ from auvdmpc.results import make_dataset
 
 FloatArray = NDArray[np.float64]
 
-#: Section 4 bounds (PAPER_NOTES "Bounds").
+#: Section 4 bounds (docs/decisions.md "Bounds").
 TAU_MIN = np.array([-200.0, -500.0, -500.0, -7.0, -10.0])
 TAU_MAX = np.array([300.0, 500.0, 500.0, 7.0, 10.0])
 U_V_MAX = np.array([1.5, 1.0, 1.0, 0.05, 0.2])

@@ -156,9 +156,9 @@ def test_paper_scenario_is_section_4_and_table_1() -> None:
     assert (s.initial.x, s.initial.y, s.initial.z) == ((10.0, 40.0), (0.0, 30.0), (-10.0, 0.0))
     assert s.initial.theta == pytest.approx((-math.pi / 18, math.pi / 18), rel=1e-15)
     assert s.initial.psi == pytest.approx((0.0, math.pi), rel=1e-15)
-    # PAPER_NOTES "Inner loop": R_i2 = 1e-4 in the default, not Table 1's 0.1.
+    # docs/decisions.md "Inner loop": R_i2 = 1e-4 in the default, not Table 1's 0.1.
     assert s.inner.R == (1e-4,) * 5
-    # PAPER_NOTES "Communication": a_21 = a_32 = a_43 = a_14 = 1, everyone hears the leader.
+    # docs/decisions.md "Communication": a_21 = a_32 = a_43 = a_14 = 1, everyone hears the leader.
     edges = {
         (i + 1, j + 1) for i, row in enumerate(s.topology.adjacency) for j, a in enumerate(row) if a
     }
@@ -407,7 +407,7 @@ def test_memory_limit_boundary() -> None:
 @pytest.mark.parametrize("box", [(20.0, 20.0, 20.0), (10.0, 10.0, 5.0), (50.0, 50.0, 0.0)])
 def test_random_placement_density_limit(box: tuple[float, float, float]) -> None:
     """At the accepted density, random sequential placement (the simulator's redraw rule,
-    PAPER_NOTES 'Simulation') fills the box quickly; twice as many AUVs are rejected."""
+    docs/decisions.md 'Simulation') fills the box quickly; twice as many AUVs are rejected."""
     rng = np.random.default_rng(1)
     d = 4.0
     volume = math.prod(side + d for side in box)

@@ -56,7 +56,7 @@ def _reachable_types(obj: object, seen: set[int], depth: int = 0) -> set[type]:
 
 
 def test_agents_hold_no_plant_network_or_other_agent() -> None:
-    """The controllers share nothing but messages (issue: closed loop, Figure 2)."""
+    """The controllers share nothing but messages (docs/architecture.md, Figure 2)."""
     scenario = parse_scenario("name: iso\nduration: 2.0")
     setup = build_setup(scenario)
     for agent in setup.agents:

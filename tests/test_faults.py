@@ -1,4 +1,4 @@
-"""Injected faults (issue "Faults and bad input"): network, sensors, actuators, QPs, NaN,
+"""Injected faults (docs/faults.md): network, sensors, actuators, QPs, NaN,
 Ctrl-C. Each fault is checked against what it must do by definition (loss fractions and
 burst lengths against their renewal-process values, delays against the message stamps,
 clipped forces against the degraded bounds, ...), and every example under
@@ -57,7 +57,7 @@ def _with_faults(base: str, faults: str) -> str:
 
 
 def _assert_bounds(run_ds: xr.Dataset, scenario_text: str) -> None:
-    """tau within (39) and v_cmd within (24) at every logged sample (PAPER_NOTES 'Bounds')."""
+    """tau within (39) and v_cmd within (24) at every logged sample (docs/decisions.md 'Bounds')."""
     s = parse_scenario(scenario_text)
     tau = run_ds["tau"].values
     lo, hi = np.array(s.inner.tau_min), np.array(s.inner.tau_max)

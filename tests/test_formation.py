@@ -45,7 +45,7 @@ def test_relative_offsets_match_section_4():
     for i in range(4):
         for j in range(4):
             np.testing.assert_array_equal(r_ij[i, j], r_f[i] - r_f[j])
-    # Every printed value, r_ij = -r_ji, agrees with r_if - r_jf (PAPER_NOTES "Reference and
+    # Every printed value, r_ij = -r_ji, agrees with r_if - r_jf (docs/decisions.md "Reference and
     # formation"); r_23 = [0, -7.5, 6.5] is r_2f - r_3f = [0, -7.5, 0] - [0, 0, -6.5].
     for (i, j), printed in PAPER_R_IJ.items():
         np.testing.assert_array_equal(r_ij[i - 1, j - 1], printed)

@@ -36,7 +36,7 @@ from auvdmpc.vehicle.model import (
     restoring_forces,
 )
 
-DT = 0.01  # plant step of the paper scenario (PAPER_NOTES "Observers": 100 Hz)
+DT = 0.01  # plant step of the paper scenario (docs/decisions.md "Observers": 100 Hz)
 TAU_HELD = np.array([100.0, 20.0, 20.0, 1.0, 1.0])  # accelerates the vehicle to u ~ 0.7 m/s
 AMPLITUDE = np.array([10.0, 10.0, 10.0, 5.0, 5.0])  # smooth disturbance, N and N m
 

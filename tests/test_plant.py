@@ -138,7 +138,7 @@ def test_rk4_converges_at_fourth_order():
 
 
 def test_tau_d_is_quarter_tau_plus_five_quarters_tau_c():
-    # PAPER_NOTES "Observers": with M, C, D x 0.8 and no current, tau_d = 0.25 tau + 1.25 tau_c.
+    # docs/decisions.md "Vehicle": with M, C, D x 0.8 and no current, tau_d = 0.25 tau + 1.25 tau_c.
     rng = np.random.default_rng(2)
     n = 6
     eta = np.column_stack(

@@ -2,7 +2,7 @@
 
 Random initial states within the paper's Section 4 ranges, disturbances up to five times
 eq. (65), every scheme, short runs: tau and its increments satisfy (38)-(39), the outer
-velocity and its increments (24)-(25), at every logged sample (PAPER_NOTES "Bounds": a
+velocity and its increments (24)-(25), at every logged sample (docs/decisions.md "Bounds": a
 violation is a bug, not a statistic). And the plan shift of the network against its
 definition for any plan.
 """
@@ -26,7 +26,8 @@ RANGES = ((10.0, 40.0), (0.0, 30.0), (-10.0, 0.0), (-math.pi / 18, math.pi / 18)
 
 @st.composite
 def initial_poses(draw: st.DrawFn, n_auv: int) -> list[list[float]]:
-    """Poses in the Section 4 ranges, at least r_s + 1 = 4 m apart (PAPER_NOTES 'Simulation')."""
+    """Poses in the Section 4 ranges, at least r_s + 1 = 4 m apart (docs/decisions.md
+    'Simulation')."""
     poses = [[draw(st.floats(lo, hi)) for lo, hi in RANGES] for _ in range(n_auv)]
     pos = np.array(poses)[:, :3]
     gaps = np.linalg.norm(pos[:, None] - pos[None], axis=-1) + 1e9 * np.eye(n_auv)

@@ -89,7 +89,10 @@ def make_inputs(out_dir: Path, runs: dict[str, xr.Dataset], **changes: Any) -> R
         "ca_check": CA_HELD,
         "claims": CLAIMS,
         "figures": figures,
-        "notes": ["The inner-loop weight R_i2 is 1e-4, not Table 1's 0.1 (PAPER_NOTES.md)."],
+        "notes": [
+            "The inner-loop weight R_i2 is 1e-4, not Table 1's 0.1 "
+            "(docs/decisions.md 'Inner loop')."
+        ],
     }
     fields.update(changes)
     return ReportInputs(**fields)

@@ -1,4 +1,4 @@
-"""Sweeps: the sweep file, its plan, and its execution on Dask (issue 6).
+"""Sweeps: the sweep file, its plan, and its execution on Dask (docs/sweeps.md).
 
 The plan tests check the draws against their distributions (Kolmogorov-Smirnov and
 chi-square tests), the paired design and the ids. The execution tests run one small sweep

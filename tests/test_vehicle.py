@@ -49,7 +49,7 @@ def test_coriolis_forms_give_the_same_force(munk):
 
 
 def test_coriolis_without_munk_is_the_rigid_body_translation_terms():
-    # PAPER_NOTES "Vehicle": surge m(v r - w q)... on the right-hand side, so
+    # docs/decisions.md "Vehicle": surge m(v r - w q)... on the right-hand side, so
     # C nu = m [q w - r v, r u, -q u, 0, 0].
     params = torpedo()
     p = params.packed()
@@ -112,7 +112,7 @@ def test_kinematics_inverse_and_rotation_block():
 
 
 def test_kinematics_heave_sign_is_ned():
-    # PAPER_NOTES "Vehicle": z_dot = -sin(theta) u + cos(theta) w (nose up climbs).
+    # docs/decisions.md "Vehicle": z_dot = -sin(theta) u + cos(theta) w (nose up climbs).
     theta = 0.3
     jac = kinematics_matrix(np.array([0.0, 0.0, 0.0, theta, 0.7]))
     nu = np.array([1.0, 0.0, 0.0, 0.0, 0.0])

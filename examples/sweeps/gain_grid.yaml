@@ -1,5 +1,5 @@
 # Gain grid: outer-loop formation weight Q_f times inner-loop input weight R_i2 (Table 1 and
-# PAPER_NOTES.md "Inner loop"), each point over 10 random initial conditions (Section 4
+# docs/decisions.md "Inner loop"), each point over 10 random initial conditions (Section 4
 # ranges), schemes (a) and (b): 3 x 3 x 10 x 2 = 180 runs of 120 s.
 #
 #   auvdmpc sweep examples/sweeps/gain_grid.yaml --out results/gains

@@ -3,7 +3,7 @@
 # Each draw gets its own scenario seed (random.vary_seed), which draws the initial poses
 # from the base scenario's `initial` ranges: x in [10, 40] m, y in [0, 30] m, z in [-10, 0] m,
 # theta in [-pi/18, pi/18], psi in [0, pi], nu = 0, an AUV closer than r_s + 1 m to an
-# earlier one drawn again (PAPER_NOTES.md "Simulation"). Draw k is the same initial
+# earlier one drawn again (docs/decisions.md "Simulation"). Draw k is the same initial
 # condition for the three schemes, so they are compared pairwise.
 #
 #   auvdmpc sweep examples/sweeps/initial_conditions_1000.yaml --out results/ic1000
