@@ -36,6 +36,10 @@ INVALID_CASES: dict[str, tuple[str | None, str]] = {
     "diamond_five.yaml": ("formation.n_auv", "exactly 4"),
     "duplicate_key.yaml": (None, "line 5, column 1: duplicate key 'outer'"),
     "empty.yaml": (None, "empty"),
+    "exchanges_per_step_two.yaml": (
+        "topology.exchanges_per_step",
+        "2 exchanges per period are not implemented; allowed: 1",
+    ),
     "fault_bad_extrapolation.yaml": ("faults.comm.stale_extrapolation", "'hold' or 'linear'"),
     "fault_degrade_dof.yaml": ("faults.actuation.degrade[0].dof", "less than or equal to 4"),
     "fault_degrade_fraction.yaml": (

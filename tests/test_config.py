@@ -58,7 +58,7 @@ formation:
 topology:
   adjacency: [[0, 1, 1], [1, 0, 0], [1, 0, 0]]
   hears_leader: [true, false, false]
-  exchanges_per_step: 2
+  exchanges_per_step: 1
 initial:
   kind: explicit
   eta: [[0, 0, -5, 0, 0], [-10, 10, -5, 0, 0.5], [-10, -10, -5, 0.1, -0.5]]
@@ -249,8 +249,8 @@ def test_default_topology_is_the_ring(n: int) -> None:
 
 
 def test_partial_topology_keeps_the_default_graph() -> None:
-    s = load_scenario("name: x\ntopology: {exchanges_per_step: 3}")
-    assert s.topology.exchanges_per_step == 3
+    s = load_scenario("name: x\ntopology: {exchanges_per_step: 1}")
+    assert s.topology.exchanges_per_step == 1
     assert s.topology.adjacency == builtin_scenario("paper").topology.adjacency
 
 

@@ -161,8 +161,21 @@ class TopologyConfig(Section):
         description="Per AUV: does it receive the virtual leader's eta_r (eq. (30))."
     )
     exchanges_per_step: Count = Field(
-        default=1, description="Plan exchanges (Jacobi iterations) per controller period."
+        default=1,
+        description="Plan exchanges (Jacobi iterations) per controller period; only 1 "
+        "(one exchange per period) is implemented.",
     )
+
+    @field_validator("exchanges_per_step")
+    @classmethod
+    def _one_exchange(cls, value: int) -> int:
+        """Only one exchange per period is implemented (docs/decisions.md 'Communication')."""
+        if value != 1:
+            raise ValueError(
+                f"{value} exchanges per period are not implemented; allowed: 1 (the closed "
+                "loop exchanges plans once per controller period)"
+            )
+        return value
 
     def graph(self) -> CommunicationGraph:
         """The validated :class:`auvdmpc.formation.CommunicationGraph` of this topology.

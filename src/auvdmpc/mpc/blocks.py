@@ -172,14 +172,38 @@ def block_layout(
     G = len(groups)
     cols = tuple(np.flatnonzero(column_group == g).astype(np.int64) for g in range(G))
     rows = tuple(np.flatnonzero(row_group == g).astype(np.int64) for g in range(G))
-    if sum(c.size > 0 for c in cols) < 2:
+    if sum(c.size > 0 for c in cols) < 2 or _coupled(weight, bounds, column_group, rows):
         return None
+    return _assemble_layout(bounds, weight, input_group, column_group, cols, rows)
+
+
+def _coupled(
+    weight: FloatArray,
+    bounds: IncrementConstraints,
+    column_group: IntArray,
+    rows: tuple[IntArray, ...],
+) -> bool:
+    """Whether a weight entry or a bound row couples the columns of two blocks."""
     if np.any(weight[column_group[:, None] != column_group[None, :]] != 0.0):
-        return None
-    for g in range(G):
+        return True
+    for g, block_rows in enumerate(rows):
         other = np.flatnonzero(column_group != g)
-        if np.any(bounds.A[np.ix_(rows[g], other)] != 0.0):
-            return None
+        if np.any(bounds.A[np.ix_(block_rows, other)] != 0.0):
+            return True
+    return False
+
+
+def _assemble_layout(
+    bounds: IncrementConstraints,
+    weight: FloatArray,
+    input_group: IntArray,
+    column_group: IntArray,
+    cols: tuple[IntArray, ...],
+    rows: tuple[IntArray, ...],
+) -> BlockLayout:
+    """The flat arrays of a separable split (:class:`BlockLayout`): the index sections, the
+    constant bounds and weight blocks, the bound rows' data."""
+    G = len(cols)
     sizes = np.array([c.size for c in cols], dtype=np.int64)
     counts = np.array([r.size for r in rows], dtype=np.int64)
     H_start = np.concatenate([[0], np.cumsum(sizes**2)])[:-1]
