@@ -33,6 +33,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,6 +44,8 @@ from auvdmpc.observers import DisturbanceObserver
 from auvdmpc.scheme import Scheme
 
 FloatArray = NDArray[np.float64]
+#: A neighbour's plan as the cost (30) uses it: (y_j shifted to k+1..k+Np, r_ij, a_ij).
+NeighbourPlan = tuple[FloatArray, FloatArray, float]
 
 #: ``AgentStep.leader_age`` when no leader plan was used (logged as is).
 NO_LEADER_PLAN = -1
@@ -102,6 +105,17 @@ class AgentStep:
     leader_age: int = 0
     """Age of the leader's plan used (0 fresh; :data:`NO_LEADER_PLAN` none: not heard, none
     arrived or expired, and the y_if term of (30) is dropped)."""
+
+
+class _Planned(NamedTuple):
+    """What the controllers of one period planned (before it is logged)."""
+
+    tau: FloatArray
+    y_plan: FloatArray
+    v_cmd: FloatArray
+    outer_stats: SolveStats
+    inner_stats: SolveStats | None
+    n_ca_rows: int
 
 
 class Agent:
@@ -243,11 +257,11 @@ class Agent:
 
     def _neighbour_plans(
         self, k: int, inbox: Sequence[Message | None]
-    ) -> tuple[list[tuple[FloatArray, FloatArray, float]], tuple[int, ...], int]:
+    ) -> tuple[list[NeighbourPlan], tuple[int, ...], int]:
         """(y_j shifted to k+1..k+Np, r_ij, a_ij) per neighbour heard, the stale ones and the
         oldest age used."""
         cfg = self.config
-        plans: list[tuple[FloatArray, FloatArray, float]] = []
+        plans: list[NeighbourPlan] = []
         stale: list[int] = []
         oldest = 0
         for n, msg in enumerate(inbox):
@@ -327,35 +341,12 @@ class Agent:
         if y_f is None and not neighbours:
             y_f = self._own_target(k, eta)
         others, others_age = self._others_near(k, proximity)
-        inner_stats: SolveStats | None = None
-        if not self._dual_loop:
-            assert self.single is not None
-            res = self.single.solve(eta, nu, self.tau_prev, y_f, neighbours, others)
-            tau = res.tau
-            y_plan = res.y_plan
-            outer_stats = res.stats
-            v_cmd = np.full(5, np.nan)
-            n_ca = res.n_ca_rows
+        if self._dual_loop:
+            plan = self._solve_dual(eta, nu, y_f, neighbours, others)
+            self.v_prev = plan.v_cmd.copy()
         else:
-            assert self.outer is not None and self.inner is not None
-            out = self.outer.solve(eta, self.v_prev, y_f, neighbours, others)
-            n_inner = self.inner.settings.Np
-            # docs/decisions.md "Outer loop": nu(k+l|k) tracks v(k+l-1|k).
-            v_plan = out.v_plan
-            if v_plan.shape[0] >= n_inner:
-                v_ref = v_plan[:n_inner]
-            else:
-                v_ref = np.vstack([v_plan, np.repeat(v_plan[-1:], n_inner - v_plan.shape[0], 0)])
-            # the inner loop copies the estimate at once: a view is enough
-            tau_d_hat = self._no_estimate if self.observer is None else self.observer.tau_d_hat_view
-            inn = self.inner.solve(nu, self.tau_prev, tau_d_hat, v_ref)
-            tau = inn.tau
-            y_plan = out.y_plan
-            outer_stats = out.stats
-            inner_stats = inn.stats
-            v_cmd = out.v_cmd
-            n_ca = out.n_ca_rows
-            self.v_prev = v_cmd.copy()
+            plan = self._solve_single(eta, nu, y_f, neighbours, others)
+        tau, y_plan, v_cmd, outer_stats, inner_stats, n_ca = plan
         self.tau_prev = tau.copy()
         msg = Message(sender=cfg.index, stamp=k, y_plan=y_plan)
         self._own_plan = msg
@@ -372,6 +363,43 @@ class Agent:
             plan_age=max(plan_age, others_age),
             leader_age=leader_age,
         )
+
+    def _solve_single(
+        self,
+        eta: FloatArray,
+        nu: FloatArray,
+        y_f: FloatArray | None,
+        neighbours: list[NeighbourPlan],
+        others: FloatArray,
+    ) -> _Planned:
+        """Step 3 of the closed loop for scheme (c): the single loop plans tau."""
+        assert self.single is not None
+        res = self.single.solve(eta, nu, self.tau_prev, y_f, neighbours, others)
+        return _Planned(res.tau, res.y_plan, np.full(5, np.nan), res.stats, None, res.n_ca_rows)
+
+    def _solve_dual(
+        self,
+        eta: FloatArray,
+        nu: FloatArray,
+        y_f: FloatArray | None,
+        neighbours: list[NeighbourPlan],
+        others: FloatArray,
+    ) -> _Planned:
+        """Step 3 of the closed loop for schemes (a), (b): the outer loop plans the velocity,
+        the inner loop the force that tracks it."""
+        assert self.outer is not None and self.inner is not None
+        out = self.outer.solve(eta, self.v_prev, y_f, neighbours, others)
+        n_inner = self.inner.settings.Np
+        # docs/decisions.md "Outer loop": nu(k+l|k) tracks v(k+l-1|k).
+        v_plan = out.v_plan
+        if v_plan.shape[0] >= n_inner:
+            v_ref = v_plan[:n_inner]
+        else:
+            v_ref = np.vstack([v_plan, np.repeat(v_plan[-1:], n_inner - v_plan.shape[0], 0)])
+        # the inner loop copies the estimate at once: a view is enough
+        tau_d_hat = self._no_estimate if self.observer is None else self.observer.tau_d_hat_view
+        inn = self.inner.solve(nu, self.tau_prev, tau_d_hat, v_ref)
+        return _Planned(inn.tau, out.y_plan, out.v_cmd, out.stats, inn.stats, out.n_ca_rows)
 
     def _stopped_step(self, k: int, eta: FloatArray, start: float) -> AgentStep:
         """No force; the sensed pose broadcast as a constant, inactive plan."""
