@@ -90,6 +90,27 @@ def test_no_file_under_src_cites_outside_the_repository() -> None:
     assert not hits, "cite docs/ instead:\n" + "\n".join(hits)
 
 
+def test_tests_examples_and_benchmarks_cite_docs() -> None:
+    """The same rule for what ships beside the package (this file names the patterns)."""
+    files = [
+        *_text_files(ROOT / "tests"),
+        *_text_files(ROOT / "examples"),
+        *_text_files(ROOT / "benchmarks"),
+        *_text_files(ROOT / "docs"),
+        ROOT / "BENCHMARKS.md",
+        ROOT / "README.md",
+    ]
+    hits = [
+        f"{path.relative_to(ROOT)}:{n}: {line.strip()}"
+        for path in files
+        if path != Path(__file__).resolve()
+        # errors="replace": tests/data holds deliberately binary scenario files
+        for n, line in enumerate(path.read_bytes().decode("utf-8", "replace").splitlines(), 1)
+        if OUTSIDE_CITATION.search(line)
+    ]
+    assert not hits, "cite docs/ instead:\n" + "\n".join(hits)
+
+
 @pytest.mark.parametrize(
     ("line", "outside"),
     [

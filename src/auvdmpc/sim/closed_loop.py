@@ -60,6 +60,10 @@ PERIOD_ARRAYS = (
 #: Solve statistics logged per AUV and period: one per :class:`LoopSlot` (the ``loop`` dimension).
 N_SLOTS = len(LoopSlot)
 
+#: Stamp of the poses every vehicle "broadcasts" before the run: a plan of period -1, read
+#: at period 0 as the usual one-period-old neighbour plan.
+START_STAMP = -1
+
 #: |theta| at which a run stops: J of eq. (3) is near-singular at pi/2.
 MAX_PITCH = math.radians(80.0)
 
@@ -356,7 +360,7 @@ class _Run:
         H = setup.horizon
         setup.exchange.post(
             [
-                Message(sender=i, stamp=-1, y_plan=np.repeat(eta[i : i + 1], H, axis=0))
+                Message(sender=i, stamp=START_STAMP, y_plan=np.repeat(eta[i : i + 1], H, axis=0))
                 for i in range(len(setup.agents))
             ]
         )
