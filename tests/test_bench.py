@@ -105,3 +105,49 @@ def test_foreground_progress_has_no_drawing_thread_and_skips_updates_between_red
     assert 8 <= len(drawn) <= 12  # about one redraw per 0.1 s of the 1 s run
     with cli._Progress(quiet=False) as bar:  # background redraws: rich's own thread
         assert threading.active_count() == threads + 1
+
+
+def test_without_cvxpy_every_other_section_runs_and_the_cvxpy_rows_say_how_to_get_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A plain ``pip install .`` has no cvxpy (the ``reference`` extra): bench still exits 0."""
+    import importlib.util
+
+    from auvdmpc.experiments.bench import REFERENCE_SKIPPED, reference_available
+    from auvdmpc.mpc.qp import SolverUnavailable, make_solver
+
+    real_find_spec = importlib.util.find_spec
+
+    def find_spec(name: str, *args: object, **kwargs: object) -> object:
+        if name == "cvxpy" or name.startswith("cvxpy."):
+            return None
+        return real_find_spec(name, *args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(importlib.util, "find_spec", find_spec)
+    with pytest.raises(SolverUnavailable):  # the package is missing as far as auvdmpc can tell
+        make_solver("cvxpy")
+    assert not reference_available()
+    out = tmp_path / "bench.json"
+    assert main(["bench", "--quick", "--quiet", "--no-cold-start", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert REFERENCE_SKIPPED == "skipped: pip install 'auvdmpc[reference]'"
+    lines = printed.splitlines()
+    start = lines.index(
+        "same controllers, same recorded states: fast path, DAQP on the whole QP, cvxpy"
+    )
+    rows = lines[start + 3 : start + 3 + len(SCHEMES)]
+    assert [row.split()[0] for row in rows] == list(SCHEMES)
+    assert all(row.endswith(REFERENCE_SKIPPED) for row in rows), rows
+    result = json.loads(out.read_text())
+    for scheme in SCHEMES:
+        ref = result["reference"][scheme]
+        assert ref["skipped"] == REFERENCE_SKIPPED and "ratio" not in ref
+        # the fast path and the whole QP are still measured, and still agree
+        assert _positive(ref["fast_period_s"]) and _positive(ref["whole_qp_period_s"])
+        assert max(ref["max_command_difference_to_whole_qp"].values()) < 1e-6
+        assert result["floor"][scheme]["solver_per_solve_s"] > 0
+        assert result["schemes"][scheme]["median"]["complete"] is True
+    assert [row["n_auv"] for row in result["scaling"]["rows"]] == [4, 9]
+    (cvxpy,) = [t for t in result["targets"] if t["name"].startswith("cvxpy")]
+    assert cvxpy["met"] is None and cvxpy["skipped"] == REFERENCE_SKIPPED
+    assert any(line.strip().startswith("cvxpy") and REFERENCE_SKIPPED in line for line in lines)
