@@ -254,7 +254,7 @@ def test_invalid_inputs_are_rejected(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="claims\\[0\\]"):
         make_inputs(tmp_path, runs, figures=[], claims=[("only a claim",)])
     with pytest.raises(ValueError, match="result_path"):
-        RunArtifacts("x", runs["(a)"], {}, "../result.nc", "metrics.json")
+        RunArtifacts("x", runs["(a)"], {}, "/abs/result.nc", "metrics.json")
     # A missing figure is found before anything is written.
     missing = make_inputs(tmp_path / "m", runs, figures=[("gone", "figures/gone.png")])
     with pytest.raises(ValueError, match=r"gone\.png"):

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from auvdmpc.cli import main
-from auvdmpc.experiments.reproduce import RUNS
+from auvdmpc.experiments.reproduce import RUNS, TIMING_FILE, TIMING_METHOD
 
 
 @pytest.fixture(scope="module")
@@ -35,6 +35,39 @@ def test_every_run_figure_and_report_is_written(reproduced: Path) -> None:
     check = json.loads((reproduced / "collision_check.json").read_text())
     assert set(check["schemes"]) == {"a", "b"}
     assert len(check["rows"]) == 2 * 2 * check["n_seeds"]
+
+
+def _table2(md: str) -> dict[str, dict[str, str]]:
+    """The Table 2 analogue of report.md: scheme -> column -> cell."""
+    section = md.split("## Computation time (Table 2 analogue)")[1].split("\n## ")[0]
+    lines = [line for line in section.splitlines() if line.startswith("| ")]
+    header = [cell.strip() for cell in lines[0].strip("|").split("|")]
+    rows = [[cell.strip() for cell in line.strip("|").split("|")] for line in lines[1:]]
+    return {row[0]: dict(zip(header, row, strict=True)) for row in rows}
+
+
+def test_table2_is_timed_warm_and_says_so(reproduced: Path) -> None:
+    """The Table 2 controller times are those of a warm run: within a factor of 2 of a
+    standalone run of the same scheme after compilation (a first run in a fresh worker
+    counts numba's compilation or cache loading, many times the run itself)."""
+    from auvdmpc import builtin_scenario, simulate
+
+    md = (reproduced / "report.md").read_text(encoding="utf-8")
+    table = _table2(md)
+    assert TIMING_METHOD in md and "**Compilation and cache loading**" in md
+    paper = builtin_scenario("paper")
+    for scheme in ("a", "b", "c"):
+        timing = json.loads((reproduced / "runs" / scheme / TIMING_FILE).read_text())
+        assert set(timing) == {"first_run_wall_time_s", "warm_run_wall_time_s", "compilation_s"}
+        metrics = json.loads((reproduced / "runs" / scheme / "metrics.json").read_text())
+        assert timing["warm_run_wall_time_s"] == metrics["wall_time_s"]  # the kept run
+        simulate(paper, scheme=scheme, duration=40.0)  # compile / load the cache here
+        standalone = min(
+            simulate(paper, scheme=scheme, duration=40.0).metrics["controller_time_s"]
+            for _ in range(2)
+        )
+        ratio = float(table[scheme]["controller [s]"]) / standalone
+        assert 0.5 <= ratio <= 2.0, (scheme, ratio, table[scheme], standalone)
 
 
 def test_rerun_reuses_finished_runs(reproduced: Path) -> None:

@@ -9,6 +9,11 @@ script errors and blocked requests in ``document.body.dataset.errors`` and sets
 ``document.body.dataset.rendered = "1"`` once plotly has drawn, so a headless browser can
 check the page.
 
+The report opens with a summary (the verdicts of the claims, the headline figures of every
+run: settling time, steady error, minimum distance, collision-free seeds, speed) and a table
+of contents; the details follow. In the HTML every table sits in a box as wide as the page
+whose cells wrap, so no table makes the page scroll sideways.
+
 The report reads result Datasets and metric dicts only, never a controller (layer 5 of
 docs/architecture.md).
 """
@@ -32,10 +37,31 @@ import xarray as xr
 from markdown_it import MarkdownIt
 
 from auvdmpc import __version__
+from auvdmpc.paper import PAPER_RUN_TIME_S
 from auvdmpc.results import atomic_write_text
 
-#: The paper's MATLAB run times for 600 s of simulation (Zhang et al. 2023, Table 2) [s].
-PAPER_RUN_TIME_S = {"a": 11.75, "b": 57.91, "c": 43.62}
+__all__ = [
+    "CA_SCHEME_KEYS",
+    "MAX_TRACE_POINTS",
+    "PAPER_RUN_TIME_S",
+    "ReportInputs",
+    "RunArtifacts",
+    "trajectory_figure",
+    "write_report",
+]
+
+#: Header of the column of the paper's MATLAB run times in the Table 2 analogue.
+PAPER_COLUMN = "paper MATLAB [s]"
+#: Columns of :attr:`ReportInputs.timing_table` that the summary's speed line reads.
+SIMULATED_COLUMN = "simulated [s]"
+WALL_COLUMN = "wall [s]"
+
+#: The reproduction's introduction (the default of :attr:`ReportInputs.intro`).
+PAPER_INTRO = (
+    'Reproduction of Zhang, Yan, Zhou and Yue, "Distributed Dual Closed-Loop Model '
+    "Predictive Formation Control for Collision-Free Multi-AUV System Subject to Compound "
+    'Disturbances", J. Mar. Sci. Eng. 2023, 11(10), 1897 (doi 10.3390/jmse11101897).'
+)
 
 #: Keys of each per-scheme entry of :attr:`ReportInputs.ca_check` ``["schemes"]``.
 CA_SCHEME_KEYS = (
@@ -83,9 +109,12 @@ _ERROR_COLLECTOR = """<script>
 _CSS = """
 body { font-family: system-ui, sans-serif; max-width: 1250px; margin: 2em auto;
        padding: 0 1em; line-height: 1.45; color: #1d1d1f; }
-table { border-collapse: collapse; margin: 0.8em 0; font-size: 0.9em; }
+.table-wrap { max-width: 100%; overflow-x: auto; margin: 0.8em 0; }
+table { border-collapse: collapse; font-size: 0.9em; max-width: 100%; }
 th, td { border: 1px solid #c8c8cc; padding: 0.25em 0.6em; text-align: left;
-         vertical-align: top; }
+         vertical-align: top; overflow-wrap: anywhere; }
+nav.toc { background: #f6f6f8; padding: 0.4em 1.2em; border: 1px solid #e0e0e4; }
+nav.toc ol { margin: 0.3em 0; columns: 2; }
 th { background: #f0f0f3; }
 tr:nth-child(even) td { background: #fafafc; }
 code, pre { font-family: ui-monospace, monospace; font-size: 0.9em; }
@@ -97,15 +126,15 @@ figcaption { font-size: 0.9em; color: #555; }
 """
 
 
-def _check_relative(argument: str, value: object) -> str:
-    """A relative POSIX-style path inside the report directory."""
+def _check_relative(argument: str, value: object, inside: bool = True) -> str:
+    """A relative POSIX-style path: inside the report directory, or (``inside`` False) a
+    link that may lead out of it with ``..`` (a result folder beside the report's)."""
     if not isinstance(value, str) or not value:
         raise ValueError(f"{argument}: expected a non-empty relative path, got {value!r}")
     path = PurePosixPath(value)
-    if path.is_absolute() or ".." in path.parts or re.match(r"^[A-Za-z]:", value):
-        raise ValueError(
-            f"{argument}: expected a path relative to the report directory, got {value!r}"
-        )
+    if path.is_absolute() or (inside and ".." in path.parts) or re.match(r"^[A-Za-z]:", value):
+        where = "inside the report directory" if inside else "relative to the report directory"
+        raise ValueError(f"{argument}: expected a path {where}, got {value!r}")
     return value
 
 
@@ -120,9 +149,9 @@ class RunArtifacts:
     metrics: Mapping[str, Any]
     """The run's metrics (``metrics.json``); nested mappings are flattened as ``a.b``."""
     result_path: str
-    """Path of the run's ``result.nc``, relative to the report directory."""
+    """Path of the run's ``result.nc``, relative to the report directory (a link)."""
     metrics_path: str
-    """Path of the run's ``metrics.json``, relative to the report directory."""
+    """Path of the run's ``metrics.json``, relative to the report directory (a link)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.label, str) or not self.label.strip():
@@ -133,8 +162,8 @@ class RunArtifacts:
             )
         if not isinstance(self.metrics, Mapping):
             raise ValueError(f"metrics: expected a mapping, got {type(self.metrics).__name__}")
-        _check_relative("result_path", self.result_path)
-        _check_relative("metrics_path", self.metrics_path)
+        _check_relative("result_path", self.result_path, inside=False)
+        _check_relative("metrics_path", self.metrics_path, inside=False)
 
 
 @dataclass(frozen=True)
@@ -152,7 +181,10 @@ class ReportInputs:
     timing_table: Sequence[Mapping[str, Any]] = ()
     """Rows of the Table 2 analogue, one dict per scheme with a ``"scheme"`` key (a, b or c),
     e.g. simulated time, wall time, controller time, QP count, mean and p99 solve time; the
-    paper's MATLAB run time (:data:`PAPER_RUN_TIME_S`) is added beside them."""
+    paper's MATLAB run time (:data:`PAPER_RUN_TIME_S`) is added beside them
+    (:data:`PAPER_COLUMN`) unless the rows carry it."""
+    timing_note: str = ""
+    """Markdown under the Table 2 analogue: how the runs were timed, compilation time."""
     ca_check: Mapping[str, Any] | None = None
     """Collision-avoidance check over random seeds, or None: ``{"n_seeds": int,
     "duration": float [s], "r_s": float [m] (optional), "schemes": {scheme: {key: value}}}``
@@ -163,11 +195,18 @@ class ReportInputs:
     figures: Sequence[tuple[str, str]] = ()
     """``(title, path relative to the report directory)`` of every figure, in order."""
     notes: Sequence[str] = ()
-    """Free notes, each a Markdown string (e.g. the PAPER_NOTES deviations)."""
+    """Free notes, each a Markdown string (e.g. the decisions of docs/decisions.md)."""
+    intro: str = PAPER_INTRO
+    """The paragraph under the title (plain text); the version of auvdmpc is added."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.title, str) or not self.title.strip():
             raise ValueError(f"title: expected a non-empty string, got {self.title!r}")
+        for name in ("timing_note", "intro"):
+            if not isinstance(getattr(self, name), str):
+                raise ValueError(
+                    f"{name}: expected a string, got {type(getattr(self, name)).__name__}"
+                )
         if not isinstance(self.scenario_yaml, str):
             raise ValueError(
                 f"scenario_yaml: expected YAML text, got {type(self.scenario_yaml).__name__}"
@@ -349,7 +388,7 @@ def _observer_section(rows: Sequence[Mapping[str, Any]]) -> _Section:
     return _Section(text + _dict_table(rows) + "\n")
 
 
-def _timing_section(rows: Sequence[Mapping[str, Any]]) -> _Section:
+def _timing_section(rows: Sequence[Mapping[str, Any]], note: str) -> _Section:
     text = (
         "## Computation time (Table 2 analogue)\n\n"
         "Our times are measured on this machine (Python); the paper's are MATLAB run times "
@@ -360,11 +399,12 @@ def _timing_section(rows: Sequence[Mapping[str, Any]]) -> _Section:
     # the paper's column once: rows from reproduce carry it already
     with_paper = [
         row
-        if "paper_matlab_run_time_s" in row
-        else {**row, "paper_matlab_run_time_s": PAPER_RUN_TIME_S.get(str(row.get("scheme")))}
+        if PAPER_COLUMN in row
+        else {**row, PAPER_COLUMN: PAPER_RUN_TIME_S.get(str(row.get("scheme")))}
         for row in rows
     ]
-    return _Section(text + _dict_table(with_paper) + "\n")
+    after = f"\n{note.strip()}\n" if note.strip() else ""
+    return _Section(text + _dict_table(with_paper) + "\n" + after)
 
 
 def _ca_section(ca: Mapping[str, Any] | None) -> _Section:
@@ -409,6 +449,116 @@ def _notes_section(notes: Sequence[str]) -> _Section:
     if not notes:
         return _Section("## Notes\n\nNone.\n")
     return _Section("## Notes\n\n" + "\n\n".join(note.strip() for note in notes) + "\n")
+
+
+def _headline_rows(inputs: ReportInputs) -> list[list[str]]:
+    """Per run: complete, settling time, steady error, minimum pair distance against r_s."""
+    rows = []
+    for run in inputs.runs.values():
+        m, attrs = run.metrics, run.dataset.attrs
+        distance = m.get("min_pair_distance_m")
+        r_s = attrs.get("r_s")
+        closest = _format(distance)
+        if distance is not None and r_s is not None:
+            below = float(distance) < float(r_s)
+            closest += f" ({'below' if below else 'above'} r_s = {float(r_s):g})"
+        rows.append(
+            [
+                _md_text(run.label),
+                "yes" if m.get("complete", True) else "no",
+                _md_text(_format(m.get("settling_time_s"))),
+                _md_text(_format(m.get("rms_formation_error_m"))),
+                _md_text(closest),
+            ]
+        )
+    return rows
+
+
+def _collision_free_line(ca: Mapping[str, Any] | None) -> str:
+    """Seeds of the collision-avoidance check in which no pair came closer than r_s."""
+    if ca is None:
+        return ""
+    n = int(ca["n_seeds"])
+    free = [
+        f"({scheme}) {n - int(e['seeds_below_r_s_with'])}/{n} with collision avoidance, "
+        f"{n - int(e['seeds_below_r_s_without'])}/{n} without"
+        for scheme, e in ca["schemes"].items()
+    ]
+    return (
+        f"**Collision-free seeds** ({n} random initial conditions, "
+        f"{_format(ca['duration'])} s each): " + _md_text("; ".join(free)) + ".\n\n"
+    )
+
+
+def _speed_line(inputs: ReportInputs) -> str:
+    """Wall time per simulated time: the Table 2 rows if any, else each run's own."""
+    parts = []
+    if inputs.timing_table:
+        for row in inputs.timing_table:
+            simulated, wall = row.get(SIMULATED_COLUMN), row.get(WALL_COLUMN)
+            if simulated is None or not wall:
+                continue
+            paper = PAPER_RUN_TIME_S.get(str(row.get("scheme")))
+            beside = f"; paper's MATLAB {paper:g} s for 600 s" if paper is not None else ""
+            parts.append(
+                f"({row.get('scheme')}) {_format(simulated)} s simulated in {_format(wall)} s "
+                f"(real-time factor {float(simulated) / float(wall):.0f}{beside})"
+            )
+        how = "the Table 2 runs, timed as said under the table"
+    else:
+        for run in inputs.runs.values():
+            simulated, wall = run.metrics.get("duration_s"), run.metrics.get("wall_time_s")
+            if simulated is None or not wall:
+                continue
+            parts.append(
+                f"{run.label}: {_format(simulated)} s simulated in {_format(wall)} s "
+                f"(real-time factor {float(simulated) / float(wall):.0f})"
+            )
+        how = (
+            "wall time of each closed loop; a run that was the first in its process "
+            "includes numba's compilation"
+        )
+    if not parts:
+        return ""
+    return f"**Speed** ({how}): " + _md_text("; ".join(parts)) + ".\n"
+
+
+def summary_section(inputs: ReportInputs) -> _Section:
+    """The summary the report opens with: verdicts, headline figures, collisions, speed.
+
+    The verdicts are those of :attr:`ReportInputs.claims`; the headline figures of each run
+    are ``settling_time_s``, ``rms_formation_error_m`` (the steady error: RMS over the last
+    half) and ``min_pair_distance_m`` against r_s (docs/metrics.md); the collision-free
+    seeds come from :attr:`ReportInputs.ca_check`, the speed from the Table 2 rows (or each
+    run's wall time).
+    """
+    parts = ["## Summary\n"]
+    if inputs.claims:
+        held = sum(verdict.startswith("holds") for _, _, verdict in inputs.claims)
+        rows = [
+            [_md_text(claim), f"**{_md_text(verdict)}**"] for claim, _, verdict in inputs.claims
+        ]
+        parts.append(
+            f"**The paper's claims**: {held} of {len(inputs.claims)} hold here (what was "
+            'measured: "Comparison with the paper\'s claims" below).\n\n'
+            + _md_table(["claim", "verdict"], rows)
+            + "\n"
+        )
+    headers = [
+        "run",
+        "complete",
+        "settling time [s]",
+        "steady error (RMS) [m]",
+        "min. distance [m]",
+    ]
+    parts.append(
+        "**Headline figures** (docs/metrics.md): settling: every position error below 0.5 m "
+        "for good; steady error: RMS over the last half of the run.\n\n"
+        + _md_table(headers, _headline_rows(inputs))
+        + "\n"
+    )
+    parts.append(_collision_free_line(inputs.ca_check) + _speed_line(inputs))
+    return _Section("\n".join(part for part in parts if part))
 
 
 def _figure_sections(out_dir: Path, figures: Sequence[tuple[str, str]]) -> list[_Section]:
@@ -527,22 +677,50 @@ def _interactive_section(runs: Mapping[str, RunArtifacts]) -> _Section:
 
 def _header_section(inputs: ReportInputs) -> _Section:
     return _Section(
-        f"# {_md_text(inputs.title)}\n\n"
-        'Reproduction of Zhang, Yan, Zhou and Yue, "Distributed Dual Closed-Loop Model '
-        "Predictive Formation Control for Collision-Free Multi-AUV System Subject to Compound "
-        f'Disturbances", J. Mar. Sci. Eng. 2023, 11(10), 1897 (doi 10.3390/jmse11101897). '
+        f"# {_md_text(inputs.title)}\n\n{_md_text(inputs.intro.strip())} "
         f"Generated by auvdmpc {_md_text(__version__)}.\n"
+    )
+
+
+def _anchor(title: str) -> str:
+    """The id of a section heading (lower case, words joined by '-'), as GitHub makes it."""
+    return re.sub(r"[^\w\- ]", "", title.strip().lower()).replace(" ", "-")
+
+
+def _h2_title(section: _Section) -> str | None:
+    match = re.match(r"## (.+)", section.markdown)
+    return match.group(1).strip() if match else None
+
+
+def _toc_section(sections: Sequence[_Section]) -> _Section:
+    """Links to every ``##`` section that follows (both files; ids added to the HTML)."""
+    titles = [title for title in map(_h2_title, sections) if title is not None]
+    items = "\n".join(f"{n}. [{title}](#{_anchor(title)})" for n, title in enumerate(titles, 1))
+    links = "\n".join(f'<li><a href="#{_anchor(t)}">{html.escape(t)}</a></li>' for t in titles)
+    page = f'<nav class="toc"><strong>Contents</strong>\n<ol>\n{links}\n</ol></nav>\n'
+    return _Section(f"**Contents**\n\n{items}\n", page)
+
+
+def _html_of(section: _Section, renderer: MarkdownIt) -> str:
+    """A section's HTML: its heading gets its id, every table a box as wide as the page."""
+    page = section.html if section.html is not None else renderer.render(section.markdown)
+    title = _h2_title(section)
+    if title is not None:
+        page = page.replace("<h2>", f'<h2 id="{_anchor(title)}">', 1)
+    return page.replace("<table>", '<div class="table-wrap"><table>').replace(
+        "</table>", "</table></div>"
     )
 
 
 def write_report(out_dir: Path, inputs: ReportInputs) -> tuple[Path, Path]:
     """Write ``report.md`` and a self-contained ``report.html`` into ``out_dir``.
 
-    Both carry the same sections, in order: header, runs, scenario (YAML, collapsible),
-    metrics of every run (rows metrics, columns runs), observer comparison, Table 2
-    analogue with the paper's MATLAB times, collision-avoidance check with its verdict,
-    comparison with the paper's claims, notes, the interactive 3-D view (HTML; the Markdown
-    points to it) and every figure. Both files are written atomically.
+    Both carry the same sections, in order: header, contents, the summary
+    (:func:`summary_section`), then the details: comparison with the paper's claims, Table 2
+    analogue with the paper's MATLAB times and how it was timed, collision-avoidance check
+    with its verdict, runs, metrics of every run (rows metrics, columns runs), observer
+    comparison, scenario (YAML, collapsible), notes, the interactive 3-D view (HTML; the
+    Markdown points to it) and every figure. Both files are written atomically.
 
     Parameters
     ----------
@@ -561,25 +739,23 @@ def write_report(out_dir: Path, inputs: ReportInputs) -> tuple[Path, Path]:
     out = Path(out_dir)
     # The figures are read first: a missing one fails before the slow plotly rendering.
     figures = _figure_sections(out, inputs.figures)
-    sections = [
-        _header_section(inputs),
+    details = [
+        summary_section(inputs),
+        _claims_section(inputs.claims),
+        _timing_section(inputs.timing_table, inputs.timing_note),
+        _ca_section(inputs.ca_check),
         _runs_section(inputs),
-        _scenario_section(inputs.scenario_yaml),
         _metrics_section(inputs),
         _observer_section(inputs.observer_table),
-        _timing_section(inputs.timing_table),
-        _ca_section(inputs.ca_check),
-        _claims_section(inputs.claims),
+        _scenario_section(inputs.scenario_yaml),
         _notes_section(inputs.notes),
         _interactive_section(inputs.runs),
         *figures,
     ]
+    sections = [_header_section(inputs), _toc_section(details), *details]
     markdown = "\n".join(section.markdown for section in sections)
     renderer = MarkdownIt("commonmark", {"html": False}).enable("table")
-    body = "\n".join(
-        section.html if section.html is not None else renderer.render(section.markdown)
-        for section in sections
-    )
+    body = "\n".join(_html_of(section, renderer) for section in sections)
     page = (
         '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
         f'<meta http-equiv="Content-Security-Policy" content="{_CSP}">\n'

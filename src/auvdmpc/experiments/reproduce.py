@@ -15,10 +15,17 @@ plus the collision-avoidance check over 50 random initial conditions
 ``metrics.json`` go to ``DIR/runs/<name>/``; figures to ``DIR/figures/``; ``report.md``
 and ``report.html`` to ``DIR``. Each file is written atomically and as soon as it is
 ready, so an interrupted reproduce keeps everything it finished.
+
+The runs of the Table 2 analogue (``a``, ``b``, ``c``) are timed warm and alone: once every
+run has finished, each is simulated again, one at a time, after a short warm-up in the same
+worker process (:data:`TIMING_METHOD`); the first run's extra wall time, numba's compilation
+or cache loading, is reported on a line of its own and written to
+``DIR/runs/<name>/timing.json``.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import signal
 import threading
@@ -28,19 +35,41 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
-from typing import Any
+from typing import Any, NamedTuple
 
 import xarray as xr
 
 from auvdmpc import plots
-from auvdmpc.config import Scenario, builtin_scenario, parse_scenario, scenario_to_yaml
+from auvdmpc.config import builtin_scenario, parse_scenario, scenario_to_yaml
 from auvdmpc.experiments.collision_check import collision_check
 from auvdmpc.experiments.runner import RunResult, simulate, write_run
-from auvdmpc.report import ReportInputs, RunArtifacts, write_report
+from auvdmpc.paper import PAPER_RUN_TIME_S
+from auvdmpc.report import (
+    PAPER_COLUMN,
+    SIMULATED_COLUMN,
+    WALL_COLUMN,
+    ReportInputs,
+    RunArtifacts,
+    write_report,
+)
 from auvdmpc.results import load_result, write_json
 
-#: The paper's MATLAB run times for 600 s of simulated time (Table 2).
-PAPER_RUN_TIME_S = {"a": 11.75, "b": 57.91, "c": 43.62}
+#: Simulated time of the warm-up before a Table 2 run is timed [s]: it compiles (or loads
+#: from numba's cache) whatever the worker process has not run yet.
+WARM_UP_S = 10.0
+
+#: How the Table 2 runs are timed (printed under the table).
+TIMING_METHOD = (
+    "The Table 2 runs are timed warm and alone: once every run has finished, each scheme's "
+    "run is simulated again, one at a time (no other run of ours in parallel), in a worker "
+    "process that has just simulated 10 s of the same scheme, so that nothing is compiled "
+    "while it is timed. This warm run is the one written and analysed (it gives the same "
+    "result as the first). The first run's extra wall time, numba's compilation or loading "
+    "of its on-disk cache in a fresh worker, is shown on its own line."
+)
+
+#: The file beside ``result.nc`` of a Table 2 run with its cold and warm wall times.
+TIMING_FILE = "timing.json"
 
 
 @dataclass(frozen=True)
@@ -52,12 +81,14 @@ class RunSpec:
     scenario: str
     scheme: str
     collision: bool
+    timed: bool = False
+    """Whether the run is one of Table 2 (timed warm, :data:`TIMING_METHOD`)."""
 
 
 RUNS = (
-    RunSpec("a", "(a) FTESO + dual-loop DMPC + Laguerre", "paper", "a", True),
-    RunSpec("b", "(b) FTESO + dual-loop DMPC", "paper", "b", True),
-    RunSpec("c", "(c) standard DMPC, no observer", "paper", "c", True),
+    RunSpec("a", "(a) FTESO + dual-loop DMPC + Laguerre", "paper", "a", True, timed=True),
+    RunSpec("b", "(b) FTESO + dual-loop DMPC", "paper", "b", True, timed=True),
+    RunSpec("c", "(c) standard DMPC, no observer", "paper", "c", True, timed=True),
     RunSpec("a_no_ca", "(a) without collision avoidance", "paper", "a", False),
     RunSpec("literal", "(a) on paper-literal (R_i2 = 0.1)", "paper-literal", "a", True),
 )
@@ -123,177 +154,212 @@ def _run_spec(spec: RunSpec, scenario_yaml: str, duration: float) -> RunResult:
     return simulate(scenario, scheme=spec.scheme, duration=duration, collision=spec.collision)
 
 
-def _claims(
-    metrics: Mapping[str, Mapping[str, Any]], ca: Mapping[str, Any] | None
-) -> list[tuple[str, str, str]]:
-    """The paper's claims of Section 4 against what was measured (never tuned to agree)."""
+def _warm_run(spec: RunSpec, scenario_yaml: str, duration: float) -> RunResult:
+    """``spec`` run after a :data:`WARM_UP_S` warm-up of the same run in this process."""
+    _run_spec(spec, scenario_yaml, min(duration, WARM_UP_S))
+    return _run_spec(spec, scenario_yaml, duration)
 
-    def f(x: Any, unit: str = "", digits: int = 3) -> str:
-        if x is None or (isinstance(x, float) and not math.isfinite(x)):
-            return "never"
-        return f"{x:.{digits}g}{unit}"
 
-    out: list[tuple[str, str, str]] = []
-    a, b, c = metrics.get("a"), metrics.get("b"), metrics.get("c")
+# -- the paper's claims, one function each (never tuned to agree) ---------------------------
+Claim = tuple[str, str, str]
+Metrics = Mapping[str, Any]
+
+
+def _f(x: Any, unit: str = "", digits: int = 3) -> str:
+    """A measured number for a claim: 3 significant digits, 'never' for a missing time."""
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "never"
+    return f"{x:.{digits}g}{unit}"
+
+
+def _verdict(ok: bool) -> str:
+    return "holds" if ok else "does not hold"
+
+
+def _observer_stat(a: Metrics, key: str) -> dict[str, Any]:
+    """``key`` of every observer of run (a), the active one (FTESO (7)) first."""
+    return {name: row[key] for name, row in a["observers"].items()}
+
+
+def _claim_fteso_faster(a: Metrics) -> Claim:
+    st = _observer_stat(a, "settling_time_s")
+    first, *others = list(st)
+    faster = math.isfinite(st[first]) and all(
+        (not math.isfinite(st[k])) or st[first] < st[k] for k in others
+    )
+    return (
+        "The FTESO (7) converges faster than the ESO (67) and the FTESO (68) (Fig. 4)",
+        ", ".join(f"{k}: {_f(v, ' s')}" for k, v in st.items()) + " (5 %-of-peak settling)",
+        _verdict(faster),
+    )
+
+
+def _claim_fteso_accurate(a: Metrics) -> Claim:
+    rms = _observer_stat(a, "rms_e2")
+    first, *others = list(rms)
+    return (
+        "The FTESO (7) estimates more accurately",
+        ", ".join(f"{k}: {_f(v, ' N')}" for k, v in rms.items())
+        + " (RMS of ||e2|| after settling)",
+        _verdict(all(rms[first] < rms[k] for k in others)),
+    )
+
+
+def _claim_fteso_calm(a: Metrics) -> Claim:
+    chat = _observer_stat(a, "chattering_per_s")
+    first, *others = list(chat)
+    return (
+        "The FTESO (7) chatters less",
+        ", ".join(f"{k}: {_f(v, ' N/s')}" for k, v in chat.items())
+        + " (total variation of tau_d_hat per second)",
+        _verdict(all(chat[first] < chat[k] for k in others)),
+    )
+
+
+def _claim_settling(a: Metrics, b: Metrics) -> Claim:
+    ta, tb = a["settling_time_s"], b["settling_time_s"]
+    ok = ta is not None and tb is not None and math.isfinite(ta)
+    ok = ok and (not math.isfinite(tb) or ta <= tb) and ta <= 200
+    return (
+        "(a) settles within 200 s, faster than (b) (about 300 s)",
+        f"(a) {_f(ta, ' s')}, (b) {_f(tb, ' s')} (all position errors below 0.5 m for good)",
+        _verdict(ok),
+    )
+
+
+def _claim_c_tracks_worse(a: Metrics, c: Metrics) -> Claim:
+    return (
+        "(c) tracks worse than (a), with oscillations (no disturbance estimate)",
+        f"RMS error over the last half: (a) {_f(a['rms_formation_error_m'], ' m')}, "
+        f"(c) {_f(c['rms_formation_error_m'], ' m')}; max: (a) "
+        f"{_f(a['max_formation_error_m'], ' m')}, (c) {_f(c['max_formation_error_m'], ' m')}",
+        _verdict(c["rms_formation_error_m"] > a["rms_formation_error_m"]),
+    )
+
+
+def _claim_cheapest(a: Metrics, b: Metrics, c: Metrics) -> Claim:
+    """Judged on the warm controller times (:data:`TIMING_METHOD`), never on compilation."""
+    ta, tb, tc = a["controller_time_s"], b["controller_time_s"], c["controller_time_s"]
+    paper = PAPER_RUN_TIME_S
+    return (
+        f"(a) is the cheapest to compute (Table 2: {paper['a']:g} s vs {paper['b']:g} s and "
+        f"{paper['c']:g} s)",
+        f"controller time of the warm runs (a) {_f(ta, ' s')}, (b) {_f(tb, ' s')}, "
+        f"(c) {_f(tc, ' s')}; (b)/(a) = {_f(tb / ta if ta else float('nan'))}, "
+        f"(c)/(a) = {_f(tc / ta if ta else float('nan'))}",
+        _verdict(ta <= tb and ta <= tc),
+    )
+
+
+def _claim_bounds(present: Mapping[str, Metrics]) -> Claim:
+    tau_ok = all(m["max_tau_violation"] == 0.0 for m in present.values())
+    return (
+        "Forces and moments always remain within the prescribed limits (Fig. 18)",
+        "largest excess of tau over (39): "
+        + ", ".join(f"({k}) {_f(m['max_tau_violation'], ' N')}" for k, m in present.items())
+        + "; of the velocity over (24) (commanded in a, b; realised in c): "
+        + ", ".join(f"({k}) {_f(m['max_velocity_violation'], ' m/s')}" for k, m in present.items()),
+        "holds for tau" if tau_ok else "does not hold",
+    )
+
+
+def _claim_literal(a: Metrics, lit: Metrics) -> Claim:
+    diverges = (not lit["complete"]) or lit["max_formation_error_m"] > 1.0
+    return (
+        'docs/decisions.md "Inner loop": Table 1 as printed (R_i2 = 0.1) makes the cascade diverge',
+        f"paper-literal: complete {lit['complete']}, "
+        f"settling {_f(lit['settling_time_s'], ' s')}, "
+        f"RMS error over the last half {_f(lit['rms_formation_error_m'], ' m')}, max "
+        f"{_f(lit['max_formation_error_m'], ' m')}; default (R_i2 = 1e-4): settling "
+        f"{_f(a['settling_time_s'], ' s')}, RMS {_f(a['rms_formation_error_m'], ' m')}",
+        "holds" if diverges else "does not hold here: it converges, more slowly",
+    )
+
+
+def _claim_collision(ca: Mapping[str, Any]) -> Claim:
+    parts = [
+        f"({sch}) with CA {row['seeds_below_r_s_with']}/{ca['n_seeds']} seeds below r_s "
+        f"(worst {_f(row['worst_min_distance_with_m'], ' m')}); without CA "
+        f"{row['seeds_below_r_s_without']}/{ca['n_seeds']} (worst "
+        f"{_f(row['worst_min_distance_without_m'], ' m')})"
+        for sch, row in ca["schemes"].items()
+    ]
+    ok = all(row["seeds_below_r_s_with"] == 0 for row in ca["schemes"].values())
+    return (
+        "With collision avoidance no pair comes closer than r_s = 3 m",
+        "; ".join(parts),
+        _verdict(ok),
+    )
+
+
+def _claims(metrics: Mapping[str, Metrics], ca: Mapping[str, Any] | None) -> list[Claim]:
+    """The paper's claims of Section 4 against what was measured, those the runs can judge."""
+    a, b, c, lit = (metrics.get(k) for k in ("a", "b", "c", "literal"))
+    out: list[Claim] = []
     if a is not None and a.get("observers"):
-        obs = a["observers"]
-        names = list(obs)
-        st = {k: obs[k]["settling_time_s"] for k in names}
-        rms = {k: obs[k]["rms_e2"] for k in names}
-        chat = {k: obs[k]["chattering_per_s"] for k in names}
-        first = names[0]
-        faster = math.isfinite(st[first]) and all(
-            (not math.isfinite(st[k])) or st[first] < st[k] for k in names[1:]
-        )
-        out.append(
-            (
-                "The FTESO (7) converges faster than the ESO (67) and the FTESO (68) (Fig. 4)",
-                ", ".join(f"{k}: {f(st[k], ' s')}" for k in names) + " (5 %-of-peak settling)",
-                "holds" if faster else "does not hold",
-            )
-        )
-        acc = all(rms[first] < rms[k] for k in names[1:])
-        out.append(
-            (
-                "The FTESO (7) estimates more accurately",
-                ", ".join(f"{k}: {f(rms[k], ' N')}" for k in names)
-                + " (RMS of ||e2|| after settling)",
-                "holds" if acc else "does not hold",
-            )
-        )
-        calm = all(chat[first] < chat[k] for k in names[1:])
-        out.append(
-            (
-                "The FTESO (7) chatters less",
-                ", ".join(f"{k}: {f(chat[k], ' N/s')}" for k in names)
-                + " (total variation of tau_d_hat per second)",
-                "holds" if calm else "does not hold",
-            )
-        )
+        out += [_claim_fteso_faster(a), _claim_fteso_accurate(a), _claim_fteso_calm(a)]
     if a is not None and b is not None:
-        ta, tb = a["settling_time_s"], b["settling_time_s"]
-        ok = (
-            ta is not None
-            and tb is not None
-            and math.isfinite(ta)
-            and (not math.isfinite(tb) or ta <= tb)
-        )
-        out.append(
-            (
-                "(a) settles within 200 s, faster than (b) (about 300 s)",
-                f"(a) {f(ta, ' s')}, (b) {f(tb, ' s')} (all position errors below 0.5 m for good)",
-                "holds" if ok and ta <= 200 else "does not hold",
-            )
-        )
+        out.append(_claim_settling(a, b))
     if a is not None and c is not None:
-        out.append(
-            (
-                "(c) tracks worse than (a), with oscillations (no disturbance estimate)",
-                f"RMS error over the last half: (a) {f(a['rms_formation_error_m'], ' m')}, "
-                f"(c) {f(c['rms_formation_error_m'], ' m')}; max: (a) "
-                f"{f(a['max_formation_error_m'], ' m')}, (c) {f(c['max_formation_error_m'], ' m')}",
-                "holds"
-                if c["rms_formation_error_m"] > a["rms_formation_error_m"]
-                else "does not hold",
-            )
-        )
+        out.append(_claim_c_tracks_worse(a, c))
     if a is not None and b is not None and c is not None:
-        ca_, cb, cc = a["controller_time_s"], b["controller_time_s"], c["controller_time_s"]
-        out.append(
-            (
-                "(a) is the cheapest to compute (Table 2: 11.75 s vs 57.91 s and 43.62 s)",
-                f"controller time (a) {f(ca_, ' s')}, (b) {f(cb, ' s')}, (c) {f(cc, ' s')}; "
-                f"(b)/(a) = {f(cb / ca_ if ca_ else float('nan'))}",
-                "holds" if ca_ <= cb and ca_ <= cc else "does not hold",
-            )
-        )
+        out.append(_claim_cheapest(a, b, c))
     present = {k: metrics[k] for k in ("a", "b", "c") if k in metrics}
     if present:
-        tau_ok = all(m["max_tau_violation"] == 0.0 for m in present.values())
-        out.append(
-            (
-                "Forces and moments always remain within the prescribed limits (Fig. 18)",
-                "largest excess of tau over (39): "
-                + ", ".join(f"({k}) {f(m['max_tau_violation'], ' N')}" for k, m in present.items())
-                + "; of the velocity over (24) (commanded in a, b; realised in c): "
-                + ", ".join(
-                    f"({k}) {f(m['max_velocity_violation'], ' m/s')}" for k, m in present.items()
-                ),
-                "holds for tau" if tau_ok else "does not hold",
-            )
-        )
-    lit = metrics.get("literal")
+        out.append(_claim_bounds(present))
     if a is not None and lit is not None:
-        out.append(
-            (
-                "PAPER_NOTES: Table 1 as printed (R_i2 = 0.1) makes the cascade diverge",
-                f"paper-literal: complete {lit['complete']}, "
-                f"settling {f(lit['settling_time_s'], ' s')}, "
-                f"RMS error over the last half {f(lit['rms_formation_error_m'], ' m')}, max "
-                f"{f(lit['max_formation_error_m'], ' m')}; default (R_i2 = 1e-4): settling "
-                f"{f(a['settling_time_s'], ' s')}, RMS {f(a['rms_formation_error_m'], ' m')}",
-                "holds"
-                if (not lit["complete"]) or lit["max_formation_error_m"] > 1.0
-                else "does not hold here: it converges, more slowly",
-            )
-        )
+        out.append(_claim_literal(a, lit))
     if ca is not None:
-        s = ca["schemes"]
-        parts = []
-        ok = True
-        for sch, row in s.items():
-            parts.append(
-                f"({sch}) with CA {row['seeds_below_r_s_with']}/{ca['n_seeds']} seeds below r_s "
-                f"(worst {f(row['worst_min_distance_with_m'], ' m')}); without CA "
-                f"{row['seeds_below_r_s_without']}/{ca['n_seeds']} (worst "
-                f"{f(row['worst_min_distance_without_m'], ' m')})"
-            )
-            ok = ok and row["seeds_below_r_s_with"] == 0
-        out.append(
-            (
-                "With collision avoidance no pair comes closer than r_s = 3 m",
-                "; ".join(parts),
-                "holds" if ok else "does not hold",
-            )
-        )
+        out.append(_claim_collision(ca))
     return out
 
 
-def _timing_rows(metrics: Mapping[str, Mapping[str, Any]]) -> list[dict[str, Any]]:
+# -- tables -------------------------------------------------------------------------------
+def _timing_rows(
+    metrics: Mapping[str, Metrics], timings: Mapping[str, Mapping[str, float]] | None = None
+) -> list[dict[str, Any]]:
+    """Rows of the Table 2 analogue; ``timings`` adds each run's first (cold) wall time."""
     rows = []
     for sch in ("a", "b", "c"):
         m = metrics.get(sch)
         if m is None:
             continue
-        rows.append(
-            {
-                "scheme": sch,
-                "simulated_time_s": m["duration_s"],
-                "wall_time_s": m["wall_time_s"],
-                "controller_time_s": m["controller_time_s"],
-                "qp_solves": m["qp_solves"],
-                "qp_time_mean_us": 1e6 * m["qp_time_mean_s"],
-                "qp_time_p99_us": 1e6 * m["qp_time_p99_s"],
-                "real_time_factor": m["duration_s"] / m["wall_time_s"]
-                if m["wall_time_s"]
-                else None,
-                "paper_matlab_run_time_s": PAPER_RUN_TIME_S[sch],
-            }
-        )
+        wall = m["wall_time_s"]
+        row: dict[str, Any] = {
+            "scheme": sch,
+            SIMULATED_COLUMN: m["duration_s"],
+            WALL_COLUMN: wall,
+            "controller [s]": m["controller_time_s"],
+            "QP solves": m["qp_solves"],
+            "QP mean [µs]": 1e6 * m["qp_time_mean_s"],
+            "QP p99 [µs]": 1e6 * m["qp_time_p99_s"],
+            "real-time factor": m["duration_s"] / wall if wall else None,
+        }
+        timing = (timings or {}).get(sch)
+        if timing is not None:
+            row["first run wall [s]"] = timing["first_run_wall_time_s"]
+        rows.append(row | {PAPER_COLUMN: PAPER_RUN_TIME_S[sch]})
     return rows
 
 
+def _compilation_note(timings: Mapping[str, Mapping[str, float]]) -> str:
+    """How the Table 2 runs were timed, and the compilation time on a line of its own."""
+    parts = ", ".join(f"({k}) {v['compilation_s']:.2f} s" for k, v in timings.items())
+    line = f"**Compilation and cache loading** (first run minus warm run): {parts}."
+    return f"{TIMING_METHOD}\n\n{line}" if timings else TIMING_METHOD
+
+
 def _observer_rows(metrics: Mapping[str, Any]) -> list[dict[str, Any]]:
-    """One row per observer; ``*_between_jumps``: end-of-period samples (docs/metrics.md)."""
+    """One row per observer; "between jumps": end-of-period samples (docs/metrics.md)."""
     return [
         {
             "observer": name,
-            "settling_time_s": row["settling_time_s"],
-            "rms_e2_N": row["rms_e2"],
-            "max_e2_after_settling_N": row["max_e2_after_settling"],
-            "chattering_N_per_s": row["chattering_per_s"],
-            "settling_time_between_jumps_s": row.get("settling_time_s_between_jumps"),
-            "rms_e2_between_jumps_N": row.get("rms_e2_between_jumps"),
+            "settling [s]": row["settling_time_s"],
+            "RMS e2 [N]": row["rms_e2"],
+            "max e2 after settling [N]": row["max_e2_after_settling"],
+            "chattering [N/s]": row["chattering_per_s"],
+            "settling between jumps [s]": row.get("settling_time_s_between_jumps"),
+            "RMS e2 between jumps [N]": row.get("rms_e2_between_jumps"),
         }
         for name, row in metrics.get("observers", {}).items()
     ]
@@ -351,6 +417,131 @@ def _figures(out: Path, ds: Mapping[str, xr.Dataset]) -> list[tuple[str, str]]:
     return figs
 
 
+# -- the pipeline -------------------------------------------------------------------------
+class _Finished(NamedTuple):
+    datasets: dict[str, xr.Dataset]
+    metrics: dict[str, dict[str, Any]]
+    timings: dict[str, dict[str, float]]
+
+
+def _load_finished(out: Path, opts: ReproduceOptions) -> tuple[_Finished, list[RunSpec]]:
+    """Runs already on disk with the requested duration (and, Table 2, a warm timing)."""
+    done = _Finished({}, {}, {})
+    todo = []
+    for spec in RUNS:
+        run_dir = out / "runs" / spec.name
+        have = (run_dir / "metrics.json").exists() and (run_dir / "result.nc").exists()
+        if have and (not spec.timed or (run_dir / TIMING_FILE).exists()):
+            ds, m = load_result(run_dir)
+            if m.get("requested_duration_s") == opts.duration:
+                done.datasets[spec.name], done.metrics[spec.name] = ds, m
+                if spec.timed:
+                    text = (run_dir / TIMING_FILE).read_text(encoding="utf-8")
+                    done.timings[spec.name] = json.loads(text)
+                continue
+        todo.append(spec)
+    return done, todo
+
+
+def _result(future: Future[RunResult], interrupted: threading.Event) -> RunResult:
+    """The run of ``future``; KeyboardInterrupt if Ctrl-C stopped it (or its worker)."""
+    try:
+        run = future.result()
+    except Exception:
+        # a worker hit by the same Ctrl-C may fail in odd ways (e.g. inside numba)
+        if interrupted.is_set():
+            raise KeyboardInterrupt from None
+        raise
+    if _interrupted(run):
+        raise KeyboardInterrupt
+    return run
+
+
+def _time_warm(
+    pool: ProcessPoolExecutor,
+    out: Path,
+    specs: list[RunSpec],
+    done: _Finished,
+    texts: Mapping[str, str],
+    opts: ReproduceOptions,
+    interrupted: threading.Event,
+) -> None:
+    """The Table 2 runs again, one at a time and warm (:data:`TIMING_METHOD`)."""
+    for spec in specs:
+        first = done.metrics[spec.name]
+        if not first["complete"]:
+            continue
+        future = pool.submit(_warm_run, spec, texts[spec.scenario], opts.duration)
+        run = _result(future, interrupted)
+        write_run(run, out / "runs" / spec.name)
+        done.datasets[spec.name], done.metrics[spec.name] = run.dataset, run.metrics
+        warm_wall, first_wall = run.metrics["wall_time_s"], first["wall_time_s"]
+        timing = {
+            "first_run_wall_time_s": first_wall,
+            "warm_run_wall_time_s": warm_wall,
+            "compilation_s": max(first_wall - warm_wall, 0.0),
+        }
+        write_json(out / "runs" / spec.name / TIMING_FILE, timing)
+        done.timings[spec.name] = timing
+        if interrupted.is_set():  # the KeyboardInterrupt was swallowed by a callback
+            raise KeyboardInterrupt
+
+
+def _run_todo(
+    out: Path,
+    todo: list[RunSpec],
+    done: _Finished,
+    opts: ReproduceOptions,
+    progress: Callable[[str, int, int], None] | None,
+) -> None:
+    """Run ``todo`` in worker processes, writing each run as soon as it is finished, then
+    time the Table 2 runs among them warm (:func:`_time_warm`)."""
+    texts = {name: scenario_to_yaml(builtin_scenario(name)) for name in ("paper", "paper-literal")}
+    total, finished = len(RUNS), len(RUNS) - len(todo)
+    if progress is not None:
+        progress("runs", finished, total)
+    pool = ProcessPoolExecutor(max_workers=max(1, opts.workers))
+    futures = {
+        spec.name: pool.submit(_run_spec, spec, texts[spec.scenario], opts.duration)
+        for spec in todo
+    }
+    with _interrupt_flag() as interrupted:
+        try:
+            for spec in todo:
+                run = _result(futures[spec.name], interrupted)
+                write_run(run, out / "runs" / spec.name)
+                done.datasets[spec.name], done.metrics[spec.name] = run.dataset, run.metrics
+                finished += 1
+                if progress is not None:
+                    progress("runs", finished, total)
+                if interrupted.is_set():  # the KeyboardInterrupt was swallowed by a callback
+                    raise KeyboardInterrupt
+            timed = [spec for spec in todo if spec.timed]
+            _time_warm(pool, out, timed, done, texts, opts, interrupted)
+        except KeyboardInterrupt:
+            # Ctrl-C: start nothing new, let the running runs end (a Ctrl-C reaches the
+            # workers too and stops them), keep every run that finished, and stop.
+            pool.shutdown(wait=True, cancel_futures=True)
+            for spec in todo:
+                if spec.name not in done.datasets:
+                    _write_if_finished(futures[spec.name], out / "runs" / spec.name)
+            raise
+    pool.shutdown()
+
+
+def _notes(opts: ReproduceOptions, seed: int) -> list[str]:
+    return [
+        "Scenario `paper` follows docs/decisions.md: inner weight R_i2 = 1e-4 instead of "
+        'Table 1\'s 0.1 ("Inner loop"; the `literal` run shows what 0.1 does here), J along '
+        "the previous plan and mutual-midpoint collision half-planes with a 0.2 m margin "
+        '("Outer loop"), C(nu) frozen in Fossen\'s omega form ("Vehicle").',
+        f"Main runs: {opts.duration:g} s each, {opts.workers} at a time on this machine, each "
+        "single-threaded; the wall and controller times are therefore per-core figures.",
+        f"Default seed {seed}: chosen because without collision avoidance some pair comes "
+        "closer than r_s (see the `a_no_ca` run), so Figures 5-6 show the difference.",
+    ]
+
+
 def reproduce(
     out: str | Path,
     *,
@@ -376,58 +567,9 @@ def reproduce(
     opts = options or ReproduceOptions()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    texts = {name: scenario_to_yaml(builtin_scenario(name)) for name in ("paper", "paper-literal")}
-    datasets: dict[str, xr.Dataset] = {}
-    metrics: dict[str, dict[str, Any]] = {}
-    todo = []
-    for spec in RUNS:
-        run_dir = out / "runs" / spec.name
-        if (run_dir / "metrics.json").exists() and (run_dir / "result.nc").exists():
-            ds, m = load_result(run_dir)
-            if m.get("requested_duration_s") == opts.duration:
-                datasets[spec.name], metrics[spec.name] = ds, m
-                continue
-        todo.append(spec)
-    total = len(RUNS)
-    done = total - len(todo)
-    if progress is not None:
-        progress("runs", done, total)
-    pool = ProcessPoolExecutor(max_workers=max(1, opts.workers))
-    futures = {
-        spec.name: pool.submit(_run_spec, spec, texts[spec.scenario], opts.duration)
-        for spec in todo
-    }
-    with _interrupt_flag() as interrupted:
-        try:
-            for spec in todo:
-                try:
-                    run = futures[spec.name].result()
-                except Exception:
-                    # a worker hit by the same Ctrl-C may fail in odd ways (e.g. inside numba)
-                    if interrupted.is_set():
-                        raise KeyboardInterrupt from None
-                    raise
-                if _interrupted(run):
-                    raise KeyboardInterrupt
-                write_run(run, out / "runs" / spec.name)
-                datasets[spec.name], metrics[spec.name] = run.dataset, run.metrics
-                done += 1
-                if progress is not None:
-                    progress("runs", done, total)
-                if interrupted.is_set():  # the KeyboardInterrupt was swallowed by a callback
-                    raise KeyboardInterrupt
-        except KeyboardInterrupt:
-            # Ctrl-C: start nothing new, let the running runs end (a Ctrl-C reaches the
-            # workers too and stops them), keep every run that finished, and stop.
-            pool.shutdown(wait=True, cancel_futures=True)
-            for spec in todo:
-                if spec.name not in datasets:
-                    _write_if_finished(futures[spec.name], out / "runs" / spec.name)
-            raise
-    pool.shutdown()
-
-    paper: Scenario = builtin_scenario("paper")
-    ca_path = out / "collision_check.json"
+    done, todo = _load_finished(out, opts)
+    _run_todo(out, todo, done, opts, progress)
+    paper = builtin_scenario("paper")
     ca = collision_check(
         paper,
         seeds=tuple(range(opts.check_seeds)),
@@ -435,40 +577,29 @@ def reproduce(
         workers=opts.workers,
         progress=None if progress is None else (lambda d, t: progress("collision check", d, t)),
     )
-    write_json(ca_path, ca)
-
-    figures = _figures(out, datasets)
+    write_json(out / "collision_check.json", ca)
     runs = {
         spec.name: RunArtifacts(
             label=spec.label,
-            dataset=datasets[spec.name],
-            metrics=metrics[spec.name],
+            dataset=done.datasets[spec.name],
+            metrics=done.metrics[spec.name],
             result_path=f"runs/{spec.name}/result.nc",
             metrics_path=f"runs/{spec.name}/metrics.json",
         )
         for spec in RUNS
-        if spec.name in datasets
+        if spec.name in done.datasets
     }
-    notes = [
-        "Scenario `paper` follows PAPER_NOTES.md: inner weight R_i2 = 1e-4 instead of Table 1's "
-        "0.1 (PAPER_NOTES reports that 0.1 made a prototype's cascade diverge; the `literal` run "
-        "shows what it does here), J along the previous plan, mutual-midpoint collision "
-        "half-planes with a 0.2 m margin, C(nu) frozen in Fossen's omega form.",
-        f"Main runs: {opts.duration:g} s each, {opts.workers} at a time on this machine, each "
-        "single-threaded; the wall and controller times are therefore per-core figures.",
-        f"Default seed {paper.seed}: chosen because without collision avoidance some pair comes "
-        "closer than r_s (see the `a_no_ca` run), so Figures 5-6 show the difference.",
-    ]
     inputs = ReportInputs(
         title="auvdmpc: reproduction of Zhang et al. (2023), Section 4",
-        scenario_yaml=texts["paper"],
+        scenario_yaml=scenario_to_yaml(paper),
         runs=runs,
-        observer_table=_observer_rows(metrics.get("a", {})),
-        timing_table=_timing_rows(metrics),
+        observer_table=_observer_rows(done.metrics.get("a", {})),
+        timing_table=_timing_rows(done.metrics, done.timings),
+        timing_note=_compilation_note(done.timings),
         ca_check=ca,
-        claims=_claims(metrics, ca),
-        figures=figures,
-        notes=notes,
+        claims=_claims(done.metrics, ca),
+        figures=_figures(out, done.datasets),
+        notes=_notes(opts, paper.seed),
     )
     _md, html = write_report(out, inputs)
     return html
