@@ -304,3 +304,119 @@ def test_report_renders_in_headless_chromium(
         if tag in ("svg", "canvas") and any("js-plotly-plot" in c for c in ancestors)
     ]
     assert drawn, "no svg or canvas inside the plotly div"
+
+
+#: Appended to a copy of report.html by the layout test: measures the page at its width.
+_LAYOUT_PROBE = """<script>
+window.addEventListener("load", function () {
+  var page = document.documentElement;
+  var wide = [];
+  document.querySelectorAll("table").forEach(function (table, n) {
+    var box = table.parentElement;
+    if (table.getBoundingClientRect().right > window.innerWidth + 0.5 ||
+        table.scrollWidth > box.clientWidth + 0.5) {
+      wide.push(n + ":" + table.scrollWidth + ">" + box.clientWidth);
+    }
+  });
+  document.body.dataset.viewport = String(window.innerWidth);
+  document.body.dataset.pageScrollWidth = String(page.scrollWidth);
+  document.body.dataset.tables = String(document.querySelectorAll("table").length);
+  document.body.dataset.wideTables = wide.join(" ");
+});
+</script>"""
+
+
+def dump_dom_at(browser: str, page: Path, profile: Path, width: int = 1280) -> str:
+    """The DOM of ``page`` after load, as headless chromium lays it out ``width`` px wide."""
+    command = [
+        browser,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--hide-scrollbars",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+        f"--window-size={width},900",
+        f"--user-data-dir={profile}",
+        "--virtual-time-budget=10000",
+        "--dump-dom",
+        page.as_uri(),
+    ]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=120, check=False)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return done.stdout
+
+
+def check_layout_at_1280(browser: str, html_path: Path, tmp_path: Path) -> None:
+    """No table of ``html_path`` makes the page scroll sideways, or is cut, at 1280 px."""
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    probe = tmp_path / "probe.html"
+    probe.write_text(
+        html_path.read_text(encoding="utf-8").replace("</body>", _LAYOUT_PROBE + "\n</body>"),
+        encoding="utf-8",
+    )
+    elements = parse(dump_dom_at(browser, probe, tmp_path / "profile")).elements
+    body = next(attrs for tag, attrs, _ in elements if tag == "body")
+    assert body["data-viewport"] == "1280"
+    assert int(body["data-tables"]) >= 5
+    assert int(body["data-page-scroll-width"]) <= 1280, body
+    assert body["data-wide-tables"] == "", body["data-wide-tables"]
+
+
+def test_report_opens_with_the_summary_and_a_table_of_contents(
+    report: tuple[ReportInputs, Path, Path],
+) -> None:
+    inputs, md_path, html_path = report
+    md = md_path.read_text(encoding="utf-8")
+    headings = re.findall(r"^## (.+)$", md, flags=re.M)
+    assert headings[0] == "Summary"
+    summary = md.split("## Summary")[1].split("\n## ")[0]
+    for claim, _, verdict in inputs.claims:  # every verdict, before the details
+        assert f"| {claim} | **{verdict}** |" in summary
+    assert "settling time [s]" in summary and "steady error (RMS) [m]" in summary
+    assert "min. distance [m]" in summary and "Collision-free seeds" in summary
+    assert "(a) 5/5 with collision avoidance, 2/5 without" in summary  # 3 of 5 seeds below
+    assert "**Speed**" in summary
+    first = next(iter(inputs.runs.values()))
+    assert _format_cell(first.metrics["settling_time_s"]) in summary
+    page = html_path.read_text(encoding="utf-8")
+    elements = parse(page).elements
+    ids = [a["id"] for tag, a, _ in elements if tag == "h2" and "id" in a]
+    links = [a["href"] for tag, a, ancestors in elements if tag == "a" and "toc" in ancestors]
+    assert len(ids) == len(headings) and links == [f"#{i}" for i in ids]
+    assert ids[0] == "summary"
+    assert page.index('id="summary"') < page.index('id="metrics-of-every-run"')
+
+
+def _format_cell(value: float) -> str:
+    from auvdmpc.report import _format
+
+    return _format(value)
+
+
+def test_no_table_is_wider_than_the_page_at_1280_px(
+    report: tuple[ReportInputs, Path, Path], tmp_path: Path
+) -> None:
+    browser = _chromium()
+    if browser is None:
+        if os.environ.get("CI"):
+            pytest.fail("chromium is required in CI (apt-get install -y chromium)")
+        pytest.skip("chromium not installed (apt-get install -y chromium); CI runs this test")
+    check_layout_at_1280(browser, report[2], tmp_path)
+
+
+def test_the_layout_probe_sees_a_table_wider_than_the_page(tmp_path: Path) -> None:
+    """The check above can fail: a table of unbreakable cells, outside a box, is caught."""
+    browser = _chromium()
+    if browser is None:
+        if os.environ.get("CI"):
+            pytest.fail("chromium is required in CI (apt-get install -y chromium)")
+        pytest.skip("chromium not installed (apt-get install -y chromium); CI runs this test")
+    cells = "".join(f"<td>{'x' * 40}</td>" for _ in range(6))
+    wide = "".join(f"<table><tr>{cells}</tr></table>" for _ in range(5))
+    page = tmp_path / "wide.html"
+    page.write_text(f"<!DOCTYPE html><html><body>{wide}</body></html>", encoding="utf-8")
+    with pytest.raises(AssertionError, match="page-scroll-width"):
+        check_layout_at_1280(browser, page, tmp_path)

@@ -88,7 +88,7 @@ def test_real_report_renders_in_headless_chromium(reproduced: Path, tmp_path: Pa
     import os
     import subprocess
 
-    from test_report import _chromium, parse
+    from test_report import _chromium, check_layout_at_1280, parse
 
     browser = _chromium()
     if browser is None:
@@ -114,3 +114,4 @@ def test_real_report_renders_in_headless_chromium(reproduced: Path, tmp_path: Pa
     body = next(attrs for tag, attrs, _ in parse(done.stdout).elements if tag == "body")
     assert "data-errors" not in body, body.get("data-errors")
     assert body.get("data-rendered") == "1"
+    check_layout_at_1280(browser, reproduced / "report.html", tmp_path / "layout")

@@ -209,6 +209,12 @@ def _run(args: argparse.Namespace) -> int:
             f"error {m['rms_formation_error_m']:.4f} m, min pair distance "
             f"{m['min_pair_distance_m']:.2f} m, QP fallbacks {m['qp_fallbacks']}"
         )
+    if args.report:
+        from auvdmpc.run_report import report_results
+
+        html = report_results([out])
+        if not args.quiet:
+            print(f"report: {html}")
     if not run.complete:
         sys.stderr.write(f"error: run incomplete: {m['reason']} (results written to {out})\n")
         # Ctrl-C: the partial results are written (marked incomplete) and the status says so
@@ -230,6 +236,9 @@ def _register_run(subparsers: argparse._SubParsersAction[_Parser]) -> None:
     parser.add_argument("--duration", type=float, help="override the duration [s]")
     parser.add_argument("--collision", choices=("on", "off"), help="collision avoidance")
     parser.add_argument("--out", help="output directory (default results/<name>-<scheme>)")
+    parser.add_argument(
+        "--report", action="store_true", help="also write DIR/figures/ and DIR/report.html"
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     parser.set_defaults(handler=_run)
 
@@ -441,10 +450,47 @@ def _register_bench(subparsers: argparse._SubParsersAction[_Parser]) -> None:
     parser.set_defaults(handler=bench)
 
 
+# -- report --------------------------------------------------------------------------------
+def _register_report(subparsers: argparse._SubParsersAction[_Parser]) -> None:
+    """``auvdmpc report RESULT_DIR [RESULT_DIR ...] [--out DIR]``: figures and report.html.
+
+    Exit status 2 with one line when a folder is missing or is not a result folder.
+    """
+
+    def report(args: argparse.Namespace) -> int:
+        from auvdmpc.run_report import NotAResultError, report_results
+
+        if args.out is None and len(args.folders) > 1:
+            raise _UsageError("--out: expected a report folder for several result folders")
+        try:
+            html = report_results(args.folders, args.out)
+        except NotAResultError as exc:
+            raise _UsageError(str(exc)) from None
+        if not args.quiet:
+            print(f"report: {html}")
+        return EXIT_OK
+
+    parser = subparsers.add_parser(
+        "report",
+        help="figures and a self-contained report.html of result folders",
+        description="Draw the figures that fit any run (3-D paths with the reference, "
+        "formation errors, pair distances against r_s, forces against their bounds, observer "
+        "errors, solve times) for one or more result folders side by side, and write "
+        "DIR/figures/, DIR/report.md and DIR/report.html.",
+    )
+    parser.add_argument("folders", nargs="+", metavar="RESULT_DIR", help="result folder(s)")
+    parser.add_argument(
+        "--out", help="report folder (default: the result folder, when there is one)"
+    )
+    parser.add_argument("--quiet", action="store_true", help="print nothing")
+    parser.set_defaults(handler=report)
+
+
 #: Every subcommand, in the order ``--help`` lists them.
 SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[_Parser]], None], ...] = (
     _register_reproduce,
     _register_run,
+    _register_report,
     _register_check_collisions,
     _register_validate,
     _register_scenario,

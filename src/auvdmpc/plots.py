@@ -12,11 +12,13 @@ function                               paper figure
 :func:`observer_errors`                Figure 4 (||e2|| of eqs. (7), (67), (68))
 :func:`trajectories_3d_collision`      Figure 5
 :func:`pair_distances`                 Figure 6
+:func:`pair_distances_per_run`         Figure 6, any runs
 :func:`state_comparison`               Figures 7-16 (:func:`all_state_figures`)
 :func:`trajectories_per_scheme`        Figure 17
 :func:`forces`                         Figure 18
 :func:`formation_errors`               (extra) ||p_i - p_des,i||
 :func:`solve_times`                    (extra) QP solve-time histograms
+:func:`run_figures`                    the figures that fit any runs
 =====================================  =====================================
 """
 
@@ -321,6 +323,33 @@ def trajectories_3d_collision(
     return _save(fig, path)
 
 
+def _pair_distance_figure(
+    panels: Mapping[str, xr.Dataset], path: str | Path, t_max: float | None, title: str
+) -> Path:
+    """Every pair's distance versus time, one panel per entry of ``panels``, r_s and r_d drawn."""
+    if t_max is not None and not t_max > 0.0:
+        raise ValueError(f"t_max: expected a positive time or None, got {t_max}")
+    fig = _new_figure(10.0, 4.0 * len(panels))
+    axes = fig.subplots(len(panels), 1, squeeze=False)[:, 0]
+    for ax, (what, ds) in zip(axes, panels.items(), strict=True):
+        t = ds["time"].values
+        dist, pairs = pair_distance_series(ds)
+        for p, (i, j) in enumerate(pairs):
+            ax.plot(t, dist[:, p], lw=1.1, label=f"AUV{i}-AUV{j} (min {dist[:, p].min():.2f} m)")
+        r_s, r_d = _attr_float(ds, "r_s"), _attr_float(ds, "r_d")
+        ax.axhline(r_s, color="red", ls="--", lw=1.2, label=f"safe distance $r_s$ = {r_s:g} m")
+        ax.axhline(r_d, color="orange", ls=":", lw=1.2, label=f"detection $r_d$ = {r_d:g} m")
+        ax.set_xlim(t[0], t[-1] if t_max is None else min(t_max, t[-1]))
+        ax.set_ylim(bottom=0.0)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("distance $\\|p_i - p_j\\|$ [m]")
+        ax.set_title(what)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
 def pair_distances(
     ds_without: xr.Dataset,
     ds_with: xr.Dataset,
@@ -347,31 +376,38 @@ def pair_distances(
     Path
         ``path``.
     """
-    panels = (
-        (_require(ds_without, "ds_without", ("eta",)), "without collision avoidance"),
-        (_require(ds_with, "ds_with", ("eta",)), "with collision avoidance"),
+    panels = {
+        "without collision avoidance": _require(ds_without, "ds_without", ("eta",)),
+        "with collision avoidance": _require(ds_with, "ds_with", ("eta",)),
+    }
+    return _pair_distance_figure(
+        panels, path, t_max, "Fig. 6 analogue: relative distances among AUVs"
     )
-    if t_max is not None and not t_max > 0.0:
-        raise ValueError(f"t_max: expected a positive time or None, got {t_max}")
-    fig = _new_figure(10.0, 8.0)
-    axes = fig.subplots(2, 1, squeeze=False)[:, 0]
-    for ax, (ds, what) in zip(axes, panels, strict=True):
-        t = ds["time"].values
-        dist, pairs = pair_distance_series(ds)
-        for p, (i, j) in enumerate(pairs):
-            ax.plot(t, dist[:, p], lw=1.1, label=f"AUV{i}-AUV{j} (min {dist[:, p].min():.2f} m)")
-        r_s, r_d = _attr_float(ds, "r_s"), _attr_float(ds, "r_d")
-        ax.axhline(r_s, color="red", ls="--", lw=1.2, label=f"safe distance $r_s$ = {r_s:g} m")
-        ax.axhline(r_d, color="orange", ls=":", lw=1.2, label=f"detection $r_d$ = {r_d:g} m")
-        ax.set_xlim(t[0], t[-1] if t_max is None else min(t_max, t[-1]))
-        ax.set_ylim(bottom=0.0)
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel("distance $\\|p_i - p_j\\|$ [m]")
-        ax.set_title(what)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5))
-    fig.suptitle("Fig. 6 analogue: relative distances among AUVs")
-    return _save(fig, path)
+
+
+def pair_distances_per_run(
+    runs: Mapping[str, xr.Dataset], path: str | Path, t_max: float | None = None
+) -> Path:
+    """Every pair's distance versus time against r_s and r_d, one panel per run (Figure 6).
+
+    Parameters
+    ----------
+    runs
+        Label -> result Dataset of at least two AUVs.
+    path
+        Destination PNG, 10 x 4 inches per run at :data:`DPI`.
+    t_max
+        Upper time limit of the axes [s], or None for the whole run.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    checked = _require_runs(runs, ("eta",))
+    return _pair_distance_figure(
+        checked, path, t_max, "Relative distances among AUVs against r_s and r_d"
+    )
 
 
 def _desired_series(ds: xr.Dataset, variable: str) -> FloatArray | None:
@@ -620,3 +656,60 @@ def solve_times(runs: Mapping[str, xr.Dataset], path: str | Path) -> Path:
             ax.legend(fontsize=7)
     fig.suptitle("QP solve times per scheme (Table 2 context)")
     return _save(fig, path)
+
+
+def _has_estimates(ds: xr.Dataset) -> bool:
+    """Whether a run logged a disturbance estimate (scheme (c) has no observer)."""
+    if "tau_d" not in ds:
+        return False
+    if "tau_d_hat_all" in ds and ds.sizes.get("observer", 0) > 0:
+        return True
+    return "tau_d_hat" in ds and bool(np.isfinite(ds["tau_d_hat"].values).any())
+
+
+def _has_solves(ds: xr.Dataset) -> bool:
+    return "qp_status" in ds and "qp_time" in ds and bool((ds["qp_status"].values >= 0).any())
+
+
+def run_figures(runs: Mapping[str, xr.Dataset], out_dir: str | Path) -> list[tuple[str, Path]]:
+    """The figures that fit any runs, side by side: ``(title, path)`` of each, in order.
+
+    3-D paths with the reference (:func:`trajectories_per_scheme`), formation errors
+    (:func:`formation_errors`), pair distances against r_s (:func:`pair_distances_per_run`,
+    runs of two AUVs or more), forces and moments of AUV1 against their bounds
+    (:func:`forces`), observer errors (:func:`observer_errors`, one figure per run that has
+    an observer) and QP solve times (:func:`solve_times`, runs whose QPs ran). The files are
+    ``out_dir/paths.png``, ``formation_errors.png``, ``pair_distances.png``,
+    ``forces.png``, ``observer_errors_<n>.png`` and ``solve_times.png``.
+    """
+    checked = _require_runs(runs, ("eta", "eta_ref", "eta_des", "tau"))
+    directory = Path(out_dir)
+    figures = [
+        ("3-D paths with the reference", trajectories_per_scheme(checked, directory / "paths.png")),
+        (
+            "Formation position errors",
+            formation_errors(checked, directory / "formation_errors.png"),
+        ),
+    ]
+    pairs = {label: ds for label, ds in checked.items() if ds.sizes["auv"] >= 2}
+    if pairs:
+        figures.append(
+            (
+                "Pair distances against r_s",
+                pair_distances_per_run(pairs, directory / "pair_distances.png"),
+            )
+        )
+    figures.append(
+        (
+            "Forces and moments of AUV1 against their bounds",
+            forces(checked, directory / "forces.png"),
+        )
+    )
+    for n, (label, ds) in enumerate(checked.items()):
+        if _has_estimates(ds):
+            path = observer_errors(ds, directory / f"observer_errors_{n}.png")
+            figures.append((f"Observer errors: {label}", path))
+    solved = {label: ds for label, ds in checked.items() if _has_solves(ds)}
+    if solved:
+        figures.append(("QP solve times", solve_times(solved, directory / "solve_times.png")))
+    return figures

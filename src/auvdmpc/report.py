@@ -382,10 +382,7 @@ def _metrics_section(inputs: ReportInputs) -> _Section:
 
 
 def _observer_section(rows: Sequence[Mapping[str, Any]]) -> _Section:
-    text = "## Observer comparison (Figure 4)\n\n"
-    if not rows:
-        return _Section(text + "No observer comparison in these runs.\n")
-    return _Section(text + _dict_table(rows) + "\n")
+    return _Section("## Observer comparison (Figure 4)\n\n" + _dict_table(rows) + "\n")
 
 
 def _timing_section(rows: Sequence[Mapping[str, Any]], note: str) -> _Section:
@@ -394,8 +391,6 @@ def _timing_section(rows: Sequence[Mapping[str, Any]], note: str) -> _Section:
         "Our times are measured on this machine (Python); the paper's are MATLAB run times "
         "for 600 s of simulation (Table 2), shown for reference, not copied.\n\n"
     )
-    if not rows:
-        return _Section(text + "No timing measurements.\n")
     # the paper's column once: rows from reproduce carry it already
     with_paper = [
         row
@@ -407,10 +402,8 @@ def _timing_section(rows: Sequence[Mapping[str, Any]], note: str) -> _Section:
     return _Section(text + _dict_table(with_paper) + "\n" + after)
 
 
-def _ca_section(ca: Mapping[str, Any] | None) -> _Section:
+def _ca_section(ca: Mapping[str, Any]) -> _Section:
     text = "## Collision avoidance over random seeds\n\n"
-    if ca is None:
-        return _Section(text + "Not run.\n")
     r_s = f"{float(ca['r_s']):g} m" if "r_s" in ca else "r_s"
     headers = [
         "scheme",
@@ -439,16 +432,19 @@ def _ca_section(ca: Mapping[str, Any] | None) -> _Section:
 
 def _claims_section(claims: Sequence[tuple[str, str, str]]) -> _Section:
     text = "## Comparison with the paper's claims\n\n"
-    if not claims:
-        return _Section(text + "No claims compared.\n")
     rows = [[_md_text(part) for part in claim] for claim in claims]
     return _Section(text + _md_table(["claim", "what we measured", "verdict"], rows) + "\n")
 
 
 def _notes_section(notes: Sequence[str]) -> _Section:
-    if not notes:
-        return _Section("## Notes\n\nNone.\n")
     return _Section("## Notes\n\n" + "\n\n".join(note.strip() for note in notes) + "\n")
+
+
+def _settling(value: Any) -> str:
+    """A settling time; 'never' when the run did not settle (None or NaN)."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "never"
+    return _format(value)
 
 
 def _headline_rows(inputs: ReportInputs) -> list[list[str]]:
@@ -466,7 +462,7 @@ def _headline_rows(inputs: ReportInputs) -> list[list[str]]:
             [
                 _md_text(run.label),
                 "yes" if m.get("complete", True) else "no",
-                _md_text(_format(m.get("settling_time_s"))),
+                _md_text(_settling(m.get("settling_time_s"))),
                 _md_text(_format(m.get("rms_formation_error_m"))),
                 _md_text(closest),
             ]
@@ -712,6 +708,24 @@ def _html_of(section: _Section, renderer: MarkdownIt) -> str:
     )
 
 
+def _detail_sections(inputs: ReportInputs) -> list[_Section]:
+    """The sections after the summary that have content (no claims: no claims section)."""
+    details = []
+    if inputs.claims:
+        details.append(_claims_section(inputs.claims))
+    if inputs.timing_table:
+        details.append(_timing_section(inputs.timing_table, inputs.timing_note))
+    if inputs.ca_check is not None:
+        details.append(_ca_section(inputs.ca_check))
+    details += [_runs_section(inputs), _metrics_section(inputs)]
+    if inputs.observer_table:
+        details.append(_observer_section(inputs.observer_table))
+    details.append(_scenario_section(inputs.scenario_yaml))
+    if inputs.notes:
+        details.append(_notes_section(inputs.notes))
+    return details
+
+
 def write_report(out_dir: Path, inputs: ReportInputs) -> tuple[Path, Path]:
     """Write ``report.md`` and a self-contained ``report.html`` into ``out_dir``.
 
@@ -739,19 +753,8 @@ def write_report(out_dir: Path, inputs: ReportInputs) -> tuple[Path, Path]:
     out = Path(out_dir)
     # The figures are read first: a missing one fails before the slow plotly rendering.
     figures = _figure_sections(out, inputs.figures)
-    details = [
-        summary_section(inputs),
-        _claims_section(inputs.claims),
-        _timing_section(inputs.timing_table, inputs.timing_note),
-        _ca_section(inputs.ca_check),
-        _runs_section(inputs),
-        _metrics_section(inputs),
-        _observer_section(inputs.observer_table),
-        _scenario_section(inputs.scenario_yaml),
-        _notes_section(inputs.notes),
-        _interactive_section(inputs.runs),
-        *figures,
-    ]
+    details = [summary_section(inputs), *_detail_sections(inputs)]
+    details += [_interactive_section(inputs.runs), *figures]
     sections = [_header_section(inputs), _toc_section(details), *details]
     markdown = "\n".join(section.markdown for section in sections)
     renderer = MarkdownIt("commonmark", {"html": False}).enable("table")
