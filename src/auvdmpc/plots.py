@@ -153,6 +153,41 @@ def _observer_label(name: str) -> str:
     return OBSERVER_LABELS.get(name, name)
 
 
+def _observer_panel(
+    ax: Axes,
+    t: FloatArray,
+    e2: FloatArray,
+    names: Sequence[str],
+    t_s: float,
+    inset: tuple[float, float] | None,
+) -> None:
+    """One AUV's ||e2|| of every observer (rows of ``e2``), log-scaled, its settling time
+    marked; ``inset`` ``(t0, span)`` adds a zoom on the start of the run."""
+    panels = [ax]
+    if inset is not None:
+        t0, span = inset
+        zoomed = ax.inset_axes((0.3, 0.4, 0.4, 0.52))
+        zoomed.set_xlim(t0, t0 + span)
+        zoomed.tick_params(labelsize=7)
+        zoomed.set_title(f"first {span:.3g} s", fontsize=7, pad=2)
+        panels.append(zoomed)
+    for panel in panels:
+        for o, name in enumerate(names):
+            panel.plot(t, e2[o], lw=1.0, color=f"C{o}", label=_observer_label(name))
+        panel.set_yscale("log")
+        if np.isfinite(t_s):
+            panel.axvline(t_s, color="k", ls="--", lw=0.9)
+    if np.isfinite(t_s):
+        ax.annotate(
+            f"$t_s$ = {t_s:.2f} s",
+            xy=(t_s, 0.92),
+            xycoords=("data", "axes fraction"),
+            xytext=(4, 0),
+            textcoords="offset points",
+            fontsize=8,
+        )
+
+
 def observer_errors(
     ds: xr.Dataset,
     path: str | Path,
@@ -215,28 +250,8 @@ def observer_errors(
     for i, auv in enumerate(auvs):
         ax = axes.flat[i]
         t_s = float(settling_time(t, e2[0, :, i], band=settling_band))
-        panels = [ax]
-        if zoom < 0.5 * (t1 - t0):
-            inset = ax.inset_axes((0.3, 0.4, 0.4, 0.52))
-            inset.set_xlim(t0, t0 + zoom)
-            inset.tick_params(labelsize=7)
-            inset.set_title(f"first {zoom:.3g} s", fontsize=7, pad=2)
-            panels.append(inset)
-        for panel in panels:
-            for o, name in enumerate(names):
-                panel.plot(t, e2[o, :, i], lw=1.0, color=f"C{o}", label=_observer_label(name))
-            panel.set_yscale("log")
-            if np.isfinite(t_s):
-                panel.axvline(t_s, color="k", ls="--", lw=0.9)
-        if np.isfinite(t_s):
-            ax.annotate(
-                f"$t_s$ = {t_s:.2f} s",
-                xy=(t_s, 0.92),
-                xycoords=("data", "axes fraction"),
-                xytext=(4, 0),
-                textcoords="offset points",
-                fontsize=8,
-            )
+        inset = (t0, zoom) if zoom < 0.5 * (t1 - t0) else None
+        _observer_panel(ax, t, e2[:, :, i], names, t_s, inset)
         ax.set_title(f"AUV{auv}")
         ax.set_xlabel("time [s]")
         ax.set_ylabel("$\\|e_{i2}\\|$ [N, N m]")
