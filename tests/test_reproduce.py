@@ -48,8 +48,9 @@ def _table2(md: str) -> dict[str, dict[str, str]]:
 
 def test_table2_is_timed_warm_and_says_so(reproduced: Path) -> None:
     """The Table 2 controller times are those of a warm run: within a factor of 2 of a
-    standalone run of the same scheme after compilation (a first run in a fresh worker
-    counts numba's compilation or cache loading, many times the run itself)."""
+    standalone run of the same scheme after compilation, timed the same way (the faster of
+    two runs; a first run in a fresh worker counts numba's compilation or cache loading,
+    many times the run itself)."""
     from auvdmpc import builtin_scenario, simulate
 
     md = (reproduced / "report.md").read_text(encoding="utf-8")

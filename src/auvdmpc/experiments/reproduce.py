@@ -17,10 +17,10 @@ and ``report.html`` to ``DIR``. Each file is written atomically and as soon as i
 ready, so an interrupted reproduce keeps everything it finished.
 
 The runs of the Table 2 analogue (``a``, ``b``, ``c``) are timed warm and alone: once every
-run has finished, each is simulated again, one at a time, after a short warm-up in the same
-worker process (:data:`TIMING_METHOD`); the first run's extra wall time, numba's compilation
-or cache loading, is reported on a line of its own and written to
-``DIR/runs/<name>/timing.json``.
+run has finished, each is simulated twice more, one scheme at a time, after a short warm-up
+in the same worker process, and the faster run is kept (:data:`TIMING_METHOD`); the first
+run's extra wall time, numba's compilation or cache loading, is reported on a line of its
+own and written to ``DIR/runs/<name>/timing.json``.
 """
 
 from __future__ import annotations
@@ -58,14 +58,18 @@ from auvdmpc.results import load_result, write_json
 #: from numba's cache) whatever the worker process has not run yet.
 WARM_UP_S = 10.0
 
+#: Timed runs of each Table 2 scheme after the warm-up; the faster one is kept.
+WARM_REPEATS = 2
+
 #: How the Table 2 runs are timed (printed under the table).
 TIMING_METHOD = (
     "The Table 2 runs are timed warm and alone: once every run has finished, each scheme's "
-    "run is simulated again, one at a time (no other run of ours in parallel), in a worker "
-    "process that has just simulated 10 s of the same scheme, so that nothing is compiled "
-    "while it is timed. This warm run is the one written and analysed (it gives the same "
-    "result as the first). The first run's extra wall time, numba's compilation or loading "
-    "of its on-disk cache in a fresh worker, is shown on its own line."
+    "run is simulated twice more, one scheme at a time (no other run of ours in parallel), "
+    "in a worker process that has just simulated 10 s of the same scheme, so that nothing "
+    "is compiled while it is timed. The faster of the two is the one written and analysed "
+    "(every run gives the same result). The first run's extra wall time, numba's "
+    "compilation or loading of its on-disk cache in a fresh worker, is shown on its own "
+    "line."
 )
 
 #: The file beside ``result.nc`` of a Table 2 run with its cold and warm wall times.
@@ -155,9 +159,11 @@ def _run_spec(spec: RunSpec, scenario_yaml: str, duration: float) -> RunResult:
 
 
 def _warm_run(spec: RunSpec, scenario_yaml: str, duration: float) -> RunResult:
-    """``spec`` run after a :data:`WARM_UP_S` warm-up of the same run in this process."""
+    """``spec`` after a :data:`WARM_UP_S` warm-up in this process: the faster of
+    :data:`WARM_REPEATS` runs (a time slice lost to another process only adds time)."""
     _run_spec(spec, scenario_yaml, min(duration, WARM_UP_S))
-    return _run_spec(spec, scenario_yaml, duration)
+    runs = [_run_spec(spec, scenario_yaml, duration) for _ in range(WARM_REPEATS)]
+    return min(runs, key=lambda run: float(run.metrics["wall_time_s"]))
 
 
 # -- the paper's claims, one function each (never tuned to agree) ---------------------------
