@@ -15,6 +15,7 @@ from auvdmpc.experiments.runner import simulate, write_run
 from auvdmpc.metrics.run import position_errors
 from auvdmpc.sim.build import build_setup
 from auvdmpc.sim.closed_loop import run_closed_loop
+from auvdmpc.sim.stop import StopReason
 
 TWO_AUV = """
 name: two
@@ -80,21 +81,31 @@ def test_same_seed_same_result_and_other_seed_differs() -> None:
     assert not np.array_equal(a.dataset["eta"].values[0], c.dataset["eta"].values[0])
 
 
-def test_state_blow_up_stops_the_run_and_keeps_what_it_has(two_auv) -> None:
-    setup = build_setup(two_auv)
+def _run_with_tampered_plant(scenario, at_call: int, tamper):
+    """Run ``scenario`` with ``tamper(out_eta, out_nu)`` applied after plant call ``at_call``."""
+    setup = build_setup(scenario)
     advance = setup.plant.advance
     calls = {"n": 0}
 
-    def failing(eta, nu, tau, t0, n_steps, current, out_eta, out_nu, out_tau_d, out_tau_c):
+    def tampered(eta, nu, tau, t0, n_steps, current, out_eta, out_nu, out_tau_d, out_tau_c):
         advance(eta, nu, tau, t0, n_steps, current, out_eta, out_nu, out_tau_d, out_tau_c)
         calls["n"] += 1
-        if calls["n"] == 4:
-            out_nu[-1, 1, 0] = np.nan
+        if calls["n"] == at_call:
+            tamper(out_eta, out_nu)
 
-    setup.plant.advance = failing
-    logs = run_closed_loop(setup)
+    setup.plant.advance = tampered
+    return run_closed_loop(setup)
+
+
+def test_state_blow_up_stops_the_run_and_keeps_what_it_has(two_auv) -> None:
+    def blow_up(out_eta, out_nu) -> None:
+        out_nu[-1, 1, 0] = np.nan
+
+    logs = _run_with_tampered_plant(two_auv, 4, blow_up)
     assert not logs.complete
     assert "AUV 2" in logs.reason and "NaN" in logs.reason
+    assert logs.stop is StopReason.NOT_FINITE and logs.stop.diverged
+    assert not logs.stop.interrupted
     assert logs.periods_done == 4
     assert logs.samples_done == 4 * 5
     assert np.isfinite(logs.arrays["eta"][: logs.samples_done]).all()
@@ -110,7 +121,25 @@ def test_interruption_is_recorded(two_auv) -> None:
     run = simulate(two_auv, should_stop=stop)
     assert not run.complete
     assert run.metrics["reason"] == "interrupted"
+    assert run.stop_reason is StopReason.STOP_REQUESTED and run.stop_reason.interrupted
     assert run.metrics["duration_s"] == pytest.approx(1.5)
+
+
+def test_pitch_beyond_the_model_range_stops_the_run(two_auv) -> None:
+    """|theta| >= 80 deg (J of eq. 3 near-singular) ends the run with its own reason."""
+
+    def pitch(out_eta, out_nu) -> None:
+        out_eta[-1, 0, 3] = np.deg2rad(81.0)
+
+    logs = _run_with_tampered_plant(two_auv, 3, pitch)
+    assert (logs.complete, logs.stop, logs.periods_done) == (False, StopReason.PITCH_LIMIT, 3)
+    assert "AUV 1 pitched to 81.0 deg" in logs.reason
+
+
+def test_a_complete_run_says_so(two_auv) -> None:
+    run = simulate(two_auv, duration=1.0)
+    assert run.complete and run.stop_reason is StopReason.COMPLETED
+    assert run.metrics["reason"] == ""
 
 
 def test_written_run_round_trips(tmp_path: Path, two_auv) -> None:

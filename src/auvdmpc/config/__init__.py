@@ -1,12 +1,23 @@
 """Scenario files: validated, immutable pydantic models and their YAML form.
 
 ``load_scenario(path_or_text)`` and ``builtin_scenario(name)`` give a :class:`Scenario`
-whose every omitted field is the paper's (Section 4 with the decisions of PAPER_NOTES.md);
+whose every omitted field is the paper's (Section 4 with the decisions of docs/decisions.md);
 docs/scenario.md documents every field. Any problem raises :class:`ScenarioError`, a
 ``ValueError`` whose message names the field path, the bad value and what is allowed.
 """
 
 from auvdmpc.config.errors import ScenarioError
+from auvdmpc.config.faults import (
+    ActuationFaults,
+    CommFaults,
+    DegradeFault,
+    DropoutFault,
+    LinkDownFault,
+    NumericalFaults,
+    QPFailureFault,
+    SensingFaults,
+    StopFault,
+)
 from auvdmpc.config.loader import (
     builtin_scenario,
     builtin_scenario_names,
@@ -19,40 +30,33 @@ from auvdmpc.config.loader import (
     with_overrides,
 )
 from auvdmpc.config.scenario import (
-    ActuationFaults,
     CollisionConfig,
-    CommFaults,
-    CurrentConfig,
-    DegradeFault,
     DisturbanceConfig,
-    DropoutFault,
     Faults,
     FormationConfig,
-    HelixConfig,
     InitialConfig,
     InnerConfig,
     LaguerreConfig,
-    LemniscateConfig,
-    LineConfig,
-    LinkDownFault,
-    NumericalFaults,
     ObserverConfig,
     OuterConfig,
     OutputConfig,
-    QPFailureFault,
     ReferenceConfig,
     Scenario,
-    SensingFaults,
-    SensorNoiseConfig,
     SolverConfig,
-    StopFault,
     TerminalConfig,
     TopologyConfig,
     UncertaintyConfig,
     VehicleConfig,
-    WaypointsConfig,
     ring_adjacency,
     run_memory_bytes,
+)
+from auvdmpc.config.world import (
+    CurrentConfig,
+    HelixConfig,
+    LemniscateConfig,
+    LineConfig,
+    SensorNoiseConfig,
+    WaypointsConfig,
 )
 
 __all__ = [
