@@ -62,6 +62,7 @@ from auvdmpc.config.geometry import (
     ring_adjacency,
 )
 from auvdmpc.config.memory import MEMORY_LIMIT_BYTES, gigabytes, pair_bytes, run_memory_bytes
+from auvdmpc.config.navigation import NavigationConfig
 from auvdmpc.config.world import (
     DisturbanceConfig,
     ReferenceConfig,
@@ -69,6 +70,7 @@ from auvdmpc.config.world import (
     VehicleConfig,
 )
 from auvdmpc.formation import CommunicationGraph, formation_offsets
+from auvdmpc.scheme import Scheme
 
 
 # -- formation and communication -----------------------------------------------------------
@@ -161,8 +163,21 @@ class TopologyConfig(Section):
         description="Per AUV: does it receive the virtual leader's eta_r (eq. (30))."
     )
     exchanges_per_step: Count = Field(
-        default=1, description="Plan exchanges (Jacobi iterations) per controller period."
+        default=1,
+        description="Plan exchanges (Jacobi iterations) per controller period; only 1 "
+        "(one exchange per period) is implemented.",
     )
+
+    @field_validator("exchanges_per_step")
+    @classmethod
+    def _one_exchange(cls, value: int) -> int:
+        """Only one exchange per period is implemented (docs/decisions.md 'Communication')."""
+        if value != 1:
+            raise ValueError(
+                f"{value} exchanges per period are not implemented; allowed: 1 (the closed "
+                "loop exchanges plans once per controller period)"
+            )
+        return value
 
     def graph(self) -> CommunicationGraph:
         """The validated :class:`auvdmpc.formation.CommunicationGraph` of this topology.
@@ -541,6 +556,10 @@ class Scenario(Section):
     comm: CommConfig = Field(
         default_factory=CommConfig, description="Link between the vehicles (ideal)."
     )
+    navigation: NavigationConfig = Field(
+        default_factory=NavigationConfig,
+        description="Sensors and navigation filter of every AUV (off: the truth is seen).",
+    )
 
     @field_validator("name")
     @classmethod
@@ -582,6 +601,10 @@ class Scenario(Section):
         self._check_slots()
         self._check_initial()
         self._check_faults()
+        noise, sensing = self.disturbance.sensor_noise, self.faults.sensing
+        white = max(noise.position_sigma, noise.attitude_sigma, noise.velocity_sigma) > 0
+        white |= max(sensing.position_sigma, sensing.velocity_sigma) > 0
+        self.navigation.check_scenario(self.plant_step, white or sensing.dropout is not None)
         self.comm.check(self)
         return self
 
@@ -610,7 +633,7 @@ class Scenario(Section):
         """Laguerre settings in effect for ``loop``: only scheme (a) uses them (Section 4)."""
         if loop not in ("outer", "inner"):
             raise ValueError(f"loop: expected 'outer' or 'inner', got {loop!r}")
-        if self.scheme != "a":
+        if not Scheme(self.scheme).laguerre:
             return None
         return self.outer.laguerre if loop == "outer" else self.inner.laguerre
 

@@ -6,7 +6,7 @@ step (docs/decisions.md "Outer loop"; ``jacobian='frozen'`` gives the paper's J(
 cost (30) weighs the tracking error to ``y_if`` with Q_f, the error to every neighbour's
 shifted plan plus ``r_ij`` with ``a_ij Q_n`` and the increments with R (on K for the
 Laguerre form, eq. (52)). The bounds (24)-(25) hold at every sample of the horizon (or at
-``constraint_samples``). Collision avoidance (26)-(28) is linearised around the nominal
+``constraint_sample_indices``). Collision avoidance (26)-(28) is linearised around the nominal
 sequences and soft (:func:`collision_rows`). The applied ``v(k)`` of (33) always satisfies
 (24)-(25): the QP's answer is clipped into the bounds (solver tolerance leaves excursions
 of order 1e-12) and, if the solver fails, the shifted previous plan or the held previous
@@ -321,6 +321,7 @@ class OuterLoop(LoopCore):
         col = s.collision
         midpoint = col.form == "midpoint"
         threshold = 0.5 * col.r_s + col.margin if midpoint else col.r_s
+        self._ca_threshold = threshold
         # Collision rows of the last solve (capacity grows with the number of others).
         self._ca_A = np.empty((0, n_z))
         self._ca_lower = np.empty(0)
@@ -342,6 +343,15 @@ class OuterLoop(LoopCore):
             assert isinstance(solver, DaqpSolver)
             self._soft = SoftBlock(self._layout, solver, col)
         self.reset()
+
+    def set_position_margin(self, margin: float) -> None:
+        """Add ``margin`` [m] to every collision row from the next solve on (0: eqs. (26)-(28)).
+
+        The vehicle's own position uncertainty (docs/navigation.md "Collision margins").
+        """
+        self._prediction_data = self._prediction_data._replace(
+            threshold=self._ca_threshold + float(margin)
+        )
 
     def reset(self) -> None:
         """Forget the previous plan (the next solve uses the frozen J and no warm start)."""

@@ -55,13 +55,14 @@ from auvdmpc.sim.faults import (
     Sensors,
     first_period_at,
 )
+from auvdmpc.sim.navigation import navigation_loop
 from auvdmpc.sim.plant import Plant
 from auvdmpc.vehicle import VehicleParameters
 
 FloatArray = NDArray[np.float64]
 
 #: Streams split from the scenario seed (order fixed: appending keeps old draws).
-_STREAMS = ("initial", "uncertainty", "current", "noise", "faults")
+_STREAMS = ("initial", "uncertainty", "current", "noise", "faults", "navigation")
 
 
 @dataclass(frozen=True)
@@ -73,6 +74,7 @@ class Seeds:
     current: np.random.SeedSequence
     noise: np.random.SeedSequence
     faults: np.random.SeedSequence
+    navigation: np.random.SeedSequence
 
     @classmethod
     def from_seed(cls, seed: int) -> Seeds:
@@ -163,7 +165,7 @@ def controller_settings(
             u_min=o.u_min,
             u_max=o.u_max,
             laguerre=None,
-            constraint_samples=constraint_sample_indices(o.constraint_samples, o.Np),
+            constraint_sample_indices=constraint_sample_indices(o.constraint_samples, o.Np),
             jacobian=o.jacobian,
             collision=collision,
         )
@@ -180,7 +182,7 @@ def controller_settings(
         u_min=o.u_min,
         u_max=o.u_max,
         laguerre=_laguerre(o.laguerre, scheme),
-        constraint_samples=constraint_sample_indices(o.constraint_samples, o.Np),
+        constraint_sample_indices=constraint_sample_indices(o.constraint_samples, o.Np),
         jacobian=o.jacobian,
         collision=collision,
     )
@@ -195,7 +197,7 @@ def controller_settings(
         tau_min=i.tau_min,
         tau_max=i.tau_max,
         laguerre=_laguerre(i.laguerre, scheme),
-        constraint_samples=constraint_sample_indices(i.constraint_samples, i.Np),
+        constraint_sample_indices=constraint_sample_indices(i.constraint_samples, i.Np),
         terminal=TerminalSettings(enabled=i.terminal.enabled, penalty=i.terminal.penalty),
     )
     return outer, inner
@@ -516,6 +518,11 @@ def build_setup(
     plant, current = _plant_and_current(scenario, nominal, seeds)
     eta0, nu0 = _initial_state(scenario, seeds)
     col = scenario.outer.collision
+    n_sub = scenario.steps_per_period
+    navigation = navigation_loop(
+        scenario.navigation, nominal, scenario.n_auv, scenario.plant_step, n_sub,
+        scenario.n_periods * n_sub, np.random.default_rng(seeds.navigation),
+    )  # fmt: skip
     return ClosedLoopSetup(
         agents=agents,
         plant=plant,
@@ -540,4 +547,5 @@ def build_setup(
         sink=sink,
         progress=progress,
         should_stop=should_stop,
+        navigation=navigation,
     )

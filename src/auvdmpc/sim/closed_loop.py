@@ -34,9 +34,12 @@ from numpy.typing import NDArray
 
 from auvdmpc.agent import Agent, AgentStep
 from auvdmpc.comm.exchange import COUNTER_ARRAYS, CommExchange
+from auvdmpc.mpc.qp import LoopSlot, QpStatus
 from auvdmpc.network import LEADER, Message, PlanExchange
 from auvdmpc.observers.bank import ObserverBank
 from auvdmpc.sim.faults import FaultSchedule, Sensors
+from auvdmpc.sim.navigation import PERIOD_ARRAYS as NAV_PERIOD_ARRAYS
+from auvdmpc.sim.navigation import NavigationLoop
 from auvdmpc.sim.stop import StopReason
 
 FloatArray = NDArray[np.float64]
@@ -55,8 +58,16 @@ PERIOD_ARRAYS = (
     "leader_age",
     "position_fix_age",
     *COUNTER_ARRAYS,
+    *NAV_PERIOD_ARRAYS,
 )
 
+
+#: Solve statistics logged per AUV and period: one per :class:`LoopSlot` (the ``loop`` dimension).
+N_SLOTS = len(LoopSlot)
+
+#: Stamp of the poses every vehicle "broadcasts" before the run: a plan of period -1, read
+#: at period 0 as the usual one-period-old neighbour plan.
+START_STAMP = -1
 
 #: |theta| at which a run stops: J of eq. (3) is near-singular at pi/2.
 MAX_PITCH = math.radians(80.0)
@@ -120,6 +131,8 @@ class ClosedLoopSetup:
     """Stream the logs to this sink block by block instead of holding the whole run."""
     progress: Callable[[int, int], None] | None = None
     should_stop: Callable[[], bool] | None = field(default=None)
+    navigation: NavigationLoop | None = None
+    """Navigation filters (docs/navigation.md): the agents see their estimates; None = off."""
 
 
 @dataclass
@@ -171,10 +184,10 @@ def _allocate(
         "eta_ref": ((rows, 5), np.float64, nan),
         "eta_des": ((rows, n, 5), np.float64, nan),
         "v_cmd": ((rows, n, 5), np.float64, nan),
-        "qp_time": ((periods, n, 2), np.float64, nan),
-        "qp_iterations": ((periods, n, 2), np.int32, -1),
-        "qp_status": ((periods, n, 2), np.int8, -1),
-        "active_set": ((periods, n, 2), np.int32, -1),
+        "qp_time": ((periods, n, N_SLOTS), np.float64, nan),
+        "qp_iterations": ((periods, n, N_SLOTS), np.int32, -1),
+        "qp_status": ((periods, n, N_SLOTS), np.int8, QpStatus.NOT_RUN),
+        "active_set": ((periods, n, N_SLOTS), np.int32, -1),
         "slack": ((periods, n), np.float64, nan),
         "controller_time": ((periods, n), np.float64, nan),
         "n_ca_constraints": ((periods, n), np.int32, 0),
@@ -187,6 +200,8 @@ def _allocate(
         spec["tau_cmd"] = ((rows, n, 5), np.float64, nan)
     if isinstance(setup.exchange, CommExchange):  # the link's counters (docs/communication.md)
         spec.update({name: ((periods, n), dtype, 0) for name, dtype in COUNTER_ARRAYS.items()})
+    if setup.navigation is not None:
+        spec.update(setup.navigation.log_spec(rows, periods, n))
     dt_log = setup.plant_step * setup.log_every
     return ClosedLoopLogs(
         time=np.arange(n_log, dtype=np.float64) * dt_log,
@@ -214,12 +229,12 @@ class _PeriodLogs(NamedTuple):
 
 
 def _record_stats(logs: _PeriodLogs, k: int, i: int, step: AgentStep, record_timings: bool) -> None:
-    for loop, stats in ((0, step.outer_stats), (1, step.inner_stats)):
+    for loop, stats in ((LoopSlot.OUTER, step.outer_stats), (LoopSlot.INNER, step.inner_stats)):
         if stats is None:
             continue
         logs.qp_time[k, i, loop] = stats.solve_time if record_timings else 0.0
         logs.qp_iterations[k, i, loop] = stats.iterations
-        logs.qp_status[k, i, loop] = 0 if stats.fallback else 1
+        logs.qp_status[k, i, loop] = QpStatus.FALLBACK if stats.fallback else QpStatus.SOLVED
         logs.active_set[k, i, loop] = stats.active_set_size
     logs.slack[k, i] = step.slack
     logs.controller_time[k, i] = step.compute_time if record_timings else 0.0
@@ -349,14 +364,18 @@ class _Run:
     def start(self) -> None:
         """Reset the observers on the first measurement; every vehicle "broadcasts" its pose."""
         setup, eta, nu = self.setup, self.eta, self.nu
-        sensors = setup.sensors
-        meas_eta, meas_nu = (eta, nu) if sensors is None else sensors.measure(0, eta, nu)
+        sensors, nav = setup.sensors, setup.navigation
+        if nav is not None:
+            meas_eta, meas_nu = nav.start(eta, nu)
+            eta = meas_eta  # what each vehicle believes it holds
+        else:
+            meas_eta, meas_nu = (eta, nu) if sensors is None else sensors.measure(0, eta, nu)
         for i, agent in enumerate(setup.agents):
             agent.reset_observers(meas_eta[i], meas_nu[i])
         H = setup.horizon
         setup.exchange.post(
             [
-                Message(sender=i, stamp=-1, y_plan=np.repeat(eta[i : i + 1], H, axis=0))
+                Message(sender=i, stamp=START_STAMP, y_plan=np.repeat(eta[i : i + 1], H, axis=0))
                 for i in range(len(setup.agents))
             ]
         )
@@ -374,6 +393,8 @@ class _Run:
         self.est[:, 0] = self.est[:, -1]
         self.eta = self.traj_eta[-1].copy()
         self.nu = self.traj_nu[-1].copy()
+        if setup.navigation is not None:
+            setup.navigation.log_period(logs.arrays, kb, self.eta, self.nu)
         if isinstance(setup.exchange, CommExchange):  # 5, over the link from the true poses
             setup.exchange.observe(self.eta)
             setup.exchange.post(messages)
@@ -401,7 +422,11 @@ class _Run:
         setup, logs = self.setup, self.logs
         exchange, sensors = setup.exchange, setup.sensors
         c0 = time.perf_counter()
-        if sensors is not None:
+        if setup.navigation is not None:
+            meas_eta, meas_nu = setup.navigation.measure()
+            for agent, margin in zip(setup.agents, setup.navigation.position_bound(), strict=True):
+                agent.set_position_margin(margin)
+        elif sensors is not None:
             meas_eta, meas_nu = sensors.measure(k, self.eta, self.nu)
             logs.arrays["position_fix_age"][kb] = sensors.fix_age
         else:
@@ -454,17 +479,19 @@ class _Run:
         """4: the observers, fed the plant-rate measurements and the commanded tau."""
         setup = self.setup
         o0 = time.perf_counter()
-        nu_seq = self.traj_nu[:-1]
+        nu_seq, eta_seq = self.traj_nu[:-1], self.traj_eta[:-1]
         obs_in = nu_seq if setup.sensors is None else setup.sensors.measure_fine(nu_seq)
-        if self.n_obs:
-            try:
-                self.bank.run(
-                    obs_in, self.traj_eta[:-1], self.tau, setup.plant_step, self.est[:, 1:]
+        try:
+            if setup.navigation is not None:  # the observers read the plant-rate estimate
+                obs_in, eta_seq = setup.navigation.after_plant(
+                    k, self.tau, self.traj_eta, self.traj_nu
                 )
-            except ValueError:  # the plant's state left the finite range in this period
-                t0 = k * setup.controller_period
-                _abort_not_finite(self.traj_eta, self.traj_nu, t0, setup.plant_step)
-                raise
+            if self.n_obs:
+                self.bank.run(obs_in, eta_seq, self.tau, setup.plant_step, self.est[:, 1:])
+        except ValueError:  # the plant's state left the finite range in this period
+            t0 = k * setup.controller_period
+            _abort_not_finite(self.traj_eta, self.traj_nu, t0, setup.plant_step)
+            raise
         self.logs.observer_time += time.perf_counter() - o0
 
     def log_samples(self, k: int, applied: FloatArray) -> None:
@@ -489,6 +516,8 @@ class _Run:
         a["tau_d_hat_all"][:, r0:r1] = self.est[:, first:n_sub:L]
         if self.active >= 0:
             a["tau_d_hat"][r0:r1] = self.est[self.active, first:n_sub:L]
+        if self.setup.navigation is not None:
+            self.setup.navigation.log_samples(a, r0, r1, first, L)
         logs.samples_done = logs.row0 + r1
 
     def finish(self, wall_start: float) -> None:
