@@ -441,6 +441,76 @@ def _register_bench(subparsers: argparse._SubParsersAction[_Parser]) -> None:
     parser.set_defaults(handler=bench)
 
 
+# -- fleet: agent, export-bag (auvdmpc.fleet, the ``fleet`` extra) --------------------------
+def _need_fleet_extra(command: str) -> None:
+    """A usage error naming the extra when eclipse-zenoh or rosbags is missing."""
+    import importlib.util
+
+    missing = [m for m in ("zenoh", "rosbags") if importlib.util.find_spec(m) is None]
+    if missing:
+        raise _UsageError(
+            f"auvdmpc {command} needs the fleet extra ({', '.join(missing)} missing): "
+            "pip install 'auvdmpc[fleet]'"
+        )
+
+
+def _agent(args: argparse.Namespace) -> int:
+    _need_fleet_extra("agent")
+    from auvdmpc.experiments.runner import with_overrides
+    from auvdmpc.fleet.node import build_onboard, serve
+    from auvdmpc.fleet.session import parse_endpoint, validate_fleet_name
+
+    try:
+        connect = parse_endpoint(args.connect)
+        fleet = validate_fleet_name(args.fleet)
+    except ValueError as exc:
+        raise _UsageError(f"--connect/--fleet: {exc}") from None
+    scenario = with_overrides(
+        _scenario_from(args.scenario), scheme=args.scheme, seed=args.seed, duration=args.duration
+    )
+    if not 1 <= args.auv <= scenario.n_auv:
+        raise _UsageError(f"--auv: expected 1..{scenario.n_auv}, got {args.auv}")
+    onboard = build_onboard(
+        scenario,
+        args.auv - 1,
+        scheme=args.scheme,
+        collision=None if args.collision is None else args.collision == "on",
+    )
+    result = serve(onboard, connect=connect, fleet=fleet, startup_timeout=args.startup_timeout)
+    if not result.world_seen:
+        sys.stderr.write(
+            f"error: no world at {connect} within {args.startup_timeout:g} s (fleet {fleet!r})\n"
+        )
+        return EXIT_INCOMPLETE
+    if not args.quiet:
+        dropped = sum(result.drops.values())
+        print(f"auv{args.auv}: {result.periods} periods, {dropped} payloads dropped")
+    return EXIT_OK
+
+
+def _register_agent(subparsers: argparse._SubParsersAction[_Parser]) -> None:
+    parser = subparsers.add_parser(
+        "agent",
+        help="one vehicle's controller as a process (Zenoh; the fleet extra)",
+        description="Run AUV I's observer and controllers (auvdmpc.agent.Agent) as a "
+        "process that talks to the world over Zenoh (docs/protocol.md); exits when the "
+        "world ends. Scenario options must match the world's.",
+    )
+    parser.add_argument("scenario", help="scenario YAML file or builtin scenario name")
+    parser.add_argument("--auv", type=_positive_int, required=True, help="AUV number (1..N)")
+    parser.add_argument("--connect", required=True, help="the world's endpoint tcp/HOST:PORT")
+    parser.add_argument("--fleet", default="auvdmpc", help="fleet name (key prefix)")
+    parser.add_argument("--scheme", choices=("a", "b", "c"), help="override the scheme")
+    parser.add_argument("--seed", type=_non_negative_int, help="override the seed")
+    parser.add_argument("--duration", type=float, help="override the duration [s]")
+    parser.add_argument("--collision", choices=("on", "off"), help="collision avoidance")
+    parser.add_argument(
+        "--startup-timeout", type=float, default=30.0, help="give up without a world [s]"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no summary at exit")
+    parser.set_defaults(handler=_agent)
+
+
 #: Every subcommand, in the order ``--help`` lists them.
 SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[_Parser]], None], ...] = (
     _register_reproduce,
@@ -450,6 +520,7 @@ SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[_Parser]], None], ...] =
     _register_scenario,
     _register_sweep,
     _register_bench,
+    _register_agent,
 )
 
 

@@ -40,6 +40,27 @@ class RunResult:
         return bool(self.metrics["complete"])
 
 
+def with_overrides(
+    scenario: Scenario,
+    *,
+    scheme: str | None = None,
+    seed: int | None = None,
+    duration: float | None = None,
+) -> Scenario:
+    """``scenario`` with a new scheme, seed or duration, validated again (a new duration
+    must still be a multiple of the period, etc.)."""
+    updates: dict[str, Any] = {}
+    if seed is not None:
+        updates["seed"] = int(seed)
+    if duration is not None:
+        updates["duration"] = float(duration)
+    if scheme is not None:
+        updates["scheme"] = scheme
+    if not updates:
+        return scenario
+    return type(scenario).model_validate({**scenario.model_dump(), **updates})
+
+
 def simulate(
     scenario: Scenario,
     *,
@@ -73,16 +94,7 @@ def simulate(
     temporary file in blocks (:class:`auvdmpc.results.ResultStream`); its Dataset reads
     that file lazily until :func:`write_run` copies it.
     """
-    updates: dict[str, Any] = {}
-    if seed is not None:
-        updates["seed"] = int(seed)
-    if duration is not None:
-        updates["duration"] = float(duration)
-    if scheme is not None:
-        updates["scheme"] = scheme
-    if updates:
-        # validate again: a new duration must still be a multiple of the period, etc.
-        scenario = type(scenario).model_validate({**scenario.model_dump(), **updates})
+    scenario = with_overrides(scenario, scheme=scheme, seed=seed, duration=duration)
     setup = build_setup(scenario, collision=collision, progress=progress, should_stop=should_stop)
     limit = scenario.output.stream_above_mb * 1e6
     if scenario.memory_bytes() > limit:

@@ -1,0 +1,302 @@
+"""One vehicle's on-board stack as a process: ``auvdmpc agent SCENARIO --auv I``.
+
+The stack is the simulator's own :class:`auvdmpc.agent.Agent` of vehicle I, built by
+:func:`auvdmpc.sim.build.build_setup` (no second implementation), with its observers in
+an :class:`auvdmpc.observers.bank.ObserverBank` of one vehicle (the same kernels as the
+fleet's bank). Per input frame of period k (docs/protocol.md) it
+
+1. runs its observers over the plant steps of period k-1 with the force it commanded
+   then (the simulator's step 2), and keeps the estimates at the logged steps;
+2. applies the scenario's faults due at k to itself (stops, told degradations, injected
+   QP failures: :class:`auvdmpc.sim.faults.FaultSchedule`);
+3. steps the agent on its measurement and the plans it heard (step 3);
+4. answers with its force, plan, logs (an output frame) and publishes its force and plan
+   as ROS 2 topics (``.../wrench``, ``.../plan``).
+
+It exits when the world's liveliness token disappears (the world finished, or crashed:
+its TCP link closes), and gives up when no world appears within the start-up timeout.
+"""
+
+from __future__ import annotations
+
+import queue
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from auvdmpc.agent import Agent, AgentStep
+from auvdmpc.config import Scenario
+from auvdmpc.fleet.protocol import (
+    LEADER_SENDER,
+    STATS_FIELDS,
+    DropCounter,
+    Frame,
+    FrameFlag,
+    FrameKind,
+    Record,
+    RecordFlag,
+    RecordType,
+    decode_frame,
+    encode_frame,
+    encode_plan,
+    encode_wrench,
+    vehicle_key,
+    world_key,
+)
+from auvdmpc.fleet.session import open_session
+from auvdmpc.mpc import SolveStats
+from auvdmpc.network import LEADER, Message
+from auvdmpc.observers.bank import ObserverBank
+from auvdmpc.sim.build import build_setup
+from auvdmpc.sim.closed_loop import ClosedLoopSetup
+from auvdmpc.sim.faults import FaultSchedule
+
+#: How often the agent's loop wakes without input to check that the world is alive [s].
+POLL_S = 0.2
+
+
+class AgentExit(NamedTuple):
+    """How an agent process ended."""
+
+    world_seen: bool
+    periods: int
+    """Controller periods stepped."""
+    drops: dict[str, int]
+
+
+@dataclass
+class OnBoard:
+    """One vehicle's agent, observers and fault schedule, driven by input frames."""
+
+    setup: ClosedLoopSetup
+    index: int
+    ros_topics: bool = True
+    drops: DropCounter = field(default_factory=DropCounter)
+    periods: int = 0
+
+    def __post_init__(self) -> None:
+        s = self.setup
+        self.agent: Agent = s.agents[self.index]
+        self.faults: FaultSchedule | None = s.faults
+        self.n_sub = round(s.controller_period / s.plant_step)
+        self.bank = ObserverBank([self.agent.observers])
+        self.n_obs = len(s.observer_names)
+        self._est = np.zeros((self.n_obs, self.n_sub + 1, 1, 5))
+        self._tau_cmd = np.zeros((1, 5))
+        self._last_k: int | None = None
+        self._faults_done = 0
+        self._ros: tuple[bytes, bytes] | None = None
+
+    # -- one frame -----------------------------------------------------------------------
+    def handle(self, frame: Frame, latency: float) -> Frame | None:
+        """The output frame for an input frame (None: nothing to answer)."""
+        k = frame.period
+        meas = _one(frame, RecordType.MEASUREMENT)
+        records: list[Record] = []
+        if self._last_k is None:
+            if meas is None:
+                return None  # a rejoining agent starts at a frame with a measurement
+            self.agent.reset_observers(meas.data[0, :5], meas.data[0, 5:])
+        else:
+            est = self._run_observers(frame)
+            if est is not None:
+                records.append(est)
+        if frame.flags & FrameFlag.FINAL or meas is None:
+            self._last_k = k
+            return self._output(k, records)
+        self._begin_period(k)
+        step = self.agent.step(k, meas.data[0, :5], meas.data[0, 5:], *_heard(frame, self.agent))
+        self._tau_cmd[0] = step.tau
+        self._last_k = k
+        self.periods += 1
+        records += _step_records(self.index, step, latency)
+        if self.ros_topics:
+            self._ros = (
+                encode_wrench(self.index, k * self.setup.controller_period, step.tau),
+                encode_plan(
+                    self.index, k * self.setup.controller_period,
+                    self.setup.controller_period, step.message.y_plan,
+                ),
+            )  # fmt: skip
+        return self._output(k, records)
+
+    def _output(self, k: int, records: list[Record]) -> Frame:
+        return Frame(FrameKind.OUTPUT, self.index, k, tuple(records), time.monotonic_ns())
+
+    def _begin_period(self, k: int) -> None:
+        """The faults due up to k, in order (a rejoining agent catches up on the ones it missed)."""
+        if self.faults is None:
+            return
+        for p in range(self._faults_done, k + 1):
+            self.faults.begin_period(p, self.setup.agents)
+        self._faults_done = k + 1
+
+    def _run_observers(self, frame: Frame) -> Record | None:
+        """Observers over period k-1's plant steps (with the force commanded then)."""
+        samples = _one(frame, RecordType.SAMPLES)
+        if (
+            samples is None
+            or self.n_obs == 0
+            or samples.stamp != self._last_k
+            or samples.data.shape != (self.n_sub, 10)
+        ):
+            return None
+        eta_seq = np.ascontiguousarray(samples.data[:, None, :5])
+        nu_seq = np.ascontiguousarray(samples.data[:, None, 5:])
+        self.bank.run(nu_seq, eta_seq, self._tau_cmd, self.setup.plant_step, self._est[:, 1:])
+        rows = logged_steps(samples.stamp, self.n_sub, self.setup.log_every)
+        logged = self._est[:, rows, 0].reshape(-1, 5).copy()
+        self._est[:, 0] = self._est[:, -1]
+        if logged.shape[0] == 0:
+            return None
+        return Record(RecordType.ESTIMATES, logged, self.index, samples.stamp)
+
+    def ros_payloads(self) -> tuple[bytes, bytes] | None:
+        """The last step's (wrench, plan) CDR payloads, once (None without a new step)."""
+        out, self._ros = self._ros, None
+        return out
+
+
+def logged_steps(k: int, n_sub: int, log_every: int) -> range:
+    """Plant steps of period k that are logged (every ``log_every``-th from step 0 of the run)."""
+    first = (-(k * n_sub)) % log_every
+    return range(first, n_sub, log_every)
+
+
+def _one(frame: Frame, rtype: RecordType) -> Record | None:
+    return next((r for r in frame.records if r.type == rtype), None)
+
+
+def _heard(
+    frame: Frame, agent: Agent
+) -> tuple[Message | None, list[Message | None], list[Message]]:
+    """(leader plan, inbox in the order of the neighbours, proximity plans) of a frame."""
+    leader: Message | None = None
+    by_sender: dict[int, Message] = {}
+    near: list[Message] = []
+    for rec in frame.records:
+        if rec.type != RecordType.PLAN:
+            continue
+        active = bool(rec.flags & RecordFlag.ACTIVE)
+        if rec.flags & RecordFlag.LEADER and rec.sender == LEADER_SENDER:
+            leader = Message(sender=LEADER, stamp=rec.stamp, y_plan=rec.data, active=active)
+            continue
+        msg = Message(sender=rec.sender, stamp=rec.stamp, y_plan=rec.data, active=active)
+        if rec.flags & RecordFlag.NEIGHBOUR:
+            by_sender[rec.sender] = msg
+        if rec.flags & RecordFlag.NEAR:
+            near.append(msg)
+    inbox = [by_sender.get(j) for j in agent.config.neighbours]
+    return leader, inbox, near
+
+
+def _stats_row(stats: SolveStats | None) -> list[float]:
+    if stats is None:
+        return [0.0, 0.0, -1.0, 0.0, -1.0]
+    return [1.0, stats.solve_time, stats.iterations, float(stats.fallback), stats.active_set_size]
+
+
+def _step_records(index: int, step: AgentStep, latency: float) -> list[Record]:
+    msg = step.message
+    flags = RecordFlag.ACTIVE if msg.active else RecordFlag.NONE
+    stats = [
+        *_stats_row(step.outer_stats),
+        *_stats_row(step.inner_stats),
+        step.slack,
+        step.compute_time,
+        step.n_ca_rows,
+        step.plan_age,
+        step.leader_age,
+        time.process_time(),
+        latency,
+    ]
+    assert len(stats) == len(STATS_FIELDS)
+    out = [
+        Record(RecordType.FORCE, step.tau, index, msg.stamp),
+        Record(RecordType.PLAN, msg.y_plan, index, msg.stamp, flags),
+        Record(RecordType.STATS, np.array(stats), index, msg.stamp),
+    ]
+    if np.isfinite(step.v_cmd).all():
+        out.append(Record(RecordType.VELOCITY, step.v_cmd, index, msg.stamp))
+    if step.stale_neighbours:
+        out.append(
+            Record(RecordType.STALE, np.array(step.stale_neighbours, float), index, msg.stamp)
+        )
+    return out
+
+
+def build_onboard(
+    scenario: Scenario, index: int, *, scheme: str | None, collision: bool | None
+) -> OnBoard:
+    """Vehicle ``index``'s stack from the simulator's set-up of ``scenario``.
+
+    Raises
+    ------
+    ValueError
+        For an index outside the fleet.
+    """
+    if not 0 <= index < scenario.n_auv:
+        raise ValueError(f"auv: expected 1..{scenario.n_auv}, got {index + 1}")
+    return OnBoard(build_setup(scenario, scheme=scheme, collision=collision), index)
+
+
+def serve(
+    onboard: OnBoard,
+    *,
+    connect: str,
+    fleet: str,
+    startup_timeout: float = 30.0,
+    on_ready: Callable[[], None] | None = None,
+) -> AgentExit:
+    """Run ``onboard`` against the world at ``connect`` until the world goes away."""
+    i = onboard.index
+    inbox: queue.SimpleQueue[tuple[bytes, int]] = queue.SimpleQueue()
+    world: dict[str, bool] = {"seen": False, "gone": False}
+
+    def on_input(sample: Any) -> None:
+        inbox.put((sample.payload.to_bytes(), time.monotonic_ns()))
+
+    def on_world(sample: Any) -> None:
+        import zenoh
+
+        if sample.kind == zenoh.SampleKind.PUT:
+            world["seen"] = True
+        else:
+            world["gone"] = True
+
+    start = time.monotonic()
+    with open_session(connect=[connect]) as session:
+        liveliness = session.liveliness()
+        with (
+            liveliness.declare_subscriber(world_key(fleet, "alive"), on_world, history=True),
+            session.declare_subscriber(vehicle_key(fleet, i, "input"), on_input),
+            session.declare_publisher(vehicle_key(fleet, i, "output")) as out_pub,
+            session.declare_publisher(vehicle_key(fleet, i, "wrench")) as wrench_pub,
+            session.declare_publisher(vehicle_key(fleet, i, "plan")) as plan_pub,
+            liveliness.declare_token(vehicle_key(fleet, i, "alive")),
+        ):
+            if on_ready is not None:
+                on_ready()
+            while not world["gone"]:
+                if not world["seen"] and time.monotonic() - start > startup_timeout:
+                    break
+                try:
+                    payload, received = inbox.get(timeout=POLL_S)
+                except queue.Empty:
+                    continue
+                frame = decode_frame(payload, FrameKind.INPUT, i, onboard.drops)
+                if frame is None:
+                    continue
+                latency = max(0, received - frame.sent_ns) * 1e-9
+                reply = onboard.handle(frame, latency)
+                if reply is None:
+                    continue
+                out_pub.put(encode_frame(reply))
+                ros = onboard.ros_payloads()
+                if ros is not None:
+                    wrench_pub.put(ros[0])
+                    plan_pub.put(ros[1])
+    return AgentExit(world["seen"], onboard.periods, dict(onboard.drops.counts))
