@@ -511,6 +511,103 @@ def _register_agent(subparsers: argparse._SubParsersAction[_Parser]) -> None:
     parser.set_defaults(handler=_agent)
 
 
+def _vehicle_at(text: str) -> tuple[int, float]:
+    """``I@T`` (AUV number, time in s) -> (0-based index, time)."""
+    auv, sep, t = text.partition("@")
+    try:
+        value = (int(auv) - 1, float(t))
+    except ValueError:
+        value = (-1, -1.0)
+    if not sep or value[0] < 0 or not value[1] >= 0:
+        raise argparse.ArgumentTypeError(f"expected AUV@TIME such as 2@60, got {text!r}")
+    return value
+
+
+def _fleet(args: argparse.Namespace) -> int:
+    _need_fleet_extra("fleet")
+    from auvdmpc.experiments.runner import with_overrides, write_run
+    from auvdmpc.fleet.run import FleetStartError, run_fleet
+    from auvdmpc.fleet.session import validate_fleet_name
+    from auvdmpc.fleet.world import FleetOptions, Mode
+
+    if args.duration is not None and not args.duration > 0:
+        raise _UsageError(f"--duration: expected a time > 0 s, got {args.duration}")
+    if args.speed is not None and not args.realtime:
+        raise _UsageError("--speed: only with --realtime")
+    scenario = with_overrides(
+        _scenario_from(args.scenario), scheme=args.scheme, seed=args.seed, duration=args.duration
+    )
+    try:
+        fleet = validate_fleet_name(args.fleet)
+        opts = FleetOptions(
+            mode=Mode.REALTIME if args.realtime else Mode.LOCKSTEP,
+            speed=1.0 if args.speed is None else args.speed,
+            kill=tuple(args.kill),
+            restart=tuple(args.restart),
+        )
+        from auvdmpc.fleet.world import validate_options
+
+        validate_options(opts, scenario.n_auv)
+    except ValueError as exc:
+        raise _UsageError(str(exc)) from None
+    out = Path(args.out)
+    try:
+        run = run_fleet(
+            scenario,
+            collision=None if args.collision is None else args.collision == "on",
+            options=opts,
+            fleet=fleet,
+            log_dir=out / "agents",
+        )
+    except FleetStartError as exc:
+        sys.stderr.write(f"error: {exc}\n")
+        return EXIT_INCOMPLETE
+    write_run(run, out)
+    m = run.metrics
+    if not args.quiet:
+        misses = sum(a["deadline_misses"] for a in m["fleet"]["agents"])
+        print(
+            f"{out}: {m['duration_s']:g} s simulated ({opts.mode.value}) in "
+            f"{m['wall_time_s']:.2f} s; RMS formation error {m['rms_formation_error_m']:.4f} m, "
+            f"min pair distance {m['min_pair_distance_m']:.2f} m, deadline misses {misses}"
+        )
+    if not run.complete:
+        sys.stderr.write(f"error: run incomplete: {m['reason']} (results written to {out})\n")
+        return EXIT_INCOMPLETE
+    return EXIT_OK
+
+
+def _register_fleet(subparsers: argparse._SubParsersAction[_Parser]) -> None:
+    parser = subparsers.add_parser(
+        "fleet",
+        help="the world and one agent process per vehicle over Zenoh (the fleet extra)",
+        description="Run a scenario with every vehicle's controller in its own process "
+        "(auvdmpc agent) on loopback; write DIR/result.nc and DIR/metrics.json as 'run' does, "
+        "plus per-agent deadline misses, latencies and CPU time (docs/protocol.md).",
+    )
+    parser.add_argument("scenario", help="scenario YAML file or builtin scenario name")
+    parser.add_argument("--out", required=True, help="output directory")
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", action="store_true", help="wait for every agent (default)")
+    mode.add_argument("--realtime", action="store_true", help="the world keeps the clock")
+    parser.add_argument("--speed", type=float, help="real-time factor with --realtime (default 1)")
+    parser.add_argument("--scheme", choices=("a", "b", "c"), help="override the scheme")
+    parser.add_argument("--seed", type=_non_negative_int, help="override the seed")
+    parser.add_argument("--duration", type=float, help="override the duration [s]")
+    parser.add_argument("--collision", choices=("on", "off"), help="collision avoidance")
+    parser.add_argument("--fleet", default="auvdmpc", help="fleet name (key prefix)")
+    parser.add_argument(
+        "--kill", type=_vehicle_at, action="append", default=[], metavar="AUV@T",
+        help="SIGKILL that AUV's agent at time T (repeatable)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--restart", type=_vehicle_at, action="append", default=[], metavar="AUV@T",
+        help="start that AUV's agent again at time T (repeatable)",
+    )  # fmt: skip
+    parser.add_argument("--quiet", action="store_true", help="no summary")
+    parser.set_defaults(handler=_fleet)
+
+
 #: Every subcommand, in the order ``--help`` lists them.
 SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[_Parser]], None], ...] = (
     _register_reproduce,
@@ -521,6 +618,7 @@ SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[_Parser]], None], ...] =
     _register_sweep,
     _register_bench,
     _register_agent,
+    _register_fleet,
 )
 
 

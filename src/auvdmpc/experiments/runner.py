@@ -22,7 +22,7 @@ from auvdmpc.config import Scenario, scenario_to_yaml
 from auvdmpc.metrics.run import compute_metrics
 from auvdmpc.results import ResultStream, make_dataset, write_dataset, write_json
 from auvdmpc.sim.build import build_setup
-from auvdmpc.sim.closed_loop import run_closed_loop, trim
+from auvdmpc.sim.closed_loop import ClosedLoopLogs, ClosedLoopSetup, run_closed_loop, trim
 
 
 @dataclass(frozen=True)
@@ -103,6 +103,13 @@ def simulate(
             len(setup.agents), setup.observer_names, max(1, int(limit / 8 / per_period))
         )
     logs = run_closed_loop(setup)
+    return run_result(scenario, setup, logs, collision)
+
+
+def run_result(
+    scenario: Scenario, setup: ClosedLoopSetup, logs: ClosedLoopLogs, collision: bool | None
+) -> RunResult:
+    """The Dataset (attributes included) and metrics of a finished closed loop."""
     col = scenario.outer.collision
     ca_on = col.enabled if collision is None else collision
     attrs = {

@@ -240,7 +240,25 @@ def build_onboard(
     """
     if not 0 <= index < scenario.n_auv:
         raise ValueError(f"auv: expected 1..{scenario.n_auv}, got {index + 1}")
+    _warm_up(OnBoard(build_setup(scenario, scheme=scheme, collision=collision), index))
     return OnBoard(build_setup(scenario, scheme=scheme, collision=collision), index)
+
+
+def _warm_up(onboard: OnBoard) -> None:
+    """Two periods on a throwaway copy, so that the compiled kernels (observers, QPs) are
+    loaded or compiled before the agent joins a run, not during its first deadline."""
+    s, i = onboard.setup, onboard.index
+    H = s.horizon
+    meas = np.concatenate([s.eta0[i], s.nu0[i]])[None, :]
+    for k in range(2):
+        records = [
+            Record(RecordType.MEASUREMENT, meas, i, k),
+            Record(RecordType.PLAN, s.leader_grid[k + 1 : k + 1 + H], LEADER_SENDER, k,
+                   RecordFlag.LEADER | RecordFlag.ACTIVE),
+        ]  # fmt: skip
+        if k:
+            records.append(Record(RecordType.SAMPLES, np.tile(meas, (onboard.n_sub, 1)), i, 0))
+        onboard.handle(Frame(FrameKind.INPUT, i, k, tuple(records)), 0.0)
 
 
 def serve(

@@ -1,0 +1,468 @@
+"""The world of a fleet run: plant, sensors, disturbances and the message exchange.
+
+``auvdmpc fleet`` runs the closed loop of :mod:`auvdmpc.sim.closed_loop` with every
+vehicle's agent in its own process (:mod:`auvdmpc.fleet.node`). The world keeps what the
+simulator keeps outside the agents (the true plant, sensors, current, actuator faults,
+the :class:`auvdmpc.network.PlanExchange` with its link faults and proximity channel) and
+uses the simulator's own pieces for them; per period k it
+
+0. applies the faults due at k and posts the leader's plan;
+1. measures every vehicle and sends each agent its input frame: the measurement, the
+   plant steps of period k-1 (its observers' input) and the plans it holds;
+2. collects the output frames of period k (force, plan, solver logs, observer estimates
+   of period k-1): ``lockstep`` waits for every live agent; ``realtime`` waits until the
+   period's deadline (``deadline_fraction`` of T_s / speed after the period started) and
+   holds the previous force of an agent that missed it (counted);
+3. integrates the plant with the forces (the simulator's actuators and RK4 plant) and
+   logs the period exactly as the simulator does;
+4. posts the plans into the exchange.
+
+A vehicle whose agent is gone (its liveliness token vanished: crash, SIGKILL) is a stopped
+vehicle (docs/faults.md): the world steps its own copy of that vehicle's agent, stopped,
+which applies no force and broadcasts the sensed pose as an inactive plan, so the others
+keep clear of it. An agent that comes back is used again from the next period.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from auvdmpc.agent import AgentStep
+from auvdmpc.fleet.links import FleetLinks
+from auvdmpc.fleet.protocol import (
+    LEADER_SENDER,
+    STATS_FIELDS,
+    Frame,
+    FrameFlag,
+    FrameKind,
+    Record,
+    RecordFlag,
+    RecordType,
+    encode_frame,
+)
+from auvdmpc.mpc import SolveStats
+from auvdmpc.network import LEADER, Message, PlanExchange
+from auvdmpc.sim.closed_loop import (
+    MAX_PITCH,
+    ClosedLoopLogs,
+    ClosedLoopSetup,
+    SimulationAborted,
+    _allocate,
+    _fill_references,
+    _PeriodLogs,
+    _record_stats,
+)
+from auvdmpc.sim.faults import first_period_at
+
+FloatArray = np.ndarray
+
+
+class Mode(StrEnum):
+    """How the world keeps time."""
+
+    LOCKSTEP = "lockstep"
+    """Wait for every live agent each period (reproduces ``auvdmpc run``)."""
+    REALTIME = "realtime"
+    """The world's clock runs at ``speed`` times real time; it never waits past a deadline."""
+
+
+class FleetOptions(NamedTuple):
+    """How ``auvdmpc fleet`` runs (validated by :func:`validate_options`)."""
+
+    mode: Mode = Mode.LOCKSTEP
+    speed: float = 1.0
+    deadline_fraction: float = 0.8
+    """Share of the (scaled) period an agent has to answer in real time."""
+    kill: tuple[tuple[int, float], ...] = ()
+    """(0-based vehicle, time [s]): SIGKILL that agent when the period at that time starts."""
+    restart: tuple[tuple[int, float], ...] = ()
+    """(0-based vehicle, time [s]): start that agent again."""
+    startup_timeout: float = 120.0
+    """Longest wait for the agents to come up [s]."""
+    answer_timeout: float = 60.0
+    """Lockstep: longest wait for one agent's output before it counts as missed [s]."""
+
+
+def validate_options(opts: FleetOptions, n_auv: int) -> FleetOptions:
+    """``opts`` if valid.
+
+    Raises
+    ------
+    ValueError
+        Naming the option, the value and what was expected.
+    """
+    if not (math.isfinite(opts.speed) and opts.speed > 0):
+        raise ValueError(f"speed: expected a factor > 0, got {opts.speed!r}")
+    if not 0 < opts.deadline_fraction <= 1:
+        raise ValueError(f"deadline_fraction: expected (0, 1], got {opts.deadline_fraction!r}")
+    for name, events in (("kill", opts.kill), ("restart", opts.restart)):
+        for auv, t in events:
+            if not 0 <= auv < n_auv or not t >= 0:
+                raise ValueError(
+                    f"{name}: expected AUV 1..{n_auv} at a time >= 0, got {auv + 1}@{t}"
+                )
+    return opts
+
+
+@dataclass
+class _Period:
+    """The arrays one period passes between its steps."""
+
+    meas_eta: FloatArray
+    meas_nu: FloatArray
+    samples: FloatArray | None
+    """(n_sub, N, 10): pose and observer velocity at every plant step of the last period."""
+
+
+def _plan_record(msg: Message, flags: RecordFlag) -> Record:
+    if msg.active:
+        flags |= RecordFlag.ACTIVE
+    sender = LEADER_SENDER if msg.sender == LEADER else msg.sender
+    return Record(RecordType.PLAN, msg.y_plan, sender, msg.stamp, flags)
+
+
+def input_frame(
+    setup: ClosedLoopSetup, k: int, i: int, per: _Period, candidates: Any, final: bool = False
+) -> Frame:
+    """Vehicle i's input frame of period k (measurement, last period's steps, plans heard)."""
+    ex: PlanExchange = setup.exchange
+    records: list[Record] = []
+    if per.samples is not None:
+        records.append(Record(RecordType.SAMPLES, per.samples[:, i], i, k - 1))
+    if final:
+        return Frame(FrameKind.INPUT, i, k, tuple(records), time.monotonic_ns(), FrameFlag.FINAL)
+    records.append(
+        Record(RecordType.MEASUREMENT, np.concatenate([per.meas_eta[i], per.meas_nu[i]]), i, k)
+    )
+    cfg = setup.agents[i].config
+    if cfg.hears_leader and (leader := ex.received(i, LEADER)) is not None:
+        records.append(_plan_record(leader, RecordFlag.LEADER))
+    plans: dict[int, RecordFlag] = {}
+    for j in cfg.neighbours:
+        plans[j] = RecordFlag.NEIGHBOUR
+    for j in candidates[i]:
+        plans[int(j)] = plans.get(int(j), RecordFlag.NONE) | RecordFlag.NEAR
+    # the proximity candidates in the exchange's order (the order of (26)'s rows), then the
+    # other neighbours (the agent orders those by its own neighbour list)
+    near = [int(j) for j in candidates[i]]
+    order = [*near, *(j for j in cfg.neighbours if j not in near)]
+    for j in order:
+        msg = ex.received(i, j)
+        if msg is not None:
+            records.append(_plan_record(msg, plans[j]))
+    return Frame(FrameKind.INPUT, i, k, tuple(records), time.monotonic_ns())
+
+
+def _solve_stats(row: FloatArray, at: int) -> SolveStats | None:
+    if row[at] == 0:
+        return None
+    return SolveStats(
+        status="remote",
+        iterations=int(row[at + 2]),
+        solve_time=float(row[at + 1]),
+        active_set_size=int(row[at + 4]),
+        slack=0.0,
+        fallback=bool(row[at + 3]),
+    )
+
+
+def step_of(frame: Frame, horizon: int) -> AgentStep | None:
+    """The AgentStep an output frame reports (None for a malformed one)."""
+    rec = {r.type: r for r in frame.records}
+    force, plan, stats = (
+        rec.get(RecordType.FORCE),
+        rec.get(RecordType.PLAN),
+        rec.get(RecordType.STATS),
+    )
+    if force is None or plan is None or stats is None:
+        return None
+    if force.data.shape != (1, 5) or plan.data.shape != (horizon, 5):
+        return None
+    if stats.data.shape != (1, len(STATS_FIELDS)) or plan.sender != frame.vehicle:
+        return None
+    row = stats.data[0]
+    f = {name: float(row[n]) for n, name in enumerate(STATS_FIELDS)}
+    vel = rec.get(RecordType.VELOCITY)
+    stale = rec.get(RecordType.STALE)
+    return AgentStep(
+        tau=force.data[0].copy(),
+        message=Message(
+            sender=frame.vehicle,
+            stamp=frame.period,
+            y_plan=plan.data,
+            active=bool(plan.flags & RecordFlag.ACTIVE),
+        ),
+        v_cmd=vel.data[0].copy()
+        if vel is not None and vel.data.shape == (1, 5)
+        else np.full(5, np.nan),
+        outer_stats=_solve_stats(row, 0),
+        inner_stats=_solve_stats(row, 5),
+        slack=f["slack"],
+        n_ca_rows=int(f["n_ca_rows"]),
+        compute_time=f["compute_time"],
+        stale_neighbours=() if stale is None else tuple(int(x) for x in stale.data[0]),
+        plan_age=int(f["plan_age"]),
+        leader_age=int(f["leader_age"]),
+    )
+
+
+class _Estimates:
+    """Observer estimates that arrive one period late, written into the logs."""
+
+    def __init__(self, logs: ClosedLoopLogs, n_obs: int, active: int) -> None:
+        self.rows: dict[int, tuple[int, int]] = {}
+        self._hat_all = logs.arrays["tau_d_hat_all"]
+        self._hat = logs.arrays["tau_d_hat"]
+        self._n_obs = n_obs
+        self._active = active
+
+    def write(self, frame: Frame) -> None:
+        for rec in frame.records:
+            if rec.type != RecordType.ESTIMATES or rec.stamp not in self.rows:
+                continue
+            r0, r1 = self.rows[rec.stamp]
+            if rec.data.shape != (self._n_obs * (r1 - r0), 5):
+                continue
+            est = rec.data.reshape(self._n_obs, r1 - r0, 5)
+            self._hat_all[:, r0:r1, frame.vehicle] = est
+            if self._active >= 0:
+                self._hat[r0:r1, frame.vehicle] = est[self._active]
+
+
+class World:
+    """One fleet run's closed loop (see the module docstring); :meth:`run` returns the logs."""
+
+    def __init__(self, setup: ClosedLoopSetup, links: FleetLinks, opts: FleetOptions) -> None:
+        if setup.sink is not None:
+            raise ValueError("setup.sink: a fleet run keeps its logs in memory (no streaming)")
+        self.setup = setup
+        self.links = links
+        self.opts = opts
+        s = setup
+        self.n = len(s.agents)
+        self.Ts = s.controller_period
+        self.dt = s.plant_step
+        self.n_sub = round(self.Ts / self.dt)
+        self.n_periods = int(np.floor(s.duration / self.Ts + 1e-9))
+        n_log = -(-(self.n_periods * self.n_sub) // s.log_every)
+        self.logs = _allocate(s, self.n_periods, n_log, max(self.n_periods, 1), n_log)
+        self.period_logs = _PeriodLogs(*(self.logs.arrays[f] for f in _PeriodLogs._fields))
+        active = 0 if s.agents and s.agents[0].observer is not None else -1
+        self.estimates = _Estimates(self.logs, len(s.observer_names), active)
+        self.tau = np.zeros((self.n, 5))
+        self.v_cmd = np.full((self.n, 5), np.nan)
+        self.eta = np.array(s.eta0, dtype=float)
+        self.nu = np.array(s.nu0, dtype=float)
+        self._kills: dict[int, list[int]] = {}
+        for auv, t in opts.kill:
+            self._kills.setdefault(first_period_at(t, self.Ts), []).append(auv)
+        self._restarts: dict[int, list[int]] = {}
+        for auv, t in opts.restart:
+            self._restarts.setdefault(first_period_at(t, self.Ts), []).append(auv)
+        self._was_alive = [True] * self.n
+        self._t0 = 0.0
+
+    # -- the run ---------------------------------------------------------------------------
+    def run(self) -> ClosedLoopLogs:
+        """Every period, then the final observer estimates; never raises for a divergence."""
+        s, logs = self.setup, self.logs
+        wall_start = time.perf_counter()
+        meas = (self.eta, self.nu) if s.sensors is None else s.sensors.measure(0, self.eta, self.nu)
+        per = _Period(meas[0], meas[1], None)
+        H = s.horizon
+        s.exchange.post(
+            [
+                Message(sender=i, stamp=-1, y_plan=np.repeat(self.eta[i : i + 1], H, axis=0))
+                for i in range(self.n)
+            ]
+        )
+        self._t0 = time.monotonic()
+        try:
+            for k in range(self.n_periods):
+                per = self._period(k, per)
+                logs.periods_done = k + 1
+                self._check_state(k)
+            else:
+                logs.complete = True
+        except SimulationAborted as exc:
+            logs.reason = str(exc)
+        except KeyboardInterrupt:
+            logs.reason = "interrupted (Ctrl-C)"
+        self._final_estimates(per)
+        _fill_references(s, logs)
+        logs.counters = {
+            "messages_lost": s.exchange.messages_lost,
+            "messages_delivered": s.exchange.messages_delivered,
+            "qp_failures_injected": 0,
+        }
+        if s.record_timings:
+            logs.wall_time = time.perf_counter() - wall_start
+        else:
+            logs.controller_time = logs.plant_time = logs.observer_time = logs.logging_time = 0.0
+        return logs
+
+    def _period(self, k: int, per: _Period) -> _Period:
+        s = self.setup
+        self._lifecycle(k)
+        if s.faults is not None:
+            s.faults.begin_period(k, s.agents)
+        H = s.horizon
+        s.exchange.post_leader(
+            Message(sender=LEADER, stamp=k, y_plan=s.leader_grid[k + 1 : k + 1 + H])
+        )
+        if s.sensors is not None:
+            per.meas_eta, per.meas_nu = s.sensors.measure(k, self.eta, self.nu)
+            self.logs.arrays["position_fix_age"][k] = s.sensors.fix_age
+        else:
+            per.meas_eta, per.meas_nu = self.eta, self.nu
+        candidates = (
+            s.exchange.proximity_candidates(s.ca_radius)
+            if s.ca_radius > 0
+            else [np.empty(0, dtype=np.intp)] * self.n
+        )
+        c0 = time.perf_counter()
+        messages = self._exchange(k, per, candidates)
+        self.logs.controller_time += time.perf_counter() - c0
+        samples = self._advance(k)
+        s.exchange.post(messages)
+        return _Period(per.meas_eta, per.meas_nu, samples)
+
+    def _exchange(self, k: int, per: _Period, candidates: Any) -> list[Message]:
+        """Steps 1-2: inputs out, outputs in; the forces and the plans of period k."""
+        s, links, opts = self.setup, self.links, self.opts
+        deadline = None
+        if opts.mode == Mode.REALTIME:
+            start = self._t0 + k * self.Ts / opts.speed
+            if (wait := start - time.monotonic()) > 0:
+                time.sleep(wait)
+            deadline = max(start, time.monotonic()) + opts.deadline_fraction * self.Ts / opts.speed
+        live = {i for i in range(self.n) if links.alive[i]}
+        for i in sorted(live):
+            links.send_input(i, encode_frame(input_frame(s, k, i, per, candidates)))
+        links.publish_ros(k * self.Ts, per.meas_eta, per.meas_nu)
+        replies = links.collect(k, live, deadline, opts.answer_timeout)
+        messages: list[Message] = []
+        for i in range(self.n):
+            frame = replies.get(i)
+            step = None if frame is None else step_of(frame, s.horizon)
+            if frame is not None:
+                self.estimates.write(frame)
+            if step is None and not links.alive[i]:
+                step = self._stopped_step(k, i, per)
+            if step is None:  # alive but missed the deadline: the previous force stays
+                links.records[i].deadline_misses += 1
+                continue
+            if frame is not None:
+                links.records[i].answered += 1
+            self.tau[i] = step.tau
+            self.v_cmd[i] = step.v_cmd
+            messages.append(step.message)
+            _record_stats(self.period_logs, k, i, step, s.record_timings)
+            self.logs.stale_events += len(step.stale_neighbours)
+        return messages
+
+    def _stopped_step(self, k: int, i: int, per: _Period) -> AgentStep:
+        """The world's copy of vehicle i's agent, stopped (its own agent is gone)."""
+        proxy = self.setup.agents[i]
+        if not proxy.stopped:
+            proxy.stop()
+        self.links.records[i].stopped_periods += 1
+        return proxy.step(k, per.meas_eta[i], per.meas_nu[i], None, [], [])
+
+    def _lifecycle(self, k: int) -> None:
+        """Kills and restarts due at k; agents lost or joined since the last period."""
+        links = self.links
+        for i in self._kills.get(k, []):
+            links.kill(i)
+            links.wait_alive([i], self.opts.startup_timeout, state=False)
+        restarts = self._restarts.get(k, [])
+        for i in restarts:
+            links.spawn(i)
+        if restarts and self.opts.mode == Mode.LOCKSTEP:
+            links.wait_alive(restarts, self.opts.startup_timeout)
+        t = k * self.Ts
+        for i in range(self.n):
+            if links.alive[i] != self._was_alive[i]:
+                links.records[i].events.append(("joined" if links.alive[i] else "lost", t))
+                self._was_alive[i] = links.alive[i]
+
+    def _advance(self, k: int) -> FloatArray:
+        """Steps 3-4: the true actuators and plant over period k, and its logs."""
+        s, logs, a = self.setup, self.logs, self.logs.arrays
+        n_sub, dt, L = self.n_sub, self.dt, s.log_every
+        t0 = k * self.Ts
+        p0 = time.perf_counter()
+        applied = self.tau if s.faults is None else s.faults.actuators.apply(k, self.tau)
+        current = None
+        if s.current is not None:
+            current = s.current(t0 + dt * np.arange(n_sub + 1, dtype=np.float64))
+        traj_eta = np.empty((n_sub + 1, self.n, 5))
+        traj_nu = np.empty((n_sub + 1, self.n, 5))
+        buf_tau_d = np.empty((n_sub, self.n, 5))
+        buf_tau_c = np.empty((n_sub, self.n, 5))
+        traj_eta[0] = self.eta
+        traj_nu[0] = self.nu
+        s.plant.advance(
+            self.eta, self.nu, applied, t0, n_sub, current, traj_eta[1:], traj_nu[1:], buf_tau_d,
+            buf_tau_c,
+        )  # fmt: skip
+        logs.plant_time += time.perf_counter() - p0
+        eta_seq = traj_eta[:-1]
+        nu_seq = traj_nu[:-1]
+        obs_in = nu_seq if s.sensors is None else s.sensors.measure_fine(nu_seq)
+        g0 = k * n_sub
+        first = (-g0) % L
+        if first < n_sub:
+            r0 = (g0 + first) // L
+            r1 = r0 + len(range(first, n_sub, L))
+            a["eta"][r0:r1] = eta_seq[first::L]
+            a["nu"][r0:r1] = nu_seq[first::L]
+            a["tau"][r0:r1] = applied
+            a["tau_d"][r0:r1] = buf_tau_d[first::L]
+            a["v_cmd"][r0:r1] = self.v_cmd
+            if "tau_cmd" in a:
+                a["tau_cmd"][r0:r1] = self.tau
+            self.estimates.rows[k] = (r0, r1)
+            logs.samples_done = r1
+        self.eta = traj_eta[-1].copy()
+        self.nu = traj_nu[-1].copy()
+        if not (np.isfinite(eta_seq).all() and np.isfinite(obs_in).all()):
+            bad = int(np.flatnonzero(~np.isfinite(traj_eta).all(axis=(0, 2)))[0])
+            raise SimulationAborted(f"state of AUV {bad + 1} became NaN during t = {t0:.2f} s")
+        return np.concatenate([eta_seq, obs_in], axis=2)
+
+    def _check_state(self, k: int) -> None:
+        t = (k + 1) * self.Ts
+        bad = ~np.isfinite(self.eta).all(axis=1) | ~np.isfinite(self.nu).all(axis=1)
+        if bad.any():
+            raise SimulationAborted(
+                f"state of AUV {int(np.flatnonzero(bad)[0]) + 1} became NaN at t = {t:.2f} s"
+            )
+        if float(np.abs(self.eta[:, 3]).max()) >= MAX_PITCH:
+            i = int(np.flatnonzero(np.abs(self.eta[:, 3]) >= MAX_PITCH)[0])
+            raise SimulationAborted(
+                f"AUV {i + 1} pitched to {np.rad2deg(self.eta[i, 3]):.1f} deg at t = {t:.2f} s "
+                "(|theta| >= 80 deg: J of eq. (3) is near-singular)"
+            )
+
+    def _final_estimates(self, per: _Period) -> None:
+        """The observers' estimates over the last period (sent with a FINAL input)."""
+        k = self.logs.periods_done
+        live = {i for i in range(self.n) if self.links.alive[i]}
+        if per.samples is None or not live:
+            return
+        for i in sorted(live):
+            self.links.send_input(i, encode_frame(input_frame(self.setup, k, i, per, None, True)))
+        wait = (
+            self.opts.answer_timeout
+            if self.opts.mode == Mode.LOCKSTEP
+            else self.Ts / self.opts.speed
+        )
+        for frame in self.links.collect(k, live, time.monotonic() + wait, wait).values():
+            self.estimates.write(frame)
