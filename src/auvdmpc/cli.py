@@ -608,6 +608,36 @@ def _register_fleet(subparsers: argparse._SubParsersAction[_Parser]) -> None:
     parser.set_defaults(handler=_fleet)
 
 
+def _export_bag(args: argparse.Namespace) -> int:
+    _need_fleet_extra("export-bag")
+    from auvdmpc.fleet.bag import export_bag
+
+    if not (Path(args.result_dir) / "result.nc").is_file():
+        raise _UsageError(
+            f"RESULT_DIR: expected a run directory with result.nc, got {args.result_dir!r}"
+        )
+    try:
+        summary = export_bag(args.result_dir, args.out)
+    except ValueError as exc:
+        raise _UsageError(str(exc)) from None
+    if not args.quiet:
+        print(f"{summary.path}: {summary.messages} messages on {len(summary.topics)} topics")
+    return EXIT_OK
+
+
+def _register_export_bag(subparsers: argparse._SubParsersAction[_Parser]) -> None:
+    parser = subparsers.add_parser(
+        "export-bag",
+        help="a run as a ROS 2 bag (MCAP) for Foxglove or rviz (the fleet extra)",
+        description="Write RESULT_DIR/result.nc as a ROS 2 bag in MCAP storage: /clock, "
+        "/auvI/odom, /auvI/wrench, /auvI/target (docs/protocol.md).",
+    )
+    parser.add_argument("result_dir", help="run directory (with result.nc)")
+    parser.add_argument("out", help="output file OUT.mcap")
+    parser.add_argument("--quiet", action="store_true", help="no summary")
+    parser.set_defaults(handler=_export_bag)
+
+
 #: Every subcommand, in the order ``--help`` lists them.
 SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[_Parser]], None], ...] = (
     _register_reproduce,
@@ -619,6 +649,7 @@ SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[_Parser]], None], ...] =
     _register_bench,
     _register_agent,
     _register_fleet,
+    _register_export_bag,
 )
 
 

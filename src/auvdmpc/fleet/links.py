@@ -59,6 +59,8 @@ class AgentRecord:
     """World -> agent delivery times of the input frames [s]."""
     latency_out: list[float] = field(default_factory=list)
     """Agent -> world delivery times of the output frames [s]."""
+    estimates_held: int = 0
+    """Logged samples whose observer estimates never arrived (the last one is logged)."""
     cpu_time: float = 0.0
     """CPU time of the agent process(es) [s], the last one reported by each."""
     cpu_before: float = 0.0
@@ -78,6 +80,7 @@ class AgentRecord:
             else None,
             "late_outputs": self.late,
             "stopped_periods": self.stopped_periods,
+            "estimates_held": self.estimates_held,
             "latency_in_p50_s": pct(self.latency_in, 50),
             "latency_in_p99_s": pct(self.latency_in, 99),
             "latency_out_p50_s": pct(self.latency_out, 50),

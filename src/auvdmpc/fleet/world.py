@@ -234,6 +234,23 @@ class _Estimates:
             if self._active >= 0:
                 self._hat[r0:r1, frame.vehicle] = est[self._active]
 
+    def hold_missing(self, n_rows: int) -> list[int]:
+        """Log an estimate that never arrived (missed deadline, agent gone) as the last one
+        received (the observers start at 0); returns the rows held per vehicle."""
+        hat_all = self._hat_all[:, :n_rows]
+        held = []
+        for v in range(hat_all.shape[2]):
+            missing = np.isnan(hat_all[:, :, v]).any(axis=(0, 2))
+            held.append(int(missing.sum()))
+            last = np.zeros((self._n_obs, 5))
+            for r in np.flatnonzero(missing):
+                if r > 0:
+                    last = hat_all[:, r - 1, v]
+                hat_all[:, r, v] = last
+                if self._active >= 0:
+                    self._hat[r, v] = last[self._active]
+        return held
+
 
 class World:
     """One fleet run's closed loop (see the module docstring); :meth:`run` returns the logs."""
@@ -295,6 +312,8 @@ class World:
         except KeyboardInterrupt:
             logs.reason = "interrupted (Ctrl-C)"
         self._final_estimates(per)
+        for i, rows in enumerate(self.estimates.hold_missing(logs.samples_done)):
+            self.links.records[i].estimates_held = rows
         _fill_references(s, logs)
         logs.counters = {
             "messages_lost": s.exchange.messages_lost,
