@@ -527,8 +527,8 @@ def _fleet(args: argparse.Namespace) -> int:
     _need_fleet_extra("fleet")
     from auvdmpc.experiments.runner import with_overrides, write_run
     from auvdmpc.fleet.run import FleetStartError, run_fleet
-    from auvdmpc.fleet.session import validate_fleet_name
-    from auvdmpc.fleet.world import FleetOptions, Mode
+    from auvdmpc.fleet.session import parse_endpoint, validate_fleet_name
+    from auvdmpc.fleet.world import FleetOptions, Mode, validate_options
 
     if args.duration is not None and not args.duration > 0:
         raise _UsageError(f"--duration: expected a time > 0 s, got {args.duration}")
@@ -539,14 +539,13 @@ def _fleet(args: argparse.Namespace) -> int:
     )
     try:
         fleet = validate_fleet_name(args.fleet)
+        endpoint = None if args.listen is None else parse_endpoint(args.listen)
         opts = FleetOptions(
             mode=Mode.REALTIME if args.realtime else Mode.LOCKSTEP,
             speed=1.0 if args.speed is None else args.speed,
             kill=tuple(args.kill),
             restart=tuple(args.restart),
         )
-        from auvdmpc.fleet.world import validate_options
-
         validate_options(opts, scenario.n_auv)
     except ValueError as exc:
         raise _UsageError(str(exc)) from None
@@ -557,6 +556,7 @@ def _fleet(args: argparse.Namespace) -> int:
             collision=None if args.collision is None else args.collision == "on",
             options=opts,
             fleet=fleet,
+            endpoint=endpoint,
             log_dir=out / "agents",
         )
     except FleetStartError as exc:
@@ -596,6 +596,9 @@ def _register_fleet(subparsers: argparse._SubParsersAction[_Parser]) -> None:
     parser.add_argument("--duration", type=float, help="override the duration [s]")
     parser.add_argument("--collision", choices=("on", "off"), help="collision avoidance")
     parser.add_argument("--fleet", default="auvdmpc", help="fleet name (key prefix)")
+    parser.add_argument(
+        "--listen", help="the world's endpoint tcp/HOST:PORT (default: a free loopback port)"
+    )
     parser.add_argument(
         "--kill", type=_vehicle_at, action="append", default=[], metavar="AUV@T",
         help="SIGKILL that AUV's agent at time T (repeatable)",

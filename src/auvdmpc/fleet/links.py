@@ -61,11 +61,19 @@ class AgentRecord:
     """Agent -> world delivery times of the output frames [s]."""
     estimates_held: int = 0
     """Logged samples whose observer estimates never arrived (the last one is logged)."""
-    cpu_time: float = 0.0
-    """CPU time of the agent process(es) [s], the last one reported by each."""
+    cpu_first: float | None = None
+    """CPU time the current agent process reported with its first answer [s]."""
+    cpu_last: float = 0.0
     cpu_before: float = 0.0
+    """CPU time of the earlier processes of this vehicle during the run [s]."""
     events: list[tuple[str, float]] = field(default_factory=list)
     """("lost" | "joined", simulated time) of every change of liveliness after the start."""
+
+    @property
+    def cpu_time(self) -> float:
+        """CPU time of the agent process(es) between their first and last answer [s]."""
+        first = self.cpu_last if self.cpu_first is None else self.cpu_first
+        return self.cpu_before + self.cpu_last - first
 
     def summary(self) -> dict[str, Any]:
         def pct(values: list[float], q: float) -> float | None:
@@ -85,7 +93,7 @@ class AgentRecord:
             "latency_in_p99_s": pct(self.latency_in, 99),
             "latency_out_p50_s": pct(self.latency_out, 50),
             "latency_out_p99_s": pct(self.latency_out, 99),
-            "cpu_time_s": self.cpu_before + self.cpu_time,
+            "cpu_time_s": self.cpu_time,
             "events": [{"event": e, "t": t} for e, t in self.events],
         }
 
@@ -222,8 +230,9 @@ class FleetLinks:
             proc.wait()
             self._procs[i] = None
         rec = self.records[i]
-        rec.cpu_before += rec.cpu_time
-        rec.cpu_time = 0.0
+        rec.cpu_before = rec.cpu_time
+        rec.cpu_first = None
+        rec.cpu_last = 0.0
 
     def wait_alive(self, indices: Sequence[int], timeout: float, state: bool = True) -> bool:
         """Wait until every agent in ``indices`` is (or, ``state`` False, is no longer) alive."""
@@ -292,4 +301,6 @@ class FleetLinks:
         stats = next((r for r in frame.records if r.type == RecordType.STATS), None)
         if stats is not None and stats.data.shape == (1, len(STATS_FIELDS)):
             rec.latency_in.append(float(stats.data[0, _LATENCY]))
-            rec.cpu_time = float(stats.data[0, _CPU])
+            rec.cpu_last = float(stats.data[0, _CPU])
+            if rec.cpu_first is None:
+                rec.cpu_first = rec.cpu_last
