@@ -101,13 +101,13 @@ def test_the_agents_end_when_their_world_is_killed(tmp_path):
         stdin=subprocess.DEVNULL,
     )  # fmt: skip
     try:
-        clock: list[float] = []
+        clock: list[float | None] = []
         drops = DropCounter()
         with (
             open_session(connect=[endpoint]) as session,
             session.declare_subscriber(
                 world_key("auvdmpc", "clock"),
-                lambda s: clock.append(decode_clock(s.payload.to_bytes(), drops) or -1.0),
+                lambda s: clock.append(decode_clock(s.payload.to_bytes(), drops)),
             ),
         ):
             deadline = time.monotonic() + 600
