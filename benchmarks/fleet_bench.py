@@ -22,7 +22,7 @@ import numpy as np
 
 from auvdmpc import builtin_scenario
 from auvdmpc.experiments.bench import grid_scenario
-from auvdmpc.experiments.runner import with_overrides
+from auvdmpc.experiments.runner import apply_run_options
 from auvdmpc.fleet.run import run_fleet
 from auvdmpc.fleet.world import FleetOptions, Mode
 
@@ -32,7 +32,7 @@ CONFIGS = {"4x1": (4, 1.0, 60.0), "4x20": (4, 20.0, 120.0), "16x1": (16, 1.0, 30
 
 def measure(n_auv: int, speed: float, duration: float) -> dict[str, object]:
     if n_auv == 4:
-        scenario = with_overrides(builtin_scenario("paper"), duration=duration)
+        scenario = apply_run_options(builtin_scenario("paper"), duration=duration)
     else:
         scenario = grid_scenario(n_auv, duration)
     load = os.getloadavg()

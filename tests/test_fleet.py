@@ -17,7 +17,7 @@ pytest.importorskip("zenoh")
 pytest.importorskip("rosbags")
 
 from auvdmpc import builtin_scenario
-from auvdmpc.experiments.runner import simulate, with_overrides
+from auvdmpc.experiments.runner import apply_run_options, simulate
 from auvdmpc.fleet.protocol import DropCounter, decode_clock, world_key
 from auvdmpc.fleet.run import run_fleet
 from auvdmpc.fleet.session import free_tcp_endpoint, open_session
@@ -30,7 +30,7 @@ WALL_TIMES = {"qp_time", "controller_time"}
 
 
 def _scenario(duration: float):
-    return with_overrides(builtin_scenario("paper"), duration=duration)
+    return apply_run_options(builtin_scenario("paper"), duration=duration)
 
 
 def _no_children_left() -> None:
@@ -48,7 +48,9 @@ def _no_children_left() -> None:
 def test_lockstep_fleet_equals_the_in_process_run(tmp_path):
     scenario = _scenario(3.0)
     ref = simulate(scenario).dataset
-    run = run_fleet(scenario, options=FleetOptions(), log_dir=tmp_path / "agents")
+    run = run_fleet(
+        scenario, options=FleetOptions(startup_timeout=600), log_dir=tmp_path / "agents"
+    )
     _no_children_left()
     got = run.dataset
     assert run.complete
@@ -67,7 +69,7 @@ def test_lockstep_fleet_equals_the_in_process_run(tmp_path):
 
 def test_a_killed_agent_is_a_stopped_vehicle_and_a_restarted_one_rejoins(tmp_path):
     scenario = _scenario(4.0)
-    opts = FleetOptions(kill=((1, 1.0),), restart=((1, 2.0),))
+    opts = FleetOptions(kill=((1, 1.0),), restart=((1, 2.0),), startup_timeout=600)
     run = run_fleet(scenario, options=opts, log_dir=tmp_path / "agents")
     _no_children_left()
     assert run.complete

@@ -11,14 +11,14 @@ from rosbags.rosbag2 import Reader
 
 from auvdmpc import builtin_scenario
 from auvdmpc.cli import main
-from auvdmpc.experiments.runner import simulate, with_overrides, write_run
+from auvdmpc.experiments.runner import apply_run_options, simulate, write_run
 from auvdmpc.fleet.protocol import pitch_yaw, typestore
 
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
-    write_run(simulate(with_overrides(builtin_scenario("paper"), duration=2.0)), out)
+    write_run(simulate(apply_run_options(builtin_scenario("paper"), duration=2.0)), out)
     return out
 
 

@@ -456,7 +456,7 @@ def _need_fleet_extra(command: str) -> None:
 
 def _agent(args: argparse.Namespace) -> int:
     _need_fleet_extra("agent")
-    from auvdmpc.experiments.runner import with_overrides
+    from auvdmpc.experiments.runner import apply_run_options
     from auvdmpc.fleet.node import build_onboard, serve
     from auvdmpc.fleet.session import parse_endpoint, validate_fleet_name
 
@@ -465,7 +465,7 @@ def _agent(args: argparse.Namespace) -> int:
         fleet = validate_fleet_name(args.fleet)
     except ValueError as exc:
         raise _UsageError(f"--connect/--fleet: {exc}") from None
-    scenario = with_overrides(
+    scenario = apply_run_options(
         _scenario_from(args.scenario), scheme=args.scheme, seed=args.seed, duration=args.duration
     )
     if not 1 <= args.auv <= scenario.n_auv:
@@ -525,7 +525,7 @@ def _vehicle_at(text: str) -> tuple[int, float]:
 
 def _fleet(args: argparse.Namespace) -> int:
     _need_fleet_extra("fleet")
-    from auvdmpc.experiments.runner import with_overrides, write_run
+    from auvdmpc.experiments.runner import apply_run_options, write_run
     from auvdmpc.fleet.run import FleetStartError, run_fleet
     from auvdmpc.fleet.session import parse_endpoint, validate_fleet_name
     from auvdmpc.fleet.world import FleetOptions, Mode, validate_options
@@ -534,7 +534,7 @@ def _fleet(args: argparse.Namespace) -> int:
         raise _UsageError(f"--duration: expected a time > 0 s, got {args.duration}")
     if args.speed is not None and not args.realtime:
         raise _UsageError("--speed: only with --realtime")
-    scenario = with_overrides(
+    scenario = apply_run_options(
         _scenario_from(args.scenario), scheme=args.scheme, seed=args.seed, duration=args.duration
     )
     try:

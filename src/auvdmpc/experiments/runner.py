@@ -40,7 +40,7 @@ class RunResult:
         return bool(self.metrics["complete"])
 
 
-def with_overrides(
+def apply_run_options(
     scenario: Scenario,
     *,
     scheme: str | None = None,
@@ -94,7 +94,7 @@ def simulate(
     temporary file in blocks (:class:`auvdmpc.results.ResultStream`); its Dataset reads
     that file lazily until :func:`write_run` copies it.
     """
-    scenario = with_overrides(scenario, scheme=scheme, seed=seed, duration=duration)
+    scenario = apply_run_options(scenario, scheme=scheme, seed=seed, duration=duration)
     setup = build_setup(scenario, collision=collision, progress=progress, should_stop=should_stop)
     limit = scenario.output.stream_above_mb * 1e6
     if scenario.memory_bytes() > limit:
