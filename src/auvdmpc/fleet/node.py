@@ -91,8 +91,12 @@ class OnBoard:
         self._ros: tuple[bytes, bytes] | None = None
 
     # -- one frame -----------------------------------------------------------------------
-    def handle(self, frame: Frame, latency: float) -> Frame | None:
-        """The output frame for an input frame (None: nothing to answer)."""
+    def handle(self, frame: Frame, latency: float, control: bool = True) -> Frame | None:
+        """The output frame for an input frame (None: nothing to answer).
+
+        With ``control`` False (a frame the agent is too late for: a newer one is waiting)
+        only the observers run, so their input stays continuous.
+        """
         k = frame.period
         meas = _one(frame, RecordType.MEASUREMENT)
         records: list[Record] = []
@@ -104,6 +108,9 @@ class OnBoard:
             est = self._run_observers(frame)
             if est is not None:
                 records.append(est)
+        if not control:
+            self._last_k = k
+            return None
         if frame.flags & FrameFlag.FINAL or meas is None:
             self._last_k = k
             return self._output(k, records)
@@ -302,14 +309,17 @@ def serve(
                 if not world["seen"] and time.monotonic() - start > startup_timeout:
                     break
                 try:
-                    payload, received = inbox.get(timeout=POLL_S)
+                    batch = [inbox.get(timeout=POLL_S)]
                 except queue.Empty:
                     continue
-                frame = decode_frame(payload, FrameKind.INPUT, i, onboard.drops)
-                if frame is None:
-                    continue
-                latency = max(0, received - frame.sent_ns) * 1e-9
-                reply = onboard.handle(frame, latency)
+                while not inbox.empty():  # behind: step only on the newest input
+                    batch.append(inbox.get())
+                reply = None
+                for n, (payload, received) in enumerate(batch):
+                    frame = decode_frame(payload, FrameKind.INPUT, i, onboard.drops)
+                    if frame is not None:
+                        latency = max(0, received - frame.sent_ns) * 1e-9
+                        reply = onboard.handle(frame, latency, control=n == len(batch) - 1)
                 if reply is None:
                     continue
                 out_pub.put(encode_frame(reply))
