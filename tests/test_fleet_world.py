@@ -1,0 +1,108 @@
+"""The world's closed loop (auvdmpc.fleet.world) with in-process links: the agents are the
+agent processes' own ``OnBoard`` objects, fed the encoded frames, so the whole wire path
+runs without Zenoh or processes (fast; tests/test_fleet.py runs the real processes)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rosbags")
+
+from auvdmpc import builtin_scenario
+from auvdmpc.experiments.runner import apply_run_options, run_result, simulate
+from auvdmpc.fleet.links import AgentRecord
+from auvdmpc.fleet.node import OnBoard
+from auvdmpc.fleet.protocol import DropCounter, FrameKind, decode_frame, encode_frame
+from auvdmpc.fleet.world import FleetOptions, Mode, World
+from auvdmpc.sim.build import build_setup
+
+WALL_TIMES = {"qp_time", "controller_time"}
+
+
+class LoopbackLinks:
+    """FleetLinks' interface with the agents in this process.
+
+    ``silent_from[i] = k``: agent i stays alive but answers nothing from period k on;
+    ``gone_from[i] = k``: agent i's liveliness token is gone from period k on.
+    """
+
+    def __init__(self, scenario, silent_from=None, gone_from=None):
+        self.n = scenario.n_auv
+        self.onboard = [OnBoard(build_setup(scenario), i, ros_topics=False) for i in range(self.n)]
+        self.records = [AgentRecord() for _ in range(self.n)]
+        self.alive = [True] * self.n
+        self.silent_from = silent_from or {}
+        self.gone_from = gone_from or {}
+        self._replies = {}
+
+    def send_input(self, i, payload):
+        frame = decode_frame(payload, FrameKind.INPUT, i, DropCounter())
+        assert frame is not None
+        if frame.period >= self.gone_from.get(i, 1 << 30):
+            self.alive[i] = False
+            return
+        reply = self.onboard[i].handle(frame, 0.0)
+        if reply is not None and frame.period < self.silent_from.get(i, 1 << 30):
+            self._replies[i] = decode_frame(encode_frame(reply), FrameKind.OUTPUT, i, DropCounter())
+
+    def publish_ros(self, t, meas_eta, meas_nu):
+        pass
+
+    def collect(self, k, expected, deadline, answer_timeout):
+        got = {i: f for i, f in self._replies.items() if i in expected and f.period == k}
+        self._replies = {}
+        return got
+
+
+def _world(scenario, links, mode=Mode.LOCKSTEP):
+    setup = build_setup(scenario)
+    opts = FleetOptions(mode=mode, speed=1e6)
+    logs = World(setup, links, opts).run()
+    return run_result(scenario, setup, logs, None)
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return apply_run_options(builtin_scenario("paper"), duration=3.0)
+
+
+@pytest.fixture(scope="module")
+def reference(scenario):
+    return simulate(scenario).dataset
+
+
+def test_the_wire_path_reproduces_the_in_process_run(scenario, reference):
+    run = _world(scenario, LoopbackLinks(scenario))
+    assert run.complete
+    for name in reference.data_vars:
+        if name not in WALL_TIMES:
+            np.testing.assert_array_equal(run.dataset[name].values, reference[name].values, name)
+
+
+def test_a_missed_deadline_holds_the_previous_force(scenario):
+    links = LoopbackLinks(scenario, silent_from={1: 2})
+    run = _world(scenario, links, Mode.REALTIME)
+    assert run.complete
+    ds = run.dataset
+    t = ds["time"].values
+    tau = ds["tau"].values[:, 1]
+    held = tau[t >= 1.0]
+    assert np.all(held == tau[(t >= 0.5) & (t < 1.0)][0])  # period 1's force, held
+    assert links.records[1].deadline_misses == scenario.n_periods - 2
+    assert links.records[0].deadline_misses == 0
+    # its estimates stop arriving too: held, counted, never NaN
+    assert links.records[1].estimates_held > 0
+    assert np.isfinite(ds["tau_d_hat_all"].values).all()
+
+
+def test_a_lost_agent_makes_a_stopped_vehicle(scenario):
+    links = LoopbackLinks(scenario, gone_from={2: 3})
+    run = _world(scenario, links)
+    assert run.complete
+    t = run.dataset["time"].values
+    tau = run.dataset["tau"].values
+    assert np.all(tau[t >= 1.5, 2] == 0.0)
+    assert np.all(np.abs(tau[t >= 1.5][:, [0, 1, 3]]).sum(axis=2) > 0)
+    assert links.records[2].stopped_periods == scenario.n_periods - 3
+    assert [e for e, _ in links.records[2].events] == ["lost"]
