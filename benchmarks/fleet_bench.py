@@ -39,7 +39,7 @@ def measure(n_auv: int, speed: float, duration: float) -> dict[str, object]:
     with tempfile.TemporaryDirectory() as tmp:
         run = run_fleet(
             scenario,
-            options=FleetOptions(mode=Mode.REALTIME, speed=speed),
+            options=FleetOptions(mode=Mode.REALTIME, speed=speed, startup_timeout=1800),
             log_dir=Path(tmp),
         )
     agents = run.metrics["fleet"]["agents"]

@@ -257,11 +257,16 @@ def _warm_up(onboard: OnBoard) -> None:
     s, i = onboard.setup, onboard.index
     H = s.horizon
     meas = np.concatenate([s.eta0[i], s.nu0[i]])[None, :]
+    # every neighbour 2 m away and near: the formation and collision-avoidance paths run too
+    near = np.repeat(s.eta0[i : i + 1], H, axis=0) + np.array([2.0, 0.0, 0.0, 0.0, 0.0])
+    heard = RecordFlag.NEIGHBOUR | RecordFlag.NEAR | RecordFlag.ACTIVE
+    neighbours = onboard.agent.config.neighbours
     for k in range(2):
         records = [
             Record(RecordType.MEASUREMENT, meas, i, k),
             Record(RecordType.PLAN, s.leader_grid[k + 1 : k + 1 + H], LEADER_SENDER, k,
                    RecordFlag.LEADER | RecordFlag.ACTIVE),
+            *(Record(RecordType.PLAN, near, j, k - 1, heard) for j in neighbours),
         ]  # fmt: skip
         if k:
             records.append(Record(RecordType.SAMPLES, np.tile(meas, (onboard.n_sub, 1)), i, 0))

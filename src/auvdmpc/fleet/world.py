@@ -83,7 +83,7 @@ class FleetOptions(NamedTuple):
     """(0-based vehicle, time [s]): SIGKILL that agent when the period at that time starts."""
     restart: tuple[tuple[int, float], ...] = ()
     """(0-based vehicle, time [s]): start that agent again."""
-    startup_timeout: float = 120.0
+    startup_timeout: float = 300.0
     """Longest wait for the agents to come up [s]."""
     answer_timeout: float = 60.0
     """Lockstep: longest wait for one agent's output before it counts as missed [s]."""
