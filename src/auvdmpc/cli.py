@@ -545,6 +545,7 @@ def _fleet(args: argparse.Namespace) -> int:
             speed=1.0 if args.speed is None else args.speed,
             kill=tuple(args.kill),
             restart=tuple(args.restart),
+            startup_timeout=args.startup_timeout,
         )
         validate_options(opts, scenario.n_auv)
     except ValueError as exc:
@@ -607,6 +608,9 @@ def _register_fleet(subparsers: argparse._SubParsersAction[_Parser]) -> None:
         "--restart", type=_vehicle_at, action="append", default=[], metavar="AUV@T",
         help="start that AUV's agent again at time T (repeatable)",
     )  # fmt: skip
+    parser.add_argument(
+        "--startup-timeout", type=float, default=300.0, help="longest wait for the agents [s]"
+    )
     parser.add_argument("--quiet", action="store_true", help="no summary")
     parser.set_defaults(handler=_fleet)
 

@@ -99,6 +99,11 @@ def validate_options(opts: FleetOptions, n_auv: int) -> FleetOptions:
     """
     if not (math.isfinite(opts.speed) and opts.speed > 0):
         raise ValueError(f"speed: expected a factor > 0, got {opts.speed!r}")
+    if not opts.startup_timeout > 0 or not opts.answer_timeout > 0:
+        raise ValueError(
+            f"startup_timeout, answer_timeout: expected times > 0 s, "
+            f"got {opts.startup_timeout!r}, {opts.answer_timeout!r}"
+        )
     if not 0 < opts.deadline_fraction <= 1:
         raise ValueError(f"deadline_fraction: expected (0, 1], got {opts.deadline_fraction!r}")
     for name, events in (("kill", opts.kill), ("restart", opts.restart)):
