@@ -152,6 +152,9 @@ class FleetLinks:
         self.close()
 
     def _open(self) -> None:
+        # rosbags builds a message type's serializer on first use: not in the first deadline
+        encode_clock(0.0)
+        encode_state(0, 0.0, np.zeros(5), np.zeros(5))
         st = self._stack
         self._session = st.enter_context(open_session(listen=[self.endpoint]))
         s = self._session
