@@ -574,7 +574,7 @@ def _fleet(args: argparse.Namespace) -> int:
         )
     if not run.complete:
         sys.stderr.write(f"error: run incomplete: {m['reason']} (results written to {out})\n")
-        return EXIT_INCOMPLETE
+        return EXIT_INTERRUPTED if str(m["reason"]).startswith("interrupted") else EXIT_INCOMPLETE
     return EXIT_OK
 
 
