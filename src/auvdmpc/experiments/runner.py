@@ -23,6 +23,7 @@ from auvdmpc.metrics.run import compute_metrics
 from auvdmpc.results import ResultStream, make_dataset, write_dataset, write_json
 from auvdmpc.sim.build import build_setup
 from auvdmpc.sim.closed_loop import ClosedLoopLogs, ClosedLoopSetup, run_closed_loop, trim
+from auvdmpc.sim.stop import StopReason
 
 
 @dataclass(frozen=True)
@@ -33,6 +34,8 @@ class RunResult:
     """The result Dataset (docs/results.md)."""
     metrics: dict[str, Any]
     """Every metric of docs/metrics.md."""
+    stop_reason: StopReason = StopReason.COMPLETED
+    """Why the run ended (``metrics["reason"]`` says it in words)."""
 
     @property
     def complete(self) -> bool:
@@ -96,12 +99,7 @@ def simulate(
     """
     scenario = apply_run_options(scenario, scheme=scheme, seed=seed, duration=duration)
     setup = build_setup(scenario, collision=collision, progress=progress, should_stop=should_stop)
-    limit = scenario.output.stream_above_mb * 1e6
-    if scenario.memory_bytes() > limit:
-        per_period = scenario.memory_bytes() / max(scenario.n_periods, 1)
-        setup.sink = ResultStream(
-            len(setup.agents), setup.observer_names, max(1, int(limit / 8 / per_period))
-        )
+    setup.sink = _stream_if_large(scenario, setup)
     logs = run_closed_loop(setup)
     return run_result(scenario, setup, logs, collision)
 
@@ -110,9 +108,38 @@ def run_result(
     scenario: Scenario, setup: ClosedLoopSetup, logs: ClosedLoopLogs, collision: bool | None
 ) -> RunResult:
     """The Dataset (attributes included) and metrics of a finished closed loop."""
+    attrs = _attributes(scenario, logs, collision)
+    if isinstance(setup.sink, ResultStream):
+        ds = setup.sink.finish(attrs)
+    else:
+        time_s, period_s, arrays = trim(logs)
+        ds = make_dataset(
+            time=time_s,
+            period=period_s,
+            n_auv=len(setup.agents),
+            observers=setup.observer_names,
+            arrays=arrays,
+            attrs=attrs,
+        )
+    return RunResult(dataset=ds, metrics=compute_metrics(ds), stop_reason=logs.stop)
+
+
+def _stream_if_large(scenario: Scenario, setup: ClosedLoopSetup) -> ResultStream | None:
+    """A stream for the logs when they would exceed ``output.stream_above_mb``, else None."""
+    limit = scenario.output.stream_above_mb * 1e6
+    if scenario.memory_bytes() <= limit:
+        return None
+    per_period = scenario.memory_bytes() / max(scenario.n_periods, 1)
+    return ResultStream(
+        len(setup.agents), setup.observer_names, max(1, int(limit / 8 / per_period))
+    )
+
+
+def _attributes(scenario: Scenario, logs: ClosedLoopLogs, collision: bool | None) -> dict[str, Any]:
+    """The result's attributes (docs/results.md): the run's setup, outcome and timings."""
     col = scenario.outer.collision
     ca_on = col.enabled if collision is None else collision
-    attrs = {
+    return {
         "title": f"auvdmpc run of scenario {scenario.name!r}",
         "scenario": scenario_to_yaml(scenario),
         "scenario_name": scenario.name,
@@ -139,19 +166,6 @@ def run_result(
         "stale_neighbour_events": logs.stale_events,
         **logs.counters,
     }
-    if isinstance(setup.sink, ResultStream):
-        ds = setup.sink.finish(attrs)
-    else:
-        time_s, period_s, arrays = trim(logs)
-        ds = make_dataset(
-            time=time_s,
-            period=period_s,
-            n_auv=len(setup.agents),
-            observers=setup.observer_names,
-            arrays=arrays,
-            attrs=attrs,
-        )
-    return RunResult(dataset=ds, metrics=compute_metrics(ds))
 
 
 def write_run(run: RunResult, directory: str | Path) -> Path:

@@ -49,14 +49,11 @@ from auvdmpc.fleet.protocol import (
 from auvdmpc.mpc import SolveStats
 from auvdmpc.network import LEADER, Message, PlanExchange
 from auvdmpc.sim.closed_loop import (
-    MAX_PITCH,
     ClosedLoopLogs,
+    ClosedLoopRun,
     ClosedLoopSetup,
-    SimulationAborted,
-    _allocate,
-    _fill_references,
-    _PeriodLogs,
     _record_stats,
+    run_closed_loop,
 )
 from auvdmpc.sim.faults import first_period_at
 
@@ -257,30 +254,22 @@ class _Estimates:
         return held
 
 
-class World:
-    """One fleet run's closed loop (see the module docstring); :meth:`run` returns the logs."""
+class World(ClosedLoopRun):
+    """One fleet run's closed loop: the simulator's steps, with the planning (steps 1-3)
+    done by the agent processes and the observers run on board (module docstring)."""
 
     def __init__(self, setup: ClosedLoopSetup, links: FleetLinks, opts: FleetOptions) -> None:
         if setup.sink is not None:
             raise ValueError("setup.sink: a fleet run keeps its logs in memory (no streaming)")
-        self.setup = setup
+        super().__init__(setup)
         self.links = links
         self.opts = opts
-        s = setup
-        self.n = len(s.agents)
-        self.Ts = s.controller_period
-        self.dt = s.plant_step
-        self.n_sub = round(self.Ts / self.dt)
-        self.n_periods = int(np.floor(s.duration / self.Ts + 1e-9))
-        n_log = -(-(self.n_periods * self.n_sub) // s.log_every)
-        self.logs = _allocate(s, self.n_periods, n_log, max(self.n_periods, 1), n_log)
-        self.period_logs = _PeriodLogs(*(self.logs.arrays[f] for f in _PeriodLogs._fields))
-        active = 0 if s.agents and s.agents[0].observer is not None else -1
-        self.estimates = _Estimates(self.logs, len(s.observer_names), active)
-        self.tau = np.zeros((self.n, 5))
-        self.v_cmd = np.full((self.n, 5), np.nan)
-        self.eta = np.array(s.eta0, dtype=float)
-        self.nu = np.array(s.nu0, dtype=float)
+        self.n = len(setup.agents)
+        self.Ts = setup.controller_period
+        # no observer runs here: the logged estimates are the agents', NaN until they arrive
+        self.est.fill(np.nan)
+        self.estimates = _Estimates(self.logs, self.n_obs, self.active)
+        self.samples: FloatArray | None = None
         self._kills: dict[int, list[int]] = {}
         for auv, t in opts.kill:
             self._kills.setdefault(first_period_at(t, self.Ts), []).append(auv)
@@ -290,76 +279,25 @@ class World:
         self._was_alive = [True] * self.n
         self._t0 = 0.0
 
-    # -- the run ---------------------------------------------------------------------------
     def run(self) -> ClosedLoopLogs:
         """Every period, then the final observer estimates; never raises for a divergence."""
-        s, logs = self.setup, self.logs
-        wall_start = time.perf_counter()
-        meas = (self.eta, self.nu) if s.sensors is None else s.sensors.measure(0, self.eta, self.nu)
-        per = _Period(meas[0], meas[1], None)
-        H = s.horizon
-        s.exchange.post(
-            [
-                Message(sender=i, stamp=-1, y_plan=np.repeat(self.eta[i : i + 1], H, axis=0))
-                for i in range(self.n)
-            ]
-        )
+        return run_closed_loop(self.setup, self)
+
+    # -- the simulator's steps, as the world does them -------------------------------------
+    def start(self) -> None:
+        super().start()
         self._t0 = time.monotonic()
-        try:
-            for k in range(self.n_periods):
-                per = self._period(k, per)
-                logs.periods_done = k + 1
-                self._check_state(k)
-            else:
-                logs.complete = True
-        except SimulationAborted as exc:
-            logs.reason = str(exc)
-        except KeyboardInterrupt:
-            logs.reason = "interrupted (Ctrl-C)"
-        self._final_estimates(per)
-        for i, rows in enumerate(self.estimates.hold_missing(logs.samples_done)):
-            self.links.records[i].estimates_held = rows
-        _fill_references(s, logs)
-        logs.counters = {
-            "messages_lost": s.exchange.messages_lost,
-            "messages_delivered": s.exchange.messages_delivered,
-            "qp_failures_injected": 0,
-        }
-        if s.record_timings:
-            logs.wall_time = time.perf_counter() - wall_start
-        else:
-            logs.controller_time = logs.plant_time = logs.observer_time = logs.logging_time = 0.0
-        return logs
 
-    def _period(self, k: int, per: _Period) -> _Period:
-        s = self.setup
+    def period(self, k: int) -> None:
         self._lifecycle(k)
-        if s.faults is not None:
-            s.faults.begin_period(k, s.agents)
-        H = s.horizon
-        s.exchange.post_leader(
-            Message(sender=LEADER, stamp=k, y_plan=s.leader_grid[k + 1 : k + 1 + H])
-        )
-        if s.sensors is not None:
-            per.meas_eta, per.meas_nu = s.sensors.measure(k, self.eta, self.nu)
-            self.logs.arrays["position_fix_age"][k] = s.sensors.fix_age
-        else:
-            per.meas_eta, per.meas_nu = self.eta, self.nu
-        candidates = (
-            s.exchange.proximity_candidates(s.ca_radius)
-            if s.ca_radius > 0
-            else [np.empty(0, dtype=np.intp)] * self.n
-        )
-        c0 = time.perf_counter()
-        messages = self._exchange(k, per, candidates)
-        self.logs.controller_time += time.perf_counter() - c0
-        samples = self._advance(k)
-        s.exchange.post(messages)
-        return _Period(per.meas_eta, per.meas_nu, samples)
+        super().period(k)
 
-    def _exchange(self, k: int, per: _Period, candidates: Any) -> list[Message]:
-        """Steps 1-2: inputs out, outputs in; the forces and the plans of period k."""
+    def plan(self, k: int, kb: int) -> list[Message]:
+        """1-3: inputs out to the agents, outputs in; the forces and plans of period k."""
         s, links, opts = self.setup, self.links, self.opts
+        c0 = time.perf_counter()
+        meas_eta, meas_nu, candidates = self.sense(k, kb)
+        per = _Period(meas_eta, meas_nu, self.samples)
         deadline = None
         if opts.mode == Mode.REALTIME:
             start = self._t0 + k * self.Ts / opts.speed
@@ -369,28 +307,53 @@ class World:
         live = {i for i in range(self.n) if links.alive[i]}
         for i in sorted(live):
             links.send_input(i, encode_frame(input_frame(s, k, i, per, candidates)))
-        links.publish_ros(k * self.Ts, per.meas_eta, per.meas_nu)
+        links.publish_ros(k * self.Ts, meas_eta, meas_nu)
         replies = links.collect(k, live, deadline, opts.answer_timeout)
-        messages: list[Message] = []
-        for i in range(self.n):
-            frame = replies.get(i)
-            step = None if frame is None else step_of(frame, s.horizon)
-            if frame is not None:
-                self.estimates.write(frame)
-            if step is None and not links.alive[i]:
-                step = self._stopped_step(k, i, per)
-            if step is None:  # alive but missed the deadline: the previous force stays
-                links.records[i].deadline_misses += 1
-                continue
-            if frame is not None:
-                links.records[i].answered += 1
-            self.tau[i] = step.tau
-            self.v_cmd[i] = step.v_cmd
-            messages.append(step.message)
-            _record_stats(self.period_logs, k, i, step, s.record_timings)
-            self.logs.stale_events += len(step.stale_neighbours)
+        messages = [m for i in range(self.n) if (m := self._use(k, kb, i, replies.get(i), per))]
+        self.logs.controller_time += time.perf_counter() - c0
         return messages
 
+    def _use(self, k: int, kb: int, i: int, frame: Frame | None, per: _Period) -> Message | None:
+        """Vehicle i's answer of period k (or its stopped copy's); None: missed, force held."""
+        links = self.links
+        step = None if frame is None else step_of(frame, self.setup.horizon)
+        if frame is not None:
+            self.estimates.write(frame)
+        if step is None and not links.alive[i]:
+            step = self._stopped_step(k, i, per)
+        if step is None:  # alive but missed the deadline: the previous force stays
+            links.records[i].deadline_misses += 1
+            return None
+        if frame is not None:
+            links.records[i].answered += 1
+        self.tau[i] = step.tau
+        self.v_cmd[i] = step.v_cmd
+        _record_stats(self.period_logs, kb, i, step, self.setup.record_timings)
+        self.logs.stale_events += len(step.stale_neighbours)
+        return step.message
+
+    def observe(self, k: int) -> None:
+        """4: what the agents' observers will run on (they run on board, next period)."""
+        s = self.setup
+        o0 = time.perf_counter()
+        eta_seq, nu_seq = self.traj_eta[:-1], self.traj_nu[:-1]
+        obs_in = nu_seq if s.sensors is None else s.sensors.measure_fine(nu_seq)
+        self.samples = np.concatenate([eta_seq, obs_in], axis=2)
+        self.logs.observer_time += time.perf_counter() - o0
+
+    def log_samples(self, k: int, applied: FloatArray) -> None:
+        r0 = self.logs.samples_done
+        super().log_samples(k, applied)
+        if self.logs.samples_done > r0:
+            self.estimates.rows[k] = (r0, self.logs.samples_done)
+
+    def finish(self, wall_start: float) -> None:
+        self._final_estimates()
+        for i, rows in enumerate(self.estimates.hold_missing(self.logs.samples_done)):
+            self.links.records[i].estimates_held = rows
+        super().finish(wall_start)
+
+    # -- what only the world does ----------------------------------------------------------
     def _stopped_step(self, k: int, i: int, per: _Period) -> AgentStep:
         """The world's copy of vehicle i's agent, stopped (its own agent is gone)."""
         proxy = self.setup.agents[i]
@@ -416,77 +379,16 @@ class World:
                 links.records[i].events.append(("joined" if links.alive[i] else "lost", t))
                 self._was_alive[i] = links.alive[i]
 
-    def _advance(self, k: int) -> FloatArray:
-        """Steps 3-4: the true actuators and plant over period k, and its logs."""
-        s, logs, a = self.setup, self.logs, self.logs.arrays
-        n_sub, dt, L = self.n_sub, self.dt, s.log_every
-        t0 = k * self.Ts
-        p0 = time.perf_counter()
-        applied = self.tau if s.faults is None else s.faults.actuators.apply(k, self.tau)
-        current = None
-        if s.current is not None:
-            current = s.current(t0 + dt * np.arange(n_sub + 1, dtype=np.float64))
-        traj_eta = np.empty((n_sub + 1, self.n, 5))
-        traj_nu = np.empty((n_sub + 1, self.n, 5))
-        buf_tau_d = np.empty((n_sub, self.n, 5))
-        buf_tau_c = np.empty((n_sub, self.n, 5))
-        traj_eta[0] = self.eta
-        traj_nu[0] = self.nu
-        s.plant.advance(
-            self.eta, self.nu, applied, t0, n_sub, current, traj_eta[1:], traj_nu[1:], buf_tau_d,
-            buf_tau_c,
-        )  # fmt: skip
-        logs.plant_time += time.perf_counter() - p0
-        eta_seq = traj_eta[:-1]
-        nu_seq = traj_nu[:-1]
-        obs_in = nu_seq if s.sensors is None else s.sensors.measure_fine(nu_seq)
-        g0 = k * n_sub
-        first = (-g0) % L
-        if first < n_sub:
-            r0 = (g0 + first) // L
-            r1 = r0 + len(range(first, n_sub, L))
-            a["eta"][r0:r1] = eta_seq[first::L]
-            a["nu"][r0:r1] = nu_seq[first::L]
-            a["tau"][r0:r1] = applied
-            a["tau_d"][r0:r1] = buf_tau_d[first::L]
-            a["v_cmd"][r0:r1] = self.v_cmd
-            if "tau_cmd" in a:
-                a["tau_cmd"][r0:r1] = self.tau
-            self.estimates.rows[k] = (r0, r1)
-            logs.samples_done = r1
-        self.eta = traj_eta[-1].copy()
-        self.nu = traj_nu[-1].copy()
-        if not (np.isfinite(eta_seq).all() and np.isfinite(obs_in).all()):
-            bad = int(np.flatnonzero(~np.isfinite(traj_eta).all(axis=(0, 2)))[0])
-            raise SimulationAborted(f"state of AUV {bad + 1} became NaN during t = {t0:.2f} s")
-        return np.concatenate([eta_seq, obs_in], axis=2)
-
-    def _check_state(self, k: int) -> None:
-        t = (k + 1) * self.Ts
-        bad = ~np.isfinite(self.eta).all(axis=1) | ~np.isfinite(self.nu).all(axis=1)
-        if bad.any():
-            raise SimulationAborted(
-                f"state of AUV {int(np.flatnonzero(bad)[0]) + 1} became NaN at t = {t:.2f} s"
-            )
-        if float(np.abs(self.eta[:, 3]).max()) >= MAX_PITCH:
-            i = int(np.flatnonzero(np.abs(self.eta[:, 3]) >= MAX_PITCH)[0])
-            raise SimulationAborted(
-                f"AUV {i + 1} pitched to {np.rad2deg(self.eta[i, 3]):.1f} deg at t = {t:.2f} s "
-                "(|theta| >= 80 deg: J of eq. (3) is near-singular)"
-            )
-
-    def _final_estimates(self, per: _Period) -> None:
+    def _final_estimates(self) -> None:
         """The observers' estimates over the last period (sent with a FINAL input)."""
         k = self.logs.periods_done
         live = {i for i in range(self.n) if self.links.alive[i]}
-        if per.samples is None or not live:
+        if self.samples is None or not live:
             return
+        per = _Period(self.eta, self.nu, self.samples)
         for i in sorted(live):
             self.links.send_input(i, encode_frame(input_frame(self.setup, k, i, per, None, True)))
-        wait = (
-            self.opts.answer_timeout
-            if self.opts.mode == Mode.LOCKSTEP
-            else self.Ts / self.opts.speed
-        )
+        lockstep = self.opts.mode == Mode.LOCKSTEP
+        wait = self.opts.answer_timeout if lockstep else self.Ts / self.opts.speed
         for frame in self.links.collect(k, live, time.monotonic() + wait, wait).values():
             self.estimates.write(frame)

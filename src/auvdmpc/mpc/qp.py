@@ -34,6 +34,7 @@ import importlib.util
 import time
 import warnings
 from dataclasses import dataclass
+from enum import IntEnum
 from typing import Any, Protocol, runtime_checkable
 
 import daqp
@@ -154,6 +155,26 @@ class SolveStats:
     """Whether the applied move came from a fallback instead of the QP."""
 
 
+class QpStatus(IntEnum):
+    """The per-solve code the closed loop logs (``qp_status`` of result.nc)."""
+
+    NOT_RUN = -1
+    """No QP in this slot (a stopped vehicle, or the inner slot of scheme (c))."""
+    FALLBACK = 0
+    """The applied move came from a fallback (:attr:`SolveStats.fallback`)."""
+    SOLVED = 1
+    """The applied move came from the QP."""
+
+
+class LoopSlot(IntEnum):
+    """Which controller a logged solve statistic belongs to (the ``loop`` dimension)."""
+
+    OUTER = 0
+    """The outer loop, or the single loop of scheme (c)."""
+    INNER = 1
+    """The inner loop."""
+
+
 @runtime_checkable
 class QPSolver(Protocol):
     """A QP backend: ``solve(problem, warm_start) -> QpSolution``, never raising."""
@@ -232,150 +253,16 @@ def quadratic_cost(
     return H, f
 
 
-@dataclass(frozen=True, slots=True, eq=False)
-class SoftRows:
-    """Soft one-sided rows ``A z + s >= lower`` sharing one slack ``s >= 0``.
-
-    The slack costs ``penalty * s + weight * s^2 / 2``: an exact (L1) penalty, plus a
-    small quadratic term that keeps the Hessian positive definite. While the hard rows
-    are feasible with multipliers summing below ``penalty``, ``s = 0`` at the optimum.
-    """
-
-    A: FloatArray
-    """Row matrix, shape (r, n)."""
-    lower: FloatArray
-    """Right-hand sides, shape (r,)."""
-    penalty: float
-    """Linear penalty per unit of slack."""
-    weight: float
-    """Quadratic slack weight (> 0)."""
-
-
-@njit(cache=True)
-def _assemble_soft(
-    H: FloatArray,
-    f: FloatArray,
-    lb: FloatArray,
-    ub: FloatArray,
-    A: FloatArray,
-    bl: FloatArray,
-    bu: FloatArray,
-    soft_A: FloatArray,
-    soft_lower: FloatArray,
-    soft_slack: NDArray[np.int64],
-    slack_penalty: FloatArray,
-    slack_weight: FloatArray,
-    out_H: FloatArray,
-    out_f: FloatArray,
-    out_lb: FloatArray,
-    out_ub: FloatArray,
-    out_A: FloatArray,
-    out_bl: FloatArray,
-    out_bu: FloatArray,
-) -> None:
-    n = f.shape[0]
-    k = slack_penalty.shape[0]
-    m = A.shape[0]
-    out_H[:, :] = 0.0
-    out_H[:n, :n] = H
-    out_f[:n] = f
-    out_lb[:n] = lb
-    out_ub[:n] = ub
-    for s in range(k):
-        out_H[n + s, n + s] = slack_weight[s]
-        out_f[n + s] = slack_penalty[s]
-        out_lb[n + s] = 0.0
-        out_ub[n + s] = np.inf
-    out_A[:, :] = 0.0
-    out_A[:m, :n] = A
-    out_bl[:m] = bl
-    out_bu[:m] = bu
-    for r in range(soft_A.shape[0]):
-        out_A[m + r, :n] = soft_A[r]
-        out_A[m + r, n + soft_slack[r]] = 1.0
-        out_bl[m + r] = soft_lower[r]
-        out_bu[m + r] = np.inf
-
-
-def soft_problem(
-    H: FloatArray,
-    f: FloatArray,
-    lb: FloatArray,
-    ub: FloatArray,
-    A: FloatArray,
-    bl: FloatArray,
-    bu: FloatArray,
-    soft: tuple[SoftRows, ...],
-) -> tuple[QpProblem, tuple[int, ...]]:
-    """Append one slack variable per non-empty :class:`SoftRows` block to a QP.
-
-    Returns
-    -------
-    problem : QpProblem
-        Decision vector ``[z; s_1; ...]`` (slacks in the order of the non-empty blocks).
-    slack_index : tuple of int
-        For each block of ``soft``, the index of its slack in the decision vector, or -1
-        when the block has no rows (and no slack was added).
-    """
-    n = f.shape[0]
-    present = [block for block in soft if block.A.shape[0] > 0]
-    if not present:
-        return QpProblem(H, f, lb, ub, A, bl, bu), tuple(-1 for _ in soft)
-    index: list[int] = []
-    k = 0
-    for block in soft:
-        index.append(n + k if block.A.shape[0] > 0 else -1)
-        k += block.A.shape[0] > 0
-    n_total = n + k
-    m_total = A.shape[0] + sum(block.A.shape[0] for block in present)
-    if len(present) == 1:
-        soft_A, soft_lower = present[0].A, present[0].lower
-        soft_slack = np.zeros(soft_A.shape[0], dtype=np.int64)
-    else:
-        soft_A = np.concatenate([block.A for block in present])
-        soft_lower = np.concatenate([block.lower for block in present])
-        soft_slack = np.repeat(
-            np.arange(k, dtype=np.int64), [block.A.shape[0] for block in present]
-        )
-    out = QpProblem(
-        np.empty((n_total, n_total)),
-        np.empty(n_total),
-        np.empty(n_total),
-        np.empty(n_total),
-        np.empty((m_total, n_total)),
-        np.empty(m_total),
-        np.empty(m_total),
-    )
-    _assemble_soft(
-        H,
-        f,
-        lb,
-        ub,
-        A,
-        bl,
-        bu,
-        np.ascontiguousarray(soft_A, dtype=float),
-        np.ascontiguousarray(soft_lower, dtype=float),
-        soft_slack,
-        np.array([block.penalty for block in present]),
-        np.array([block.weight for block in present]),
-        out.H,
-        out.f,
-        out.lb,
-        out.ub,
-        out.A,
-        out.bl,
-        out.bu,
-    )
-    return out, tuple(index)
-
-
 def _failure(status: str, started: float) -> QpSolution:
     return QpSolution(None, False, status, -1, time.perf_counter() - started, -1)
 
 
 #: Exit flag reported by :class:`DaqpWorkspace` when DAQP raised an exception.
 DAQP_RAISED = -100
+
+#: Iterations reported by :class:`DaqpWorkspace` when the setup or update itself failed
+#: (or DAQP raised): no solve was attempted.
+SETUP_FAILED = -1
 
 
 def daqp_status(exitflag: int) -> str:
@@ -437,6 +324,15 @@ class DaqpWorkspace:
         self.setups = 0
         #: The message of the last exception DAQP raised (exit flag DAQP_RAISED).
         self.last_error = ""
+
+    def status(self, exitflag: int, iterations: int) -> str:
+        """The status string of a :meth:`solve` that returned ``exitflag`` and
+        ``iterations`` (the exception's message, ``setup_failed``, else DAQP's status)."""
+        if exitflag == DAQP_RAISED:
+            return f"error: {self.last_error}"
+        if iterations == SETUP_FAILED:
+            return f"setup_failed ({exitflag})"
+        return daqp_status(exitflag)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -503,12 +399,12 @@ class DaqpWorkspace:
                 )
             if flag < 0:
                 self._model = None
-                return None, int(flag), -1, 0.0, -1
+                return None, int(flag), SETUP_FAILED, 0.0, -1
             x, _fval, exitflag, info = self._model.solve()
         except Exception as exc:  # a backend failure must never escape a controller
             self._model = None
             self.last_error = f"{type(exc).__name__}: {exc}"
-            return None, DAQP_RAISED, -1, 0.0, -1
+            return None, DAQP_RAISED, SETUP_FAILED, 0.0, -1
         exitflag = int(exitflag)
         lam = info["lam"]
         active = int(np.count_nonzero(lam))
@@ -606,14 +502,13 @@ class DaqpSolver:
         if warm_start is not None and warm_start.shape == (n,):
             guess = np.ascontiguousarray(warm_start, dtype=float)
         x, exitflag, iterations, solve_time, active = ws.solve(guess)
-        if exitflag == DAQP_RAISED:
-            return _failure(f"error: {ws.last_error}", started)
-        if iterations < 0:  # the setup or update itself failed
-            return _failure(f"setup_failed ({exitflag})", started)
+        status = ws.status(exitflag, iterations)
+        if iterations == SETUP_FAILED:  # no solve was attempted
+            return _failure(status, started)
         return QpSolution(
             x,
             x is not None,
-            daqp_status(exitflag),
+            status,
             iterations,
             solve_time,
             active,
