@@ -3,8 +3,9 @@
 ``auvdmpc fleet`` runs the closed loop of :mod:`auvdmpc.sim.closed_loop` with every
 vehicle's agent in its own process (:mod:`auvdmpc.fleet.node`). The world keeps what the
 simulator keeps outside the agents (the true plant, sensors, current, actuator faults,
-the :class:`auvdmpc.network.PlanExchange` with its link faults and proximity channel) and
-uses the simulator's own pieces for them; per period k it
+the :class:`auvdmpc.network.PlanExchange` with its link faults and proximity channel): it
+is a :data:`auvdmpc.sim.closed_loop.ClosedLoopRun`, the simulator's own steps, with the
+planning and the observers replaced by the exchange with the agents. Per period k it
 
 0. applies the faults due at k and posts the leader's plan;
 1. measures every vehicle and sends each agent its input frame: the measurement, the
