@@ -106,3 +106,25 @@ def test_a_lost_agent_makes_a_stopped_vehicle(scenario):
     assert np.all(np.abs(tau[t >= 1.5][:, [0, 1, 3]]).sum(axis=2) > 0)
     assert links.records[2].stopped_periods == scenario.n_periods - 3
     assert [e for e, _ in links.records[2].events] == ["lost"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [
+        (["fleet", "paper", "--out", "x", "--kill", "9@5"], "kill"),
+        (["fleet", "paper", "--out", "x", "--kill", "two@5"], "AUV@TIME"),
+        (["fleet", "paper", "--out", "x", "--speed", "2"], "--speed"),
+        (["fleet", "paper", "--out", "x", "--realtime", "--speed", "0"], "speed"),
+        (["fleet", "paper", "--out", "x", "--listen", "udp/1:2"], "endpoint"),
+        (["fleet", "paper", "--out", "x", "--fleet", "a/b"], "fleet"),
+        (["agent", "paper", "--auv", "5", "--connect", "tcp/127.0.0.1:7447"], "--auv"),
+    ],
+)
+def test_bad_fleet_arguments_are_one_line_usage_errors(argv, words, tmp_path, capsys, monkeypatch):
+    from auvdmpc.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: ") and words in err
+    assert not (tmp_path / "x").exists()
