@@ -128,3 +128,20 @@ def test_bad_fleet_arguments_are_one_line_usage_errors(argv, words, tmp_path, ca
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("error: ") and words in err
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("name", ["sensor_noise", "comm_delay", "qp_failure", "vehicle_stop"])
+def test_faulty_scenarios_through_the_wire_equal_the_in_process_run(name):
+    """Sensor noise (the observers start from the first noisy measurement), link delays
+    (the world's exchange), QP failures and stops (the agents' fault schedule)."""
+    from pathlib import Path
+
+    from auvdmpc.config import load_scenario
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "faults" / f"{name}.yaml"
+    scenario = apply_run_options(load_scenario(path), duration=60.0)
+    reference = simulate(scenario).dataset
+    run = _world(scenario, LoopbackLinks(scenario))
+    for var in reference.data_vars:
+        if var not in WALL_TIMES:
+            np.testing.assert_array_equal(run.dataset[var].values, reference[var].values, var)

@@ -103,7 +103,8 @@ class OnBoard:
         if self._last_k is None:
             if meas is None:
                 return None  # a rejoining agent starts at a frame with a measurement
-            self.agent.reset_observers(meas.data[0, :5], meas.data[0, 5:])
+            start = _one(frame, RecordType.INITIAL) or meas
+            self.agent.reset_observers(start.data[0, :5], start.data[0, 5:])
         else:
             est = self._run_observers(frame)
             if est is not None:

@@ -90,6 +90,8 @@ class RecordType(IntEnum):
     ``stamp`` (output)."""
     STALE = 8
     """1 x n: indices of the graph neighbours whose plans were stale (output)."""
+    INITIAL = 9
+    """1 x 10: the measured eta, nu the observers start from (input of period 0)."""
 
 
 class RecordFlag(IntFlag):

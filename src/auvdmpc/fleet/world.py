@@ -121,6 +121,8 @@ class _Period:
     meas_nu: FloatArray
     samples: FloatArray | None
     """(n_sub, N, 10): pose and observer velocity at every plant step of the last period."""
+    initial: FloatArray | None = None
+    """(N, 10): the measurement the observers start from (period 0 only)."""
 
 
 def _plan_record(msg: Message, flags: RecordFlag) -> Record:
@@ -140,6 +142,8 @@ def input_frame(
         records.append(Record(RecordType.SAMPLES, per.samples[:, i], i, k - 1))
     if final:
         return Frame(FrameKind.INPUT, i, k, tuple(records), time.monotonic_ns(), FrameFlag.FINAL)
+    if per.initial is not None:
+        records.append(Record(RecordType.INITIAL, per.initial[i], i, k))
     records.append(
         Record(RecordType.MEASUREMENT, np.concatenate([per.meas_eta[i], per.meas_nu[i]]), i, k)
     )
@@ -271,6 +275,7 @@ class World(ClosedLoopRun):
         self.est.fill(np.nan)
         self.estimates = _Estimates(self.logs, self.n_obs, self.active)
         self.samples: FloatArray | None = None
+        self._initial: FloatArray | None = None
         self._kills: dict[int, list[int]] = {}
         for auv, t in opts.kill:
             self._kills.setdefault(first_period_at(t, self.Ts), []).append(auv)
@@ -289,6 +294,10 @@ class World(ClosedLoopRun):
         super().start()
         self._t0 = time.monotonic()
 
+    def reset_observers(self, meas_eta: FloatArray, meas_nu: FloatArray) -> None:
+        """The observers are the agents': they start from this, sent with period 0."""
+        self._initial = np.concatenate([meas_eta, meas_nu], axis=1)
+
     def period(self, k: int) -> None:
         self._lifecycle(k)
         super().period(k)
@@ -298,7 +307,8 @@ class World(ClosedLoopRun):
         s, links, opts = self.setup, self.links, self.opts
         c0 = time.perf_counter()
         meas_eta, meas_nu, candidates = self.sense(k, kb)
-        per = _Period(meas_eta, meas_nu, self.samples)
+        per = _Period(meas_eta, meas_nu, self.samples, self._initial)
+        self._initial = None
         deadline = None
         if opts.mode == Mode.REALTIME:
             start = self._t0 + k * self.Ts / opts.speed

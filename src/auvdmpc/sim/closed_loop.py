@@ -347,8 +347,7 @@ class _Run:
         setup, eta, nu = self.setup, self.eta, self.nu
         sensors = setup.sensors
         meas_eta, meas_nu = (eta, nu) if sensors is None else sensors.measure(0, eta, nu)
-        for i, agent in enumerate(setup.agents):
-            agent.reset_observers(meas_eta[i], meas_nu[i])
+        self.reset_observers(meas_eta, meas_nu)
         H = setup.horizon
         setup.exchange.post(
             [
@@ -356,6 +355,11 @@ class _Run:
                 for i in range(len(setup.agents))
             ]
         )
+
+    def reset_observers(self, meas_eta: FloatArray, meas_nu: FloatArray) -> None:
+        """Every vehicle's observers start from its first measurement (z1_hat = z1(0))."""
+        for i, agent in enumerate(self.setup.agents):
+            agent.reset_observers(meas_eta[i], meas_nu[i])
 
     def period(self, k: int) -> None:
         """One controller period k: steps 0-5, the logging, then the state check."""
