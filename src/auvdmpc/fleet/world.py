@@ -33,6 +33,7 @@ from enum import StrEnum
 from typing import Any, NamedTuple
 
 import numpy as np
+from numpy.typing import NDArray
 
 from auvdmpc.agent import AgentStep
 from auvdmpc.fleet.links import FleetLinks
@@ -58,7 +59,7 @@ from auvdmpc.sim.closed_loop import (
 )
 from auvdmpc.sim.faults import first_period_at
 
-FloatArray = np.ndarray
+FloatArray = NDArray[np.float64]
 
 
 class Mode(StrEnum):
