@@ -130,15 +130,25 @@ def test_bad_fleet_arguments_are_one_line_usage_errors(argv, words, tmp_path, ca
     assert not (tmp_path / "x").exists()
 
 
-@pytest.mark.parametrize("name", ["sensor_noise", "comm_delay", "qp_failure", "vehicle_stop"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "faults/sensor_noise",
+        "faults/comm_delay",
+        "faults/qp_failure",
+        "faults/vehicle_stop",
+        "navigation/usbl_dvl",
+    ],
+)
 def test_faulty_scenarios_through_the_wire_equal_the_in_process_run(name):
     """Sensor noise (the observers start from the first noisy measurement), link delays
-    (the world's exchange), QP failures and stops (the agents' fault schedule)."""
+    (the world's exchange), QP failures and stops (the agents' fault schedule), and the
+    navigation filter (the world's; each agent gets its collision margin)."""
     from pathlib import Path
 
     from auvdmpc.config import load_scenario
 
-    path = Path(__file__).resolve().parents[1] / "examples" / "faults" / f"{name}.yaml"
+    path = Path(__file__).resolve().parents[1] / "examples" / f"{name}.yaml"
     scenario = apply_run_options(load_scenario(path), duration=60.0)
     reference = simulate(scenario).dataset
     run = _world(scenario, LoopbackLinks(scenario))

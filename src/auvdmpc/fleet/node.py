@@ -116,6 +116,8 @@ class OnBoard:
             self._last_k = k
             return self._output(k, records)
         self._begin_period(k)
+        if (margin := _one(frame, RecordType.MARGIN)) is not None:
+            self.agent.set_position_margin(float(margin.data[0, 0]))
         step = self.agent.step(k, meas.data[0, :5], meas.data[0, 5:], *_heard(frame, self.agent))
         self._tau_cmd[0] = step.tau
         self._last_k = k

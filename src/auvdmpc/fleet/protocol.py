@@ -92,6 +92,9 @@ class RecordType(IntEnum):
     """1 x n: indices of the graph neighbours whose plans were stale (output)."""
     INITIAL = 9
     """1 x 10: the measured eta, nu the observers start from (input of period 0)."""
+    MARGIN = 10
+    """1 x 1: the vehicle's own position bound [m] for its collision rows (input, with
+    navigation on: docs/navigation.md "Collision margins")."""
 
 
 class RecordFlag(IntFlag):

@@ -124,6 +124,8 @@ class _Period:
     """(n_sub, N, 10): pose and observer velocity at every plant step of the last period."""
     initial: FloatArray | None = None
     """(N, 10): the measurement the observers start from (period 0 only)."""
+    margins: FloatArray | None = None
+    """(N,): each vehicle's position bound for its collision rows (navigation on)."""
 
 
 def _plan_record(msg: Message, flags: RecordFlag) -> Record:
@@ -145,6 +147,8 @@ def input_frame(
         return Frame(FrameKind.INPUT, i, k, tuple(records), time.monotonic_ns(), FrameFlag.FINAL)
     if per.initial is not None:
         records.append(Record(RecordType.INITIAL, per.initial[i], i, k))
+    if per.margins is not None:
+        records.append(Record(RecordType.MARGIN, per.margins[i : i + 1], i, k))
     records.append(
         Record(RecordType.MEASUREMENT, np.concatenate([per.meas_eta[i], per.meas_nu[i]]), i, k)
     )
@@ -308,7 +312,9 @@ class World(ClosedLoopRun):
         s, links, opts = self.setup, self.links, self.opts
         c0 = time.perf_counter()
         meas_eta, meas_nu, candidates = self.sense(k, kb)
-        per = _Period(meas_eta, meas_nu, self.samples, self._initial)
+        nav = s.navigation
+        margins = None if nav is None else np.asarray(nav.position_bound(), dtype=float)
+        per = _Period(meas_eta, meas_nu, self.samples, self._initial, margins)
         self._initial = None
         deadline = None
         if opts.mode == Mode.REALTIME:
@@ -350,6 +356,8 @@ class World(ClosedLoopRun):
         o0 = time.perf_counter()
         eta_seq, nu_seq = self.traj_eta[:-1], self.traj_nu[:-1]
         obs_in = nu_seq if s.sensors is None else s.sensors.measure_fine(nu_seq)
+        if s.navigation is not None:  # the observers read the plant-rate estimate
+            obs_in, eta_seq = s.navigation.after_plant(k, self.tau, self.traj_eta, self.traj_nu)
         self.samples = np.concatenate([eta_seq, obs_in], axis=2)
         self.logs.observer_time += time.perf_counter() - o0
 
