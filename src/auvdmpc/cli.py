@@ -453,6 +453,210 @@ def _register_bench(subparsers: argparse._SubParsersAction[_Parser]) -> None:
     parser.set_defaults(handler=bench)
 
 
+# -- fleet: agent, export-bag (auvdmpc.fleet, the ``fleet`` extra) --------------------------
+def _need_fleet_extra(command: str) -> None:
+    """A usage error naming the extra when eclipse-zenoh or rosbags is missing."""
+    import importlib.util
+
+    missing = [m for m in ("zenoh", "rosbags") if importlib.util.find_spec(m) is None]
+    if missing:
+        raise _UsageError(
+            f"auvdmpc {command} needs the fleet extra ({', '.join(missing)} missing): "
+            "pip install 'auvdmpc[fleet]'"
+        )
+
+
+def _agent(args: argparse.Namespace) -> int:
+    _need_fleet_extra("agent")
+    from auvdmpc.experiments.runner import apply_run_options
+    from auvdmpc.fleet.node import build_onboard, serve
+    from auvdmpc.fleet.session import parse_endpoint, validate_fleet_name
+
+    try:
+        connect = parse_endpoint(args.connect)
+        fleet = validate_fleet_name(args.fleet)
+    except ValueError as exc:
+        raise _UsageError(f"--connect/--fleet: {exc}") from None
+    scenario = apply_run_options(
+        _scenario_from(args.scenario), scheme=args.scheme, seed=args.seed, duration=args.duration
+    )
+    if not 1 <= args.auv <= scenario.n_auv:
+        raise _UsageError(f"--auv: expected 1..{scenario.n_auv}, got {args.auv}")
+    onboard = build_onboard(
+        scenario,
+        args.auv - 1,
+        scheme=args.scheme,
+        collision=None if args.collision is None else args.collision == "on",
+    )
+    result = serve(onboard, connect=connect, fleet=fleet, startup_timeout=args.startup_timeout)
+    if not result.world_seen:
+        sys.stderr.write(
+            f"error: no world at {connect} within {args.startup_timeout:g} s (fleet {fleet!r})\n"
+        )
+        return EXIT_INCOMPLETE
+    if not args.quiet:
+        dropped = sum(result.drops.values())
+        print(f"auv{args.auv}: {result.periods} periods, {dropped} payloads dropped")
+    return EXIT_OK
+
+
+def _register_agent(subparsers: argparse._SubParsersAction[_Parser]) -> None:
+    parser = subparsers.add_parser(
+        "agent",
+        help="one vehicle's controller as a process (Zenoh; the fleet extra)",
+        description="Run AUV I's observer and controllers (auvdmpc.agent.Agent) as a "
+        "process that talks to the world over Zenoh (docs/protocol.md); exits when the "
+        "world ends. Scenario options must match the world's.",
+    )
+    parser.add_argument("scenario", help="scenario YAML file or builtin scenario name")
+    parser.add_argument("--auv", type=_positive_int, required=True, help="AUV number (1..N)")
+    parser.add_argument("--connect", required=True, help="the world's endpoint tcp/HOST:PORT")
+    parser.add_argument("--fleet", default="auvdmpc", help="fleet name (key prefix)")
+    parser.add_argument("--scheme", choices=("a", "b", "c"), help="override the scheme")
+    parser.add_argument("--seed", type=_non_negative_int, help="override the seed")
+    parser.add_argument("--duration", type=float, help="override the duration [s]")
+    parser.add_argument("--collision", choices=("on", "off"), help="collision avoidance")
+    parser.add_argument(
+        "--startup-timeout", type=float, default=30.0, help="give up without a world [s]"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no summary at exit")
+    parser.set_defaults(handler=_agent)
+
+
+def _vehicle_at(text: str) -> tuple[int, float]:
+    """``I@T`` (AUV number, time in s) -> (0-based index, time)."""
+    auv, sep, t = text.partition("@")
+    try:
+        value = (int(auv) - 1, float(t))
+    except ValueError:
+        value = (-1, -1.0)
+    if not sep or value[0] < 0 or not value[1] >= 0:
+        raise argparse.ArgumentTypeError(f"expected AUV@TIME such as 2@60, got {text!r}")
+    return value
+
+
+def _fleet(args: argparse.Namespace) -> int:
+    _need_fleet_extra("fleet")
+    from auvdmpc.experiments.runner import apply_run_options, write_run
+    from auvdmpc.fleet.run import FleetStartError, run_fleet
+    from auvdmpc.fleet.session import parse_endpoint, validate_fleet_name
+    from auvdmpc.fleet.world import FleetOptions, Mode, validate_options
+
+    if args.duration is not None and not args.duration > 0:
+        raise _UsageError(f"--duration: expected a time > 0 s, got {args.duration}")
+    if args.speed is not None and not args.realtime:
+        raise _UsageError("--speed: only with --realtime")
+    scenario = apply_run_options(
+        _scenario_from(args.scenario), scheme=args.scheme, seed=args.seed, duration=args.duration
+    )
+    try:
+        fleet = validate_fleet_name(args.fleet)
+        endpoint = None if args.listen is None else parse_endpoint(args.listen)
+        opts = FleetOptions(
+            mode=Mode.REALTIME if args.realtime else Mode.LOCKSTEP,
+            speed=1.0 if args.speed is None else args.speed,
+            kill=tuple(args.kill),
+            restart=tuple(args.restart),
+            startup_timeout=args.startup_timeout,
+        )
+        validate_options(opts, scenario.n_auv)
+    except ValueError as exc:
+        raise _UsageError(str(exc)) from None
+    out = Path(args.out)
+    try:
+        run = run_fleet(
+            scenario,
+            collision=None if args.collision is None else args.collision == "on",
+            options=opts,
+            fleet=fleet,
+            endpoint=endpoint,
+            log_dir=out / "agents",
+        )
+    except FleetStartError as exc:
+        sys.stderr.write(f"error: {exc}\n")
+        return EXIT_INCOMPLETE
+    write_run(run, out)
+    m = run.metrics
+    if not args.quiet:
+        misses = sum(a["deadline_misses"] for a in m["fleet"]["agents"])
+        print(
+            f"{out}: {m['duration_s']:g} s simulated ({opts.mode.value}) in "
+            f"{m['wall_time_s']:.2f} s; RMS formation error {m['rms_formation_error_m']:.4f} m, "
+            f"min pair distance {m['min_pair_distance_m']:.2f} m, deadline misses {misses}"
+        )
+    if not run.complete:
+        sys.stderr.write(f"error: run incomplete: {m['reason']} (results written to {out})\n")
+        return EXIT_INTERRUPTED if str(m["reason"]).startswith("interrupted") else EXIT_INCOMPLETE
+    return EXIT_OK
+
+
+def _register_fleet(subparsers: argparse._SubParsersAction[_Parser]) -> None:
+    parser = subparsers.add_parser(
+        "fleet",
+        help="the world and one agent process per vehicle over Zenoh (the fleet extra)",
+        description="Run a scenario with every vehicle's controller in its own process "
+        "(auvdmpc agent) on loopback; write DIR/result.nc and DIR/metrics.json as 'run' does, "
+        "plus per-agent deadline misses, latencies and CPU time (docs/protocol.md).",
+    )
+    parser.add_argument("scenario", help="scenario YAML file or builtin scenario name")
+    parser.add_argument("--out", required=True, help="output directory")
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", action="store_true", help="wait for every agent (default)")
+    mode.add_argument("--realtime", action="store_true", help="the world keeps the clock")
+    parser.add_argument("--speed", type=float, help="real-time factor with --realtime (default 1)")
+    parser.add_argument("--scheme", choices=("a", "b", "c"), help="override the scheme")
+    parser.add_argument("--seed", type=_non_negative_int, help="override the seed")
+    parser.add_argument("--duration", type=float, help="override the duration [s]")
+    parser.add_argument("--collision", choices=("on", "off"), help="collision avoidance")
+    parser.add_argument("--fleet", default="auvdmpc", help="fleet name (key prefix)")
+    parser.add_argument(
+        "--listen", help="the world's endpoint tcp/HOST:PORT (default: a free loopback port)"
+    )
+    parser.add_argument(
+        "--kill", type=_vehicle_at, action="append", default=[], metavar="AUV@T",
+        help="SIGKILL that AUV's agent at time T (repeatable)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--restart", type=_vehicle_at, action="append", default=[], metavar="AUV@T",
+        help="start that AUV's agent again at time T (repeatable)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--startup-timeout", type=float, default=300.0, help="longest wait for the agents [s]"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no summary")
+    parser.set_defaults(handler=_fleet)
+
+
+def _export_bag(args: argparse.Namespace) -> int:
+    _need_fleet_extra("export-bag")
+    from auvdmpc.fleet.bag import export_bag
+
+    if not (Path(args.result_dir) / "result.nc").is_file():
+        raise _UsageError(
+            f"RESULT_DIR: expected a run directory with result.nc, got {args.result_dir!r}"
+        )
+    try:
+        summary = export_bag(args.result_dir, args.out)
+    except ValueError as exc:
+        raise _UsageError(str(exc)) from None
+    if not args.quiet:
+        print(f"{summary.path}: {summary.messages} messages on {len(summary.topics)} topics")
+    return EXIT_OK
+
+
+def _register_export_bag(subparsers: argparse._SubParsersAction[_Parser]) -> None:
+    parser = subparsers.add_parser(
+        "export-bag",
+        help="a run as a ROS 2 bag (MCAP) for Foxglove or rviz (the fleet extra)",
+        description="Write RESULT_DIR/result.nc as a ROS 2 bag in MCAP storage: /clock, "
+        "/auvI/odom, /auvI/wrench, /auvI/target (docs/protocol.md).",
+    )
+    parser.add_argument("result_dir", help="run directory (with result.nc)")
+    parser.add_argument("out", help="output file OUT.mcap")
+    parser.add_argument("--quiet", action="store_true", help="no summary")
+    parser.set_defaults(handler=_export_bag)
+
+
 # -- report --------------------------------------------------------------------------------
 def _register_report(subparsers: argparse._SubParsersAction[_Parser]) -> None:
     """``auvdmpc report RESULT_DIR [RESULT_DIR ...] [--out DIR]``: figures and report.html.
@@ -499,6 +703,9 @@ SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction[_Parser]], None], ...] =
     _register_scenario,
     _register_sweep,
     _register_bench,
+    _register_agent,
+    _register_fleet,
+    _register_export_bag,
 )
 
 

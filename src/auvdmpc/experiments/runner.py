@@ -43,6 +43,27 @@ class RunResult:
         return bool(self.metrics["complete"])
 
 
+def apply_run_options(
+    scenario: Scenario,
+    *,
+    scheme: str | None = None,
+    seed: int | None = None,
+    duration: float | None = None,
+) -> Scenario:
+    """``scenario`` with a new scheme, seed or duration, validated again (a new duration
+    must still be a multiple of the period, etc.)."""
+    updates: dict[str, Any] = {}
+    if seed is not None:
+        updates["seed"] = int(seed)
+    if duration is not None:
+        updates["duration"] = float(duration)
+    if scheme is not None:
+        updates["scheme"] = scheme
+    if not updates:
+        return scenario
+    return type(scenario).model_validate({**scenario.model_dump(), **updates})
+
+
 def simulate(
     scenario: Scenario,
     *,
@@ -76,19 +97,17 @@ def simulate(
     temporary file in blocks (:class:`auvdmpc.results.ResultStream`); its Dataset reads
     that file lazily until :func:`write_run` copies it.
     """
-    updates: dict[str, Any] = {}
-    if seed is not None:
-        updates["seed"] = int(seed)
-    if duration is not None:
-        updates["duration"] = float(duration)
-    if scheme is not None:
-        updates["scheme"] = scheme
-    if updates:
-        # validate again: a new duration must still be a multiple of the period, etc.
-        scenario = type(scenario).model_validate({**scenario.model_dump(), **updates})
+    scenario = apply_run_options(scenario, scheme=scheme, seed=seed, duration=duration)
     setup = build_setup(scenario, collision=collision, progress=progress, should_stop=should_stop)
     setup.sink = _stream_if_large(scenario, setup)
     logs = run_closed_loop(setup)
+    return run_result(scenario, setup, logs, collision)
+
+
+def run_result(
+    scenario: Scenario, setup: ClosedLoopSetup, logs: ClosedLoopLogs, collision: bool | None
+) -> RunResult:
+    """The Dataset (attributes included) and metrics of a finished closed loop."""
     attrs = _attributes(scenario, logs, collision)
     if isinstance(setup.sink, ResultStream):
         ds = setup.sink.finish(attrs)

@@ -370,8 +370,7 @@ class _Run:
             eta = meas_eta  # what each vehicle believes it holds
         else:
             meas_eta, meas_nu = (eta, nu) if sensors is None else sensors.measure(0, eta, nu)
-        for i, agent in enumerate(setup.agents):
-            agent.reset_observers(meas_eta[i], meas_nu[i])
+        self.reset_observers(meas_eta, meas_nu)
         H = setup.horizon
         setup.exchange.post(
             [
@@ -379,6 +378,11 @@ class _Run:
                 for i in range(len(setup.agents))
             ]
         )
+
+    def reset_observers(self, meas_eta: FloatArray, meas_nu: FloatArray) -> None:
+        """Every vehicle's observers start from its first measurement (z1_hat = z1(0))."""
+        for i, agent in enumerate(self.setup.agents):
+            agent.reset_observers(meas_eta[i], meas_nu[i])
 
     def period(self, k: int) -> None:
         """One controller period k: steps 0-5, the logging, then the state check."""
@@ -417,18 +421,16 @@ class _Run:
             Message(sender=LEADER, stamp=k, y_plan=setup.leader_grid[k + 1 : k + 1 + H])
         )
 
-    def plan(self, k: int, kb: int) -> list[Message]:
-        """1-3: every vehicle measures its state and plans; returns the plans to broadcast."""
-        setup, logs = self.setup, self.logs
-        exchange, sensors = setup.exchange, setup.sensors
-        c0 = time.perf_counter()
+    def sense(self, k: int, kb: int) -> tuple[FloatArray, FloatArray, list[NDArray[np.intp]]]:
+        """1: every vehicle's measurement, and who may hear whom for collision avoidance."""
+        setup, exchange, sensors = self.setup, self.setup.exchange, self.setup.sensors
         if setup.navigation is not None:
             meas_eta, meas_nu = setup.navigation.measure()
             for agent, margin in zip(setup.agents, setup.navigation.position_bound(), strict=True):
                 agent.set_position_margin(margin)
         elif sensors is not None:
             meas_eta, meas_nu = sensors.measure(k, self.eta, self.nu)
-            logs.arrays["position_fix_age"][kb] = sensors.fix_age
+            self.logs.arrays["position_fix_age"][kb] = sensors.fix_age
         else:
             meas_eta, meas_nu = self.eta, self.nu
         candidates = (
@@ -436,6 +438,14 @@ class _Run:
             if setup.ca_radius > 0
             else self.no_candidates
         )
+        return meas_eta, meas_nu, candidates
+
+    def plan(self, k: int, kb: int) -> list[Message]:
+        """1-3: every vehicle measures its state and plans; returns the plans to broadcast."""
+        setup, logs = self.setup, self.logs
+        exchange = setup.exchange
+        c0 = time.perf_counter()
+        meas_eta, meas_nu, candidates = self.sense(k, kb)
         tau, v_cmd, period_logs, timings = (
             self.tau,
             self.v_cmd,
@@ -539,7 +549,12 @@ class _Run:
             logs.controller_time = logs.plant_time = logs.observer_time = logs.logging_time = 0.0
 
 
-def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
+#: The steps of one run, for a loop whose vehicles plan elsewhere (auvdmpc.fleet.world
+#: overrides ``plan`` and ``observe``: its agents are processes).
+ClosedLoopRun = _Run
+
+
+def run_closed_loop(setup: ClosedLoopSetup, run: _Run | None = None) -> ClosedLoopLogs:
     """Run the closed loop; never raises for a diverging state (the logs say why it stopped).
 
     A state that becomes NaN or leaves the model's range (|theta| >= 80 deg, where J of
@@ -547,9 +562,11 @@ def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
     with ``complete = False``, the reason text and its :class:`StopReason`. Ctrl-C
     (KeyboardInterrupt) stops it the same way. With ``setup.sink`` every finished block,
     the last partial one included, has been appended to the sink when this returns.
+    ``run`` is a :data:`ClosedLoopRun` of ``setup`` with steps of its own (default: the
+    simulator's).
     """
     wall_start = time.perf_counter()
-    run = _Run(setup)
+    run = _Run(setup) if run is None else run
     logs = run.logs
     run.start()
     n_periods = run.grid.n_periods
@@ -597,6 +614,7 @@ def trim(logs: ClosedLoopLogs) -> tuple[FloatArray, FloatArray, dict[str, NDArra
 __all__: Sequence[str] = [
     "PERIOD_ARRAYS",
     "ClosedLoopLogs",
+    "ClosedLoopRun",
     "ClosedLoopSetup",
     "LogSink",
     "SimulationAborted",
