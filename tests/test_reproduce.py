@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import json
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import pytest
 
 from auvdmpc.cli import main
-from auvdmpc.experiments.reproduce import RUNS, TIMING_FILE, TIMING_METHOD
+from auvdmpc.experiments.reproduce import RUNS, TIMING_FILE, TIMING_METHOD, _warm_run
 
 
 @pytest.fixture(scope="module")
@@ -47,28 +48,47 @@ def _table2(md: str) -> dict[str, dict[str, str]]:
 
 
 def test_table2_is_timed_warm_and_says_so(reproduced: Path) -> None:
-    """The Table 2 controller times are those of a warm run: within a factor of 2 of a
-    standalone run of the same scheme after compilation, timed the same way (the faster of
-    two runs; a first run in a fresh worker counts numba's compilation or cache loading,
-    many times the run itself)."""
-    from auvdmpc import builtin_scenario, simulate
-
+    """The Table 2 rows are the kept warm runs, and the method is printed with them."""
     md = (reproduced / "report.md").read_text(encoding="utf-8")
     table = _table2(md)
     assert TIMING_METHOD in md and "**Compilation and cache loading**" in md
-    paper = builtin_scenario("paper")
     for scheme in ("a", "b", "c"):
         timing = json.loads((reproduced / "runs" / scheme / TIMING_FILE).read_text())
         assert set(timing) == {"first_run_wall_time_s", "warm_run_wall_time_s", "compilation_s"}
         metrics = json.loads((reproduced / "runs" / scheme / "metrics.json").read_text())
         assert timing["warm_run_wall_time_s"] == metrics["wall_time_s"]  # the kept run
-        simulate(paper, scheme=scheme, duration=40.0)  # compile / load the cache here
-        standalone = min(
-            simulate(paper, scheme=scheme, duration=40.0).metrics["controller_time_s"]
-            for _ in range(2)
+        row = table[scheme]
+        assert float(row["controller [s]"]) == pytest.approx(metrics["controller_time_s"], 1e-3)
+        assert float(row["first run wall [s]"]) == pytest.approx(
+            timing["first_run_wall_time_s"], 1e-3
         )
-        ratio = float(table[scheme]["controller [s]"]) / standalone
-        assert 0.5 <= ratio <= 2.0, (scheme, ratio, table[scheme], standalone)
+
+
+def test_table2_controller_times_are_within_2_of_a_warm_standalone_run() -> None:
+    """The runs that fill Table 2 (:func:`_warm_run` in a worker process, as reproduce runs
+    them) cost within a factor of 2 of a warm standalone run of the same scheme. A first
+    run in a fresh worker counts numba's compilation or cache loading, many times the run.
+    The two are timed in turns, a few seconds apart, so that a change of the machine's
+    load hits both; each figure is the faster of its turns."""
+    from auvdmpc import builtin_scenario, simulate
+    from auvdmpc.config import scenario_to_yaml
+
+    paper = builtin_scenario("paper")
+    text = scenario_to_yaml(paper)
+    with ProcessPoolExecutor(max_workers=1) as pool:
+        for spec in RUNS[:3]:
+            assert spec.timed and spec.scenario == "paper"
+            simulate(paper, scheme=spec.scheme, duration=10.0)  # warm this process too
+            table, alone = [], []
+            for _ in range(3):
+                run = pool.submit(_warm_run, spec, text, 40.0).result()
+                table.append(run.metrics["controller_time_s"])
+                alone += [
+                    simulate(paper, scheme=spec.scheme, duration=40.0).metrics["controller_time_s"]
+                    for _ in range(2)
+                ]
+            ratio = min(table) / min(alone)
+            assert 0.5 <= ratio <= 2.0, (spec.name, ratio, table, alone)
 
 
 def test_rerun_reuses_finished_runs(reproduced: Path) -> None:
