@@ -1,0 +1,388 @@
+"""The safety layer of collision avoidance: uncertainty radii, robust rows, a backup plan.
+
+docs/safety.md derives every quantity here; docs/decisions.md "Safety" records the choices.
+In short, vehicle i at period k holds a plan of neighbour j with stamp s, age a = k - s
+(periods, from the stamp the message carries: delays and losses only raise it). It keeps
+
+    n^T (p_i(k+l) - y_hat_j(k+l)) >= R_j(a, l),  n = unit(pbar_i - y_hat_j)        (robust row)
+
+at every lead l where the nominal plans come close (the half-plane tangent to the sphere of
+radius R around y_hat_j, a sufficient condition for ||p_i - y_hat_j|| >= R). Each vehicle
+takes full responsibility against the other's uncertain position, so the rows hold whatever
+the neighbour does within its bounds; nothing assumes that both sides saw the same data.
+The radius collects, in metres,
+
+* ``r_s``: the distance the real vehicles must keep (eq. (26));
+* ``2 eps``: the tube, the largest distance between a real path and its own plan within a
+  period (both vehicles; :attr:`SafetyParameters.tube`);
+* ``b_j``: the sender's declared position bound (``Message.position_bound``);
+* ``rho_j(a, l)``: how far j's current plan may be from the one received,
+  :meth:`UncertaintyModel.plan_radius` (reachable set of j's bounds, or its commitment);
+* the inter-sample margin: the planned relative path is straight between samples and moves
+  at most ``L = 2 V Ts``; a straight segment whose ends lie outside a sphere of radius
+  ``sqrt(r^2 + L^2 / 4)`` stays outside the sphere of radius r (a chord argument).
+
+Layer 1: numpy, numba and the vehicle model only (docs/architecture.md).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+#: Ages above this are extended by the worst growth per period (not tabulated).
+MAX_TABULATED_AGE = 64
+
+
+class SafetyAction(IntEnum):
+    """What the safety layer did in one period (result.nc ``safety_backup``)."""
+
+    NONE = 0
+    """The robust rows held (slack within tolerance)."""
+    BEST_EFFORT = 1
+    """They could not all hold; the QP's plan (it minimises the largest violation) was kept
+    because it was at least as safe as braking."""
+    BRAKE = 2
+    """They could not all hold and the braking plan was safer: it was applied."""
+
+
+class MotionBounds(NamedTuple):
+    """What every vehicle knows of another's outer-loop bounds (eqs. (24)-(25))."""
+
+    Ts: float
+    du_min: FloatArray
+    du_max: FloatArray
+    u_min: FloatArray
+    u_max: FloatArray
+    pitch_max: float
+    """|theta| the vehicles stay below [rad] (psi rate = r / cos theta, eq. (3))."""
+
+    @property
+    def speed(self) -> float:
+        """V: the largest planned speed ||(u, v, w)|| the amplitude bounds allow [m/s]."""
+        top = np.maximum(np.abs(self.u_min[:3]), np.abs(self.u_max[:3]))
+        return float(np.linalg.norm(top))
+
+
+def motion_bounds(
+    Ts: float,
+    du_min: ArrayLike,
+    du_max: ArrayLike,
+    u_min: ArrayLike,
+    u_max: ArrayLike,
+    pitch_max: float,
+) -> MotionBounds:
+    """:class:`MotionBounds` from 5-vectors (copied, read-only)."""
+    vecs = []
+    for name, value in (("du_min", du_min), ("du_max", du_max), ("u_min", u_min), ("u_max", u_max)):
+        arr = np.array(value, dtype=float)
+        if arr.shape != (5,) or not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name}: expected 5 finite values, got {value!r}")
+        arr.flags.writeable = False
+        vecs.append(arr)
+    if not 0.0 <= pitch_max < math.pi / 2:
+        raise ValueError(f"pitch_max: expected a value in [0, pi/2), got {pitch_max!r}")
+    if not Ts > 0:
+        raise ValueError(f"Ts: expected a value > 0, got {Ts!r}")
+    return MotionBounds(float(Ts), *vecs, float(pitch_max))
+
+
+class SafetyParameters(NamedTuple):
+    """The assumptions the guarantee rests on (docs/safety.md "Assumptions")."""
+
+    r_s: float
+    """Distance the real vehicles keep [m]."""
+    tube: float
+    """eps: largest distance between a real path and the straight plan segment of its
+    period, own and any neighbour's [m] (measured: docs/safety.md "Tube")."""
+    anchor: float
+    """eps_1 <= eps: largest distance between a vehicle's position at k and its plan's
+    y(k|k-1) (each new plan restarts from the measured pose) [m]."""
+    heading_anchor: float
+    """Largest |psi(k) - psi(k|k-1)| + |theta(k) - theta(k|k-1)| [rad]."""
+    commitment: float
+    """delta: half-width of the box every vehicle keeps its new plan in, around its previous
+    plan translated by the re-anchoring, at the common samples; 0: no commitment [m]."""
+    guarantee_leads: int
+    """Leads whose rows carry the full radius R(a, l); rows further ahead use R(a, G) (the
+    radius a row will need when it becomes a guarantee row with data of the same age)."""
+
+
+def _step_bounds(b: MotionBounds, m: int) -> FloatArray:
+    """|v_new(s+m) - v_old(s+m|s)| per input: both sequences start from v(s-1) and share the
+    applied first move v(s) (so m = 0 gives 0), then move by at most the increment range
+    per step inside the amplitude range."""
+    return np.minimum(m * (b.du_max - b.du_min), b.u_max - b.u_min)
+
+
+def reach_steps(
+    b: MotionBounds, n: int, plan_length: int, a: int, heading_anchor: float
+) -> FloatArray:
+    """Per-sample growth ``g[m]`` (m = 0..n-1) of the reachable radius (docs/safety.md).
+
+    ``rho_reach(M) = Ts * sum_{m<M} g[m]`` bounds ||y_new(s+M) - y_old(s+M|s)|| for two
+    velocity sequences within the bounds with the same start, integrated by the outer model
+    ``y(m+1) = y(m) + Ts J(theta(m), psi(m)) v(m)`` (eq. (19)) with the attitude integrated
+    along each sequence. ``||J1 w1 - J2 w2|| <= ||w1 - w2|| + ||J1 - J2|| ||w2||`` and
+    ``||Rz(psi1) Ry(theta1) - Rz(psi2) Ry(theta2)|| <= |dpsi| + |dtheta|``; the attitude
+    difference grows with the q, r differences (psi rate r / cos theta, |theta| <=
+    pitch_max) and by ``heading_anchor`` at each of the first ``a`` re-anchorings. Past the
+    old plan's last sample (m >= plan_length) the old plan is an extrapolation: g = 2 V.
+    """
+    V = b.speed
+    c = math.cos(b.pitch_max)
+    dsec = math.sin(b.pitch_max) / (c * c)
+    r_max = float(max(abs(b.u_min[4]), abs(b.u_max[4])))
+    g = np.empty(n)
+    dth = 0.0
+    dps = 0.0
+    for m in range(n):
+        if m >= plan_length:
+            g[m] = 2.0 * V
+        else:
+            D = _step_bounds(b, m)
+            anchored = min(m, a) * heading_anchor
+            rot = min(dth + dps + anchored, 2.0)
+            g[m] = min(float(np.linalg.norm(D[:3])) + rot * V, 2.0 * V)
+            dps += b.Ts * (D[4] / c + r_max * dsec * (dth + anchored))
+            dth += b.Ts * D[3]
+    return g
+
+
+class UncertaintyModel:
+    """Radii of the robust rows, tabulated by age a and lead l (docs/safety.md).
+
+    Parameters
+    ----------
+    bounds
+        The neighbours' outer-loop bounds (a fleet shares them).
+    params
+        The assumptions (tube, commitment, ...).
+    horizon
+        Np, the length of every plan.
+    """
+
+    def __init__(self, bounds: MotionBounds, params: SafetyParameters, horizon: int) -> None:
+        if horizon < 1:
+            raise ValueError(f"horizon: expected an integer >= 1, got {horizon}")
+        if params.guarantee_leads < 1:
+            raise ValueError(
+                f"guarantee_leads: expected an integer >= 1, got {params.guarantee_leads}"
+            )
+        for name in ("r_s", "tube", "anchor", "heading_anchor", "commitment"):
+            value = getattr(params, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name}: expected a finite value >= 0, got {value!r}")
+        if params.anchor > params.tube:
+            raise ValueError(
+                f"anchor: expected <= tube ({params.tube}) (y(k|k-1) is a sample of the "
+                f"plan segment), got {params.anchor}"
+            )
+        self.bounds = bounds
+        self.params = params
+        self.horizon = horizon
+        self.chord = bounds.speed * bounds.Ts
+        """L / 2 = V Ts: half the largest relative motion of a pair within one period."""
+        A = MAX_TABULATED_AGE
+        # leads up to Np + 1 (the chord needs the next lead's radius)
+        self._rho = np.empty((A + 1, horizon + 2))
+        for a in range(A + 1):
+            for l in range(horizon + 2):
+                self._rho[a, l] = self._plan_radius(a, l)
+        self._rho.flags.writeable = False
+        self.growth = 2.0 * bounds.speed * bounds.Ts + params.anchor
+        """Largest growth of rho per period of age (the reach cap plus one re-anchoring)."""
+
+    def _plan_radius(self, a: int, l: int) -> float:
+        p = self.params
+        b = self.bounds
+        if a == 0:  # the sender's plan of this period is known exactly
+            return 0.0
+        M = a + l
+        g = reach_steps(b, M, self.horizon, a, p.heading_anchor)
+        reach = b.Ts * float(g.sum()) + a * p.anchor
+        if p.commitment <= 0.0:
+            return reach
+        # chain of a commitments (plans s+1..k): link m bounds plan s+m against s+m-1 at
+        # sample k+l, the newer plan's lead j = a + l - m, committed for 1 <= j <= Np - 1
+        V = b.speed
+        total = 0.0
+        for m in range(1, a + 1):
+            j = a + l - m
+            if j < 1 or j > self.horizon - 1:
+                return reach
+            total += math.sqrt(3.0) * p.commitment + p.anchor + p.heading_anchor * V * b.Ts * j
+        return min(reach, total)
+
+    def plan_radius(self, a: int, l: int) -> float:
+        """rho(a, l): how far the sender's current plan may be from the received one at the
+        received plan's sample shifted to lead l (a = 0: the plan of this period, 0).
+
+        The smaller of the reachable bound (:func:`reach_steps`, plus one re-anchoring per
+        period of age) and, with a commitment, the chain of a commitments. Ages above
+        :data:`MAX_TABULATED_AGE` grow by :attr:`growth` per period (never smaller).
+        """
+        if a < 0 or l < 0:
+            raise ValueError(f"a, l: expected values >= 0, got {a}, {l}")
+        l = min(l, self.horizon + 1)
+        if a > MAX_TABULATED_AGE:
+            return float(self._rho[-1, l]) + (a - MAX_TABULATED_AGE) * self.growth
+        return float(self._rho[a, l])
+
+    def row_radius(self, a: int, l: int, position_bound: float = 0.0) -> float:
+        """R(a, l): the radius the robust row at lead l keeps around the received plan.
+
+        ``sqrt((r_s + 2 eps + b + rho(a, l'+1))^2 + (V Ts)^2)`` with ``l' = min(l, G)``:
+        the radius of the segment after sample l (rho grows with the lead), widened by
+        the chord margin, so both segments next to the sample are covered.
+        """
+        p = self.params
+        lead = min(l, p.guarantee_leads) + 1
+        inner = p.r_s + 2.0 * p.tube + position_bound + self.plan_radius(a, lead)
+        return math.sqrt(inner * inner + self.chord * self.chord)
+
+    def row_radii(self, a: int, n: int, position_bound: float = 0.0) -> FloatArray:
+        """R(a, l) for l = 1..n (a new array)."""
+        return np.array([self.row_radius(a, l, position_bound) for l in range(1, n + 1)])
+
+
+@njit(cache=True)
+def robust_rows_kernel(
+    own: FloatArray,
+    others: FloatArray,
+    radii: FloatArray,
+    lookahead: float,
+    free: FloatArray,
+    gamma: FloatArray,
+    A: FloatArray,
+    lower: FloatArray,
+) -> int:
+    """Robust rows ``A z >= lower`` into ``A``, ``lower``; returns their number.
+
+    Row (o, l) is ``n^T (free[l] + gamma[l] z - others[o, l]) >= radii[o, l]`` with
+    ``n = unit(own[l] - others[o, l])``, imposed where the nominal distance is below
+    ``radii[o, l] + lookahead`` (``lookahead = r_d - r_s``: rows appear as early as the
+    nominal rows of eqs. (26)-(28) do). Coincident nominal positions take n = x.
+    """
+    n_o, Np, _ = others.shape
+    n_z = gamma.shape[2]
+    count = 0
+    for o in range(n_o):
+        for l in range(Np):
+            d0 = own[l, 0] - others[o, l, 0]
+            d1 = own[l, 1] - others[o, l, 1]
+            d2 = own[l, 2] - others[o, l, 2]
+            dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            if dist >= radii[o, l] + lookahead:
+                continue
+            if dist < 1e-9:
+                n0, n1, n2 = 1.0, 0.0, 0.0
+            else:
+                n0, n1, n2 = d0 / dist, d1 / dist, d2 / dist
+            for c in range(n_z):
+                A[count, c] = n0 * gamma[l, 0, c] + n1 * gamma[l, 1, c] + n2 * gamma[l, 2, c]
+            lower[count] = (
+                radii[o, l]
+                + n0 * (others[o, l, 0] - free[l, 0])
+                + n1 * (others[o, l, 1] - free[l, 1])
+                + n2 * (others[o, l, 2] - free[l, 2])
+            )
+            count += 1
+    return count
+
+
+def clearance(plan: FloatArray, others: FloatArray, radii: FloatArray, lookahead: float) -> float:
+    """min over the rows' samples of ||plan[l] - others[o, l]|| - radii[o, l] (inf: none).
+
+    ``plan`` (Np, >= 3), ``others`` (n_o, Np, 3), ``radii`` (n_o, Np); samples farther than
+    ``radii + lookahead`` carry no row and are skipped, as in :func:`robust_rows_kernel`.
+    """
+    if others.shape[0] == 0:
+        return math.inf
+    gap = np.linalg.norm(plan[None, :, :3] - others, axis=2) - radii
+    near = gap < lookahead
+    return float(gap[near].min()) if near.any() else math.inf
+
+
+@njit(cache=True)
+def brake_plan(
+    eta: FloatArray,
+    v_prev: FloatArray,
+    du_min: FloatArray,
+    du_max: FloatArray,
+    u_min: FloatArray,
+    u_max: FloatArray,
+    Ts: float,
+    v_plan: FloatArray,
+    y_plan: FloatArray,
+) -> None:
+    """The braking backup: every velocity goes to 0 as fast as the increment bounds allow.
+
+    ``v_plan[m]`` (m = 0..Np-1) moves ``v(m-1)`` towards 0 by at most the increment bound
+    and is clipped into the amplitude bounds; ``y_plan[m]`` = y(k+m+1) of the outer model
+    (19), ``y(m+1) = y(m) + Ts J(y(m)) v(m)`` from y(0) = eta. Whenever ``v_prev`` satisfies
+    (24), every move satisfies (24)-(25) (0 lies in both intervals), so the plan is always
+    feasible; it ends at rest, the smallest set of places the vehicle can be in.
+    """
+    Np = v_plan.shape[0]
+    v = v_prev.copy()
+    pose = eta.copy()
+    for m in range(Np):
+        for p in range(5):
+            step = min(max(-v[p], du_min[p]), du_max[p])
+            v[p] = min(max(v[p] + step, u_min[p]), u_max[p])
+            v_plan[m, p] = v[p]
+        th = pose[3]
+        ps = pose[4]
+        cth, sth, cps, sps = math.cos(th), math.sin(th), math.cos(ps), math.sin(ps)
+        pose[0] += Ts * (cps * cth * v[0] - sps * v[1] + cps * sth * v[2])
+        pose[1] += Ts * (sps * cth * v[0] + cps * v[1] + sps * sth * v[2])
+        pose[2] += Ts * (-sth * v[0] + cth * v[2])
+        pose[3] += Ts * v[3]
+        pose[4] += Ts * v[4] / cth
+        for c in range(5):
+            y_plan[m, c] = pose[c]
+
+
+@dataclass(frozen=True)
+class BackupChoice:
+    """The outcome of :func:`choose_backup` for one period."""
+
+    action: SafetyAction
+    qp_clearance: float
+    """Clearance of the QP's plan (:func:`clearance`) [m]."""
+    brake_clearance: float
+    """Clearance of the braking plan (NaN when it was not needed) [m]."""
+
+
+def choose_backup(
+    slack: float,
+    tolerance: float,
+    qp_plan: FloatArray,
+    brake_positions: FloatArray | None,
+    others: FloatArray,
+    radii: FloatArray,
+    lookahead: float,
+) -> BackupChoice:
+    """Keep the QP plan while its rows hold; else the safer of it and the braking plan.
+
+    The rows hold when the QP's slack is at most ``tolerance``. Otherwise both plans are
+    measured by the same exact clearance (not the linearised rows), and braking is chosen
+    only when it is strictly safer.
+    """
+    if not slack > tolerance:
+        return BackupChoice(SafetyAction.NONE, math.nan, math.nan)
+    qp = clearance(qp_plan, others, radii, lookahead)
+    if brake_positions is None:
+        return BackupChoice(SafetyAction.BEST_EFFORT, qp, math.nan)
+    brake = clearance(brake_positions, others, radii, lookahead)
+    action = SafetyAction.BRAKE if brake > qp else SafetyAction.BEST_EFFORT
+    return BackupChoice(action, qp, brake)

@@ -1,0 +1,296 @@
+"""The safety layer's math (auvdmpc.mpc.safety) against independent references.
+
+* the reachable radius against brute force: random and extreme velocity sequences within
+  the bounds, integrated by the outer model with the attitude integrated along them;
+* nested sets: a plan consistent with a fresher message lies in the older message's set;
+  with a commitment the balls themselves nest (triangle inequality, link by link);
+* the robust row implies the true distance constraint;
+* the braking plan respects every bound and ends at rest.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from auvdmpc.mpc.safety import (
+    SafetyAction,
+    SafetyParameters,
+    UncertaintyModel,
+    brake_plan,
+    choose_backup,
+    clearance,
+    motion_bounds,
+    robust_rows_kernel,
+)
+from auvdmpc.mpc.settings import PAPER_DU_V_MAX, PAPER_DU_V_MIN, PAPER_U_V_MAX, PAPER_U_V_MIN
+
+NP = 20
+BOUNDS = motion_bounds(0.5, PAPER_DU_V_MIN, PAPER_DU_V_MAX, PAPER_U_V_MIN, PAPER_U_V_MAX, 0.7)
+
+
+def params(**kw: float) -> SafetyParameters:
+    base = dict(
+        r_s=3.0, tube=0.25, anchor=0.25, heading_anchor=0.01, commitment=0.0, guarantee_leads=1
+    )
+    base.update(kw)
+    return SafetyParameters(**base)  # type: ignore[arg-type]
+
+
+def _next_velocity(v: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """v + du for du = lower + u (upper - lower), u in [0, 1]^5, clipped into (24)."""
+    du = BOUNDS.du_min + u * (BOUNDS.du_max - BOUNDS.du_min)
+    return np.clip(v + du, BOUNDS.u_min, BOUNDS.u_max)
+
+
+def _integrate(pose: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Positions y(1..n) of the outer model from ``pose`` under velocities w (n, 5)."""
+    out = np.empty((w.shape[0], 3))
+    p = pose.copy()
+    Ts = BOUNDS.Ts
+    for m in range(w.shape[0]):
+        th, ps = p[3], p[4]
+        v = w[m]
+        p[0] += Ts * (
+            math.cos(ps) * math.cos(th) * v[0]
+            - math.sin(ps) * v[1]
+            + math.cos(ps) * math.sin(th) * v[2]
+        )
+        p[1] += Ts * (
+            math.sin(ps) * math.cos(th) * v[0]
+            + math.cos(ps) * v[1]
+            + math.sin(ps) * math.sin(th) * v[2]
+        )
+        p[2] += Ts * (-math.sin(th) * v[0] + math.cos(th) * v[2])
+        p[3] += Ts * v[3]
+        p[4] += Ts * v[4] / math.cos(th)
+        out[m] = p[:3]
+    return out
+
+
+def _sequence(rng: np.random.Generator, v0: np.ndarray, n: int, mode: str) -> np.ndarray:
+    """n velocities after v0: random increments, or bang-bang (all max / all min)."""
+    w = np.empty((n, 5))
+    v = v0.copy()
+    for m in range(n):
+        if mode == "random":
+            u = rng.random(5)
+        elif mode == "up":
+            u = np.ones(5)
+        else:
+            u = np.zeros(5)
+        v = _next_velocity(v, u)
+        w[m] = v
+    return w
+
+
+def _chain(
+    rng: np.random.Generator, a: int, n: int, p: SafetyParameters, mode_old: str, mode_new: str
+):
+    """Old plan (stamp s) and the plan the sender holds at s + a, as position sequences
+    over samples s+1..s+n, with a re-anchoring (position and attitude) at each period."""
+    pose = np.array([0.0, 0.0, 0.0, rng.uniform(-0.1, 0.1), rng.uniform(-np.pi, np.pi)])
+    v_prev = np.clip(rng.uniform(-1, 1, 5) * BOUNDS.u_max, BOUNDS.u_min, BOUNDS.u_max)
+    first = _next_velocity(v_prev, rng.random(5))
+    old = np.vstack([first, _sequence(rng, first, n - 1, mode_old)])
+    y_old = _integrate(pose, old)
+    # the realised commands: the first move of each plan in between (random), then the
+    # plan at s + a; every new plan restarts from the measured pose (re-anchoring)
+    real = pose.copy()
+    v = first
+    real_moves = [first]
+    for _ in range(a - 1):
+        v = _next_velocity(v, rng.random(5))
+        real_moves.append(v)
+    new_tail = _sequence(rng, v, n - a, mode_new)
+    w = np.vstack([np.array(real_moves), new_tail])
+    shift = np.zeros(3)
+    att = np.zeros(2)
+    y = np.empty((n, 3))
+    # integrate period by period, adding the anchor errors at periods s+1..s+a
+    p_now = real.copy()
+    Ts = BOUNDS.Ts
+    for m in range(n):
+        if 1 <= m <= a:
+            d = rng.normal(size=3)
+            shift = d / np.linalg.norm(d) * p.anchor * rng.uniform(0.5, 1.0)
+            att = rng.uniform(-0.5, 0.5, 2) * p.heading_anchor
+            p_now[:3] += shift
+            p_now[3:] += att
+        p_now = np.concatenate(
+            [
+                _integrate(p_now, w[m : m + 1])[0],
+                p_now[3:] + Ts * np.array([w[m, 3], w[m, 4] / math.cos(p_now[3])]),
+            ]
+        )
+        y[m] = p_now[:3]
+    return y_old, y
+
+
+@pytest.mark.parametrize("a", [1, 2, 5, 9])
+def test_reach_radius_bounds_brute_force(a: int) -> None:
+    """Every sampled plan of age a lies within rho(a, l) of the old plan (a <= rho)."""
+    p = params()
+    model = UncertaintyModel(BOUNDS, p, NP)
+    rng = np.random.default_rng(a)
+    worst = np.zeros(NP - a)
+    for trial in range(120):
+        modes = (
+            ("random", "random") if trial % 3 else (("up", "down") if trial % 2 else ("down", "up"))
+        )
+        y_old, y_new = _chain(rng, a, NP, p, *modes)
+        for l in range(1, NP - a + 1):
+            M = a + l
+            gap = float(np.linalg.norm(y_new[M - 1] - y_old[M - 1]))
+            rho = model.plan_radius(a, l)
+            assert gap <= rho + 1e-9, (a, l, gap, rho)
+            worst[l - 1] = max(worst[l - 1], gap / rho)
+    # not vacuous: sampled extremes reach a good part of the bound at the first lead (the
+    # exact case is test_reach_radius_attained_by_opposite_extremes)
+    assert worst[0] > 0.3
+
+
+def test_reach_radius_attained_by_opposite_extremes() -> None:
+    """Opposite bang-bang sequences from a mid-range start reach the bound at sample 2:
+    the shared first move, then +du_max against +du_min on u, v, w (no attitude change yet),
+    a gap of Ts ||du_max - du_min|| (the radius is exact there, not loose)."""
+    model = UncertaintyModel(BOUNDS, params(anchor=0.0, heading_anchor=0.0, tube=0.0), NP)
+    pose = np.zeros(5)
+    first = np.zeros(5)
+    up = np.vstack([first, _next_velocity(first, np.ones(5))])
+    down = np.vstack([first, _next_velocity(first, np.zeros(5))])
+    gap = np.linalg.norm(_integrate(pose, up)[1] - _integrate(pose, down)[1])
+    assert gap == pytest.approx(model.plan_radius(1, 1))
+    assert gap == pytest.approx(BOUNDS.Ts * np.linalg.norm((BOUNDS.du_max - BOUNDS.du_min)[:3]))
+
+
+def test_radius_grows_with_age_and_lead() -> None:
+    model = UncertaintyModel(BOUNDS, params(commitment=0.05), NP)
+    for a in range(0, 30):
+        for l in range(1, NP + 1):
+            assert model.plan_radius(a + 1, l) >= model.plan_radius(a, l) - 1e-12
+            assert model.plan_radius(a, l + 1) >= model.plan_radius(a, l) - 1e-12
+    assert model.plan_radius(200, 1) > model.plan_radius(64, 1)
+
+
+def test_commitment_balls_nest() -> None:
+    """With a commitment, ball(y_fresh, rho(a-1, l)) lies in ball(y_old, rho(a, l)): the
+    fresher plan is one link from the older (rho(1, a-1+l) at the older's lead, the link's
+    bound) and the radii add exactly: rho(a, l) = rho(a-1, l) + link."""
+    p = params(commitment=0.05)
+    model = UncertaintyModel(BOUNDS, p, NP)
+    for a in range(2, 10):
+        for l in range(1, NP - a):
+            link = model.plan_radius(1, a - 1 + l)
+            assert model.plan_radius(a - 1, l) + link <= model.plan_radius(a, l) + 1e-9
+
+
+def test_commitment_only_shrinks() -> None:
+    free = UncertaintyModel(BOUNDS, params(), NP)
+    committed = UncertaintyModel(BOUNDS, params(commitment=0.05), NP)
+    for a in range(1, 30):
+        for l in range(1, NP + 1):
+            assert committed.plan_radius(a, l) <= free.plan_radius(a, l) + 1e-12
+    assert committed.plan_radius(9, 1) < 0.5 * free.plan_radius(9, 1)
+
+
+def test_robust_row_implies_true_distance() -> None:
+    """Rows satisfied -> ||p_i - y_hat_j|| >= R; any p_j within the uncertainty of y_hat_j
+    and p_i within the tube of its plan are then >= r_s apart."""
+    rng = np.random.default_rng(7)
+    n_z = 6
+    own = rng.normal(size=(NP, 3)) * 3
+    others = own[None] + rng.normal(size=(1, NP, 3)) * 3
+    gamma = rng.normal(size=(NP, 5, n_z))
+    free = own + rng.normal(size=(NP, 3)) * 0.1
+    free5 = np.hstack([free, np.zeros((NP, 2))])
+    radii = np.full((1, NP), 4.0)
+    A = np.empty((NP, n_z))
+    lower = np.empty(NP)
+    count = robust_rows_kernel(own, others, radii, 100.0, free5, gamma, A, lower)
+    assert count == NP
+    checked = 0
+    for _ in range(3000):
+        z = rng.normal(size=n_z) * 3
+        held = A @ z >= lower  # row l is sample l (one neighbour, every sample near)
+        checked += int(held.sum())
+        p = free + np.einsum("lyc,c->ly", gamma[:, :3], z)
+        dist = np.linalg.norm(p - others[0], axis=1)
+        assert np.all(dist[held] >= 4.0 - 1e-9)
+    assert checked > 1000
+    # the radius split: r_s + 2 eps + rho within R -> real distance >= r_s
+    model = UncertaintyModel(BOUNDS, params(), NP)
+    R = model.row_radius(1, 1)
+    inner = math.sqrt(R**2 - model.chord**2)
+    assert inner == pytest.approx(3.0 + 2 * 0.25 + model.plan_radius(1, 2))
+
+
+def test_chord_margin() -> None:
+    """A straight segment of length 2 V Ts with both ends at >= R misses the sphere of the
+    inner radius: sampled worst case."""
+    model = UncertaintyModel(BOUNDS, params(), NP)
+    R = model.row_radius(1, 1)
+    inner = math.sqrt(R**2 - model.chord**2)
+    L = 2 * model.chord
+    # the worst segment: symmetric chord of the sphere of radius R
+    half = L / 2
+    mid = math.sqrt(R**2 - half**2)
+    assert mid >= inner - 1e-12
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        d0 = rng.normal(size=3)
+        d0 *= R * rng.uniform(1.0, 1.2) / np.linalg.norm(d0)
+        step = rng.normal(size=3)
+        step *= L * rng.uniform(0, 1) / np.linalg.norm(step)
+        d1 = d0 + step
+        if np.linalg.norm(d1) < R:
+            continue
+        t = np.linspace(0, 1, 101)[:, None]
+        assert np.linalg.norm(d0 + t * step, axis=1).min() >= inner - 1e-9
+
+
+def test_brake_plan_bounds_and_rest() -> None:
+    v_prev = np.array([1.5, -0.7, 0.9, 0.04, -0.2])
+    eta = np.array([1.0, 2.0, -3.0, 0.1, 0.5])
+    v = np.empty((NP, 5))
+    y = np.empty((NP, 5))
+    b = BOUNDS
+    brake_plan(eta, v_prev, b.du_min, b.du_max, b.u_min, b.u_max, b.Ts, v, y)
+    prev = v_prev
+    for m in range(NP):
+        du = v[m] - prev
+        assert np.all(du >= b.du_min - 1e-12) and np.all(du <= b.du_max + 1e-12)
+        assert np.all(v[m] >= b.u_min) and np.all(v[m] <= b.u_max)
+        prev = v[m]
+    assert np.allclose(v[-1], 0.0)
+    assert np.allclose(y[-1], y[-2])  # at rest
+    # the positions follow the outer model along the plan
+    assert np.allclose(y[:, :3], _integrate(eta, v))
+
+
+def test_choose_backup() -> None:
+    plan = np.zeros((NP, 3))
+    others = np.zeros((1, NP, 3))
+    others[0, :, 0] = 3.0
+    radii = np.full((1, NP), 4.0)
+    assert choose_backup(0.0, 1e-3, plan, None, others, radii, 3.0).action is SafetyAction.NONE
+    far = plan.copy()
+    far[:, 0] = -2.0
+    got = choose_backup(0.5, 1e-3, plan, far, others, radii, 3.0)
+    assert got.action is SafetyAction.BRAKE and got.brake_clearance > got.qp_clearance
+    got = choose_backup(0.5, 1e-3, far, plan, others, radii, 3.0)
+    assert got.action is SafetyAction.BEST_EFFORT
+    assert clearance(plan, others[:0], radii[:0], 3.0) == math.inf
+
+
+def test_bad_arguments() -> None:
+    with pytest.raises(ValueError, match="pitch_max"):
+        motion_bounds(0.5, PAPER_DU_V_MIN, PAPER_DU_V_MAX, PAPER_U_V_MIN, PAPER_U_V_MAX, 2.0)
+    with pytest.raises(ValueError, match="du_min"):
+        motion_bounds(0.5, [0.0], PAPER_DU_V_MAX, PAPER_U_V_MIN, PAPER_U_V_MAX, 0.5)
+    with pytest.raises(ValueError, match="anchor"):
+        UncertaintyModel(BOUNDS, params(anchor=0.5, tube=0.2), NP)
+    with pytest.raises(ValueError, match="guarantee_leads"):
+        UncertaintyModel(BOUNDS, params(guarantee_leads=0), NP)
