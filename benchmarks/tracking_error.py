@@ -13,6 +13,8 @@ instants):
 * ``plan_change[l]``: ||y_i(k+l|k) - y_i(k+l|k-1) - e_i(k)||, with e_i(k) = p_i(k) -
   y_i(k|k-1): how far a new plan departs from the previous one translated by the
   re-anchoring (what a receiver of the old plan does not know);
+* ``heading_anchor``: |theta(k+1) - theta(k+1|k)| + |psi(k+1) - psi(k+1|k)| [rad] (the
+  attitude re-anchoring of each new plan);
 * ``v_error``: |v_cmd(k) - nu(k+1)| over (u, v, w) (what the inner loop missed by the end
   of the period) and the largest realised speed ||nu[:3]||.
 
@@ -51,7 +53,7 @@ def _capture(setup: Any) -> dict[int, list[np.ndarray]]:
 
         def step(*args: Any, _orig: Any = original, _i: int = i, **kwargs: Any) -> Any:
             out = _orig(*args, **kwargs)
-            plans[_i].append(np.array(out.message.y_plan[:, :3]))
+            plans[_i].append(np.array(out.message.y_plan))
             return out
 
         agent.step = step  # type: ignore[method-assign]
@@ -75,11 +77,18 @@ def measure_run(scenario: Any, scheme: str) -> dict[str, np.ndarray]:
     change: list[list[float]] = [[] for _ in range(Np)]
     within: list[float] = []
     v_err: list[float] = []
+    att: list[float] = []
     speed: list[float] = []
     real = eta[::per, :, :3]  # positions at the period instants k = 0, 1, ...
+    attitude = eta[::per, :, 3:5]
     n_real = real.shape[0]
     for i in range(n_auv):
-        P = np.array(plans[i])  # (periods, Np, 3): y_i(k+l|k)
+        full = np.array(plans[i])  # (periods, Np, 5): y_i(k+l|k)
+        P = full[:, :, :3]
+        n_a = min(n_periods, n_real - 1)
+        d_att = attitude[1 : n_a + 1, i] - full[:n_a, 0, 3:5]
+        d_att = (d_att + np.pi) % (2 * np.pi) - np.pi
+        att.extend(np.abs(d_att).sum(axis=1))
         for l in range(1, Np + 1):
             n_k = min(n_periods, n_real - l)
             if n_k > 0:
@@ -106,6 +115,7 @@ def measure_run(scenario: Any, scheme: str) -> dict[str, np.ndarray]:
         "within": np.array(within),
         "v_error": np.array(v_err),
         "speed": np.array(speed),
+        "heading_anchor": np.array(att),
     }
 
 
@@ -125,6 +135,7 @@ def summarise(runs: list[dict[str, np.ndarray]], Np: int) -> dict[str, Any]:
         "plan_change": {str(l + 1): _q(change[l]) for l in range(Np - 1)},
         "within": _q(np.concatenate([r["within"] for r in runs])),
         "v_error": _q(np.concatenate([r["v_error"] for r in runs])),
+        "heading_anchor": _q(np.concatenate([r["heading_anchor"] for r in runs])),
         "speed_max": float(np.max(np.concatenate([r["speed"] for r in runs]))),
         "runs": len(runs),
     }
@@ -134,7 +145,7 @@ def _print(scheme: str, s: dict[str, Any]) -> None:
     head = " ".join(f"{'q' + str(q):>8}" for q in s["quantiles"])
     print(f"\nscheme {scheme}: {s['runs']} runs  (metres; v_error m/s)")
     print(f"{'':>16} {head}")
-    for name in ("within", "v_error"):
+    for name in ("within", "v_error", "heading_anchor"):
         print(f"{name:>16} " + " ".join(f"{v:8.3f}" for v in s[name]))
     for l in ("1", "2", "4", "8", "12", "16", "20"):
         if l in s["lead"]:

@@ -294,3 +294,38 @@ def test_bad_arguments() -> None:
         UncertaintyModel(BOUNDS, params(anchor=0.5, tube=0.2), NP)
     with pytest.raises(ValueError, match="guarantee_leads"):
         UncertaintyModel(BOUNDS, params(guarantee_leads=0), NP)
+
+
+def test_layer_radii_match_model() -> None:
+    from auvdmpc.mpc.safety import MAX_TABULATED_AGE, SafetyLayer
+
+    model = UncertaintyModel(BOUNDS, params(commitment=0.05), NP)
+    layer = SafetyLayer(model, 3.0, 1e-3)
+    ages = np.array([1, 3, 9, MAX_TABULATED_AGE + 5])
+    bounds = np.array([0.0, 0.2, 0.0, 0.1])
+    out = layer.radii_into(np.empty((4, NP)), ages, bounds)
+    for o in range(3):
+        assert np.allclose(out[o], model.row_radii(int(ages[o]), NP, float(bounds[o])))
+    assert np.all(out[3] > out[2])
+    assert layer.widening(1) == pytest.approx(model.row_radius(1, NP) - 3.0)
+
+
+def test_layer_backup_brakes_when_safer() -> None:
+    from auvdmpc.mpc.safety import SafetyLayer
+
+    layer = SafetyLayer(UncertaintyModel(BOUNDS, params(), NP), 3.0, 1e-3)
+    eta = np.zeros(5)
+    # heading at the neighbour at full speed; the QP plan goes on towards it
+    v_prev = np.array([1.5, 0.0, 0.0, 0.0, 0.0])
+    qp = np.zeros((NP, 5))
+    qp[:, 0] = 0.75 * np.arange(1, NP + 1)
+    others = np.zeros((1, NP, 3))
+    others[0, :, 0] = 12.0
+    radii = layer.radii_into(np.empty((1, NP)), np.array([1]), np.zeros(1))
+    choice, v, y = layer.backup(0.5, eta, v_prev, qp, others, radii)
+    assert choice.action is SafetyAction.BRAKE and v is not None and y is not None
+    assert choice.brake_clearance > choice.qp_clearance
+    choice, v, y = layer.backup(0.5, eta, None, qp, others, radii)
+    assert choice.action is SafetyAction.BEST_EFFORT and v is None
+    choice, v, y = layer.backup(0.0, eta, v_prev, qp, others, radii)
+    assert choice.action is SafetyAction.NONE

@@ -92,7 +92,7 @@ def motion_bounds(
         raise ValueError(f"pitch_max: expected a value in [0, pi/2), got {pitch_max!r}")
     if not Ts > 0:
         raise ValueError(f"Ts: expected a value > 0, got {Ts!r}")
-    return MotionBounds(float(Ts), *vecs, float(pitch_max))
+    return MotionBounds(float(Ts), vecs[0], vecs[1], vecs[2], vecs[3], float(pitch_max))
 
 
 class SafetyParameters(NamedTuple):
@@ -386,3 +386,94 @@ def choose_backup(
     brake = clearance(brake_positions, others, radii, lookahead)
     action = SafetyAction.BRAKE if brake > qp else SafetyAction.BEST_EFFORT
     return BackupChoice(action, qp, brake)
+
+
+class SafetyLayer:
+    """The safety layer of one vehicle: radii of its rows, its tube check and its backup.
+
+    Parameters
+    ----------
+    model
+        The radii (the fleet's bounds and the assumptions).
+    lookahead
+        r_d - r_s: rows appear this far outside their radius.
+    tolerance
+        Collision slack [m] above which the rows did not hold (the backup decides).
+    """
+
+    def __init__(self, model: UncertaintyModel, lookahead: float, tolerance: float) -> None:
+        if not (math.isfinite(lookahead) and lookahead >= 0):
+            raise ValueError(f"lookahead: expected a finite value >= 0, got {lookahead!r}")
+        if not (math.isfinite(tolerance) and tolerance >= 0):
+            raise ValueError(f"tolerance: expected a finite value >= 0, got {tolerance!r}")
+        self.model = model
+        self.lookahead = lookahead
+        self.tolerance = tolerance
+        Np = model.horizon
+        p = model.params
+        # r_s + 2 eps + rho(a, min(l, G) + 1) by age 0..MAX_TABULATED_AGE and lead 1..Np
+        self._inner = np.array(
+            [
+                [
+                    p.r_s + 2.0 * p.tube + model.plan_radius(a, min(l, p.guarantee_leads) + 1)
+                    for l in range(1, Np + 1)
+                ]
+                for a in range(MAX_TABULATED_AGE + 1)
+            ]
+        )
+        self._inner.flags.writeable = False
+        self._chord2 = model.chord * model.chord
+        b = model.bounds
+        self._brake_args = (b.du_min, b.du_max, b.u_min, b.u_max, b.Ts)
+
+    def radii_into(
+        self, out: FloatArray, ages: NDArray[np.int64], position_bounds: FloatArray
+    ) -> FloatArray:
+        """R(a_o, l) + the declared bounds, row o per received plan, l = 1..Np, into ``out``."""
+        n_o = ages.shape[0]
+        top = MAX_TABULATED_AGE
+        for o in range(n_o):
+            a = int(ages[o])
+            if a < 0:
+                raise ValueError(f"ages: expected values >= 0, got {a}")
+            inner = self._inner[min(a, top)] + position_bounds[o]
+            if a > top:
+                inner = inner + (a - top) * self.model.growth
+            np.sqrt(inner * inner + self._chord2, out=out[o])
+        return out[:n_o]
+
+    def widening(self, age: int, position_bound: float = 0.0) -> float:
+        """How much farther than r_d a plan of this age must be searched for rows [m]."""
+        Np = self.model.horizon
+        return self.model.row_radius(age, Np, position_bound) - self.model.params.r_s
+
+    def backup(
+        self,
+        slack: float,
+        eta: FloatArray,
+        v_prev: FloatArray | None,
+        qp_plan: FloatArray,
+        others: FloatArray,
+        radii: FloatArray,
+    ) -> tuple[BackupChoice, FloatArray | None, FloatArray | None]:
+        """The period's safety action and, for :attr:`SafetyAction.BRAKE`, the braking
+        velocity and output plans (None otherwise). ``v_prev`` None: no velocity plan
+        (scheme c), best effort only."""
+        if not slack > self.tolerance:
+            return BackupChoice(SafetyAction.NONE, math.nan, math.nan), None, None
+        if v_prev is None:
+            return (
+                choose_backup(slack, self.tolerance, qp_plan, None, others, radii, self.lookahead),
+                None,
+                None,
+            )
+        Np = qp_plan.shape[0]
+        v_plan = np.empty((Np, 5))
+        y_plan = np.empty((Np, 5))
+        brake_plan(eta, v_prev, *self._brake_args, v_plan, y_plan)
+        choice = choose_backup(
+            slack, self.tolerance, qp_plan, y_plan, others, radii, self.lookahead
+        )
+        if choice.action is SafetyAction.BRAKE:
+            return choice, v_plan, y_plan
+        return choice, None, None
