@@ -212,15 +212,12 @@ class UncertaintyModel:
         if p.commitment <= 0.0:
             return reach
         # chain of a commitments (plans s+1..k): link m bounds plan s+m against s+m-1 at
-        # sample k+l, the newer plan's lead j = a + l - m, committed for 1 <= j <= Np - 1
-        V = b.speed
-        total = 0.0
-        for m in range(1, a + 1):
-            j = a + l - m
-            if j < 1 or j > self.horizon - 1:
-                return reach
-            total += math.sqrt(3.0) * p.commitment + p.anchor + p.heading_anchor * V * b.Ts * j
-        return min(reach, total)
+        # sample k+l, the newer plan's lead j = a + l - m, committed for 1 <= j <= Np - 1;
+        # each link is the box (sqrt(3) delta) plus that plan's re-anchoring (eps_1). The
+        # attitude re-anchoring needs no term: the rows bound positions, whatever the heading.
+        if l < 1 or a + l > self.horizon:
+            return reach
+        return min(reach, a * (math.sqrt(3.0) * p.commitment + p.anchor))
 
     def plan_radius(self, a: int, l: int) -> float:
         """rho(a, l): how far the sender's current plan may be from the received one at the
