@@ -90,6 +90,18 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str, str]] = {
         "",
         "periods since the last position fix (0 unless in a sensor dropout)",
     ),
+    "safety_backup": (
+        ("period", "auv"),
+        "1",
+        "",
+        "safety action (docs/safety.md): 0 robust rows held, 1 best effort, 2 braking",
+    ),
+    "tube_error": (
+        ("period", "auv"),
+        "m",
+        "",
+        "||p(k) - y(k|k-1)||: distance of the position from the own previous plan (NaN: none)",
+    ),
     "tau_cmd": (
         ("time", "auv", "dof"),
         TAU_UNITS,

@@ -125,8 +125,31 @@ def compute_metrics(
         "max_formation_error_m": float(err[half].max()) if half.any() else float("nan"),
         "final_formation_error_m": float(err[-1].max()) if t.size else float("nan"),
     }
+    m.update(safety_metrics(ds))
     m["observers"] = observer_metrics(ds)
     return m
+
+
+def safety_metrics(ds: xr.Dataset) -> dict[str, Any]:
+    """The safety layer's counts (docs/safety.md), or {} when the run has no safety layer.
+
+    ``safety_backup_periods``: (period, vehicle) pairs in which the robust rows could not
+    all hold (action 1 or 2); ``safety_brake_periods``: those that applied the braking
+    plan; ``max_tube_error_m``: the largest ||p(k) - y(k|k-1)||; ``tube_exceedances``: the
+    pairs in which it exceeded the assumed ``anchor`` (attribute ``safety_anchor``).
+    """
+    if "safety_backup" not in ds:
+        return {}
+    action = ds["safety_backup"].values
+    tube = ds["tube_error"].values
+    anchor = float(ds.attrs.get("safety_anchor", np.nan))
+    finite = tube[np.isfinite(tube)]
+    return {
+        "safety_backup_periods": int((action > 0).sum()),
+        "safety_brake_periods": int((action == 2).sum()),
+        "max_tube_error_m": float(finite.max()) if finite.size else 0.0,
+        "tube_exceedances": int((finite > anchor).sum()) if np.isfinite(anchor) else 0,
+    }
 
 
 def end_of_period_mask(t: NDArray[np.float64], period: float) -> NDArray[np.bool_]:
