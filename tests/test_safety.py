@@ -329,3 +329,25 @@ def test_layer_backup_brakes_when_safer() -> None:
     assert choice.action is SafetyAction.BEST_EFFORT and v is None
     choice, v, y = layer.backup(0.0, eta, v_prev, qp, others, radii)
     assert choice.action is SafetyAction.NONE
+
+
+def test_commitment_rows_hold_for_the_translated_plan() -> None:
+    """A decision that reproduces the previous plan translated by the re-anchoring meets
+    the rows with zero margin used; moving one sample by more than delta breaks them."""
+    from auvdmpc.mpc.safety import commitment_rows
+
+    rng = np.random.default_rng(5)
+    n_z = 3 * (NP - 1)
+    gamma = np.zeros((NP, 5, n_z))
+    for r in range(NP - 1):
+        for c in range(3):
+            gamma[r, c, 3 * r + c] = 1.0  # z moves each sample directly
+    previous = rng.normal(size=(NP, 5))
+    eta = previous[0] + np.array([0.2, -0.1, 0.05, 0.0, 0.0])
+    free = rng.normal(size=(NP, 5))
+    C, lo, hi = commitment_rows(gamma, free, previous, eta, 0.1)
+    z = (previous[1:, :3] + (eta[:3] - previous[0, :3]) - free[: NP - 1, :3]).ravel()
+    assert np.all(C @ z >= lo - 1e-12) and np.all(C @ z <= hi + 1e-12)
+    assert np.allclose(hi - lo, 0.2)
+    z[7] += 0.11
+    assert not np.all(C @ z <= hi)

@@ -474,3 +474,24 @@ class SafetyLayer:
         if choice.action is SafetyAction.BRAKE:
             return choice, v_plan, y_plan
         return choice, None, None
+
+
+def commitment_rows(
+    gamma: FloatArray,
+    free: FloatArray,
+    previous: FloatArray,
+    eta: FloatArray,
+    delta: float,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The commitment (A4) as hard rows ``lower <= C z <= upper`` (docs/safety.md).
+
+    The new plan's position at lead l = 1..Np-1, ``free[l-1] + gamma[l-1] z``, stays within
+    ``delta`` per axis of the previous plan's ``previous[l]`` (the same sample) translated
+    by the re-anchoring ``e = eta - previous[0]``. ``gamma`` (Np, n_y, n_z), ``free`` (Np,
+    >= 3), ``previous`` (Np, >= 3): rows are ordered by sample, then x, y, z.
+    """
+    Np, _, n_z = gamma.shape
+    e = eta[:3] - previous[0, :3]
+    C = gamma[: Np - 1, :3, :].reshape(3 * (Np - 1), n_z)
+    target = (previous[1:, :3] + e - free[: Np - 1, :3]).ravel()
+    return np.ascontiguousarray(C), target - delta, target + delta
