@@ -7,7 +7,7 @@ The QPs of both loops separate exactly; nothing is approximated:
   (32) is block diagonal in {columns driving u, v, w} and {columns driving q, r}; every
   bound row of (24)-(25) bounds one input, and the collision rows (26)-(28) involve the
   positions only (S = diag(1, 1, 1, 0, 0)).
-* inner loop (34)-(42): with C* in the omega form of PAPER_NOTES "Vehicle" and no Munk
+* inner loop (34)-(42): with C* in the omega form of docs/decisions.md "Vehicle" and no Munk
   moment, C*(nu) couples (u, v, w) among themselves only and M*, D* are diagonal, so the
   Markov parameters ``C A^m B`` of (37) are block diagonal in {X, Y, Z} and {M, N}.
 
@@ -31,13 +31,14 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
 from auvdmpc.mpc.prediction import IncrementConstraints
-from auvdmpc.mpc.qp import DAQP_RAISED, DaqpSolver, DaqpWorkspace, daqp_status
+from auvdmpc.mpc.qp import DaqpSolver, DaqpWorkspace
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -452,18 +453,23 @@ def solve_unconstrained(
     return count
 
 
-def workspace_status(ws: DaqpWorkspace, exitflag: int, iterations: int) -> str:
-    """The status string of a failed :meth:`DaqpWorkspace.solve` (as DaqpSolver reports it)."""
-    if exitflag == DAQP_RAISED:
-        return f"error: {ws.last_error}"
-    if iterations < 0:
-        return f"setup_failed ({exitflag})"
-    return daqp_status(exitflag)
-
-
 def block_workspaces(layout: BlockLayout, solver: DaqpSolver) -> list[DaqpWorkspace]:
     """One persistent DAQP model per block, over the layout's buffers."""
     return [solver.workspace(*layout.views(g)) for g in range(layout.n_blocks)]
+
+
+class BlockOutcome(NamedTuple):
+    """What :meth:`BlockSolver.solve` gave; the statistics as
+    :class:`~auvdmpc.mpc.qp.SolveStats` reports them (status of the failing block when not
+    ok)."""
+
+    ok: bool
+    status: str
+    iterations: int
+    solve_time: float
+    active_set_size: int
+    first_solution: FloatArray | None
+    """DAQP's whole solution of the replacement block (with its extra variables), or None."""
 
 
 class BlockSolver:
@@ -511,7 +517,7 @@ class BlockSolver:
         z: FloatArray,
         warm_start: Callable[[], FloatArray | None],
         first: DaqpWorkspace | None = None,
-    ) -> tuple[bool, str, int, float, int, FloatArray | None]:
+    ) -> BlockOutcome:
         """Solve every block into ``z`` (n_z,).
 
         Parameters
@@ -527,12 +533,7 @@ class BlockSolver:
 
         Returns
         -------
-        ok, status, iterations, solve_time, active
-            As :class:`~auvdmpc.mpc.qp.SolveStats` reports them (status of the failing
-            block when not ok).
-        first_solution
-            DAQP's whole solution of the replacement block (with its extra variables), or
-            None.
+        BlockOutcome
         """
         start = time.perf_counter()
         try:
@@ -547,7 +548,7 @@ class BlockSolver:
         warm_start: Callable[[], FloatArray | None],
         first: DaqpWorkspace | None,
         start: float,
-    ) -> tuple[bool, str, int, float, int, FloatArray | None]:
+    ) -> BlockOutcome:
         layout = self.layout
         # the replacement block always goes to DAQP; without the check every block does
         checked_from = 0 if first is None else 1
@@ -560,7 +561,7 @@ class BlockSolver:
         solve_time = time.perf_counter() - start
         self.unconstrained_solves += solved
         if solved == self._n_blocks:  # the common case: no bound active anywhere
-            return True, "optimal", 0, solve_time, 0, None
+            return BlockOutcome(True, "optimal", 0, solve_time, 0, None)
         iterations = 0
         active = 0
         first_solution = None
@@ -577,11 +578,11 @@ class BlockSolver:
                 guess[: cols.size] = shifted[cols]
             x, flag, its, seconds, n_active = ws.solve(guess, rows_changed=ws is first)
             if x is None:
-                return False, workspace_status(ws, flag, its), its, seconds, n_active, None
+                return BlockOutcome(False, ws.status(flag, its), its, seconds, n_active, None)
             iterations += its
             solve_time += seconds
             active += n_active
             z[cols] = x[: cols.size]
             if ws is first:
                 first_solution = x
-        return True, "optimal", iterations, solve_time, active, first_solution
+        return BlockOutcome(True, "optimal", iterations, solve_time, active, first_solution)
