@@ -333,7 +333,7 @@ def test_layer_backup_brakes_when_safer() -> None:
 
 def test_commitment_rows_hold_for_the_translated_plan() -> None:
     """A decision that reproduces the previous plan translated by the re-anchoring meets
-    the rows with zero margin used; moving one sample by more than delta breaks them."""
+    the rows with zero margin used; moving one sample by more than delta l breaks them."""
     from auvdmpc.mpc.safety import commitment_rows
 
     rng = np.random.default_rng(5)
@@ -348,6 +348,7 @@ def test_commitment_rows_hold_for_the_translated_plan() -> None:
     C, lo, hi = commitment_rows(gamma, free, previous, eta, 0.1)
     z = (previous[1:, :3] + (eta[:3] - previous[0, :3]) - free[: NP - 1, :3]).ravel()
     assert np.all(C @ z >= lo - 1e-12) and np.all(C @ z <= hi + 1e-12)
-    assert np.allclose(hi - lo, 0.2)
-    z[7] += 0.11
+    lead = np.repeat(np.arange(1, NP), 3)
+    assert np.allclose(hi - lo, 2 * 0.1 * lead)  # the box widens with the lead
+    z[7] += 0.1 * lead[7] + 0.01
     assert not np.all(C @ z <= hi)

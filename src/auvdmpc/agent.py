@@ -102,6 +102,10 @@ class AgentStep:
     leader_age: int = 0
     """Age of the leader's plan used (0 fresh; :data:`NO_LEADER_PLAN` none: not heard, none
     arrived or expired, and the y_if term of (30) is dropped)."""
+    safety_action: int = 0
+    """:class:`~auvdmpc.mpc.safety.SafetyAction` of the period (robust collision form)."""
+    tube_error: float = float("nan")
+    """||p(k) - y(k|k-1)|| of the own previous plan [m] (NaN: none; docs/safety.md A1)."""
 
 
 class Agent:
@@ -161,6 +165,13 @@ class Agent:
         self._y_f = np.empty((horizon, 5))
         self._neighbour_y = np.empty((len(config.neighbours), horizon, 5))
         self._others = np.empty((0, horizon, 3))
+        self._ages = np.empty(0, dtype=np.int64)
+        self._bounds = np.empty(0)
+        loop = self.single if config.scheme == "c" else self.outer
+        assert loop is not None
+        # robust rows: plans older than their length are kept (they get the radius of their
+        # age, docs/safety.md), and the rows need each plan's age and declared bound
+        self._robust = loop.settings.collision.robust
 
     # -- faults ---------------------------------------------------------------------------
     def stop(self) -> None:
@@ -262,19 +273,34 @@ class Agent:
             plans.append((y_j, cfg.neighbour_offsets[n], cfg.neighbour_weights[n]))
         return plans, tuple(stale), oldest
 
-    def _others_near(self, k: int, proximity: Sequence[Message]) -> tuple[FloatArray, int]:
-        """Positions (n_o, Np, 3) of the usable proximity plans at k+1..k+Np, oldest age."""
+    def _others_near(
+        self, k: int, proximity: Sequence[Message]
+    ) -> tuple[FloatArray, NDArray[np.int64], FloatArray, int]:
+        """Positions (n_o, Np, 3) of the usable proximity plans at k+1..k+Np, their ages and
+        declared position bounds, and the oldest age."""
         if len(proximity) > self._others.shape[0]:
             self._others = np.empty((len(proximity), *self._others.shape[1:]))
+            self._ages = np.empty(len(proximity), dtype=np.int64)
+            self._bounds = np.empty(len(proximity))
         n_used = 0
         oldest = 0
         for msg in proximity:
-            if self._expired(k, msg):
+            if self._expired(k, msg) and not self._robust:
                 continue
             self._shift_into(self._others[n_used], k, msg, 1)
-            oldest = max(oldest, k - msg.stamp)
+            age = k - msg.stamp
+            self._ages[n_used] = age
+            self._bounds[n_used] = msg.position_bound
+            oldest = max(oldest, age)
             n_used += 1
-        return self._others[:n_used], oldest
+        return self._others[:n_used], self._ages[:n_used], self._bounds[:n_used], oldest
+
+    def _tube_error(self, k: int, eta: FloatArray) -> float:
+        """||p(k) - y(k|k-1)|| of the own plan of the previous period (NaN: none)."""
+        own = self._own_plan
+        if own is None or own.stamp != k - 1:
+            return float("nan")
+        return float(np.linalg.norm(np.asarray(eta[:3]) - own.y_plan[0, :3]))
 
     def _own_target(self, k: int, eta: FloatArray) -> FloatArray:
         """Own previous plan shifted to k+1..k+Np and held (the pose now before any plan)."""
@@ -326,11 +352,15 @@ class Agent:
         neighbours, stale, plan_age = self._neighbour_plans(k, inbox)
         if y_f is None and not neighbours:
             y_f = self._own_target(k, eta)
-        others, others_age = self._others_near(k, proximity)
+        others, ages, bounds, others_age = self._others_near(k, proximity)
+        tube_error = self._tube_error(k, eta)
         inner_stats: SolveStats | None = None
         if not self._dual_loop:
             assert self.single is not None
-            res = self.single.solve(eta, nu, self.tau_prev, y_f, neighbours, others)
+            res = self.single.solve(
+                eta, nu, self.tau_prev, y_f, neighbours, others, ages=ages, position_bounds=bounds
+            )
+            action = res.safety
             tau = res.tau
             y_plan = res.y_plan
             outer_stats = res.stats
@@ -338,7 +368,10 @@ class Agent:
             n_ca = res.n_ca_rows
         else:
             assert self.outer is not None and self.inner is not None
-            out = self.outer.solve(eta, self.v_prev, y_f, neighbours, others)
+            out = self.outer.solve(
+                eta, self.v_prev, y_f, neighbours, others, ages=ages, position_bounds=bounds
+            )
+            action = out.safety
             n_inner = self.inner.settings.Np
             # docs/decisions.md "Outer loop": nu(k+l|k) tracks v(k+l-1|k).
             v_plan = out.v_plan
@@ -371,6 +404,8 @@ class Agent:
             stale_neighbours=stale,
             plan_age=max(plan_age, others_age),
             leader_age=leader_age,
+            safety_action=int(action),
+            tube_error=tube_error,
         )
 
     def _stopped_step(self, k: int, eta: FloatArray, start: float) -> AgentStep:

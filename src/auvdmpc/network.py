@@ -27,6 +27,7 @@ every receiver holds the sender's newest broadcast (no per-link state, no random
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -71,12 +72,17 @@ class Message:
         False when the sender's actuators have stopped: ``y_plan`` is then its sensed pose
         held constant, for collision avoidance only (a receiver drops it from its
         formation cost, eq. (30)).
+    position_bound
+        Metres: receivers know the sender's planned positions to within this radius at the
+        stamp (a lossy codec, an event trigger's threshold, the sender's navigation error);
+        the robust collision rows add it to the neighbour's radius (docs/safety.md).
     """
 
     sender: int
     stamp: int
     y_plan: FloatArray
     active: bool = True
+    position_bound: float = 0.0
 
 
 def shift_plan(y_plan: FloatArray, steps: int, extrapolation: Extrapolation = "hold") -> FloatArray:
@@ -263,6 +269,10 @@ class PlanExchange:
         (N, N) weights, ``adjacency[i, j] > 0`` if AUV i hears AUV j.
     faults
         Communication faults; None (or all off) delivers every message at once.
+    widening
+        ``widening(age, position_bound)`` [m]: how much farther than the search radius a
+        plan of that age must be looked for (the robust rows' radius beyond r_s,
+        docs/safety.md "Who enters the QP"); None: no widening.
 
     Notes
     -----
@@ -273,7 +283,13 @@ class PlanExchange:
     up to date whenever a controller reads them.
     """
 
-    def __init__(self, n_auv: int, adjacency: FloatArray, faults: LinkFaults | None = None) -> None:
+    def __init__(
+        self,
+        n_auv: int,
+        adjacency: FloatArray,
+        faults: LinkFaults | None = None,
+        widening: Callable[[int, float], float] | None = None,
+    ) -> None:
         adjacency = np.asarray(adjacency, dtype=float)
         if adjacency.shape != (n_auv, n_auv):
             raise ValueError(f"adjacency: expected shape ({n_auv}, {n_auv}), got {adjacency.shape}")
@@ -290,6 +306,8 @@ class PlanExchange:
         self._positions = np.zeros((n_auv, 0, 3))
         self._stamps = np.zeros(n_auv, dtype=np.int64)
         self._aligned = True
+        self._widening = widening
+        self._widened = np.zeros(n_auv)
         self._leader: Message | None = None
         self._transit: deque[_Transit] = deque()
         self.messages_lost = 0
@@ -416,8 +434,13 @@ class PlanExchange:
         and every receiver holds the newest plans (no link faults)."""
         return self._aligned and not self._faulty
 
-    def proximity_candidates(self, radius: float) -> list[NDArray[np.intp]]:
+    def proximity_candidates(self, radius: float, k: int | None = None) -> list[NDArray[np.intp]]:
         """For every AUV, the other AUVs whose plans may come within ``radius`` of its own.
+
+        With a ``widening`` and the period ``k``, every plan's sphere is widened by
+        ``widening(k - stamp, position_bound)`` of its newest arrived broadcast (and the
+        test at common samples is skipped), so every vehicle a robust row may need is found
+        by the same search (docs/safety.md "Who enters the QP").
 
         Each plan is bounded by a sphere (centre, radius); two plans can only come within
         ``radius`` if their spheres do. Without link faults, two plans of the same period
@@ -430,20 +453,28 @@ class PlanExchange:
         """
         n = self.n_auv
         out: list[NDArray[np.intp]] = [_NO_CANDIDATES] * n
+        spans = self._spans
+        exact = self._exact_test
+        if self._widening is not None and k is not None:
+            for j, msg in enumerate(self._latest):
+                if msg is not None:
+                    self._widened[j] = self._widening(k - msg.stamp, msg.position_bound)
+            spans = self._spans + self._widened
+            exact = False
         if n <= _BRUTE_FORCE_FLEET:
             starts = np.empty(n + 1, dtype=np.intp)
             others = np.empty(n * (n - 1), dtype=np.intp)
             _close_pairs(
-                self._centres, self._spans, self._has_plan, radius, self._positions,
-                self._stamps, self._exact_test, starts, others,
+                self._centres, spans, self._has_plan, radius, self._positions,
+                self._stamps, exact, starts, others,
             )  # fmt: skip
             found = others[: starts[n]].copy()
             return [found[starts[i] : starts[i + 1]] for i in range(n)]
-        idx = np.flatnonzero(self._has_plan & np.isfinite(self._spans))  # no bad plans
+        idx = np.flatnonzero(self._has_plan & np.isfinite(spans))  # no bad plans
         if idx.size < 2:
             return out
         centres = self._centres[idx]
-        spans = self._spans[idx]
+        spans = spans[idx]
         tree = cKDTree(centres)
         reach = radius + 2.0 * float(spans.max())
         pairs = tree.query_pairs(reach, output_type="ndarray")
@@ -451,7 +482,7 @@ class PlanExchange:
             return out
         a, b = pairs[:, 0], pairs[:, 1]
         keep = np.linalg.norm(centres[a] - centres[b], axis=1) - spans[a] - spans[b] < radius
-        if self._exact_test:
+        if exact:
             same = self._stamps[idx[a]] == self._stamps[idx[b]]
             gap = np.linalg.norm(self._positions[idx[a]] - self._positions[idx[b]], axis=2).min(
                 axis=1

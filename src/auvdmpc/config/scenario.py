@@ -715,8 +715,10 @@ class CollisionConfig(_Section):
     r_d: PositiveReal = Field(
         default=6.0, description="Detection radius r_d [m] (Section 4), > r_s."
     )
-    form: Literal["midpoint", "paper"] = Field(
-        default="midpoint", description="midpoint half-plane (PAPER_NOTES) or the paper's eq. (27)."
+    form: Literal["robust", "midpoint", "paper"] = Field(
+        default="robust",
+        description="robust rows against the neighbour's uncertain position (docs/safety.md), "
+        "the midpoint half-plane (PAPER_NOTES) or the paper's eq. (27).",
     )
     margin: NonNegativeReal = Field(
         default=0.2, description="Extra distance of the midpoint form [m] per vehicle."
@@ -724,6 +726,38 @@ class CollisionConfig(_Section):
     penalty: PositiveReal = Field(
         default=1.0e7, description="Exact (L1) penalty on the slack of the soft constraint."
     )
+    tube: NonNegativeReal = Field(
+        default=0.35, description="Robust form: tube eps of the real path around its plan [m]."
+    )
+    anchor: NonNegativeReal = Field(
+        default=0.35, description="Robust form: largest ||p(k) - y(k|k-1)|| [m], <= tube."
+    )
+    heading_anchor: NonNegativeReal = Field(
+        default=0.04, description="Robust form: largest attitude re-anchoring [rad]."
+    )
+    commitment: NonNegativeReal = Field(
+        default=0.05, description="Robust form: commitment box half-width per lead [m]; 0: none."
+    )
+    pitch_max: PositiveReal = Field(
+        default=0.5, description="Robust form: |theta| bound of the reachable set [rad], < pi/2."
+    )
+    guarantee_leads: Count = Field(
+        default=1, description="Robust form: leads whose rows carry the full radius."
+    )
+    backup_tolerance: NonNegativeReal = Field(
+        default=1.0e-3, description="Robust form: slack [m] above which the backup decides."
+    )
+
+    @model_validator(mode="after")
+    def _robust(self) -> CollisionConfig:
+        """The tube holds the re-anchoring; the pitch bound keeps J of eq. (3) regular."""
+        if self.anchor > self.tube:
+            raise InvalidField(
+                "anchor", f"{self.anchor:g} is larger than tube = {self.tube:g}; allowed: <= tube"
+            )
+        if self.pitch_max >= math.pi / 2:
+            raise InvalidField("pitch_max", f"{self.pitch_max:g}; allowed: 0 < pitch_max < pi/2")
+        return self
 
     @model_validator(mode="after")
     def _radii(self) -> CollisionConfig:

@@ -109,6 +109,8 @@ def simulate(
         "r_s": col.r_s,
         "r_d": col.r_d,
         "collision_avoidance": bool(ca_on),
+        "collision_form": col.form,
+        "safety_anchor": col.anchor if col.form == "robust" else np.nan,
         "tau_min": np.asarray(scenario.inner.tau_min),
         "tau_max": np.asarray(scenario.inner.tau_max),
         "u_v_min": np.asarray(scenario.outer.u_min),

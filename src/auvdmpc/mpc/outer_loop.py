@@ -22,6 +22,7 @@ which is also what the blocks split exactly).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntFlag
@@ -54,6 +55,13 @@ from auvdmpc.mpc.qp import (
     QPSolver,
     SolveStats,
     weighted_gram,
+)
+from auvdmpc.mpc.safety import (
+    SafetyAction,
+    SafetyLayer,
+    commitment_rows,
+    robust_rows,
+    safety_layer,
 )
 from auvdmpc.mpc.settings import CollisionSettings, OuterLoopSettings
 from auvdmpc.mpc.soft import SoftAssembly, SoftRows, assemble_soft, soft_problem
@@ -117,6 +125,9 @@ class OuterResult:
     """Solver statistics (slack = collision slack used, fallback flag)."""
     n_ca_rows: int
     """Number of collision-avoidance rows in this QP."""
+    safety: SafetyAction = SafetyAction.NONE
+    """What the safety layer did (robust form, docs/safety.md); the plans are the braking
+    plan when it is :attr:`~auvdmpc.mpc.safety.SafetyAction.BRAKE`."""
 
 
 @njit(cache=True)
@@ -211,7 +222,7 @@ class SoftBlock:
         self._cols = layout.cols[0]
         H_t, f_t, A_t, upper_t, lower_t = layout.views(0)
         n = f_t.shape[0]
-        self._n, self._m = n, A_t.shape[0]
+        self._n = n
         self._block = (H_t, f_t, lower_t[:n], upper_t[:n], A_t, lower_t[n:], upper_t[n:])
         self._penalty = np.array([col.penalty])
         self._slack_weight = np.array([col.slack_weight])
@@ -228,15 +239,32 @@ class SoftBlock:
         self._ws: DaqpWorkspace | None = None
         self._out: tuple[FloatArray, ...] = ()
 
-    def fill(self, A_ca: FloatArray, lower: FloatArray) -> DaqpWorkspace:
-        """Write the block with the rows ``A_ca z + s >= lower`` into the DAQP model."""
-        n, m, r = self._n, self._m, A_ca.shape[0]
+    def fill(
+        self,
+        A_ca: FloatArray,
+        lower: FloatArray,
+        hard: tuple[FloatArray, FloatArray, FloatArray] | None = None,
+    ) -> DaqpWorkspace:
+        """Write the block with the rows ``A_ca z + s >= lower`` into the DAQP model.
+
+        ``hard`` = (C, lo, hi): extra hard rows ``lo <= C z <= hi`` of the whole decision
+        (the commitment of docs/safety.md, positions only: translation columns), after the
+        bound rows.
+        """
+        H_t, f_t, lb_t, ub_t, A_t, bl_t, bu_t = self._block
+        if hard is not None:
+            C, lo, hi = hard
+            A_t = np.vstack([A_t, C[:, self._cols]])
+            bl_t = np.concatenate([bl_t, lo])
+            bu_t = np.concatenate([bu_t, hi])
+        n, m, r = self._n, A_t.shape[0], A_ca.shape[0]
         ws = self._ws
         if ws is None or ws.shape != (n + 1, m + r):
             if self._A.shape[0] < m + r:
                 self._A = np.zeros((m + r, n + 1))
                 self._upper = np.zeros(n + 1 + m + r)
                 self._lower = np.zeros(n + 1 + m + r)
+            if self._slack_of_row.shape[0] < r:
                 self._slack_of_row = np.zeros(r, dtype=np.int64)
             ws = self._ws = self._solver.workspace(
                 self._H, self._f, self._A[: m + r], self._upper[: n + 1 + m + r],
@@ -246,7 +274,6 @@ class SoftBlock:
                 ws.H, ws.f, ws.blower[: n + 1], ws.bupper[: n + 1], ws.A, ws.blower[n + 1 :],
                 ws.bupper[n + 1 :],
             )  # fmt: skip
-        H_t, f_t, lb_t, ub_t, A_t, bl_t, bu_t = self._block
         H, f, lb, ub, A, bl, bu = self._out
         assemble_soft(
             *SoftAssembly(
@@ -321,6 +348,11 @@ class OuterLoop(LoopCore):
         col = s.collision
         midpoint = col.form == "midpoint"
         threshold = 0.5 * col.r_s + col.margin if midpoint else col.r_s
+        # robust form (docs/safety.md): the rows come from the safety layer, not the kernel
+        self.safety: SafetyLayer | None = None
+        if col.robust:
+            self.safety = safety_layer(s.Ts, s.du_min, s.du_max, s.u_min, s.u_max, Np, col)
+        self._commitment = col.commitment if col.robust else 0.0
         # Collision rows of the last solve (capacity grows with the number of others).
         self._ca_A = np.empty((0, n_z))
         self._ca_lower = np.empty(0)
@@ -328,8 +360,9 @@ class OuterLoop(LoopCore):
         self._Np = Np
         self._jacobian_along_plan = s.jacobian == "plan"
         self._collision_on = col.enabled
+        nominal_rows = col.enabled and not col.robust
         self._prediction_data = OuterPredictionData(
-            s.Ts, col.enabled, col.r_d, threshold, midpoint, self._basis.input_of_column,
+            s.Ts, nominal_rows, col.r_d, threshold, midpoint, self._basis.input_of_column,
             self._basis.values, self._cum_jac2, self._gamma2, self._free, self._error,
             self._row_weight, *fill_arguments(self._layout),
         )  # fmt: skip
@@ -358,6 +391,9 @@ class OuterLoop(LoopCore):
         y_f: ArrayLike | None,
         neighbours: Sequence[Neighbour] = (),
         others: Sequence[ArrayLike] | FloatArray = (),
+        *,
+        ages: NDArray[np.int64] | None = None,
+        position_bounds: FloatArray | None = None,
     ) -> OuterResult:
         """Solve the outer QP (32) at time k and return the move (33) and the plan.
 
@@ -376,6 +412,9 @@ class OuterLoop(LoopCore):
         others : sequence of array_like, shape (Np, 3), or ndarray, shape (n_o, Np, 3)
             Nominal positions at k+1..k+Np of every vehicle that might come within r_d
             (neighbours or not), for collision avoidance.
+        ages, position_bounds : ndarray, shape (n_o,), optional
+            Robust form (docs/safety.md): the age in periods of each plan in ``others``
+            (default 1) and its sender's declared position bound [m] (default 0).
 
         Returns
         -------
@@ -416,25 +455,83 @@ class OuterLoop(LoopCore):
         )  # fmt: skip
         if outcome == NOT_FINITE:
             raise ValueError("eta, v_prev, y_f, neighbours: expected finite values")
+        radii = None
+        if self.safety is not None and others_arr.shape[0]:
+            n_ca, radii = self._robust_rows(others_arr, ages, position_bounds)
+        hard = self._commitment_rows(eta)
         A_ca = self._ca_A[:n_ca]
         lower = self._ca_lower[:n_ca]
         self._last_problem = None
-        self._last_inputs = (v_prev, A_ca, lower)
+        self._last_inputs = (v_prev, A_ca, lower, hard)
         if outcome == BLOCKS_FILLED:
             soft = self._soft
-            result = self._solve_blocks(soft.fill(A_ca, lower) if n_ca and soft else None)
+            use_soft = soft is not None and (n_ca or hard is not None)
+            ws = soft.fill(A_ca, lower, hard) if use_soft and soft is not None else None
+            result = self._solve_blocks(ws)
         else:
-            result = self._solve_whole(v_prev, A_ca, lower)
+            result = self._solve_whole(v_prev, A_ca, lower, hard)
         if result.ok:
             v_plan = np.empty((Np, 5))
             y_plan = np.empty((Np, 5))
             plans_from_decision(result.z, v_prev, v_plan, y_plan, *self._plan_args)
         else:
             v_plan, y_plan = self._fallback_plan(eta, v_prev)
+        action = SafetyAction.NONE
+        if radii is not None:
+            # a failed QP (the shifted previous plan) has rows nobody checked: as violated
+            slack = result.slack if result.ok else math.inf
+            action, v_plan, y_plan = self._backup(
+                slack, eta, v_prev, v_plan, y_plan, others_arr, radii
+            )
         stats = self._conclude(result, v_plan)
         self._plan_from_qp = result.ok
         self._prev_y_plan = y_plan
-        return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, A_ca.shape[0])
+        if action is SafetyAction.BRAKE:
+            self._prev_z = None  # the decision no longer describes the plan applied
+        return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, A_ca.shape[0], action)
+
+    def _robust_rows(
+        self,
+        others: FloatArray,
+        ages: NDArray[np.int64] | None,
+        position_bounds: FloatArray | None,
+    ) -> tuple[int, FloatArray]:
+        """The robust rows (docs/safety.md) into the collision buffers, and their radii."""
+        assert self.safety is not None
+        Np = self._Np
+        if self._prev_y_plan is not None:
+            own = shift_and_hold(np.empty((Np, 3)), self._prev_y_plan, 1)
+        else:
+            own = self._free[:, :3].copy()
+        gamma = self._gamma2.reshape(Np, 5, -1)
+        return robust_rows(
+            self.safety, own, others, ages, position_bounds, self._free, gamma, self._ca_A,
+            self._ca_lower,
+        )  # fmt: skip
+
+    def _commitment_rows(self, eta: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+        """The commitment A4 (docs/safety.md) against the previous plan, or None."""
+        if self._commitment <= 0.0 or self._prev_y_plan is None:
+            return None
+        gamma = self._gamma2.reshape(self._Np, 5, -1)
+        return commitment_rows(gamma, self._free, self._prev_y_plan, eta, self._commitment)
+
+    def _backup(
+        self,
+        slack: float,
+        eta: FloatArray,
+        v_prev: FloatArray,
+        v_plan: FloatArray,
+        y_plan: FloatArray,
+        others: FloatArray,
+        radii: FloatArray,
+    ) -> tuple[SafetyAction, FloatArray, FloatArray]:
+        """The safety action and the plans to apply (the braking plan when it is safer)."""
+        assert self.safety is not None
+        choice, v_brake, y_brake = self.safety.backup(slack, eta, v_prev, y_plan, others, radii)
+        if v_brake is not None and y_brake is not None:
+            return choice.action, v_brake, y_brake
+        return choice.action, v_plan, y_plan
 
     def _soft_rows(self, A_ca: FloatArray, lower: FloatArray) -> SoftRows:
         col = self.settings.collision
@@ -443,20 +540,30 @@ class OuterLoop(LoopCore):
         return SoftRows(A_ca, lower, col.penalty, col.slack_weight)
 
     def _full_problem(
-        self, v_prev: FloatArray, A_ca: FloatArray, lower: FloatArray
+        self,
+        v_prev: FloatArray,
+        A_ca: FloatArray,
+        lower: FloatArray,
+        hard: tuple[FloatArray, FloatArray, FloatArray] | None = None,
     ) -> tuple[QpProblem, tuple[int, ...]]:
-        """The whole QP (32) of the current buffers, with the collision slack if any."""
+        """The whole QP (32) of the current buffers, with the collision slack if any and the
+        commitment rows ``hard`` (docs/safety.md) after the bound rows."""
         n_z = self._basis.n_parameters
         H = np.empty((n_z, n_z))
         f = np.empty(n_z)
         weighted_gram(self._gamma2, self._row_weight, self._error, self._R, self._work, H, f)
         bl, bu = self._bounds.row_bounds(v_prev)
+        A = self._bounds.A
+        if hard is not None:
+            A = np.vstack([A, hard[0]])
+            bl = np.concatenate([bl, hard[1]])
+            bu = np.concatenate([bu, hard[2]])
         return soft_problem(
             H,
             f,
             self._bounds.z_lower,
             self._bounds.z_upper,
-            self._bounds.A,
+            A,
             bl,
             bu,
             (self._soft_rows(A_ca, lower),),

@@ -36,6 +36,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from auvdmpc.mpc.settings import CollisionSettings
+
 FloatArray = NDArray[np.float64]
 
 #: Ages above this are extended by the worst growth per period (not tabulated).
@@ -109,8 +111,8 @@ class SafetyParameters(NamedTuple):
     heading_anchor: float
     """Largest |psi(k) - psi(k|k-1)| + |theta(k) - theta(k|k-1)| [rad]."""
     commitment: float
-    """delta: half-width of the box every vehicle keeps its new plan in, around its previous
-    plan translated by the re-anchoring, at the common samples; 0: no commitment [m]."""
+    """delta: the box every vehicle keeps its new plan in at lead l, around its previous
+    plan translated by the re-anchoring, has half-width delta l; 0: no commitment [m]."""
     guarantee_leads: int
     """Leads whose rows carry the full radius R(a, l); rows further ahead use R(a, G) (the
     radius a row will need when it becomes a guarantee row with data of the same age)."""
@@ -217,7 +219,9 @@ class UncertaintyModel:
         # attitude re-anchoring needs no term: the rows bound positions, whatever the heading.
         if l < 1 or a + l > self.horizon:
             return reach
-        return min(reach, a * (math.sqrt(3.0) * p.commitment + p.anchor))
+        # link m: the newer plan's lead j = a + l - m, box half-width delta j per axis
+        leads = a * (2 * l + a - 1) // 2  # sum of j over l..a+l-1
+        return min(reach, a * p.anchor + math.sqrt(3.0) * p.commitment * leads)
 
     def plan_radius(self, a: int, l: int) -> float:
         """rho(a, l): how far the sender's current plan may be from the received one at the
@@ -486,12 +490,71 @@ def commitment_rows(
     """The commitment (A4) as hard rows ``lower <= C z <= upper`` (docs/safety.md).
 
     The new plan's position at lead l = 1..Np-1, ``free[l-1] + gamma[l-1] z``, stays within
-    ``delta`` per axis of the previous plan's ``previous[l]`` (the same sample) translated
-    by the re-anchoring ``e = eta - previous[0]``. ``gamma`` (Np, n_y, n_z), ``free`` (Np,
+    ``delta l`` per axis of the previous plan's ``previous[l]`` (the same sample) translated
+    by the re-anchoring ``e = eta - previous[0]`` (plans may change more far ahead, where
+    they are guesses; docs/safety.md). ``gamma`` (Np, n_y, n_z), ``free`` (Np,
     >= 3), ``previous`` (Np, >= 3): rows are ordered by sample, then x, y, z.
     """
     Np, _, n_z = gamma.shape
     e = eta[:3] - previous[0, :3]
     C = gamma[: Np - 1, :3, :].reshape(3 * (Np - 1), n_z)
     target = (previous[1:, :3] + e - free[: Np - 1, :3]).ravel()
-    return np.ascontiguousarray(C), target - delta, target + delta
+    width = np.repeat(delta * np.arange(1, Np), 3)
+    return np.ascontiguousarray(C), target - width, target + width
+
+
+def safety_layer(
+    Ts: float,
+    du_min: ArrayLike,
+    du_max: ArrayLike,
+    u_min: ArrayLike,
+    u_max: ArrayLike,
+    horizon: int,
+    collision: CollisionSettings,
+) -> SafetyLayer:
+    """The safety layer of a loop with these bounds and ``collision`` settings (robust form).
+
+    The vehicle's own velocity bounds stand for every neighbour's (a fleet shares them, A2).
+    """
+    bounds = motion_bounds(Ts, du_min, du_max, u_min, u_max, collision.pitch_max)
+    params = SafetyParameters(
+        collision.r_s,
+        collision.tube,
+        collision.anchor,
+        collision.heading_anchor,
+        collision.commitment,
+        collision.guarantee_leads,
+    )
+    model = UncertaintyModel(bounds, params, horizon)
+    return SafetyLayer(model, collision.r_d - collision.r_s, collision.backup_tolerance)
+
+
+def robust_rows(
+    layer: SafetyLayer,
+    own: FloatArray,
+    others: FloatArray,
+    ages: NDArray[np.int64] | None,
+    position_bounds: FloatArray | None,
+    free: FloatArray,
+    gamma: FloatArray,
+    A: FloatArray,
+    lower: FloatArray,
+) -> tuple[int, FloatArray]:
+    """The robust rows of one solve into ``A``, ``lower`` (capacity n_o Np) and the radii.
+
+    ``ages`` None: every plan is one period old (no faults); ``position_bounds`` None: 0.
+    Returns the number of rows and the radii (n_o, Np) (for the backup's clearance).
+    """
+    n_o, Np = others.shape[0], others.shape[1]
+    if ages is None:
+        ages = np.ones(n_o, dtype=np.int64)
+    if position_bounds is None:
+        position_bounds = np.zeros(n_o)
+    if ages.shape != (n_o,) or position_bounds.shape != (n_o,):
+        raise ValueError(
+            f"ages, position_bounds: expected shape ({n_o},), got {ages.shape} and "
+            f"{position_bounds.shape}"
+        )
+    radii = layer.radii_into(np.empty((n_o, Np)), ages, position_bounds)
+    count = robust_rows_kernel(own, others, radii, layer.lookahead, free, gamma, A, lower)
+    return count, radii

@@ -17,7 +17,7 @@ import numpy as np
 
 Vec5 = tuple[float, float, float, float, float]
 JacobianMode = Literal["plan", "frozen"]
-CollisionForm = Literal["midpoint", "paper"]
+CollisionForm = Literal["robust", "midpoint", "paper"]
 LaguerreWeight = Literal["parameters", "increments"]
 
 #: Section 4 bounds of the paper (docs/decisions.md "Bounds").
@@ -184,9 +184,12 @@ class CollisionSettings:
     """Detection radius r_d [m]: a vehicle whose nominal predicted trajectory comes within
     r_d of this vehicle's nominal at some horizon sample is in Xi_i, and the constraint
     is imposed at those samples (docs/decisions.md "Outer loop")."""
-    form: CollisionForm = "midpoint"
-    """``'midpoint'``: mutual half-plane through the midpoint of the nominal positions,
-    ``n^T (p_i - (pbar_i + pbar_j)/2) >= r_s/2 + margin`` (docs/decisions.md "Outer loop");
+    form: CollisionForm = "robust"
+    """``'robust'``: each vehicle keeps the real distance r_s against its neighbour's
+    uncertain position, ``n^T (p_i - y_hat_j) >= R_j(a, l)`` (docs/safety.md, the
+    default); ``'midpoint'``: mutual half-plane through the midpoint of the nominal
+    positions, ``n^T (p_i - (pbar_i + pbar_j)/2) >= r_s/2 + margin`` (docs/decisions.md
+    "Outer loop");
     ``'paper'``: eq. (27), ``n^T (p_i - pbar_j) >= r_s`` (unsafe under simultaneous
     Jacobi updates, docs/decisions.md "Outer loop")."""
     margin: float = 0.2
@@ -198,6 +201,23 @@ class CollisionSettings:
     """Small quadratic weight ``slack_weight * s^2 / 2`` that keeps the QP Hessian positive
     definite; it does not change the solution while the hard constraints are feasible with
     multipliers below ``penalty``."""
+    tube: float = 0.35
+    """Robust form: eps, the largest distance of a real path from the straight segment of
+    its own plan within a period [m] (docs/safety.md "Assumptions", A1)."""
+    anchor: float = 0.35
+    """Robust form: eps_1 <= tube, the largest ||p(k) - y(k|k-1)|| [m] (A1)."""
+    heading_anchor: float = 0.04
+    """Robust form: largest |theta(k) - theta(k|k-1)| + |psi(k) - psi(k|k-1)| [rad] (A1)."""
+    commitment: float = 0.05
+    """Robust form: delta, each new plan keeps its lead-l sample within delta l per axis of
+    the previous plan translated by the re-anchoring (a hard row of the outer QP; 0: none)
+    [m] (A4)."""
+    pitch_max: float = 0.5
+    """Robust form: |theta| the vehicles stay below [rad] (A2)."""
+    guarantee_leads: int = 1
+    """Robust form: G, the leads whose rows carry the full radius R(a, l)."""
+    backup_tolerance: float = 1.0e-3
+    """Robust form: slack [m] above which the rows did not hold and the backup decides."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool | np.bool_):
@@ -207,8 +227,10 @@ class CollisionSettings:
         r_d = _positive_float("collision.r_d", self.r_d)
         if r_d < r_s:
             raise ValueError(f"collision.r_d: expected r_d >= r_s = {r_s}, got {r_d}")
-        if self.form not in ("midpoint", "paper"):
-            raise ValueError(f"collision.form: expected 'midpoint' or 'paper', got {self.form!r}")
+        if self.form not in ("robust", "midpoint", "paper"):
+            raise ValueError(
+                f"collision.form: expected 'robust', 'midpoint' or 'paper', got {self.form!r}"
+            )
         object.__setattr__(self, "r_s", r_s)
         object.__setattr__(self, "r_d", r_d)
         object.__setattr__(
@@ -218,6 +240,27 @@ class CollisionSettings:
         object.__setattr__(
             self, "slack_weight", _positive_float("collision.slack_weight", self.slack_weight)
         )
+        for name in ("tube", "anchor", "heading_anchor", "commitment", "backup_tolerance"):
+            value = _positive_float(f"collision.{name}", getattr(self, name), allow_zero=True)
+            object.__setattr__(self, name, value)
+        if self.anchor > self.tube:
+            raise ValueError(
+                f"collision.anchor: expected anchor <= tube = {self.tube}, got {self.anchor}"
+            )
+        pitch = _positive_float("collision.pitch_max", self.pitch_max)
+        if pitch >= math.pi / 2:
+            raise ValueError(f"collision.pitch_max: expected a value < pi/2, got {pitch}")
+        object.__setattr__(self, "pitch_max", pitch)
+        object.__setattr__(
+            self,
+            "guarantee_leads",
+            _positive_int("collision.guarantee_leads", self.guarantee_leads),
+        )
+
+    @property
+    def robust(self) -> bool:
+        """Whether the safety layer's robust rows are used (docs/safety.md)."""
+        return self.enabled and self.form == "robust"
 
 
 @dataclass(frozen=True)
@@ -414,6 +457,11 @@ class SingleLoopSettings:
     """J along the previous plan (``'plan'``) or frozen at eta(k) (``'frozen'``)."""
     collision: CollisionSettings = field(default_factory=CollisionSettings)
     """Collision avoidance, exactly as in the outer loop."""
+    dv_min: Vec5 = PAPER_DU_V_MIN
+    """Lower per-period velocity change every vehicle's plan keeps (eq. (25) of the outer
+    loop); read only by the robust collision rows (A2 of docs/safety.md)."""
+    dv_max: Vec5 = PAPER_DU_V_MAX
+    """Upper per-period velocity change (see ``dv_min``)."""
 
     def __post_init__(self) -> None:
         ts, np_, nc = _common_horizon(self.Ts, self.Np, self.Nc)
@@ -423,9 +471,19 @@ class SingleLoopSettings:
         object.__setattr__(self, "Q_f", as_vec5("Q_f", self.Q_f, minimum=0.0, strict=True))
         object.__setattr__(self, "Q_n", as_vec5("Q_n", self.Q_n, minimum=0.0))
         object.__setattr__(self, "R", as_vec5("R", self.R, minimum=0.0, strict=True))
-        for name in ("du_min", "du_max", "tau_min", "tau_max", "u_min", "u_max"):
+        for name in (
+            "du_min",
+            "du_max",
+            "tau_min",
+            "tau_max",
+            "u_min",
+            "u_max",
+            "dv_min",
+            "dv_max",
+        ):
             object.__setattr__(self, name, as_vec5(name, getattr(self, name)))
         _increment_bounds("du_min", self.du_min, "du_max", self.du_max)
+        _increment_bounds("dv_min", self.dv_min, "dv_max", self.dv_max)
         _ordered("tau_min", self.tau_min, "tau_max", self.tau_max)
         _ordered("u_min", self.u_min, "u_max", self.u_max)
         object.__setattr__(
@@ -484,4 +542,6 @@ class SingleLoopSettings:
             constraint_samples=outer.constraint_samples,
             jacobian=outer.jacobian,
             collision=outer.collision,
+            dv_min=outer.du_min,
+            dv_max=outer.du_max,
         )

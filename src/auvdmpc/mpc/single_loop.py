@@ -12,6 +12,7 @@ shared slack, exact penalty), collision avoidance exactly as in the outer loop.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -36,6 +37,7 @@ from auvdmpc.mpc.prediction import (
     lti_kernel,
 )
 from auvdmpc.mpc.qp import QPSolver, SolveStats, weighted_gram
+from auvdmpc.mpc.safety import SafetyAction, SafetyLayer, robust_rows, safety_layer
 from auvdmpc.mpc.settings import SingleLoopSettings
 from auvdmpc.mpc.soft import SoftRows, soft_problem
 from auvdmpc.mpc.terms import Neighbour, TrackingTerms, collision_rows, stack_others
@@ -63,6 +65,9 @@ class SingleResult:
     """Slack used by the soft velocity bounds (24) [m/s or rad/s]."""
     n_ca_rows: int
     """Number of collision-avoidance rows in this QP."""
+    safety: SafetyAction = SafetyAction.NONE
+    """What the safety layer did (robust form; scheme (c) has no braking plan, so
+    :attr:`~auvdmpc.mpc.safety.SafetyAction.BEST_EFFORT` at most, docs/safety.md)."""
 
 
 class SingleLoop(LoopCore):
@@ -110,6 +115,10 @@ class SingleLoop(LoopCore):
         self._work = np.empty((Np * 5, n_z))
         self._error = np.empty(Np * 5)
         self._row_weight = np.empty(Np * 5)
+        col = s.collision
+        self.safety: SafetyLayer | None = None
+        if col.robust:
+            self.safety = safety_layer(s.Ts, s.dv_min, s.dv_max, s.u_min, s.u_max, Np, col)
         self.reset()
 
     def reset(self) -> None:
@@ -135,8 +144,12 @@ class SingleLoop(LoopCore):
         y_f: ArrayLike | None,
         neighbours: Sequence[Neighbour] = (),
         others: Sequence[ArrayLike] | FloatArray = (),
+        *,
+        ages: NDArray[np.int64] | None = None,
+        position_bounds: FloatArray | None = None,
     ) -> SingleResult:
-        """Solve the single-loop QP at time k.
+        """Solve the single-loop QP at time k (``ages``, ``position_bounds``: as
+        :meth:`auvdmpc.mpc.outer_loop.OuterLoop.solve`).
 
         Parameters
         ----------
@@ -183,7 +196,7 @@ class SingleLoop(LoopCore):
         nu_gamma = vel_gamma[1:]
         nu_free = np.einsum("lrc,c->lr", self._vel_phi[1:], x0[5:])
         velocity_rows = self._velocity_rows(nu_gamma, nu_free)
-        collision = self._collision(others_arr, free, gamma_eta)
+        collision, radii = self._collision(others_arr, free, gamma_eta, ages, position_bounds)
         result, v_slack = self._solve_qp(H, f, tau_prev, (collision, velocity_rows))
 
         # Plans: from the decision, or the fallback (shifted previous plan).
@@ -198,9 +211,14 @@ class SingleLoop(LoopCore):
         stats = self._conclude(result, tau_plan)
         self._plan_from_qp = result.ok
         self._prev_y_plan = y_plan
+        action = SafetyAction.NONE
+        if self.safety is not None and radii is not None:
+            slack = result.slack if result.ok else math.inf
+            action = self.safety.backup(slack, eta, None, y_plan, others_arr, radii)[0].action
         return SingleResult(
-            tau_plan[0].copy(), y_plan, tau_plan, stats, nu_plan, v_slack, collision.A.shape[0]
-        )
+            tau_plan[0].copy(), y_plan, tau_plan, stats, nu_plan, v_slack, collision.A.shape[0],
+            action,
+        )  # fmt: skip
 
     def _solve_qp(
         self, H: FloatArray, f: FloatArray, tau_prev: FloatArray, soft: tuple[SoftRows, ...]
@@ -304,18 +322,36 @@ class SingleLoop(LoopCore):
             s.velocity_slack_weight,
         )
 
-    def _collision(self, others: FloatArray, free: FloatArray, gamma_eta: FloatArray) -> SoftRows:
-        """Collision rows (26)-(28) around the previous plan shifted (or the free
-        response before the first plan), exactly as in the outer loop."""
+    def _collision(
+        self,
+        others: FloatArray,
+        free: FloatArray,
+        gamma_eta: FloatArray,
+        ages: NDArray[np.int64] | None,
+        position_bounds: FloatArray | None,
+    ) -> tuple[SoftRows, FloatArray | None]:
+        """Collision rows (26)-(28), or the robust rows (docs/safety.md) and their radii,
+        around the previous plan shifted (or the free response before the first plan),
+        exactly as in the outer loop."""
         s = self.settings
         if not (s.collision.enabled and others.shape[0]):
-            return self._no_rows
+            return self._no_rows, None
         if self._prev_y_plan is not None:
             own = shift_and_hold(np.empty((s.Np, 3)), self._prev_y_plan, 1)
         else:
-            own = free[:, :3]
-        A_ca, lower = collision_rows(own, others, free, gamma_eta, s.collision)
-        return SoftRows(A_ca, lower, s.collision.penalty, s.collision.slack_weight)
+            own = free[:, :3].copy()
+        radii = None
+        if self.safety is not None:
+            n_z = gamma_eta.shape[2]
+            A_ca = np.empty((others.shape[0] * s.Np, n_z))
+            lower = np.empty(others.shape[0] * s.Np)
+            n_ca, radii = robust_rows(
+                self.safety, own, others, ages, position_bounds, free, gamma_eta, A_ca, lower
+            )
+            A_ca, lower = A_ca[:n_ca], lower[:n_ca]
+        else:
+            A_ca, lower = collision_rows(own, others, free, gamma_eta, s.collision)
+        return SoftRows(A_ca, lower, s.collision.penalty, s.collision.slack_weight), radii
 
     def _fallback_plan(
         self, eta: FloatArray, nu: FloatArray, tau_prev: FloatArray, nominal: FloatArray

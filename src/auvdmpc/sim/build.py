@@ -139,6 +139,13 @@ def controller_settings(
         form=col.form,
         margin=col.margin,
         penalty=col.penalty,
+        tube=col.tube,
+        anchor=col.anchor,
+        heading_anchor=col.heading_anchor,
+        commitment=col.commitment,
+        pitch_max=col.pitch_max,
+        guarantee_leads=col.guarantee_leads,
+        backup_tolerance=col.backup_tolerance,
     )
     if scheme == "c":
         single = SingleLoopSettings(
@@ -158,6 +165,8 @@ def controller_settings(
             constraint_samples=_samples(o.constraint_samples, o.Np),
             jacobian=o.jacobian,
             collision=collision,
+            dv_min=o.du_min,
+            dv_max=o.du_max,
         )
         return single, None
     outer = OuterLoopSettings(
@@ -466,12 +475,16 @@ def build_setup(
         if scenario.initial.nu is None
         else np.array(scenario.initial.nu, dtype=float)
     )
-    # Candidates for collision avoidance: plans whose bounding spheres come within r_d.
+    # Candidates for collision avoidance: plans whose bounding spheres come within r_d
+    # (widened by the robust rows' radius beyond r_s, docs/safety.md "Who enters the QP").
     ca_radius = scenario.outer.collision.r_d
+    loop0 = agents[0].single if scheme == "c" else agents[0].outer
+    layer = None if loop0 is None else loop0.safety
+    widening = None if layer is None else layer.widening
     return ClosedLoopSetup(
         agents=agents,
         plant=plant,
-        exchange=PlanExchange(n, graph.adjacency, link_faults(scenario, seeds)),
+        exchange=PlanExchange(n, graph.adjacency, link_faults(scenario, seeds), widening),
         leader_grid=leader_grid,
         reference_at=reference_at,
         offsets=offsets,
@@ -483,6 +496,7 @@ def build_setup(
         log_every=scenario.output.log_every,
         horizon=horizon,
         ca_radius=ca_radius if scenario.outer.collision.enabled else 0.0,
+        safety=layer is not None,
         observer_names=names,
         sensors=sensors(scenario, seeds),
         faults=schedule,

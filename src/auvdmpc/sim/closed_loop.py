@@ -52,6 +52,8 @@ PERIOD_ARRAYS = (
     "plan_age",
     "leader_age",
     "position_fix_age",
+    "safety_backup",
+    "tube_error",
 )
 
 
@@ -113,6 +115,8 @@ class ClosedLoopSetup:
     """Stream the logs to this sink block by block instead of holding the whole run."""
     progress: Callable[[int, int], None] | None = None
     should_stop: Callable[[], bool] | None = field(default=None)
+    safety: bool = False
+    """Robust collision rows (docs/safety.md): log ``safety_backup`` and ``tube_error``."""
 
 
 @dataclass
@@ -175,6 +179,9 @@ def _allocate(
     }
     if setup.faults is not None:
         spec["tau_cmd"] = ((rows, n, 5), np.float64, nan)
+    if setup.safety:
+        spec["safety_backup"] = ((periods, n), np.int8, 0)
+        spec["tube_error"] = ((periods, n), np.float64, nan)
     dt_log = setup.plant_step * setup.log_every
     return ClosedLoopLogs(
         time=np.arange(n_log, dtype=np.float64) * dt_log,
@@ -199,6 +206,13 @@ class _PeriodLogs(NamedTuple):
     stale_neighbours: NDArray[np.int16]
     plan_age: NDArray[np.int16]
     leader_age: NDArray[np.int16]
+
+
+def _record_safety(arrays: dict[str, NDArray[Any]], k: int, i: int, step: AgentStep) -> None:
+    """The safety layer's action and tube check of one vehicle and period."""
+    if "safety_backup" in arrays:
+        arrays["safety_backup"][k, i] = step.safety_action
+        arrays["tube_error"][k, i] = step.tube_error
 
 
 def _record_stats(logs: _PeriodLogs, k: int, i: int, step: AgentStep, record_timings: bool) -> None:
@@ -341,7 +355,7 @@ def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
             else:
                 meas_eta, meas_nu = eta, nu
             candidates = (
-                exchange.proximity_candidates(setup.ca_radius)
+                exchange.proximity_candidates(setup.ca_radius, k)
                 if setup.ca_radius > 0
                 else no_candidates
             )
@@ -355,6 +369,7 @@ def run_closed_loop(setup: ClosedLoopSetup) -> ClosedLoopLogs:
                 v_cmd[i] = step.v_cmd
                 messages.append(step.message)
                 _record_stats(period_logs, kb, i, step, timings)
+                _record_safety(a, kb, i, step)
                 logs.stale_events += len(step.stale_neighbours)
             logs.controller_time += time.perf_counter() - c0
             # 4: the true actuators, then the true plant with tau held

@@ -1,0 +1,68 @@
+"""The safety layer in closed loop, judged by the distances in result.nc (docs/safety.md).
+
+A few of the hardest cases, short: a fresh random start whose pairs come within 2.86 m
+with the nominal (midpoint) rows, and plans 8 periods late (4 s) on the paper scenario,
+where they came within 1.74 m (a) and 1.45 m (b). The pair distances
+are read from the written result.nc (``eta``), not from a metric of the code under test.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from auvdmpc.config import builtin_scenario, with_overrides
+from auvdmpc.experiments.runner import simulate, write_run
+
+#: A fresh start from the Section 4 ranges (draw 19 of examples/sweeps/safety_fresh_starts.yaml)
+#: whose pairs came within 2.86 m (schemes a and b) with the midpoint rows.
+HARD_SEED = 8569207864994186
+
+
+def _min_distance(path: Path) -> float:
+    """Smallest distance between any two vehicles over every logged sample of result.nc."""
+    with xr.open_dataset(path / "result.nc") as ds:
+        pos = ds["eta"].values[..., :3]
+    n = pos.shape[1]
+    i, j = np.triu_indices(n, k=1)
+    return float(np.linalg.norm(pos[:, i] - pos[:, j], axis=-1).min())
+
+
+def _run(tmp_path: Path, scheme: str, overrides: dict[str, object]) -> tuple[float, dict]:
+    scenario = with_overrides(builtin_scenario("paper"), overrides)
+    run = simulate(scenario, scheme=scheme)
+    out = write_run(run, tmp_path / scheme)
+    return _min_distance(out), run.metrics
+
+
+@pytest.mark.parametrize("scheme", ["a", "b", "c"])
+def test_hard_fresh_start_keeps_r_s(tmp_path: Path, scheme: str) -> None:
+    d, m = _run(tmp_path, scheme, {"seed": HARD_SEED, "duration": 30.0})
+    assert d >= 3.0, f"scheme {scheme}: pair at {d:.3f} m"
+    assert m["max_tau_violation"] <= 1e-6
+    if scheme != "c":  # scheme (c)'s velocity bound is soft (docs/decisions.md "Bounds")
+        assert m["max_velocity_violation"] <= 1e-6
+
+
+@pytest.mark.parametrize("scheme", ["a", "b"])
+def test_delayed_plans_keep_r_s(tmp_path: Path, scheme: str) -> None:
+    # the paper scenario's seed: with the midpoint rows a pair comes within 1.74 m (a)
+    # and 1.45 m (b) here
+    d, _ = _run(tmp_path, scheme, {"duration": 30.0, "faults.comm.delay_periods": 8})
+    assert d >= 3.0, f"scheme {scheme}, delay 8 periods: pair at {d:.3f} m"
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [{"seed": HARD_SEED}, {"faults.comm.delay_periods": 8}],
+    ids=["fresh-start", "delay-8"],
+)
+def test_midpoint_form_breaks_r_s_here(tmp_path: Path, overrides: dict[str, object]) -> None:
+    """The cases are hard: the nominal rows of the midpoint form do not keep r_s on them
+    (so the tests above can fail)."""
+    fields = {"duration": 30.0, "outer.collision.form": "midpoint", **overrides}
+    d, _ = _run(tmp_path, "a", fields)
+    assert d < 3.0
