@@ -146,6 +146,13 @@ def controller_settings(
         form=col.form,
         margin=col.margin,
         penalty=col.penalty,
+        tube=col.tube,
+        anchor=col.anchor,
+        heading_anchor=col.heading_anchor,
+        commitment=col.commitment,
+        pitch_max=col.pitch_max,
+        guarantee_leads=col.guarantee_leads,
+        backup_tolerance=col.backup_tolerance,
     )
     if not scheme.dual_loop:
         single = SingleLoopSettings(
@@ -165,6 +172,8 @@ def controller_settings(
             constraint_samples=constraint_sample_indices(o.constraint_samples, o.Np),
             jacobian=o.jacobian,
             collision=collision,
+            dv_min=o.du_min,
+            dv_max=o.du_max,
         )
         return single, None
     outer = OuterLoopSettings(
@@ -506,11 +515,19 @@ def build_setup(
     plant, current = _plant_and_current(scenario, nominal, seeds)
     eta0, nu0 = _initial_state(scenario, seeds)
     col = scenario.outer.collision
+    # the robust rows' radius beyond r_s widens the search (docs/safety.md "Who enters the QP")
+    first = agents[0]
+    loop0 = first.outer if first.outer is not None else first.single
+    layer = None if loop0 is None else loop0.safety
+    widening = None if layer is None else layer.widening
     return ClosedLoopSetup(
         agents=agents,
         plant=plant,
         exchange=PlanExchange(
-            scenario.n_auv, scenario.topology.graph().adjacency, link_faults(scenario, seeds)
+            scenario.n_auv,
+            scenario.topology.graph().adjacency,
+            link_faults(scenario, seeds),
+            widening,
         ),
         leader_grid=leader_grid,
         reference_at=reference_at,
@@ -524,6 +541,7 @@ def build_setup(
         horizon=horizon,
         # candidates for collision avoidance: plans whose bounding spheres come within r_d
         ca_radius=col.r_d if col.enabled else 0.0,
+        safety=layer is not None,
         observer_names=names,
         sensors=sensors(scenario, seeds),
         faults=schedule,
