@@ -39,6 +39,7 @@ from auvdmpc.mpc.core import (
     WHOLE_QP,
     LoopCore,
     PlanArguments,
+    SolveOutcome,
     check_loop_arguments,
     checked_shape,
     fill_arguments,
@@ -206,6 +207,13 @@ def _outer_prediction(
     ):  # fmt: skip
         return BLOCKS_FILLED, n_ca
     return WHOLE_QP, n_ca
+
+
+def _meets(hard: tuple[FloatArray, FloatArray, FloatArray], z: FloatArray) -> bool:
+    """Whether ``lo <= C z <= hi`` holds (to 1e-9) for ``hard = (C, lo, hi)``."""
+    C, lo, hi = hard
+    value = C @ z
+    return bool(np.all(value >= lo - 1e-9) and np.all(value <= hi + 1e-9))
 
 
 class SoftBlock:
@@ -461,15 +469,11 @@ class OuterLoop(LoopCore):
         hard = self._commitment_rows(eta)
         A_ca = self._ca_A[:n_ca]
         lower = self._ca_lower[:n_ca]
-        self._last_problem = None
-        self._last_inputs = (v_prev, A_ca, lower, hard)
-        if outcome == BLOCKS_FILLED:
-            soft = self._soft
-            use_soft = soft is not None and (n_ca or hard is not None)
-            ws = soft.fill(A_ca, lower, hard) if use_soft and soft is not None else None
-            result = self._solve_blocks(ws)
-        else:
-            result = self._solve_whole(v_prev, A_ca, lower, hard)
+        # The commitment rows rarely bind: solve without them first; a solution that meets
+        # them is the optimum with them too (a convex QP), else solve again with them.
+        result = self._solve_qp(outcome == BLOCKS_FILLED, v_prev, A_ca, lower, None)
+        if hard is not None and not (result.ok and _meets(hard, result.z)):
+            result = self._solve_qp(outcome == BLOCKS_FILLED, v_prev, A_ca, lower, hard)
         if result.ok:
             v_plan = np.empty((Np, 5))
             y_plan = np.empty((Np, 5))
@@ -489,6 +493,24 @@ class OuterLoop(LoopCore):
         if action is SafetyAction.BRAKE:
             self._prev_z = None  # the decision no longer describes the plan applied
         return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, A_ca.shape[0], action)
+
+    def _solve_qp(
+        self,
+        blocks: bool,
+        v_prev: FloatArray,
+        A_ca: FloatArray,
+        lower: FloatArray,
+        hard: tuple[FloatArray, FloatArray, FloatArray] | None,
+    ) -> SolveOutcome:
+        """The QP of this period, by blocks (the kernel filled them) or whole."""
+        self._last_problem = None
+        self._last_inputs = (v_prev, A_ca, lower, hard)
+        if blocks:
+            soft = self._soft
+            use_soft = soft is not None and (A_ca.shape[0] or hard is not None)
+            ws = soft.fill(A_ca, lower, hard) if use_soft and soft is not None else None
+            return self._solve_blocks(ws)
+        return self._solve_whole(v_prev, A_ca, lower, hard)
 
     def _robust_rows(
         self,
