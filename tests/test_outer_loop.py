@@ -141,7 +141,9 @@ def test_laguerre_with_zero_pole_equals_standard(wide: bool) -> None:
 @pytest.mark.parametrize("laguerre", [None, LAGUERRE], ids=["standard", "laguerre"])
 def test_daqp_matches_cvxpy_on_controller_problems(laguerre: LaguerreSettings | None) -> None:
     rng = np.random.default_rng(4)
-    s = OuterLoopSettings(laguerre=laguerre)
+    # independent random states in a row: no commitment to the previous (unrelated) plan,
+    # which binds consecutive plans only (docs/safety.md A4)
+    s = OuterLoopSettings(laguerre=laguerre, collision=CollisionSettings(commitment=0.0))
     ctrl = OuterLoop(s, DaqpSolver())
     reference = CvxpyReference()
     with_ca = 0
@@ -162,7 +164,9 @@ def test_daqp_matches_cvxpy_on_controller_problems(laguerre: LaguerreSettings | 
 @pytest.mark.parametrize("laguerre", [None, LAGUERRE], ids=["standard", "laguerre"])
 def test_commanded_velocity_respects_24_and_25(laguerre: LaguerreSettings | None) -> None:
     rng = np.random.default_rng(5)
-    s = OuterLoopSettings(laguerre=laguerre)
+    # independent random states in a row: no commitment to the previous (unrelated) plan,
+    # which binds consecutive plans only (docs/safety.md A4)
+    s = OuterLoopSettings(laguerre=laguerre, collision=CollisionSettings(commitment=0.0))
     ctrl = OuterLoop(s, DaqpSolver())
     lo, hi = np.array(s.u_min), np.array(s.u_max)
     dlo, dhi = np.array(s.du_min), np.array(s.du_max)
@@ -418,12 +422,19 @@ class _WholeQp:
         return self._solver.solve(problem, warm_start)
 
 
-def test_blocks_with_collision_rows_equal_the_whole_qp_as_the_row_count_changes() -> None:
+@pytest.mark.parametrize("form", ["midpoint", "robust"])
+def test_blocks_with_collision_rows_equal_the_whole_qp_as_the_row_count_changes(
+    form: str,
+) -> None:
     """The translation block with the soft collision rows and slack (26)-(28), refilled in
     place and rebuilt when the number of rows changes, solves the same QP as the whole
     problem: same move and slack over solves with 0, r, 2r, r, 0 rows (others 2-4 m away,
-    inside r_s: the slack is used)."""
-    s = OuterLoopSettings()
+    inside r_s: the slack is used). The robust rows (docs/safety.md) have a radius per
+    sample (the rows of a vehicle depend on its own distances): 0, r, > r, r, 0;
+    the commitment is off here (these others jump from solve to solve; the commitment's
+    rows are checked in closed loop, tests/test_safety_closed_loop.py)."""
+    col = CollisionSettings(form=form, commitment=0.0)  # type: ignore[arg-type]
+    s = OuterLoopSettings(collision=col)
     fast, whole = OuterLoop(s, DaqpSolver()), OuterLoop(s, _WholeQp())
     state = random_state(np.random.default_rng(12), s)
     own = np.asarray(state["eta"])[:3]
@@ -440,7 +451,11 @@ def test_blocks_with_collision_rows_equal_the_whole_qp_as_the_row_count_changes(
         np.testing.assert_allclose(a.stats.slack, b.stats.slack, rtol=1e-7, atol=1e-9)
         state["v_prev"] = a.v_cmd
     r = rows_seen[1]
-    assert r > 0 and rows_seen == [0, r, 2 * r, r, 0]
+    if form == "midpoint":
+        assert r > 0 and rows_seen == [0, r, 2 * r, r, 0]
+    else:
+        assert r > 0 and rows_seen[2] > r and rows_seen[3] == r
+        assert rows_seen[0] == rows_seen[4] == 0
     assert min(slacks[1:4]) > 0 and slacks[0] == slacks[4] == 0
 
 

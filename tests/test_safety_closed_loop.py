@@ -8,6 +8,7 @@ are read from the written result.nc (``eta``), not from a metric of the code und
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -66,3 +67,38 @@ def test_midpoint_form_breaks_r_s_here(tmp_path: Path, overrides: dict[str, obje
     fields = {"duration": 30.0, "outer.collision.form": "midpoint", **overrides}
     d, _ = _run(tmp_path, "a", fields)
     assert d < 3.0
+
+
+def test_consecutive_plans_keep_the_commitment() -> None:
+    """A4 in closed loop: every broadcast plan keeps its lead-l sample within delta l per
+    axis of the previous broadcast plan translated by the re-anchoring (unless that period
+    braked, docs/safety.md), read from the plans the agents broadcast."""
+    from auvdmpc.sim.build import build_setup
+    from auvdmpc.sim.closed_loop import run_closed_loop
+
+    scenario = with_overrides(builtin_scenario("paper"), {"seed": HARD_SEED, "duration": 20.0})
+    setup = build_setup(scenario, scheme="b")
+    plans: list[list[tuple[np.ndarray, np.ndarray, int]]] = [[] for _ in setup.agents]
+    for i, agent in enumerate(setup.agents):
+        original = agent.step
+
+        def step(k, eta, *args, _orig=original, _i=i, **kwargs):  # type: ignore[no-untyped-def]
+            out = _orig(k, eta, *args, **kwargs)
+            plans[_i].append(
+                (np.array(eta[:3]), out.message.y_plan[:, :3].copy(), out.safety_action)
+            )
+            return out
+
+        agent.step = step  # type: ignore[method-assign]
+    run_closed_loop(setup)
+    delta = scenario.outer.collision.commitment
+    lead = np.arange(1, setup.horizon)[:, None]
+    checked = 0
+    for per_auv in plans:
+        for (_, old, _), (eta, new, action) in itertools.pairwise(per_auv):
+            if action == 2:  # braking replaces the QP's plan
+                continue
+            moved = new[:-1] - old[1:] - (eta - old[0])
+            assert np.all(np.abs(moved) <= delta * lead + 1e-6)
+            checked += 1
+    assert checked > 100
