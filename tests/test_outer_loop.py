@@ -430,7 +430,7 @@ def test_blocks_with_collision_rows_equal_the_whole_qp_as_the_row_count_changes(
     place and rebuilt when the number of rows changes, solves the same QP as the whole
     problem: same move and slack over solves with 0, r, 2r, r, 0 rows (others 2-4 m away,
     inside r_s: the slack is used). The robust rows (docs/safety.md) have a radius per
-    sample (the rows of a vehicle depend on its own distances): 0, r, > r, r, 0;
+    sample and the own nominal plan moves on: 0, r, > r, > 0, 0;
     the commitment is off here (these others jump from solve to solve; the commitment's
     rows are checked in closed loop, tests/test_safety_closed_loop.py)."""
     col = CollisionSettings(form=form, commitment=0.0)  # type: ignore[arg-type]
@@ -454,7 +454,7 @@ def test_blocks_with_collision_rows_equal_the_whole_qp_as_the_row_count_changes(
     if form == "midpoint":
         assert r > 0 and rows_seen == [0, r, 2 * r, r, 0]
     else:
-        assert r > 0 and rows_seen[2] > r and rows_seen[3] == r
+        assert r > 0 and rows_seen[2] > r and rows_seen[3] > 0
         assert rows_seen[0] == rows_seen[4] == 0
     assert min(slacks[1:4]) > 0 and slacks[0] == slacks[4] == 0
 
