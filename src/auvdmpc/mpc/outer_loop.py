@@ -209,13 +209,6 @@ def _outer_prediction(
     return WHOLE_QP, n_ca
 
 
-def _meets(hard: tuple[FloatArray, FloatArray, FloatArray], z: FloatArray) -> bool:
-    """Whether ``lo <= C z <= hi`` holds (to 1e-9) for ``hard = (C, lo, hi)``."""
-    C, lo, hi = hard
-    value = C @ z
-    return bool(np.all(value >= lo - 1e-9) and np.all(value <= hi + 1e-9))
-
-
 class SoftBlock:
     """The translation block with the collision rows and their slack (26)-(28).
 
@@ -361,6 +354,8 @@ class OuterLoop(LoopCore):
         if col.robust:
             self.safety = safety_layer(s.Ts, s.du_min, s.du_max, s.u_min, s.u_max, Np, col)
         self._commitment = col.commitment if col.robust else 0.0
+        # the box half-width at leads 1..Np-1 (+ the solver's tolerance)
+        self._commit_width = self._commitment * np.arange(1, Np)[:, None] + 1e-9
         # Collision rows of the last solve (capacity grows with the number of others).
         self._ca_A = np.empty((0, n_z))
         self._ca_lower = np.empty(0)
@@ -466,20 +461,19 @@ class OuterLoop(LoopCore):
         radii = None
         if self.safety is not None and others_arr.shape[0]:
             n_ca, radii = self._robust_rows(others_arr, ages, position_bounds)
-        hard = self._commitment_rows(eta)
         A_ca = self._ca_A[:n_ca]
         lower = self._ca_lower[:n_ca]
-        # The commitment rows rarely bind: solve without them first; a solution that meets
-        # them is the optimum with them too (a convex QP), else solve again with them.
-        result = self._solve_qp(outcome == BLOCKS_FILLED, v_prev, A_ca, lower, None)
-        if hard is not None and not (result.ok and _meets(hard, result.z)):
-            result = self._solve_qp(outcome == BLOCKS_FILLED, v_prev, A_ca, lower, hard)
-        if result.ok:
-            v_plan = np.empty((Np, 5))
-            y_plan = np.empty((Np, 5))
-            plans_from_decision(result.z, v_prev, v_plan, y_plan, *self._plan_args)
-        else:
-            v_plan, y_plan = self._fallback_plan(eta, v_prev)
+        # The commitment rows (docs/safety.md A4) rarely bind: solve without them first; a
+        # solution that meets them is the optimum with them too (a convex QP), else solve
+        # again with them as hard rows.
+        blocks = outcome == BLOCKS_FILLED
+        result = self._solve_qp(blocks, v_prev, A_ca, lower, None)
+        v_plan, y_plan = self._plans(result, eta, v_prev)
+        if not (result.ok and self._keeps_commitment(eta, y_plan)):
+            hard = self._commitment_rows(eta)
+            if hard is not None:
+                result = self._solve_qp(blocks, v_prev, A_ca, lower, hard)
+                v_plan, y_plan = self._plans(result, eta, v_prev)
         action = SafetyAction.NONE
         if radii is not None:
             # a failed QP (the shifted previous plan) has rows nobody checked: as violated
@@ -493,6 +487,26 @@ class OuterLoop(LoopCore):
         if action is SafetyAction.BRAKE:
             self._prev_z = None  # the decision no longer describes the plan applied
         return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, A_ca.shape[0], action)
+
+    def _plans(
+        self, result: SolveOutcome, eta: FloatArray, v_prev: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """The velocity and output plans of a solved QP, else the fallback plans."""
+        if not result.ok:
+            return self._fallback_plan(eta, v_prev)
+        Np = self._Np
+        v_plan = np.empty((Np, 5))
+        y_plan = np.empty((Np, 5))
+        plans_from_decision(result.z, v_prev, v_plan, y_plan, *self._plan_args)
+        return v_plan, y_plan
+
+    def _keeps_commitment(self, eta: FloatArray, y_plan: FloatArray) -> bool:
+        """Whether ``y_plan`` keeps the commitment to the previous plan (or there is none)."""
+        previous = self._prev_y_plan
+        if self._commitment <= 0.0 or previous is None:
+            return True
+        moved = y_plan[:-1, :3] - previous[1:, :3] - (eta[:3] - previous[0, :3])
+        return bool(np.all(np.abs(moved) <= self._commit_width))
 
     def _solve_qp(
         self,

@@ -432,16 +432,12 @@ class SafetyLayer:
     ) -> FloatArray:
         """R(a_o, l) + the declared bounds, row o per received plan, l = 1..Np, into ``out``."""
         n_o = ages.shape[0]
+        if n_o and int(ages.min()) < 0:
+            raise ValueError(f"ages: expected values >= 0, got {ages.tolist()}")
         top = MAX_TABULATED_AGE
-        for o in range(n_o):
-            a = int(ages[o])
-            if a < 0:
-                raise ValueError(f"ages: expected values >= 0, got {a}")
-            inner = self._inner[min(a, top)] + position_bounds[o]
-            if a > top:
-                inner = inner + (a - top) * self.model.growth
-            np.sqrt(inner * inner + self._chord2, out=out[o])
-        return out[:n_o]
+        extra = np.maximum(ages - top, 0) * self.model.growth + position_bounds
+        inner = self._inner[np.minimum(ages, top)] + extra[:, None]
+        return np.sqrt(inner * inner + self._chord2, out=out[:n_o])
 
     def widening(self, age: int, position_bound: float = 0.0) -> float:
         """How much farther than r_d a plan of this age must be searched for rows [m]."""
