@@ -609,9 +609,18 @@ class OuterLoop(LoopCore):
         """Shifted previous plan (v(k) = previous v_plan[1]), else v(k-1) held; clipped.
 
         The predicted outputs follow the fallback velocities through this period's
-        prediction model, ``y(k+l) = eta + sum_{m<l} Ts J_m v(k+m)``.
+        prediction model, ``y(k+l) = eta + sum_{m<l} Ts J_m v(k+m)``; under a commitment
+        they are the previous outputs shifted and translated.
         """
         v_plan = self._held_plan(v_prev)
+        previous = self._prev_y_plan
+        if self._commitment > 0.0 and previous is not None:
+            # under the commitment (docs/safety.md A4) the outputs are the previous plan
+            # translated by the re-anchoring, continued at its last step: they keep it exactly
+            y_plan = np.empty_like(previous)
+            y_plan[:-1] = previous[1:] + (eta - previous[0])
+            y_plan[-1] = y_plan[-2] + (previous[-1] - previous[-2])
+            return v_plan, y_plan
         step_jac = np.diff(self._cum_jac, axis=0)
         y_plan = eta + np.cumsum(np.einsum("mij,mj->mi", step_jac, v_plan), axis=0)
         return v_plan, y_plan
