@@ -469,7 +469,8 @@ class OuterLoop(LoopCore):
         blocks = outcome == BLOCKS_FILLED
         result = self._solve_qp(blocks, v_prev, A_ca, lower, None)
         v_plan, y_plan = self._plans(result, eta, v_prev)
-        if not (result.ok and self._keeps_commitment(eta, y_plan)):
+        # (a failed relaxed QP is not solved again: the rows can only make it harder)
+        if result.ok and not self._keeps_commitment(eta, y_plan):
             hard = self._commitment_rows(eta)
             if hard is not None:
                 result = self._solve_qp(blocks, v_prev, A_ca, lower, hard)
