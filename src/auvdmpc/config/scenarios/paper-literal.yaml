@@ -93,9 +93,16 @@ outer:
     enabled: true
     r_s: 3.0
     r_d: 6.0
-    form: midpoint           # midpoint (docs/decisions.md "Outer loop") | paper (eq. 27)
-    margin: 0.2
+    form: robust             # robust (docs/safety.md) | midpoint (docs/decisions.md "Outer loop") | paper (eq. 27)
+    margin: 0.2              # midpoint form only
     penalty: 1.0e7
+    tube: 0.35               # robust form (docs/safety.md): real path around its plan, m
+    anchor: 0.35             # largest ||p(k) - y(k|k-1)||, m
+    heading_anchor: 0.04     # rad
+    commitment: 0.05         # box half-width per lead around the previous plan, m (0: none)
+    pitch_max: 0.5           # rad
+    guarantee_leads: 1
+    backup_tolerance: 1.0e-3 # m of slack above which the backup decides
 
 inner:
   Np: 10
