@@ -97,9 +97,8 @@ def main(argv: list[str] | None = None) -> int:
                 "max_bound_violation": max(r["bound"] for r in rows),
             }
             out[f"{name} / {scheme}"] = summary
-            print(
-                f"{name:>26} {scheme}: {json.dumps(summary, default=float)} ({time.perf_counter() - t0:.0f} s)"
-            )
+            took = time.perf_counter() - t0
+            print(f"{name:>26} {scheme}: {json.dumps(summary, default=float)} ({took:.0f} s)")
             if args.json:
                 with open(args.json, "w") as fh:
                     json.dump(out, fh, indent=1, default=float)
