@@ -60,6 +60,7 @@ from auvdmpc.mpc.qp import (
 from auvdmpc.mpc.safety import (
     SafetyAction,
     SafetyLayer,
+    commitment_kept,
     commitment_rows,
     robust_rows,
     safety_layer,
@@ -354,8 +355,6 @@ class OuterLoop(LoopCore):
         if col.robust:
             self.safety = safety_layer(s.Ts, s.du_min, s.du_max, s.u_min, s.u_max, Np, col)
         self._commitment = col.commitment if col.robust else 0.0
-        # the box half-width at leads 1..Np-1 (+ the solver's tolerance)
-        self._commit_width = self._commitment * np.arange(1, Np)[:, None] + 1e-9
         # Collision rows of the last solve (capacity grows with the number of others).
         self._ca_A = np.empty((0, n_z))
         self._ca_lower = np.empty(0)
@@ -506,8 +505,7 @@ class OuterLoop(LoopCore):
         previous = self._prev_y_plan
         if self._commitment <= 0.0 or previous is None:
             return True
-        moved = y_plan[:-1, :3] - previous[1:, :3] - (eta[:3] - previous[0, :3])
-        return bool(np.all(np.abs(moved) <= self._commit_width))
+        return bool(commitment_kept(y_plan, previous, eta, self._commitment))
 
     def _solve_qp(
         self,

@@ -424,6 +424,7 @@ class SafetyLayer:
         )
         self._inner.flags.writeable = False
         self._chord2 = model.chord * model.chord
+        self._radii_cache: dict[tuple[bytes, bytes], FloatArray] = {}
         b = model.bounds
         self._brake_args = (b.du_min, b.du_max, b.u_min, b.u_max, b.Ts)
 
@@ -432,12 +433,21 @@ class SafetyLayer:
     ) -> FloatArray:
         """R(a_o, l) + the declared bounds, row o per received plan, l = 1..Np, into ``out``."""
         n_o = ages.shape[0]
+        key = (ages.tobytes(), position_bounds.tobytes())
+        cached = self._radii_cache.get(key)
+        if cached is not None:  # the same ages and bounds as a recent period
+            out[:n_o] = cached
+            return out[:n_o]
         if n_o and int(ages.min()) < 0:
             raise ValueError(f"ages: expected values >= 0, got {ages.tolist()}")
         top = MAX_TABULATED_AGE
         extra = np.maximum(ages - top, 0) * self.model.growth + position_bounds
         inner = self._inner[np.minimum(ages, top)] + extra[:, None]
-        return np.sqrt(inner * inner + self._chord2, out=out[:n_o])
+        radii = np.sqrt(inner * inner + self._chord2, out=out[:n_o])
+        if len(self._radii_cache) >= 64:
+            self._radii_cache.clear()
+        self._radii_cache[key] = radii.copy()
+        return radii
 
     def widening(self, age: int, position_bound: float = 0.0) -> float:
         """How much farther than r_d a plan of this age must be searched for rows [m]."""
@@ -554,3 +564,19 @@ def robust_rows(
     radii = layer.radii_into(np.empty((n_o, Np)), ages, position_bounds)
     count = robust_rows_kernel(own, others, radii, layer.lookahead, free, gamma, A, lower)
     return count, radii
+
+
+@njit(cache=True)
+def commitment_kept(
+    y_plan: FloatArray, previous: FloatArray, eta: FloatArray, delta: float
+) -> bool:
+    """Whether ``y_plan`` keeps A4 against ``previous``: ``|y_plan[l-1] - previous[l] - e|
+    <= delta l (+ 1e-9)`` per axis for l = 1..Np-1, ``e = eta - previous[0]`` (positions)."""
+    Np = y_plan.shape[0]
+    for l in range(1, Np):
+        width = delta * l + 1e-9
+        for c in range(3):
+            moved = y_plan[l - 1, c] - previous[l, c] - (eta[c] - previous[0, c])
+            if abs(moved) > width:
+                return False
+    return True
