@@ -116,11 +116,42 @@ def test_the_position_bound_widens_the_collision_rows() -> None:
     logs = run_closed_loop(setup)
     _, _, a = trim(logs)
     col = auvdmpc.builtin_scenario("paper").outer.collision
-    base = 0.5 * col.r_s + col.margin
+    base = 0.5 * col.r_s + col.margin if col.form == "midpoint" else col.r_s
     last_bound = a["position_bound"][-2]  # set before the last period's solve
     for agent, bound in zip(setup.agents, last_bound, strict=True):
         assert agent.outer is not None
         assert agent.outer._prediction_data.threshold == pytest.approx(base + bound)
+        assert agent.outer._position_margin == pytest.approx(bound)
+
+
+def test_the_own_position_bound_widens_the_robust_rows_as_a_declared_bound() -> None:
+    """Robust form (docs/safety.md): the own bound m enters every radius as a sender's
+    declared bound m would, so R grows by more than 0 and at most m (a chord in quadrature)."""
+    from auvdmpc.mpc.safety import robust_rows
+
+    setup = build_setup(auvdmpc.builtin_scenario("paper"))
+    layer = setup.agents[0].outer.safety if setup.agents[0].outer is not None else None
+    assert layer is not None
+    rng = np.random.default_rng(1)
+    Np = layer.model.horizon
+    own = rng.normal(size=(Np, 3))
+    others = own[None] + rng.normal(scale=0.5, size=(2, Np, 3))
+    free = rng.normal(size=(Np, 5))
+    gamma = rng.normal(size=(Np, 5, 6))
+    ages = np.array([1, 3])
+
+    def rows(bounds: np.ndarray, margin: float) -> tuple[int, np.ndarray, np.ndarray]:
+        A, lower = np.empty((2 * Np, 6)), np.empty(2 * Np)
+        n, radii = robust_rows(layer, own, others, ages, bounds, free, gamma, A, lower, margin)
+        return n, radii, lower[:n]
+
+    n0, r0, _ = rows(np.zeros(2), 0.0)
+    n1, r1, lo1 = rows(np.zeros(2), 0.4)
+    n2, r2, lo2 = rows(np.full(2, 0.4), 0.0)
+    np.testing.assert_array_equal(r1, r2)
+    np.testing.assert_array_equal(lo1, lo2)
+    assert n1 == n2 >= n0 > 0
+    assert np.all(r1 > r0) and np.all(r1 <= r0 + 0.4 + 1e-12)
 
 
 def test_the_navigation_examples_and_the_sweep_load() -> None:

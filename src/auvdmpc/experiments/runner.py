@@ -137,6 +137,8 @@ def _attributes(scenario: Scenario, logs: ClosedLoopLogs, collision: bool | None
         "r_d": col.r_d,
         "collision_avoidance": bool(ca_on),
         **({} if scenario.comm.is_default else {"channel_bit_rate": scenario.comm.bit_rate}),
+        "collision_form": col.form,
+        "safety_anchor": col.anchor if col.form == "robust" else np.nan,
         "tau_min": np.asarray(scenario.inner.tau_min),
         "tau_max": np.asarray(scenario.inner.tau_max),
         "u_v_min": np.asarray(scenario.outer.u_min),

@@ -149,6 +149,13 @@ def controller_settings(
         form=col.form,
         margin=col.margin,
         penalty=col.penalty,
+        tube=col.tube,
+        anchor=col.anchor,
+        heading_anchor=col.heading_anchor,
+        commitment=col.commitment,
+        pitch_max=col.pitch_max,
+        guarantee_leads=col.guarantee_leads,
+        backup_tolerance=col.backup_tolerance,
     )
     if not scheme.dual_loop:
         single = SingleLoopSettings(
@@ -168,6 +175,8 @@ def controller_settings(
             constraint_sample_indices=constraint_sample_indices(o.constraint_samples, o.Np),
             jacobian=o.jacobian,
             collision=collision,
+            dv_min=o.du_min,
+            dv_max=o.du_max,
         )
         return single, None
     outer = OuterLoopSettings(
@@ -464,13 +473,18 @@ def _initial_state(scenario: Scenario, seeds: Seeds) -> tuple[FloatArray, FloatA
     return eta0, nu0
 
 
-def _exchange(scenario: Scenario, seeds: Seeds, horizon: int) -> PlanExchange:
-    """Today's exchange, or the link of the ``comm`` section (docs/communication.md)."""
+def _exchange(
+    scenario: Scenario, seeds: Seeds, horizon: int, widening: Callable[[int, float], float] | None
+) -> PlanExchange:
+    """Today's exchange, or the link of the ``comm`` section (docs/communication.md);
+    ``widening``: the proximity search's (docs/safety.md "Who enters the QP")."""
     adjacency = scenario.topology.graph().adjacency
     if scenario.comm.is_default:
-        return PlanExchange(scenario.n_auv, adjacency, link_faults(scenario, seeds))
+        return PlanExchange(scenario.n_auv, adjacency, link_faults(scenario, seeds), widening)
     settings = scenario.comm.settings(scenario.seed, scenario.faults.comm.stale_extrapolation)
-    return CommExchange(scenario.n_auv, adjacency, settings, scenario.controller_period, horizon)
+    return CommExchange(
+        scenario.n_auv, adjacency, settings, scenario.controller_period, horizon, widening
+    )
 
 
 def build_setup(
@@ -523,10 +537,15 @@ def build_setup(
         scenario.navigation, nominal, scenario.n_auv, scenario.plant_step, n_sub,
         scenario.n_periods * n_sub, np.random.default_rng(seeds.navigation),
     )  # fmt: skip
+    # the robust rows' radius beyond r_s widens the search (docs/safety.md "Who enters the QP")
+    first = agents[0]
+    loop0 = first.outer if first.outer is not None else first.single
+    layer = None if loop0 is None else loop0.safety
+    widening = None if layer is None else layer.widening
     return ClosedLoopSetup(
         agents=agents,
         plant=plant,
-        exchange=_exchange(scenario, seeds, horizon),
+        exchange=_exchange(scenario, seeds, horizon, widening),
         leader_grid=leader_grid,
         reference_at=reference_at,
         offsets=scenario.formation.slots(),
@@ -539,6 +558,7 @@ def build_setup(
         horizon=horizon,
         # candidates for collision avoidance: plans whose bounding spheres come within r_d
         ca_radius=col.r_d if col.enabled else 0.0,
+        safety=layer is not None,
         observer_names=names,
         sensors=sensors(scenario, seeds),
         faults=schedule,
