@@ -59,6 +59,8 @@ def test_acoustic_tdma_timeline_and_ages() -> None:
         ex.position_bound(1, 0)
     )
     assert ex.position_bound(1, 0) < 0.05
+    # the message carries the same bound to the robust rows (docs/safety.md)
+    assert held.position_bound == ex.position_bound(1, 0) > 0.0
 
 
 def test_acoustic_counters_never_exceed_the_bit_rate() -> None:
@@ -89,6 +91,11 @@ def test_ideal_periodic_raw_counts_and_event_trigger_silence() -> None:
     assert sent.sum(axis=0).tolist() == [4, 4, 4]  # periods 0, 10, 20, 30
     assert ex.received(0, 1).stamp == 30
     assert ex.position_bound(0, 1) == pytest.approx(0.7)
+    assert ex.received(0, 1).position_bound == pytest.approx(0.7)
+    # a sender's own declared bound (its navigation's) adds to the link's
+    ex = CommExchange(N, ADJ, CommSettings(trigger=TriggerSettings(threshold=0.0)), TS, NP)
+    ex.post([Message(i, 0, plan(i, 0), position_bound=0.25 * i) for i in range(N)])
+    assert ex.received(0, 2).position_bound == ex.position_bound(0, 2) == pytest.approx(0.5)
 
 
 def test_surface_node_broadcasts_the_leader_and_the_mission_is_the_default() -> None:
