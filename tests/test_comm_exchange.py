@@ -154,3 +154,19 @@ def test_proximity_compares_the_shifted_copies_at_common_samples() -> None:
     assert ex.received(1, 0).stamp == 0  # never sent again
     # age 25: the copy's last sample is continued to 0.5 + 25 x 0.025 = 1.125 m: 6.875 m
     assert ex.proximity_candidates(6.0)[1].tolist() == [0]
+
+
+def test_proximity_is_widened_by_the_age_of_each_held_copy() -> None:
+    """With a ``widening`` (the robust rows', docs/safety.md "Who enters the QP") and the
+    period, a copy is searched within radius + bound + widening(age, bound)."""
+    n = 2
+    widening = lambda age, bound: 1.0 * age  # noqa: E731
+    adj = np.ones((n, n)) - np.eye(n)
+    ex = CommExchange(n, adj, CommSettings(), TS, NP, widening)
+    still = np.zeros((NP, 5))
+    far = still.copy()
+    far[:, 0] = 8.0  # 8 m apart, both at rest
+    ex.post([Message(0, 0, still), Message(1, 0, far)])
+    assert [c.tolist() for c in ex.proximity_candidates(6.0)] == [[], []]
+    assert [c.tolist() for c in ex.proximity_candidates(6.0, 1)] == [[], []]  # 6 + 1 < 8
+    assert [c.tolist() for c in ex.proximity_candidates(6.0, 3)] == [[1], [0]]  # 6 + 3 > 8

@@ -363,10 +363,14 @@ class CommExchange(PlanExchange):
         bound = self._bound
         if self._widening is not None and k is not None:
             bound = bound.copy()
+            seen: dict[tuple[int, float], float] = {}  # few distinct (age, bound) per period
             for i, j in zip(*np.nonzero(self._has), strict=True):
                 msg = self._inbox[i][j]
                 if msg is not None:
-                    bound[i, j] += self._widening(k - msg.stamp, msg.position_bound)
+                    key = (k - msg.stamp, msg.position_bound)
+                    if key not in seen:
+                        seen[key] = self._widening(*key)
+                    bound[i, j] += seen[key]
         _held_close(
             self._own_pos, self._has_own, self._held_pos, self._has, self._now,
             self._held_stamp, bound, radius, self._linear, self._starts, self._others,
