@@ -12,6 +12,7 @@ shared slack, exact penalty), collision avoidance exactly as in the outer loop.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -118,7 +119,10 @@ class SingleLoop(LoopCore):
         col = s.collision
         self.safety: SafetyLayer | None = None
         if col.robust:
-            self.safety = safety_layer(s.Ts, s.dv_min, s.dv_max, s.u_min, s.u_max, Np, col)
+            # no commitment rows here: the neighbours' radii are the reachable ones
+            # (docs/safety.md "Scheme (c)")
+            reach_only = dataclasses.replace(col, commitment=0.0)
+            self.safety = safety_layer(s.Ts, s.dv_min, s.dv_max, s.u_min, s.u_max, Np, reach_only)
         self.reset()
 
     def reset(self) -> None:
