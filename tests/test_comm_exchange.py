@@ -59,6 +59,8 @@ def test_acoustic_tdma_timeline_and_ages() -> None:
         ex.position_bound(1, 0)
     )
     assert ex.position_bound(1, 0) < 0.05
+    # the message carries the same bound to the robust rows (docs/safety.md)
+    assert held.position_bound == ex.position_bound(1, 0) > 0.0
 
 
 def test_acoustic_counters_never_exceed_the_bit_rate() -> None:
@@ -89,6 +91,11 @@ def test_ideal_periodic_raw_counts_and_event_trigger_silence() -> None:
     assert sent.sum(axis=0).tolist() == [4, 4, 4]  # periods 0, 10, 20, 30
     assert ex.received(0, 1).stamp == 30
     assert ex.position_bound(0, 1) == pytest.approx(0.7)
+    assert ex.received(0, 1).position_bound == pytest.approx(0.7)
+    # a sender's own declared bound (its navigation's) adds to the link's
+    ex = CommExchange(N, ADJ, CommSettings(trigger=TriggerSettings(threshold=0.0)), TS, NP)
+    ex.post([Message(i, 0, plan(i, 0), position_bound=0.25 * i) for i in range(N)])
+    assert ex.received(0, 2).position_bound == ex.position_bound(0, 2) == pytest.approx(0.5)
 
 
 def test_surface_node_broadcasts_the_leader_and_the_mission_is_the_default() -> None:
@@ -147,3 +154,19 @@ def test_proximity_compares_the_shifted_copies_at_common_samples() -> None:
     assert ex.received(1, 0).stamp == 0  # never sent again
     # age 25: the copy's last sample is continued to 0.5 + 25 x 0.025 = 1.125 m: 6.875 m
     assert ex.proximity_candidates(6.0)[1].tolist() == [0]
+
+
+def test_proximity_is_widened_by_the_age_of_each_held_copy() -> None:
+    """With a ``widening`` (the robust rows', docs/safety.md "Who enters the QP") and the
+    period, a copy is searched within radius + bound + widening(age, bound)."""
+    n = 2
+    widening = lambda age, bound: 1.0 * age  # noqa: E731
+    adj = np.ones((n, n)) - np.eye(n)
+    ex = CommExchange(n, adj, CommSettings(), TS, NP, widening)
+    still = np.zeros((NP, 5))
+    far = still.copy()
+    far[:, 0] = 8.0  # 8 m apart, both at rest
+    ex.post([Message(0, 0, still), Message(1, 0, far)])
+    assert [c.tolist() for c in ex.proximity_candidates(6.0)] == [[], []]
+    assert [c.tolist() for c in ex.proximity_candidates(6.0, 1)] == [[], []]  # 6 + 1 < 8
+    assert [c.tolist() for c in ex.proximity_candidates(6.0, 3)] == [[1], [0]]  # 6 + 3 > 8

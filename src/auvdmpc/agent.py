@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvdmpc.mpc import InnerLoop, OuterLoop, SingleLoop, SolveStats
+from auvdmpc.mpc.safety import SafetyAction
 from auvdmpc.network import LEADER, Extrapolation, Message, shift_plan, shift_plan_into
 from auvdmpc.observers import DisturbanceObserver
 from auvdmpc.scheme import Scheme
@@ -105,6 +106,10 @@ class AgentStep:
     leader_age: int = 0
     """Age of the leader's plan used (0 fresh; :data:`NO_LEADER_PLAN` none: not heard, none
     arrived or expired, and the y_if term of (30) is dropped)."""
+    safety_action: int = 0
+    """:class:`~auvdmpc.mpc.safety.SafetyAction` of the period (robust collision form)."""
+    tube_error: float = float("nan")
+    """||p(k) - y(k|k-1)|| of the own previous plan [m] (NaN: none; docs/safety.md A1)."""
 
 
 class _Planned(NamedTuple):
@@ -116,6 +121,17 @@ class _Planned(NamedTuple):
     outer_stats: SolveStats
     inner_stats: SolveStats | None
     n_ca_rows: int
+    action: SafetyAction
+
+
+class _Received(NamedTuple):
+    """What the controllers of one period plan from (the messages, shifted to k+1..k+Np)."""
+
+    y_f: FloatArray | None
+    neighbours: list[NeighbourPlan]
+    others: FloatArray
+    ages: NDArray[np.int64]
+    bounds: FloatArray
 
 
 class Agent:
@@ -175,6 +191,14 @@ class Agent:
         self._y_f = np.empty((horizon, 5))
         self._neighbour_y = np.empty((len(config.neighbours), horizon, 5))
         self._others = np.empty((0, horizon, 3))
+        self._ages = np.empty(0, dtype=np.int64)
+        self._bounds = np.empty(0)
+        loop = self.single if config.scheme == "c" else self.outer
+        assert loop is not None
+        # robust rows: plans older than their length are kept (they get the radius of their
+        # age, docs/safety.md), and the rows need each plan's age and declared bound
+        self._robust = loop.settings.collision.robust
+        self._position_margin = 0.0
 
     # -- faults ---------------------------------------------------------------------------
     def stop(self) -> None:
@@ -214,10 +238,12 @@ class Agent:
 
     def set_position_margin(self, margin: float) -> None:
         """Widen this vehicle's collision rows by its own position uncertainty [m]
-        (docs/navigation.md "Collision margins"), from the next period on."""
+        (docs/navigation.md "Collision margins"), from the next period on; the broadcast
+        plans declare it as their ``position_bound`` (docs/safety.md)."""
         loop = self.outer if self._dual_loop else self.single
         assert loop is not None
         loop.set_position_margin(margin)
+        self._position_margin = float(margin)
 
     # -- plant rate -----------------------------------------------------------------------
     @property
@@ -283,19 +309,34 @@ class Agent:
             plans.append((y_j, cfg.neighbour_offsets[n], cfg.neighbour_weights[n]))
         return plans, tuple(stale), oldest
 
-    def _others_near(self, k: int, proximity: Sequence[Message]) -> tuple[FloatArray, int]:
-        """Positions (n_o, Np, 3) of the usable proximity plans at k+1..k+Np, oldest age."""
+    def _others_near(
+        self, k: int, proximity: Sequence[Message]
+    ) -> tuple[FloatArray, NDArray[np.int64], FloatArray, int]:
+        """Positions (n_o, Np, 3) of the usable proximity plans at k+1..k+Np, their ages and
+        declared position bounds, and the oldest age."""
         if len(proximity) > self._others.shape[0]:
             self._others = np.empty((len(proximity), *self._others.shape[1:]))
+            self._ages = np.empty(len(proximity), dtype=np.int64)
+            self._bounds = np.empty(len(proximity))
         n_used = 0
         oldest = 0
         for msg in proximity:
-            if self._expired(k, msg):
+            if self._expired(k, msg) and not self._robust:
                 continue
             self._shift_into(self._others[n_used], k, msg, 1)
-            oldest = max(oldest, k - msg.stamp)
+            age = k - msg.stamp
+            self._ages[n_used] = age
+            self._bounds[n_used] = msg.position_bound
+            oldest = max(oldest, age)
             n_used += 1
-        return self._others[:n_used], oldest
+        return self._others[:n_used], self._ages[:n_used], self._bounds[:n_used], oldest
+
+    def _tube_error(self, k: int, eta: FloatArray) -> float:
+        """||p(k) - y(k|k-1)|| of the own plan of the previous period (NaN: none)."""
+        own = self._own_plan
+        if own is None or own.stamp != k - 1:
+            return float("nan")
+        return float(np.linalg.norm(np.asarray(eta[:3]) - own.y_plan[0, :3]))
 
     def _own_target(self, k: int, eta: FloatArray) -> FloatArray:
         """Own previous plan shifted to k+1..k+Np and held (the pose now before any plan)."""
@@ -347,15 +388,17 @@ class Agent:
         neighbours, stale, plan_age = self._neighbour_plans(k, inbox)
         if y_f is None and not neighbours:
             y_f = self._own_target(k, eta)
-        others, others_age = self._others_near(k, proximity)
+        others, ages, bounds, others_age = self._others_near(k, proximity)
+        tube_error = self._tube_error(k, eta)
+        received = _Received(y_f, neighbours, others, ages, bounds)
         if self._dual_loop:
-            plan = self._solve_dual(eta, nu, y_f, neighbours, others)
+            plan = self._solve_dual(eta, nu, received)
             self.v_prev = plan.v_cmd.copy()
         else:
-            plan = self._solve_single(eta, nu, y_f, neighbours, others)
-        tau, y_plan, v_cmd, outer_stats, inner_stats, n_ca = plan
+            plan = self._solve_single(eta, nu, received)
+        tau, y_plan, v_cmd, outer_stats, inner_stats, n_ca, action = plan
         self.tau_prev = tau.copy()
-        msg = Message(sender=cfg.index, stamp=k, y_plan=y_plan)
+        msg = Message(cfg.index, k, y_plan, position_bound=self._position_margin)
         self._own_plan = msg
         return AgentStep(
             tau=tau,
@@ -369,33 +412,29 @@ class Agent:
             stale_neighbours=stale,
             plan_age=max(plan_age, others_age),
             leader_age=leader_age,
+            safety_action=int(action),
+            tube_error=tube_error,
         )
 
-    def _solve_single(
-        self,
-        eta: FloatArray,
-        nu: FloatArray,
-        y_f: FloatArray | None,
-        neighbours: list[NeighbourPlan],
-        others: FloatArray,
-    ) -> _Planned:
+    def _solve_single(self, eta: FloatArray, nu: FloatArray, got: _Received) -> _Planned:
         """Step 3 of the closed loop for scheme (c): the single loop plans tau."""
         assert self.single is not None
-        res = self.single.solve(eta, nu, self.tau_prev, y_f, neighbours, others)
-        return _Planned(res.tau, res.y_plan, np.full(5, np.nan), res.stats, None, res.n_ca_rows)
+        res = self.single.solve(
+            eta, nu, self.tau_prev, got.y_f, got.neighbours, got.others, ages=got.ages,
+            position_bounds=got.bounds,
+        )  # fmt: skip
+        return _Planned(
+            res.tau, res.y_plan, np.full(5, np.nan), res.stats, None, res.n_ca_rows, res.safety
+        )
 
-    def _solve_dual(
-        self,
-        eta: FloatArray,
-        nu: FloatArray,
-        y_f: FloatArray | None,
-        neighbours: list[NeighbourPlan],
-        others: FloatArray,
-    ) -> _Planned:
+    def _solve_dual(self, eta: FloatArray, nu: FloatArray, got: _Received) -> _Planned:
         """Step 3 of the closed loop for schemes (a), (b): the outer loop plans the velocity,
         the inner loop the force that tracks it."""
         assert self.outer is not None and self.inner is not None
-        out = self.outer.solve(eta, self.v_prev, y_f, neighbours, others)
+        out = self.outer.solve(
+            eta, self.v_prev, got.y_f, got.neighbours, got.others, ages=got.ages,
+            position_bounds=got.bounds,
+        )  # fmt: skip
         n_inner = self.inner.settings.Np
         # docs/decisions.md "Outer loop": nu(k+l|k) tracks v(k+l-1|k).
         v_plan = out.v_plan
@@ -406,7 +445,9 @@ class Agent:
         # the inner loop copies the estimate at once: a view is enough
         tau_d_hat = self._no_estimate if self.observer is None else self.observer.tau_d_hat_view
         inn = self.inner.solve(nu, self.tau_prev, tau_d_hat, v_ref)
-        return _Planned(inn.tau, out.y_plan, out.v_cmd, out.stats, inn.stats, out.n_ca_rows)
+        return _Planned(
+            inn.tau, out.y_plan, out.v_cmd, out.stats, inn.stats, out.n_ca_rows, out.safety
+        )
 
     def _stopped_step(self, k: int, eta: FloatArray, start: float) -> AgentStep:
         """No force; the sensed pose broadcast as a constant, inactive plan."""

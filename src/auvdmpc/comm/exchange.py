@@ -25,6 +25,7 @@ collision, half-duplex) and corrupt (dropped by the codec) at that vehicle as re
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
@@ -108,6 +109,9 @@ class CommExchange(PlanExchange):
         Controller period T_s (s): period k spans ``[k T_s, (k + 1) T_s)``.
     horizon
         Length Np of the plans.
+    widening
+        As :class:`~auvdmpc.network.PlanExchange`'s: the proximity search around each held
+        plan is widened by ``widening(age, position_bound)`` (docs/safety.md).
     """
 
     def __init__(
@@ -117,8 +121,9 @@ class CommExchange(PlanExchange):
         settings: CommSettings,
         period: float,
         horizon: int,
+        widening: Callable[[int, float], float] | None = None,
     ) -> None:
-        super().__init__(n_auv, adjacency)
+        super().__init__(n_auv, adjacency, widening=widening)
         self.settings = settings
         self.period = period
         self.acoustic = settings.kind == ChannelKind.ACOUSTIC
@@ -209,11 +214,14 @@ class CommExchange(PlanExchange):
                 continue
             if self.codec is None:
                 size = RAW_WORD_BYTES * (2 + m.y_plan.size)
-                sent, bound = m, 0.0
+                y_sent, bound = m.y_plan, 0.0
             else:
                 frame, got = self.codec.encode_decoded(m.sender, m.stamp, m.y_plan, m.active)
                 size, bound = len(frame), got.bound
-                sent = Message(m.sender, m.stamp, got.y_plan, m.active)
+                y_sent = got.y_plan
+            # the receivers' bound (position_bound) rides on the message (docs/safety.md)
+            known = m.position_bound + bound + self._threshold
+            sent = Message(m.sender, m.stamp, y_sent, m.active, known)
             self._triggers[m.sender].sent(m.stamp, sent.y_plan)
             row.bytes_sent[m.sender] += size
             row.messages_sent[m.sender] += 1
@@ -221,7 +229,7 @@ class CommExchange(PlanExchange):
             row.messages_received[m.sender] -= 1
             self.frames_sent += 1
             self.messages_delivered += n - 1
-            self._hold_everywhere(sent, bound)
+            self._hold_everywhere(sent, bound + m.position_bound)
 
     def _frame_of(self, node: int, k: int) -> tuple[bytes, DecodedPlan] | None:
         """The frame node sends at an opportunity in period k, or None (nothing new)."""
@@ -287,8 +295,11 @@ class CommExchange(PlanExchange):
         got = self.codec.decode(frame)
         if isinstance(got, DecodeError):
             return got
-        sender = LEADER if got.sender == SENDER_LEADER else got.sender
-        return got, Message(sender, unwrap_stamp(got.stamp_mod, k), got.y_plan, got.active)
+        if got.sender == SENDER_LEADER:
+            return got, Message(LEADER, unwrap_stamp(got.stamp_mod, k), got.y_plan, got.active)
+        known = got.bound + self._threshold  # the receivers' bound (docs/safety.md)
+        stamp = unwrap_stamp(got.stamp_mod, k)
+        return got, Message(got.sender, stamp, got.y_plan, got.active, known)
 
     # -- receiving -------------------------------------------------------------------------
     def _hold(self, i: int, got: DecodedPlan, msg: Message) -> None:
@@ -338,9 +349,10 @@ class CommExchange(PlanExchange):
         """m within which AUV i knows the positions of the plan it holds from j."""
         return float(self._bound[i, self.n_auv if j == LEADER else j])
 
-    def proximity_candidates(self, radius: float) -> list[NDArray[np.intp]]:
+    def proximity_candidates(self, radius: float, k: int | None = None) -> list[NDArray[np.intp]]:
         """For every AUV i, the AUVs j whose plan as i holds it comes within ``radius`` plus
-        its bound of i's own plan at a common sample.
+        its bound of i's own plan at a common sample (plus the ``widening`` of its age at
+        period ``k``, if both are given: docs/safety.md "Who enters the QP").
 
         Both plans are shifted to the next period as the agent shifts them (its own by one
         sample, held; the other's by its age, held while at most one period old, then
@@ -348,9 +360,20 @@ class CommExchange(PlanExchange):
         on what each receiver holds; one compiled pass over the pairs, O(N^2 Np).
         """
         n = self.n_auv
+        bound = self._bound
+        if self._widening is not None and k is not None:
+            bound = bound.copy()
+            seen: dict[tuple[int, float], float] = {}  # few distinct (age, bound) per period
+            for i, j in zip(*np.nonzero(self._has), strict=True):
+                msg = self._inbox[i][j]
+                if msg is not None:
+                    key = (k - msg.stamp, msg.position_bound)
+                    if key not in seen:
+                        seen[key] = self._widening(*key)
+                    bound[i, j] += seen[key]
         _held_close(
             self._own_pos, self._has_own, self._held_pos, self._has, self._now,
-            self._held_stamp, self._bound, radius, self._linear, self._starts, self._others,
+            self._held_stamp, bound, radius, self._linear, self._starts, self._others,
         )  # fmt: skip
         found = self._others[: self._starts[n]].copy()
         return [found[self._starts[i] : self._starts[i + 1]] for i in range(n)]

@@ -59,6 +59,8 @@ PERIOD_ARRAYS = (
     "position_fix_age",
     *COUNTER_ARRAYS,
     *NAV_PERIOD_ARRAYS,
+    "safety_backup",
+    "tube_error",
 )
 
 
@@ -133,6 +135,8 @@ class ClosedLoopSetup:
     should_stop: Callable[[], bool] | None = field(default=None)
     navigation: NavigationLoop | None = None
     """Navigation filters (docs/navigation.md): the agents see their estimates; None = off."""
+    safety: bool = False
+    """Robust collision rows (docs/safety.md): log ``safety_backup`` and ``tube_error``."""
 
 
 @dataclass
@@ -202,6 +206,9 @@ def _allocate(
         spec.update({name: ((periods, n), dtype, 0) for name, dtype in COUNTER_ARRAYS.items()})
     if setup.navigation is not None:
         spec.update(setup.navigation.log_spec(rows, periods, n))
+    if setup.safety:
+        spec["safety_backup"] = ((periods, n), np.int8, 0)
+        spec["tube_error"] = ((periods, n), np.float64, nan)
     dt_log = setup.plant_step * setup.log_every
     return ClosedLoopLogs(
         time=np.arange(n_log, dtype=np.float64) * dt_log,
@@ -226,6 +233,13 @@ class _PeriodLogs(NamedTuple):
     stale_neighbours: NDArray[np.int16]
     plan_age: NDArray[np.int16]
     leader_age: NDArray[np.int16]
+
+
+def _record_safety(arrays: dict[str, NDArray[Any]], k: int, i: int, step: AgentStep) -> None:
+    """The safety layer's action and tube check of one vehicle and period."""
+    if "safety_backup" in arrays:
+        arrays["safety_backup"][k, i] = step.safety_action
+        arrays["tube_error"][k, i] = step.tube_error
 
 
 def _record_stats(logs: _PeriodLogs, k: int, i: int, step: AgentStep, record_timings: bool) -> None:
@@ -434,7 +448,7 @@ class _Run:
         else:
             meas_eta, meas_nu = self.eta, self.nu
         candidates = (
-            exchange.proximity_candidates(setup.ca_radius)
+            exchange.proximity_candidates(setup.ca_radius, k)
             if setup.ca_radius > 0
             else self.no_candidates
         )
@@ -462,6 +476,7 @@ class _Run:
             v_cmd[i] = step.v_cmd
             messages.append(step.message)
             _record_stats(period_logs, kb, i, step, timings)
+            _record_safety(logs.arrays, kb, i, step)
             logs.stale_events += len(step.stale_neighbours)
         logs.controller_time += time.perf_counter() - c0
         return messages
