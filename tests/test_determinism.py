@@ -88,7 +88,9 @@ def test_with_timings_only_the_timings_differ(tmp_path: Path) -> None:
         assert set(a.attrs) == set(b.attrs)
         for key in a.attrs:
             if key not in TIMING_ATTRIBUTES:
-                assert np.array_equal(np.asarray(a.attrs[key]), np.asarray(b.attrs[key])), key
+                x, y = np.asarray(a.attrs[key]), np.asarray(b.attrs[key])
+                nan_ok = x.dtype.kind == "f"  # an unmeasured quantity is NaN in both runs
+                assert np.array_equal(x, y, equal_nan=nan_ok), key
 
 
 def test_writing_a_dataset_twice_gives_the_same_bytes(tmp_path: Path) -> None:

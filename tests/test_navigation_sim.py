@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import auvdmpc
-from auvdmpc.config import ScenarioError
+from auvdmpc.config import ScenarioError, with_overrides
 from auvdmpc.config.navigation import NavigationConfig
 from auvdmpc.navigation import NavigationSettings
 from auvdmpc.sim.build import build_setup
@@ -129,7 +129,8 @@ def test_the_own_position_bound_widens_the_robust_rows_as_a_declared_bound() -> 
     declared bound m would, so R grows by more than 0 and at most m (a chord in quadrature)."""
     from auvdmpc.mpc.safety import robust_rows
 
-    setup = build_setup(auvdmpc.builtin_scenario("paper"))
+    robust = {"outer.collision.form": "robust"}  # opt-in in this revision
+    setup = build_setup(with_overrides(auvdmpc.builtin_scenario("paper"), robust))
     layer = setup.agents[0].outer.safety if setup.agents[0].outer is not None else None
     assert layer is not None
     rng = np.random.default_rng(1)

@@ -33,7 +33,9 @@ def _min_distance(path: Path) -> float:
 
 
 def _run(tmp_path: Path, scheme: str, overrides: dict[str, object]) -> tuple[float, dict]:
-    scenario = with_overrides(builtin_scenario("paper"), overrides)
+    scenario = with_overrides(
+        builtin_scenario("paper"), {"outer.collision.form": "robust", **overrides}
+    )
     run = simulate(scenario, scheme=scheme)
     out = write_run(run, tmp_path / scheme)
     return _min_distance(out), run.metrics
@@ -76,7 +78,10 @@ def test_consecutive_plans_keep_the_commitment() -> None:
     from auvdmpc.sim.build import build_setup
     from auvdmpc.sim.closed_loop import run_closed_loop
 
-    scenario = with_overrides(builtin_scenario("paper"), {"seed": HARD_SEED, "duration": 20.0})
+    scenario = with_overrides(
+        builtin_scenario("paper"),
+        {"seed": HARD_SEED, "duration": 20.0, "outer.collision.form": "robust"},
+    )
     setup = build_setup(scenario, scheme="b")
     plans: list[list[tuple[np.ndarray, np.ndarray, int]]] = [[] for _ in setup.agents]
     for i, agent in enumerate(setup.agents):

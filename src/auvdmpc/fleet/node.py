@@ -31,6 +31,7 @@ from auvdmpc.agent import Agent, AgentStep
 from auvdmpc.config import Scenario
 from auvdmpc.fleet.protocol import (
     LEADER_SENDER,
+    NO_TUBE_ERROR,
     STATS_FIELDS,
     DropCounter,
     Frame,
@@ -222,6 +223,9 @@ def _step_records(index: int, step: AgentStep, latency: float) -> list[Record]:
         step.leader_age,
         time.process_time(),
         latency,
+        step.safety_action,
+        step.tube_error if np.isfinite(step.tube_error) else NO_TUBE_ERROR,
+        msg.position_bound,
     ]
     assert len(stats) == len(STATS_FIELDS)
     out = [

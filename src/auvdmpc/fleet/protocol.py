@@ -130,7 +130,13 @@ STATS_FIELDS = (
     "leader_age",
     "cpu_time",
     "input_latency",
+    "safety_action",
+    "tube_error",
+    "position_bound",
 )
+#: ``tube_error`` on the wire when there is none (NaN never crosses: non-finite frames are
+#: dropped); decoded back to NaN.
+NO_TUBE_ERROR = -1.0
 
 _HEADER = struct.Struct("<4sHBBHHiq")  # magic, version, kind, flags, vehicle, records, k, ns
 _RECORD = struct.Struct("<BBhiHH")  # type, flags, sender, stamp, rows, cols

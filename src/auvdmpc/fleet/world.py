@@ -209,6 +209,7 @@ def step_of(frame: Frame, horizon: int) -> AgentStep | None:
             stamp=frame.period,
             y_plan=plan.data,
             active=bool(plan.flags & RecordFlag.ACTIVE),
+            position_bound=f["position_bound"],
         ),
         v_cmd=vel.data[0].copy()
         if vel is not None and vel.data.shape == (1, 5)
@@ -221,6 +222,8 @@ def step_of(frame: Frame, horizon: int) -> AgentStep | None:
         stale_neighbours=() if stale is None else tuple(int(x) for x in stale.data[0]),
         plan_age=int(f["plan_age"]),
         leader_age=int(f["leader_age"]),
+        safety_action=int(f["safety_action"]),
+        tube_error=f["tube_error"] if f["tube_error"] >= 0.0 else float("nan"),
     )
 
 
