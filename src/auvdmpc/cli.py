@@ -55,6 +55,10 @@ class _ParserExit(Exception):
         self.status = status
 
 
+#: The scheme letters the CLI accepts (plain strings, so argparse names them plainly).
+SCHEME_LETTERS = tuple(s.value for s in Scheme)
+
+
 class _Parser(argparse.ArgumentParser):
     """ArgumentParser that raises instead of exiting, so ``main`` returns the status."""
 
@@ -226,6 +230,14 @@ def _run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _add_run_options(parser: _Parser) -> None:
+    """The overrides ``run``, ``agent`` and ``fleet`` share (one declaration)."""
+    parser.add_argument("--scheme", choices=SCHEME_LETTERS, help="override the scheme")
+    parser.add_argument("--seed", type=_non_negative_int, help="override the seed")
+    parser.add_argument("--duration", type=float, help="override the duration [s]")
+    parser.add_argument("--collision", choices=("on", "off"), help="collision avoidance")
+
+
 def _register_run(subparsers: argparse._SubParsersAction[_Parser]) -> None:
     parser = subparsers.add_parser(
         "run",
@@ -234,10 +246,7 @@ def _register_run(subparsers: argparse._SubParsersAction[_Parser]) -> None:
         "DIR/result.nc and DIR/metrics.json.",
     )
     parser.add_argument("scenario", help="scenario YAML file or builtin scenario name")
-    parser.add_argument("--scheme", choices=tuple(Scheme), help="override the scheme")
-    parser.add_argument("--seed", type=_non_negative_int, help="override the seed")
-    parser.add_argument("--duration", type=float, help="override the duration [s]")
-    parser.add_argument("--collision", choices=("on", "off"), help="collision avoidance")
+    _add_run_options(parser)
     parser.add_argument("--out", help="output directory (default results/<name>-<scheme>)")
     parser.add_argument(
         "--report", action="store_true", help="also write DIR/figures/ and DIR/report.html"
@@ -338,7 +347,7 @@ def _register_check_collisions(subparsers: argparse._SubParsersAction[_Parser]) 
     parser.add_argument("scenario", nargs="?", default="paper", help="file or builtin name")
     parser.add_argument("--seeds", type=_positive_int, default=50, help="number of seeds")
     parser.add_argument("--duration", type=float, default=80.0, help="seconds per run")
-    parser.add_argument("--schemes", nargs="+", choices=tuple(Scheme), default=["a", "b"])
+    parser.add_argument("--schemes", nargs="+", choices=SCHEME_LETTERS, default=["a", "b"])
     parser.add_argument("--workers", type=_positive_int, default=2, help="worker processes")
     parser.add_argument("--out", help="write every run's numbers to this JSON file")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -512,10 +521,7 @@ def _register_agent(subparsers: argparse._SubParsersAction[_Parser]) -> None:
     parser.add_argument("--auv", type=_positive_int, required=True, help="AUV number (1..N)")
     parser.add_argument("--connect", required=True, help="the world's endpoint tcp/HOST:PORT")
     parser.add_argument("--fleet", default="auvdmpc", help="fleet name (key prefix)")
-    parser.add_argument("--scheme", choices=("a", "b", "c"), help="override the scheme")
-    parser.add_argument("--seed", type=_non_negative_int, help="override the seed")
-    parser.add_argument("--duration", type=float, help="override the duration [s]")
-    parser.add_argument("--collision", choices=("on", "off"), help="collision avoidance")
+    _add_run_options(parser)
     parser.add_argument(
         "--startup-timeout", type=float, default=30.0, help="give up without a world [s]"
     )
@@ -604,10 +610,7 @@ def _register_fleet(subparsers: argparse._SubParsersAction[_Parser]) -> None:
     mode.add_argument("--lockstep", action="store_true", help="wait for every agent (default)")
     mode.add_argument("--realtime", action="store_true", help="the world keeps the clock")
     parser.add_argument("--speed", type=float, help="real-time factor with --realtime (default 1)")
-    parser.add_argument("--scheme", choices=("a", "b", "c"), help="override the scheme")
-    parser.add_argument("--seed", type=_non_negative_int, help="override the seed")
-    parser.add_argument("--duration", type=float, help="override the duration [s]")
-    parser.add_argument("--collision", choices=("on", "off"), help="collision avoidance")
+    _add_run_options(parser)
     parser.add_argument("--fleet", default="auvdmpc", help="fleet name (key prefix)")
     parser.add_argument(
         "--listen", help="the world's endpoint tcp/HOST:PORT (default: a free loopback port)"
