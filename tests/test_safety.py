@@ -331,6 +331,34 @@ def test_layer_backup_brakes_when_safer() -> None:
     assert choice.action is SafetyAction.NONE
 
 
+def test_layer_brakes_only_within_the_commitment() -> None:
+    """Under a commitment (A4) the braking plan is applied only when it keeps it: the
+    neighbours' radii count on it (docs/safety.md)."""
+    from auvdmpc.mpc.safety import SafetyLayer, brake_plan
+
+    model = UncertaintyModel(BOUNDS, params(commitment=0.05), NP)
+    layer = SafetyLayer(model, 3.0, 1e-3)
+    b = model.bounds
+    eta = np.zeros(5)
+    v_prev = np.array([1.5, 0.0, 0.0, 0.0, 0.0])
+    qp = np.zeros((NP, 5))
+    qp[:, 0] = 0.75 * np.arange(1, NP + 1)
+    others = np.zeros((1, NP, 3))
+    others[0, :, 0] = 12.0
+    radii = layer.radii_into(np.empty((1, NP)), np.array([1]), np.zeros(1))
+    # previous plan: on at full speed (braking leaves its box); re-anchored at eta
+    moving = np.zeros((NP, 5))
+    moving[:, 0] = 0.75 * np.arange(0, NP)
+    choice, v, _ = layer.backup(0.5, eta, v_prev, qp, others, radii, moving)
+    assert choice.action is SafetyAction.BEST_EFFORT and v is None
+    # previous plan: the braking plan itself, one period earlier (braking keeps its box)
+    v_b, y_b = np.empty((NP, 5)), np.empty((NP, 5))
+    brake_plan(eta, v_prev, b.du_min, b.du_max, b.u_min, b.u_max, b.Ts, v_b, y_b)
+    braking = np.vstack([eta, y_b[:-1]])
+    choice, v, _ = layer.backup(0.5, eta, v_prev, qp, others, radii, braking)
+    assert choice.action is SafetyAction.BRAKE and v is not None
+
+
 def test_commitment_rows_hold_for_the_translated_plan() -> None:
     """A decision that reproduces the previous plan translated by the re-anchoring meets
     the rows with zero margin used; moving one sample by more than delta l breaks them."""

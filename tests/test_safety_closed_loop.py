@@ -15,8 +15,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from auvdmpc.config import builtin_scenario, with_overrides
+from auvdmpc.config import builtin_scenario, load_scenario, with_overrides
 from auvdmpc.experiments.runner import simulate, write_run
+from auvdmpc.mpc.safety import SafetyAction
 
 #: A fresh start from the Section 4 ranges (draw 19 of examples/sweeps/safety_fresh_starts.yaml)
 #: whose pairs came within 2.86 m (schemes a and b) with the midpoint rows.
@@ -72,9 +73,10 @@ def test_midpoint_form_breaks_r_s_here(tmp_path: Path, overrides: dict[str, obje
 
 
 def test_consecutive_plans_keep_the_commitment() -> None:
-    """A4 in closed loop: every broadcast plan keeps its lead-l sample within delta l per
-    axis of the previous broadcast plan translated by the re-anchoring (unless that period
-    braked, docs/safety.md), read from the plans the agents broadcast."""
+    """A4 in closed loop: every broadcast plan keeps its lead-l sample within
+    (delta + heading_anchor V Ts) l per axis of the previous broadcast plan translated by the
+    re-anchoring (braking too: it is applied only when it keeps it, docs/safety.md), read
+    from the plans the agents broadcast."""
     from auvdmpc.sim.build import build_setup
     from auvdmpc.sim.closed_loop import run_closed_loop
 
@@ -96,14 +98,35 @@ def test_consecutive_plans_keep_the_commitment() -> None:
 
         agent.step = step  # type: ignore[method-assign]
     run_closed_loop(setup)
-    delta = scenario.outer.collision.commitment
+    outer = setup.agents[0].outer
+    assert outer is not None and outer.safety is not None
+    model = outer.safety.model
+    slope = model.params.commitment + model.params.heading_anchor * model.chord
     lead = np.arange(1, setup.horizon)[:, None]
     checked = 0
     for per_auv in plans:
         for (_, old, _), (eta, new, action) in itertools.pairwise(per_auv):
-            if action == 2:  # braking replaces the QP's plan
+            if action == SafetyAction.UNCOMMITTED:  # a failed QP's fallback: counted breach
                 continue
             moved = new[:-1] - old[1:] - (eta - old[0])
-            assert np.all(np.abs(moved) <= delta * lead + 1e-6)
+            assert np.all(np.abs(moved) <= slope * lead + 1e-6)
             checked += 1
     assert checked > 100
+
+
+def test_crowded_fleet_keeps_r_s(tmp_path: Path) -> None:
+    """64 vehicles of examples/grid16_lemniscate.yaml (scenario seed 1), the first 10 s:
+    before the fallback replayed the previous plan's moves and declared a plan it did not
+    fly (a QP that could not keep the commitment then failed again every period, and
+    AUV 7 flew on at 1.8 m/s with a tube error up to 0.82 m), a pair came within 2.12 m at
+    9.1 s. Distances and tube errors are read from result.nc."""
+    scenario = with_overrides(
+        load_scenario(Path(__file__).parents[1] / "examples" / "grid16_lemniscate.yaml"),
+        {"formation.n_auv": 64, "seed": 1, "duration": 10.0, "outer.collision.form": "robust"},
+    )
+    out = write_run(simulate(scenario, scheme="a"), tmp_path / "grid64")
+    assert _min_distance(out) >= 3.0
+    with xr.open_dataset(out / "result.nc") as ds:
+        tube = ds["tube_error"].values
+        anchor = float(ds.attrs["safety_anchor"])
+    assert np.nanmax(tube) <= anchor  # A1 held: every declared plan was flown

@@ -8,6 +8,7 @@ base: paper
 schemes: [a, b]
 duration: 120.0
 grid:
+  outer.collision.form: [robust]   # opt-in in this revision (docs/safety.md)
   faults.comm.delay_periods: [2, 4, 8, 16]
 random:
   count: 100

@@ -7,6 +7,7 @@ base: ../grid16_lemniscate.yaml
 schemes: [a]
 duration: 120.0
 grid:
+  outer.collision.form: [robust]   # opt-in in this revision (docs/safety.md)
   formation.n_auv: [16, 64]
 random:
   count: 20

@@ -7,6 +7,7 @@ base: paper
 schemes: [a, b]
 duration: 120.0
 grid:
+  outer.collision.form: [robust]   # opt-in in this revision (docs/safety.md)
   faults.comm.loss_probability: [0.5]
   faults.comm.burst_length: [1, 10]
 random:

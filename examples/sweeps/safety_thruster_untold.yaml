@@ -6,6 +6,8 @@ name: safety-thruster-untold
 base: ../faults/thruster_untold.yaml
 schemes: [a, b]
 duration: 120.0
+grid:
+  outer.collision.form: [robust]   # opt-in in this revision (docs/safety.md)
 random:
   count: 100
   seed: 1418

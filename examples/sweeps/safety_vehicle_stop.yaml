@@ -6,6 +6,8 @@ name: safety-vehicle-stop
 base: ../faults/vehicle_stop.yaml
 schemes: [a, b]
 duration: 120.0
+grid:
+  outer.collision.form: [robust]   # opt-in in this revision (docs/safety.md)
 random:
   count: 100
   seed: 1417

@@ -149,9 +149,11 @@ def safety_metrics(ds: xr.Dataset) -> dict[str, Any]:
     """The safety layer's counts (docs/safety.md), or {} when the run has no safety layer.
 
     ``safety_backup_periods``: (period, vehicle) pairs in which the robust rows could not
-    all hold (action 1 or 2); ``safety_brake_periods``: those that applied the braking
-    plan; ``max_tube_error_m``: the largest ||p(k) - y(k|k-1)||; ``tube_exceedances``: the
-    pairs in which it exceeded the assumed ``anchor`` (attribute ``safety_anchor``).
+    all hold (action 1, 2 or 3); ``safety_brake_periods``: those that applied the braking
+    plan; ``commitment_breaks``: those whose fallback plan broke the commitment (action 3,
+    a breach of assumption A4); ``max_tube_error_m``: the largest ||p(k) - y(k|k-1)||;
+    ``tube_exceedances``: the pairs in which it exceeded the assumed ``anchor`` (attribute
+    ``safety_anchor``).
     """
     if "safety_backup" not in ds:
         return {}
@@ -162,6 +164,7 @@ def safety_metrics(ds: xr.Dataset) -> dict[str, Any]:
     return {
         "safety_backup_periods": int((action > 0).sum()),
         "safety_brake_periods": int((action == 2).sum()),
+        "commitment_breaks": int((action == 3).sum()),
         "max_tube_error_m": float(finite.max()) if finite.size else 0.0,
         "tube_exceedances": int((finite > anchor).sum()) if np.isfinite(anchor) else 0,
     }

@@ -356,7 +356,7 @@ class OuterLoop(LoopCore):
         self.safety: SafetyLayer | None = None
         if col.robust:
             self.safety = safety_layer(s.Ts, s.du_min, s.du_max, s.u_min, s.u_max, Np, col)
-        self._commitment = col.commitment if col.robust else 0.0
+        self._commitment = 0.0 if self.safety is None else self.safety.model.commitment_slope
         # Collision rows of the last solve (capacity grows with the number of others).
         self._ca_A = np.empty((0, n_z))
         self._ca_lower = np.empty(0)
@@ -456,7 +456,8 @@ class OuterLoop(LoopCore):
         previous = self._prev_y_plan
         plan_use = NO_PLAN
         if previous is not None:
-            along = self._jacobian_along_plan and self._plan_from_qp
+            # the robust form's fallback plan is a plan of the model (its J along it too)
+            along = self._jacobian_along_plan and (self._plan_from_qp or self.safety is not None)
             plan_use = JACOBIAN_ALONG_PLAN | SHIFTED_PLAN if along else SHIFTED_PLAN
         else:
             previous = self._free
@@ -488,6 +489,8 @@ class OuterLoop(LoopCore):
             action, v_plan, y_plan = self._backup(
                 slack, eta, v_prev, v_plan, y_plan, others_arr, radii
             )
+            if not result.ok and not self._keeps_commitment(eta, y_plan):
+                action = SafetyAction.UNCOMMITTED
         stats = self._conclude(result, v_plan)
         self._plan_from_qp = result.ok
         self._prev_y_plan = y_plan
@@ -585,7 +588,9 @@ class OuterLoop(LoopCore):
     ) -> tuple[SafetyAction, FloatArray, FloatArray]:
         """The safety action and the plans to apply (the braking plan when it is safer)."""
         assert self.safety is not None
-        choice, v_brake, y_brake = self.safety.backup(slack, eta, v_prev, y_plan, others, radii)
+        choice, v_brake, y_brake = self.safety.backup(
+            slack, eta, v_prev, y_plan, others, radii, self._prev_y_plan
+        )
         if v_brake is not None and y_brake is not None:
             return choice.action, v_brake, y_brake
         return choice.action, v_plan, y_plan
@@ -630,18 +635,11 @@ class OuterLoop(LoopCore):
         """Shifted previous plan (v(k) = previous v_plan[1]), else v(k-1) held; clipped.
 
         The predicted outputs follow the fallback velocities through this period's
-        prediction model, ``y(k+l) = eta + sum_{m<l} Ts J_m v(k+m)``; under a commitment
-        they are the previous outputs shifted and translated.
+        prediction model, ``y(k+l) = eta + sum_{m<l} Ts J_m v(k+m)``: the plan a vehicle
+        declares is the one it executes (docs/safety.md A1), also under a commitment, which
+        the replayed moves keep to within the attitude re-anchoring the box allows (A4).
         """
         v_plan = self._held_plan(v_prev)
-        previous = self._prev_y_plan
-        if self._commitment > 0.0 and previous is not None:
-            # under the commitment (docs/safety.md A4) the outputs are the previous plan
-            # translated by the re-anchoring, continued at its last step: they keep it exactly
-            y_plan = np.empty_like(previous)
-            y_plan[:-1] = previous[1:] + (eta - previous[0])
-            y_plan[-1] = y_plan[-2] + (previous[-1] - previous[-2])
-            return v_plan, y_plan
         step_jac = np.diff(self._cum_jac, axis=0)
         y_plan = eta + np.cumsum(np.einsum("mij,mj->mi", step_jac, v_plan), axis=0)
         return v_plan, y_plan

@@ -54,6 +54,10 @@ class SafetyAction(IntEnum):
     because it was at least as safe as braking."""
     BRAKE = 2
     """They could not all hold and the braking plan was safer: it was applied."""
+    UNCOMMITTED = 3
+    """The QP failed and the fallback plan (the previous plan's moves replayed) breaks the
+    commitment A4: the neighbours' committed radii do not cover this period (a breach of
+    A4, counted as such)."""
 
 
 class MotionBounds(NamedTuple):
@@ -193,6 +197,13 @@ class UncertaintyModel:
         self.horizon = horizon
         self.chord = bounds.speed * bounds.Ts
         """L / 2 = V Ts: half the largest relative motion of a pair within one period."""
+        self.commitment_slope = (
+            params.commitment + params.heading_anchor * self.chord if params.commitment > 0 else 0.0
+        )
+        """Half-width per lead of the commitment box (A4) [m]: delta plus what the attitude
+        re-anchoring (<= ``heading_anchor``) moves a plan replayed from the measured pose,
+        ``heading_anchor V Ts`` per sample (||J1 - J2|| <= |dpsi| + |dtheta|), so that the
+        previous plan's moves, replayed, keep the box (docs/safety.md A4)."""
         A = MAX_TABULATED_AGE
         # leads up to Np + 1 (the chord needs the next lead's radius)
         self._rho = np.empty((A + 1, horizon + 2))
@@ -221,7 +232,7 @@ class UncertaintyModel:
             return reach
         # link m: the newer plan's lead j = a + l - m, box half-width delta j per axis
         leads = a * (2 * l + a - 1) // 2  # sum of j over l..a+l-1
-        return min(reach, a * p.anchor + math.sqrt(3.0) * p.commitment * leads)
+        return min(reach, a * p.anchor + math.sqrt(3.0) * self.commitment_slope * leads)
 
     def plan_radius(self, a: int, l: int) -> float:
         """rho(a, l): how far the sender's current plan may be from the received one at the
@@ -462,10 +473,13 @@ class SafetyLayer:
         qp_plan: FloatArray,
         others: FloatArray,
         radii: FloatArray,
+        previous: FloatArray | None = None,
     ) -> tuple[BackupChoice, FloatArray | None, FloatArray | None]:
         """The period's safety action and, for :attr:`SafetyAction.BRAKE`, the braking
         velocity and output plans (None otherwise). ``v_prev`` None: no velocity plan
-        (scheme c), best effort only."""
+        (scheme c), best effort only. ``previous``: the own previous plan; under a
+        commitment (A4) the braking plan is a candidate only when it keeps the commitment to
+        it, as every plan the neighbours' radii count on must (docs/safety.md)."""
         if not slack > self.tolerance:
             return BackupChoice(SafetyAction.NONE, math.nan, math.nan), None, None
         if v_prev is None:
@@ -478,9 +492,14 @@ class SafetyLayer:
         v_plan = np.empty((Np, 5))
         y_plan = np.empty((Np, 5))
         brake_plan(eta, v_prev, *self._brake_args, v_plan, y_plan)
-        choice = choose_backup(
-            slack, self.tolerance, qp_plan, y_plan, others, radii, self.lookahead
+        slope = self.model.commitment_slope
+        committed = (
+            slope <= 0.0 or previous is None or commitment_kept(y_plan, previous, eta, slope)
         )
+        choice = choose_backup(
+            slack, self.tolerance, qp_plan, y_plan if committed else None, others, radii,
+            self.lookahead,
+        )  # fmt: skip
         if choice.action is SafetyAction.BRAKE:
             return choice, v_plan, y_plan
         return choice, None, None
