@@ -307,7 +307,16 @@ def test_layer_radii_match_model() -> None:
     for o in range(3):
         assert np.allclose(out[o], model.row_radii(int(ages[o]), NP, float(bounds[o])))
     assert np.all(out[3] > out[2])
-    assert layer.widening(1) == pytest.approx(model.row_radius(1, NP) - 3.0)
+    # the search covers the reachable radius (a first plan's), never less than the committed
+    free = UncertaintyModel(BOUNDS, params(), NP)
+    assert layer.widening(1) == pytest.approx(free.row_radius(1, NP) - 3.0)
+    assert layer.widening(1) >= model.row_radius(1, NP) - 3.0
+    # a first plan (cold) has the reachable radius, the others the committed one
+    cold = np.array([True, False, False, False])
+    got = layer.radii_into(np.empty((4, NP)), ages, bounds, cold)
+    assert np.allclose(got[0], free.row_radii(1, NP, 0.0))
+    assert np.allclose(got[1:], out[1:])
+    assert np.all(got[0] > out[0])
 
 
 def test_layer_backup_brakes_when_safer() -> None:

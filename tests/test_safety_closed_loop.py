@@ -75,8 +75,8 @@ def test_midpoint_form_breaks_r_s_here(tmp_path: Path, overrides: dict[str, obje
 def test_consecutive_plans_keep_the_commitment() -> None:
     """A4 in closed loop: every broadcast plan keeps its lead-l sample within
     (delta + heading_anchor V Ts) l per axis of the previous broadcast plan translated by the
-    re-anchoring (braking too: it is applied only when it keeps it, docs/safety.md), read
-    from the plans the agents broadcast."""
+    re-anchoring (braking too: it is applied only when it keeps it, docs/safety.md), from
+    the second plan on, read from the plans the agents broadcast."""
     from auvdmpc.sim.build import build_setup
     from auvdmpc.sim.closed_loop import run_closed_loop
 
@@ -105,9 +105,9 @@ def test_consecutive_plans_keep_the_commitment() -> None:
     lead = np.arange(1, setup.horizon)[:, None]
     checked = 0
     for per_auv in plans:
-        for (_, old, _), (eta, new, action) in itertools.pairwise(per_auv):
-            if action == SafetyAction.UNCOMMITTED:  # a failed QP's fallback: counted breach
-                continue
+        # the first plan is cold: nothing commits to it (docs/safety.md "Cold start")
+        for (_, old, _), (eta, new, action) in itertools.pairwise(per_auv[1:]):
+            assert action != SafetyAction.UNCOMMITTED
             moved = new[:-1] - old[1:] - (eta - old[0])
             assert np.all(np.abs(moved) <= slope * lead + 1e-6)
             checked += 1

@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvdmpc.mpc import InnerLoop, OuterLoop, SingleLoop, SolveStats
-from auvdmpc.mpc.safety import SafetyAction
+from auvdmpc.mpc.safety import COLD_STAMP, SafetyAction
 from auvdmpc.network import LEADER, Extrapolation, Message, shift_plan, shift_plan_into
 from auvdmpc.observers import DisturbanceObserver
 from auvdmpc.scheme import Scheme
@@ -132,6 +132,8 @@ class _Received(NamedTuple):
     others: FloatArray
     ages: NDArray[np.int64]
     bounds: FloatArray
+    cold: NDArray[np.bool_]
+    """Which of ``others`` are their sender's first plan (docs/safety.md "Cold start")."""
 
 
 class Agent:
@@ -390,7 +392,7 @@ class Agent:
             y_f = self._own_target(k, eta)
         others, ages, bounds, others_age = self._others_near(k, proximity)
         tube_error = self._tube_error(k, eta)
-        received = _Received(y_f, neighbours, others, ages, bounds)
+        received = _Received(y_f, neighbours, others, ages, bounds, ages == k - COLD_STAMP)
         if self._dual_loop:
             plan = self._solve_dual(eta, nu, received)
             self.v_prev = plan.v_cmd.copy()
@@ -433,7 +435,7 @@ class Agent:
         assert self.outer is not None and self.inner is not None
         out = self.outer.solve(
             eta, self.v_prev, got.y_f, got.neighbours, got.others, ages=got.ages,
-            position_bounds=got.bounds,
+            position_bounds=got.bounds, cold=got.cold,
         )  # fmt: skip
         n_inner = self.inner.settings.Np
         # docs/decisions.md "Outer loop": nu(k+l|k) tracks v(k+l-1|k).

@@ -395,6 +395,8 @@ class OuterLoop(LoopCore):
         """Forget the previous plan (the next solve uses the frozen J and no warm start)."""
         super().reset()
         self._prev_y_plan: FloatArray | None = None
+        self._prev_cold = True
+        """The previous plan is the first (no plan before it): nothing commits to it (A4)."""
         self._plan_from_qp = False
         if self._soft is not None:
             self._soft.reset()
@@ -409,6 +411,7 @@ class OuterLoop(LoopCore):
         *,
         ages: NDArray[np.int64] | None = None,
         position_bounds: FloatArray | None = None,
+        cold: NDArray[np.bool_] | None = None,
     ) -> OuterResult:
         """Solve the outer QP (32) at time k and return the move (33) and the plan.
 
@@ -430,6 +433,9 @@ class OuterLoop(LoopCore):
         ages, position_bounds : ndarray, shape (n_o,), optional
             Robust form (docs/safety.md): the age in periods of each plan in ``others``
             (default 1) and its sender's declared position bound [m] (default 0).
+        cold : ndarray of bool, shape (n_o,), optional
+            Robust form: which plans are their sender's first (stamp
+            :data:`~auvdmpc.mpc.safety.COLD_STAMP`, nobody committed to them).
 
         Returns
         -------
@@ -473,7 +479,7 @@ class OuterLoop(LoopCore):
             raise ValueError("eta, v_prev, y_f, neighbours: expected finite values")
         radii = None
         if self.safety is not None and others_arr.shape[0]:
-            n_ca, radii = self._robust_rows(others_arr, ages, position_bounds)
+            n_ca, radii = self._robust_rows(others_arr, ages, position_bounds, cold)
         A_ca = self._ca_A[:n_ca]
         lower = self._ca_lower[:n_ca]
         # The commitment rows (docs/safety.md A4) rarely bind: solve without them first; a
@@ -493,6 +499,7 @@ class OuterLoop(LoopCore):
                 action = SafetyAction.UNCOMMITTED
         stats = self._conclude(result, v_plan)
         self._plan_from_qp = result.ok
+        self._prev_cold = self._prev_y_plan is None
         self._prev_y_plan = y_plan
         if action is SafetyAction.BRAKE:
             self._prev_z = None  # the decision no longer describes the plan applied
@@ -527,8 +534,8 @@ class OuterLoop(LoopCore):
 
     def _keeps_commitment(self, eta: FloatArray, y_plan: FloatArray) -> bool:
         """Whether ``y_plan`` keeps the commitment to the previous plan (or there is none)."""
-        previous = self._prev_y_plan
-        if self._commitment <= 0.0 or previous is None:
+        previous = self._committed_to()
+        if previous is None:
             return True
         return bool(commitment_kept(y_plan, previous, eta, self._commitment))
 
@@ -555,6 +562,7 @@ class OuterLoop(LoopCore):
         others: FloatArray,
         ages: NDArray[np.int64] | None,
         position_bounds: FloatArray | None,
+        cold: NDArray[np.bool_] | None,
     ) -> tuple[int, FloatArray]:
         """The robust rows (docs/safety.md) into the collision buffers, and their radii."""
         assert self.safety is not None
@@ -566,15 +574,24 @@ class OuterLoop(LoopCore):
         gamma = self._gamma2.reshape(Np, 5, -1)
         return robust_rows(
             self.safety, own, others, ages, position_bounds, self._free, gamma, self._ca_A,
-            self._ca_lower, self._position_margin,
+            self._ca_lower, self._position_margin, cold,
         )  # fmt: skip
 
     def _commitment_rows(self, eta: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray] | None:
         """The commitment A4 (docs/safety.md) against the previous plan, or None."""
-        if self._commitment <= 0.0 or self._prev_y_plan is None:
+        previous = self._committed_to()
+        if previous is None:
             return None
         gamma = self._gamma2.reshape(self._Np, 5, -1)
-        return commitment_rows(gamma, self._free, self._prev_y_plan, eta, self._commitment)
+        return commitment_rows(gamma, self._free, previous, eta, self._commitment)
+
+    def _committed_to(self) -> FloatArray | None:
+        """The previous plan when this period's plan is committed to it (A4), else None: no
+        commitment, no previous plan, or the previous plan was the first (docs/safety.md
+        "Cold start": made blind and with the frozen J, receivers do not count on it)."""
+        if self._commitment <= 0.0 or self._prev_cold:
+            return None
+        return self._prev_y_plan
 
     def _backup(
         self,
@@ -589,7 +606,7 @@ class OuterLoop(LoopCore):
         """The safety action and the plans to apply (the braking plan when it is safer)."""
         assert self.safety is not None
         choice, v_brake, y_brake = self.safety.backup(
-            slack, eta, v_prev, y_plan, others, radii, self._prev_y_plan
+            slack, eta, v_prev, y_plan, others, radii, self._committed_to()
         )
         if v_brake is not None and y_brake is not None:
             return choice.action, v_brake, y_brake

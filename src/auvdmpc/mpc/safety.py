@@ -43,6 +43,11 @@ FloatArray = NDArray[np.float64]
 #: Ages above this are extended by the worst growth per period (not tabulated).
 MAX_TABULATED_AGE = 64
 
+#: The stamp of every vehicle's first plan: made before any message and any previous plan
+#: (collision-blind, with the frozen J), so its successor is not committed to it (A4) and
+#: receivers give it the reachable radius (docs/safety.md "Cold start").
+COLD_STAMP = 0
+
 
 class SafetyAction(IntEnum):
     """What the safety layer did in one period (result.nc ``safety_backup``)."""
@@ -421,30 +426,47 @@ class SafetyLayer:
         self.model = model
         self.lookahead = lookahead
         self.tolerance = tolerance
-        Np = model.horizon
+        free = model.params._replace(commitment=0.0)
+        self.reach_model = (
+            model
+            if model.params.commitment <= 0.0
+            else UncertaintyModel(model.bounds, free, model.horizon)
+        )
+        """The radii of plans nobody committed to (a sender's first plan, COLD_STAMP)."""
+        self._inner = self._inner_table(model)
+        self._inner_reach = self._inner_table(self.reach_model)
+        self._chord2 = model.chord * model.chord
+        self._radii_cache: dict[tuple[bytes, ...], FloatArray] = {}
+        b = model.bounds
+        self._brake_args = (b.du_min, b.du_max, b.u_min, b.u_max, b.Ts)
+
+    @staticmethod
+    def _inner_table(model: UncertaintyModel) -> FloatArray:
+        """r_s + 2 eps + rho(a, min(l, G) + 1) by age 0..MAX_TABULATED_AGE and lead 1..Np."""
         p = model.params
-        # r_s + 2 eps + rho(a, min(l, G) + 1) by age 0..MAX_TABULATED_AGE and lead 1..Np
-        self._inner = np.array(
+        table = np.array(
             [
                 [
                     p.r_s + 2.0 * p.tube + model.plan_radius(a, min(l, p.guarantee_leads) + 1)
-                    for l in range(1, Np + 1)
+                    for l in range(1, model.horizon + 1)
                 ]
                 for a in range(MAX_TABULATED_AGE + 1)
             ]
         )
-        self._inner.flags.writeable = False
-        self._chord2 = model.chord * model.chord
-        self._radii_cache: dict[tuple[bytes, bytes], FloatArray] = {}
-        b = model.bounds
-        self._brake_args = (b.du_min, b.du_max, b.u_min, b.u_max, b.Ts)
+        table.flags.writeable = False
+        return table
 
     def radii_into(
-        self, out: FloatArray, ages: NDArray[np.int64], position_bounds: FloatArray
+        self,
+        out: FloatArray,
+        ages: NDArray[np.int64],
+        position_bounds: FloatArray,
+        cold: NDArray[np.bool_] | None = None,
     ) -> FloatArray:
-        """R(a_o, l) + the declared bounds, row o per received plan, l = 1..Np, into ``out``."""
+        """R(a_o, l) + the declared bounds, row o per received plan, l = 1..Np, into ``out``;
+        ``cold[o]``: plan o is its sender's first (no commitment: the reachable radius)."""
         n_o = ages.shape[0]
-        key = (ages.tobytes(), position_bounds.tobytes())
+        key = (ages.tobytes(), position_bounds.tobytes(), b"" if cold is None else cold.tobytes())
         cached = self._radii_cache.get(key)
         if cached is not None:  # the same ages and bounds as a recent period
             out[:n_o] = cached
@@ -453,7 +475,11 @@ class SafetyLayer:
             raise ValueError(f"ages: expected values >= 0, got {ages.tolist()}")
         top = MAX_TABULATED_AGE
         extra = np.maximum(ages - top, 0) * self.model.growth + position_bounds
-        inner = self._inner[np.minimum(ages, top)] + extra[:, None]
+        at = np.minimum(ages, top)
+        table = self._inner[at]
+        if cold is not None and cold.any():
+            table = np.where(cold[:, None], self._inner_reach[at], table)
+        inner = table + extra[:, None]
         radii = np.sqrt(inner * inner + self._chord2, out=out[:n_o])
         if len(self._radii_cache) >= 64:
             self._radii_cache.clear()
@@ -461,9 +487,11 @@ class SafetyLayer:
         return radii
 
     def widening(self, age: int, position_bound: float = 0.0) -> float:
-        """How much farther than r_d a plan of this age must be searched for rows [m]."""
+        """How much farther than r_d a plan of this age must be searched for rows [m]: by
+        its reachable radius, which also covers a first plan (COLD_STAMP; the search does
+        not see stamps), never less than the committed one."""
         Np = self.model.horizon
-        return self.model.row_radius(age, Np, position_bound) - self.model.params.r_s
+        return self.reach_model.row_radius(age, Np, position_bound) - self.model.params.r_s
 
     def backup(
         self,
@@ -565,12 +593,14 @@ def robust_rows(
     A: FloatArray,
     lower: FloatArray,
     own_margin: float = 0.0,
+    cold: NDArray[np.bool_] | None = None,
 ) -> tuple[int, FloatArray]:
     """The robust rows of one solve into ``A``, ``lower`` (capacity n_o Np) and the radii.
 
     ``ages`` None: every plan is one period old (no faults); ``position_bounds`` None: 0.
     ``own_margin`` [m]: the receiver's own position bound (docs/navigation.md "Collision
-    margins"); it adds to every sender's bound, as the two uncertainties add up.
+    margins"); it adds to every sender's bound, as the two uncertainties add up. ``cold``
+    (n_o,) bool, optional: plans that are their sender's first (the reachable radius).
     Returns the number of rows and the radii (n_o, Np) (for the backup's clearance).
     """
     n_o, Np = others.shape[0], others.shape[1]
@@ -585,7 +615,9 @@ def robust_rows(
         )
     if own_margin:
         position_bounds = position_bounds + own_margin
-    radii = layer.radii_into(np.empty((n_o, Np)), ages, position_bounds)
+    if cold is not None and cold.shape != (n_o,):
+        raise ValueError(f"cold: expected shape ({n_o},), got {cold.shape}")
+    radii = layer.radii_into(np.empty((n_o, Np)), ages, position_bounds, cold)
     count = robust_rows_kernel(own, others, radii, layer.lookahead, free, gamma, A, lower)
     return count, radii
 
