@@ -116,10 +116,11 @@ def test_consecutive_plans_keep_the_commitment() -> None:
 
 def test_crowded_fleet_keeps_r_s(tmp_path: Path) -> None:
     """64 vehicles of examples/grid16_lemniscate.yaml (scenario seed 1), the first 10 s:
-    before the fallback replayed the previous plan's moves and declared a plan it did not
-    fly (a QP that could not keep the commitment then failed again every period, and
-    AUV 7 flew on at 1.8 m/s with a tube error up to 0.82 m), a pair came within 2.12 m at
-    9.1 s. Distances and tube errors are read from result.nc."""
+    while a fallback declared the previous plan translated but flew its moves (its next
+    QP, against that plan, failed again, so AUV 7 flew on at 1.8 m/s for 13 periods with
+    a tube error up to 0.82 m), a pair came within 2.12 m at 9.1 s (docs/decisions.md
+    "Safety: fallbacks, braking and the commitment"). Distances and tube errors are read
+    from result.nc."""
     scenario = with_overrides(
         load_scenario(Path(__file__).parents[1] / "examples" / "grid16_lemniscate.yaml"),
         {"formation.n_auv": 64, "seed": 1, "duration": 10.0, "outer.collision.form": "robust"},
