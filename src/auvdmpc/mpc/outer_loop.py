@@ -490,13 +490,9 @@ class OuterLoop(LoopCore):
         )
         action = SafetyAction.NONE
         if radii is not None:
-            # a failed QP (the shifted previous plan) has rows nobody checked: as violated
-            slack = result.slack if result.ok else math.inf
             action, v_plan, y_plan = self._backup(
-                slack, eta, v_prev, v_plan, y_plan, others_arr, radii
+                result, eta, v_prev, v_plan, y_plan, others_arr, radii
             )
-            if not result.ok and not self._keeps_commitment(eta, y_plan):
-                action = SafetyAction.UNCOMMITTED
         stats = self._conclude(result, v_plan)
         self._plan_from_qp = result.ok
         self._prev_cold = self._prev_y_plan is None
@@ -595,7 +591,7 @@ class OuterLoop(LoopCore):
 
     def _backup(
         self,
-        slack: float,
+        result: SolveOutcome,
         eta: FloatArray,
         v_prev: FloatArray,
         v_plan: FloatArray,
@@ -603,13 +599,18 @@ class OuterLoop(LoopCore):
         others: FloatArray,
         radii: FloatArray,
     ) -> tuple[SafetyAction, FloatArray, FloatArray]:
-        """The safety action and the plans to apply (the braking plan when it is safer)."""
+        """The safety action and the plans to apply (the braking plan when it is safer); a
+        failed QP's fallback that breaks the commitment is :attr:`SafetyAction.UNCOMMITTED`."""
         assert self.safety is not None
+        # a failed QP (the fallback plan) has rows nobody checked: as violated
+        slack = result.slack if result.ok else math.inf
         choice, v_brake, y_brake = self.safety.backup(
             slack, eta, v_prev, y_plan, others, radii, self._committed_to()
         )
         if v_brake is not None and y_brake is not None:
             return choice.action, v_brake, y_brake
+        if not result.ok and not self._keeps_commitment(eta, y_plan):
+            return SafetyAction.UNCOMMITTED, v_plan, y_plan
         return choice.action, v_plan, y_plan
 
     def _soft_rows(self, A_ca: FloatArray, lower: FloatArray) -> SoftRows:
