@@ -13,95 +13,146 @@ and the share of periods whose mean over every seed and AUV lies in its 95 % ban
 for the dropout, how long after the fixes return the largest formation error takes to
 fall back below 0.5 m. ``sweep`` runs usbl_dvl with the USBL noise 0.1, 0.5, 1 and 2 m
 (the grid of examples/sweeps/navigation_usbl_noise.yaml, on seeds 0..N-1). ``speed``
-times the paper scenario (scheme a) with and without navigation (best of 3, wall and CPU
-time). ``figure`` writes the true and estimated paths
-of seed 47 of usbl_dropout.
+times the closed loop of the paper scenario (scheme a) with and without navigation,
+interleaved (CPU time of the thread, minimum of 5 each). ``figure`` writes the true and
+estimated paths of seed 47 of usbl_dropout. ``results --example NAME --dir DIR`` prints
+the table of an ``auvdmpc sweep`` of that example from its runs' result.nc files.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
+import os
 import sys
 import time
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
+import xarray as xr
 
 import auvdmpc
 from auvdmpc.config.loader import with_overrides
-from auvdmpc.metrics.navigation import fraction_in_band, nees_band
+from auvdmpc.metrics.navigation import (
+    SETTLED_AFTER_S,
+    fraction_in_band,
+    navigation_metrics,
+    navigation_position_errors,
+    nees_band,
+)
 from auvdmpc.metrics.run import pair_distances, position_errors
+from auvdmpc.results import load_result
+from auvdmpc.sim.build import build_setup
+from auvdmpc.sim.closed_loop import ClosedLoopLogs, run_closed_loop
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples" / "navigation"
 
 #: Threshold and window of the dropout recovery check [m], [s].
 RECOVERY_THRESHOLD_M = 0.5
+RECOVERY_WINDOW_S = 30.0
 
 #: USBL noise levels of the sweep [m].
 USBL_SIGMAS = (0.1, 0.5, 1.0, 2.0)
 
 
-def _outage_end(scenario: auvdmpc.Scenario) -> float | None:
+def _outage(scenario: auvdmpc.Scenario) -> tuple[float, float] | None:
+    """(first start, last end) of the fix outages [s], None without any."""
     fix = scenario.navigation.fix
-    return max(end for _, end in fix.outages) if fix is not None and fix.outages else None
+    if fix is None or not fix.outages:
+        return None
+    return min(a for a, _ in fix.outages), max(b for _, b in fix.outages)
+
+
+def _recovery(t: np.ndarray, err: np.ndarray, end: float) -> float:
+    """Seconds after ``end`` until ``err`` stays below the threshold (0: never above it)."""
+    above = np.flatnonzero((err >= RECOVERY_THRESHOLD_M) & (t >= end))
+    return 0.0 if above.size == 0 else float(t[above[-1]] - end + (t[1] - t[0]))
+
+
+def _row(ds: xr.Dataset, outage: tuple[float, float] | None) -> list[float]:
+    """One run's numbers of the table (from its result Dataset alone)."""
+    m = navigation_metrics(ds)
+    t = ds["time"].values
+    dist, _ = pair_distances(ds)
+    row = [
+        m["rms_formation_error_settled_m"],
+        m["max_formation_error_settled_m"],
+        float(dist.min()),
+        m["rms_navigation_error_settled_m"],
+        m["max_navigation_error_settled_m"],
+        float(np.mean(ds["nav_nees"].values[ds["period"].values >= SETTLED_AFTER_S])),
+    ]
+    if outage is not None:
+        form = position_errors(ds).max(axis=1)
+        nav = navigation_position_errors(ds).max(axis=1)
+        window = (t >= outage[0]) & (t <= outage[1] + RECOVERY_WINDOW_S)
+        row += [float(form[window].max()), float(nav[window].max())]
+        row += [_recovery(t, form, outage[1]), _recovery(t, nav, outage[1])]
+    return row
+
+
+LABELS = (
+    ("formation error RMS after 60 s (true positions) [m]", np.max),
+    ("max formation error after 60 s [m]", np.max),
+    ("closest pair [m]", np.min),
+    ("navigation error RMS after 60 s [m]", np.max),
+    ("max navigation error after 60 s [m]", np.max),
+    ("mean NEES after 60 s (10 dof)", np.max),
+    ("largest formation error from the outage to 30 s after it [m]", np.max),
+    ("largest navigation error from the outage to 30 s after it [m]", np.max),
+    (f"s until the formation error stays < {RECOVERY_THRESHOLD_M} m after the fixes", np.max),
+    (f"s until the navigation error stays < {RECOVERY_THRESHOLD_M} m after the fixes", np.max),
+)
+
+
+def table(name: str, datasets: Iterable[xr.Dataset], scenario: auvdmpc.Scenario) -> int:
+    """Print the markdown table of the runs; 0 if every acceptance check holds."""
+    r_s = scenario.outer.collision.r_s
+    outage = _outage(scenario)
+    rows, nees_all = [], []
+    for k, ds in enumerate(datasets):
+        rows.append(_row(ds, outage))
+        nees_all.append(ds["nav_nees"].values[ds["period"].values >= SETTLED_AFTER_S])
+        print(f"run {k}: " + ", ".join(f"{v:.4g}" for v in rows[-1]), file=sys.stderr)
+    arr = np.array(rows, dtype=float)
+    runs = arr.shape[0]
+    pooled = np.concatenate(nees_all, axis=1)
+    lo, hi = nees_band(pooled.shape[1])
+    print(f"| {name} ({runs} runs) | mean | worst |")
+    print("|---|---|---|")
+    for k, (label, pick) in enumerate(LABELS[: arr.shape[1]]):
+        print(f"| {label} | {np.mean(arr[:, k]):.4g} | {pick(arr[:, k]):.4g} |")
+    below = int(np.sum(arr[:, 2] < r_s))
+    inside = fraction_in_band(pooled)
+    mean = pooled.mean(axis=1)
+    print(f"| runs below r_s = {r_s:g} m | {below} of {runs} | |")
+    print(
+        f"| periods after 60 s whose NEES, averaged over {pooled.shape[1]} AUV runs, lies in "
+        f"its 95 % band [{lo:.2f}, {hi:.2f}] (below / above) | {inside:.1%} | "
+        f"{np.mean(mean < lo):.1%} / {np.mean(mean > hi):.1%} |"
+    )
+    ok = below == 0 and (
+        np.max(arr[:, 0]) <= 0.1 if outage is None else np.max(arr[:, 8]) <= RECOVERY_WINDOW_S
+    )
+    return 0 if ok else 1
 
 
 def check(name: str, seeds: int) -> int:
-    """Run ``seeds`` seeds of an example and print the table; 0 if every check holds."""
+    """Run seeds 0..seeds-1 of an example (scheme a) and print the table."""
     scenario = auvdmpc.load_scenario(EXAMPLES / f"{name}.yaml")
-    r_s = scenario.outer.collision.r_s
-    end = _outage_end(scenario)
-    rows, nees_all = [], []
-    for seed in range(seeds):
-        run = auvdmpc.simulate(scenario, seed=seed, scheme="a")
-        ds, m = run.dataset, run.metrics
-        t = ds["time"].values
-        dist, _ = pair_distances(ds)
-        recovery = float("nan")
-        if end is not None:
-            worst = position_errors(ds).max(axis=1)
-            above = np.flatnonzero((worst >= RECOVERY_THRESHOLD_M) & (t >= end))
-            recovery = 0.0 if above.size == 0 else float(t[above[-1]] - end + (t[1] - t[0]))
-        nees_all.append(ds["nav_nees"].values[ds["period"].values >= 60.0])
-        rows.append(
-            (
-                seed,
-                m["rms_formation_error_settled_m"],
-                m["max_formation_error_settled_m"],
-                float(dist.min()),
-                m["rms_navigation_error_settled_m"],
-                m["mean_nees"],
-                recovery,
-            )
-        )
-        print(f"seed {seed}: " + ", ".join(f"{v:.4g}" for v in rows[-1][1:]), file=sys.stderr)
-    arr = np.array(rows, dtype=float)
-    pooled = np.concatenate(nees_all, axis=1)
-    lo, hi = nees_band(pooled.shape[1])
-    print(f"| {name} ({seeds} seeds) | mean | worst |")
-    print("|---|---|---|")
-    labels = (
-        "formation error RMS after 60 s (true positions) [m]",
-        "max formation error after 60 s [m]",
-        "closest pair [m]",
-        "navigation error RMS after 60 s [m]",
-        "mean NEES (10 dof)",
-        f"seconds until the formation error < {RECOVERY_THRESHOLD_M} m after the fixes return",
-    )
-    worst = (np.max, np.max, np.min, np.max, np.max, np.max)
-    for k, (label, pick) in enumerate(zip(labels, worst, strict=True)):
-        if end is None and k == 5:
-            continue
-        print(f"| {label} | {np.mean(arr[:, k + 1]):.4g} | {pick(arr[:, k + 1]):.4g} |")
-    below = int(np.sum(arr[:, 3] < r_s))
-    inside = fraction_in_band(pooled)
-    print(f"| runs below r_s = {r_s:g} m | {below} of {seeds} | |")
-    print(
-        f"| periods after 60 s whose NEES, averaged over {pooled.shape[1]} AUV runs, lies in "
-        f"its 95 % band [{lo:.2f}, {hi:.2f}] | {inside:.1%} | |"
-    )
-    ok = below == 0 and (np.max(arr[:, 1]) <= 0.1 if end is None else np.max(arr[:, 6]) <= 30.0)
-    return 0 if ok else 1
+    datasets = (auvdmpc.simulate(scenario, seed=seed, scheme="a").dataset for seed in range(seeds))
+    return table(name, datasets, scenario)
+
+
+def from_results(name: str, directory: Path) -> int:
+    """The table of a sweep's runs (DIR/runs/*/result.nc) of the example ``name``."""
+    scenario = auvdmpc.load_scenario(EXAMPLES / f"{name}.yaml")
+    folders = sorted(p.parent for p in directory.glob("runs/*/result.nc"))
+    if not folders:
+        print(f"error: no runs/*/result.nc under {directory}", file=sys.stderr)
+        return 2
+    return table(name, (load_result(folder)[0] for folder in folders), scenario)
 
 
 def sweep(seeds: int) -> int:
@@ -134,24 +185,45 @@ def sweep(seeds: int) -> int:
     return 0
 
 
-def speed(repeats: int = 3) -> int:
-    """Best-of-``repeats`` wall and CPU time of the paper run, scheme a, with and without."""
-    paper = auvdmpc.builtin_scenario("paper")
-    nav = auvdmpc.load_scenario(EXAMPLES / "usbl_dvl.yaml")
-    auvdmpc.simulate(nav, duration=5.0)  # compile everything once
-    print("| scheme a, 600 s, 4 AUVs | wall [s] | CPU [s] | x real time (wall) | x (CPU) |")
-    print("|---|---|---|---|---|")
-    for label, scenario in (("truth (paper)", paper), ("navigation (usbl_dvl)", nav)):
-        best_wall = best_cpu = float("inf")
-        for _ in range(repeats):
-            w0, c0 = time.perf_counter(), time.process_time()
-            auvdmpc.simulate(scenario, scheme="a")
-            best_wall = min(best_wall, time.perf_counter() - w0)
-            best_cpu = min(best_cpu, time.process_time() - c0)
-        d = scenario.duration
+def _closed_loop_cpu(scenario: auvdmpc.Scenario) -> tuple[float, ClosedLoopLogs]:
+    """CPU time of this thread for one closed loop (the setup built outside the timing)."""
+    setup = build_setup(scenario)
+    gc.collect()
+    cpu = time.thread_time()
+    logs = run_closed_loop(setup)
+    return time.thread_time() - cpu, logs
+
+
+def speed(repeats: int = 5) -> int:
+    """The paper run (scheme a) with and without navigation, interleaved, min of ``repeats``.
+
+    The closed loop alone (as ``auvdmpc bench``), CPU time of the thread: the machine is
+    shared, and the minimum over interleaved repeats is the least disturbed pair.
+    """
+    paper = with_overrides(auvdmpc.builtin_scenario("paper"), {"scheme": "a"})
+    nav = with_overrides(auvdmpc.load_scenario(EXAMPLES / "usbl_dvl.yaml"), {"scheme": "a"})
+    for scenario in (paper, nav):  # compile everything once
+        run_closed_loop(build_setup(with_overrides(scenario, {"duration": 5.0})))
+    cases = (("truth (paper)", paper), ("navigation (usbl_dvl)", nav))
+    best: dict[str, tuple[float, ClosedLoopLogs]] = {}
+    for _ in range(repeats):
+        for label, scenario in cases:
+            cpu, logs = _closed_loop_cpu(scenario)
+            print(f"{label}: {cpu:.3f} s CPU, {logs.wall_time:.3f} s wall", file=sys.stderr)
+            if label not in best or cpu < best[label][0]:
+                best[label] = (cpu, logs)
+    print(f"load average at the end: {os.getloadavg()[0]:.1f} (1 min), {repeats} repeats")
+    print(
+        "| scheme a, 600 s, 4 AUVs | CPU [s] (min) | x real time (CPU) | wall [s] | "
+        "controllers [s] | plant [s] | observers + filters [s] | logging [s] |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for label, scenario in cases:
+        cpu, logs = best[label]
         print(
-            f"| {label} | {best_wall:.2f} | {best_cpu:.2f} | {d / best_wall:.0f} | "
-            f"{d / best_cpu:.0f} |"
+            f"| {label} | {cpu:.3f} | {scenario.duration / cpu:.0f} | {logs.wall_time:.3f} | "
+            f"{logs.controller_time:.3f} | {logs.plant_time:.3f} | {logs.observer_time:.3f} | "
+            f"{logs.logging_time:.3f} |"
         )
     return 0
 
@@ -181,8 +253,12 @@ def figure(out: Path) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("what", choices=("usbl_dvl", "usbl_dropout", "sweep", "speed", "figure"))
+    parser.add_argument(
+        "what", choices=("usbl_dvl", "usbl_dropout", "sweep", "speed", "figure", "results")
+    )
     parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--example", choices=("usbl_dvl", "usbl_dropout"), default="usbl_dvl")
+    parser.add_argument("--dir", type=Path, help="the --out folder of an auvdmpc sweep")
     parser.add_argument("--out", type=Path, default=Path("docs/figures"))
     args = parser.parse_args(argv)
     if args.what == "speed":
@@ -191,6 +267,10 @@ def main(argv: list[str] | None = None) -> int:
         return figure(args.out)
     if args.what == "sweep":
         return sweep(args.seeds)
+    if args.what == "results":
+        if args.dir is None:
+            parser.error("results: --dir is required")
+        return from_results(args.example, args.dir)
     return check(args.what, args.seeds)
 
 

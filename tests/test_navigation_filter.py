@@ -9,6 +9,7 @@ import pytest
 from filterpy.kalman import ExtendedKalmanFilter
 from scipy.stats import chi2
 
+from auvdmpc.environment import SINE_AMPLITUDE, SINE_FREQUENCY
 from auvdmpc.navigation import (
     BOUND_SIGMAS_95,
     DvlSettings,
@@ -305,16 +306,36 @@ def _nees_run(
 
 
 def test_nees_stays_in_its_95_percent_band_averaged_over_seeds() -> None:
-    """[eta, nu] (10 dof): the NEES averaged over 4 seeds x 2 AUVs, every period of 120 s."""
+    """[eta, nu] (10 dof): the NEES averaged over 4 seeds x 2 AUVs, every period of 120 s.
+
+    A consistent filter's ensemble mean lies in the chi-square(80)/8 band 95 % of the time;
+    the defaults (derived from the models, FilterSettings) must keep it there at least 90 %
+    of the time, leaving it no more than 5 % on either side. The earlier hand tuning
+    (velocity 1e-3, force 0.3, kappa 0.1) was above the band in 13 % of the periods.
+    """
     runs = [_nees_run(seed, 2, 240, SensorSuite())[0] for seed in range(4)]
     nees = np.concatenate(runs, axis=1)
     m = nees.shape[1]
     lo, hi = chi2.ppf([0.025, 0.975], 10 * m) / m
     mean = nees.mean(axis=1)
     inside = np.mean((mean >= lo) & (mean <= hi))
-    assert inside >= 0.8, f"NEES inside its 95 % band at {inside:.0%} of the periods"
-    # the run average: neither overconfident nor uselessly pessimistic
-    assert 0.7 * 10 <= nees.mean() <= 1.3 * 10
+    assert inside >= 0.9, f"NEES inside its 95 % band at {inside:.0%} of the periods"
+    assert np.mean(mean < lo) <= 0.05, "pessimistic: covariance too large"
+    assert np.mean(mean > hi) <= 0.05, "optimistic: covariance too small"
+    assert 9.0 <= nees.mean() <= 11.0
+
+
+def test_default_disturbance_noise_is_that_of_eq65() -> None:
+    """The random-walk densities of d cover eq. (65) as the nominal model sees it.
+
+    ``(1 + kappa) a sqrt(w / 2)`` per DOF: over one correlation time 1/w the walk spreads
+    as far as the sine's RMS; kappa = 1/0.8 - 1 for the plant at 80 % of the nominal model.
+    """
+    s = FilterSettings()
+    assert s.force_model_uncertainty == pytest.approx(1 / 0.8 - 1)
+    q = (1 + s.force_model_uncertainty) * SINE_AMPLITUDE * np.sqrt(SINE_FREQUENCY / 2)
+    for density, dofs in ((s.force_noise, slice(0, 3)), (s.moment_noise, slice(3, 5))):
+        assert q[dofs].max() <= density <= 1.1 * q[dofs].max()
 
 
 def test_position_uncertainty_grows_in_a_fix_outage_and_collapses_after() -> None:

@@ -5,7 +5,7 @@ or the truth plus the white noise of ``disturbance.sensor_noise`` and ``faults.s
 exactly as before. With ``enabled: true`` every vehicle sees the estimate of its own
 navigation filter (docs/navigation.md). Each block maps onto a settings dataclass of
 :mod:`auvdmpc.navigation` (:func:`auvdmpc.sim.navigation.navigation_settings`); the
-defaults are those dataclasses' (``tests/test_navigation_config.py`` holds them equal).
+defaults are those dataclasses' (``tests/test_navigation_sim.py`` holds them equal).
 """
 
 from __future__ import annotations
@@ -113,20 +113,23 @@ class FixConfig(_Timing):
 
 
 class FilterConfig(Section):
-    """Process noise (densities per sqrt(s)) and prior of the filter (docs/navigation.md)."""
+    """Process noise (densities per sqrt(s)) and prior of the filter (docs/navigation.md).
 
-    position_noise: NonNegativeReal = Field(default=1e-3, description="m/sqrt(s)")
-    attitude_noise: NonNegativeReal = Field(default=1e-4, description="rad/sqrt(s)")
-    velocity_noise: NonNegativeReal = Field(default=1e-3, description="(m/s)/sqrt(s)")
-    rate_noise: NonNegativeReal = Field(default=3e-4, description="(rad/s)/sqrt(s)")
+    The defaults are derived from the models (docs/decisions.md "Navigation consistency").
+    """
+
+    position_noise: NonNegativeReal = Field(default=1e-4, description="m/sqrt(s)")
+    attitude_noise: NonNegativeReal = Field(default=1e-5, description="rad/sqrt(s)")
+    velocity_noise: NonNegativeReal = Field(default=1e-4, description="(m/s)/sqrt(s)")
+    rate_noise: NonNegativeReal = Field(default=1e-5, description="(rad/s)/sqrt(s)")
     force_noise: NonNegativeReal = Field(
-        default=0.3, description="Random walk of the disturbance forces, N/sqrt(s)"
+        default=0.15, description="Random walk of the disturbance forces, N/sqrt(s)"
     )
     moment_noise: NonNegativeReal = Field(
-        default=0.1, description="... of the disturbance moments, N m/sqrt(s)"
+        default=0.05, description="... of the disturbance moments, N m/sqrt(s)"
     )
     force_model_uncertainty: NonNegativeReal = Field(
-        default=0.1,
+        default=0.25,
         description="kappa: disturbance variance (kappa * change of tau)^2 added per period",
     )
     initial_position_std: PositiveReal = Field(

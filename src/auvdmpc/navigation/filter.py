@@ -16,7 +16,7 @@ exact for): ``eta+ = eta + dt J(eta) nu`` (eq. (3)), ``nu+ = nu + dt M*^-1 (tau 
 noise of the given densities times dt, plus, at every controller period, the variance
 ``(kappa * delta_tau)^2`` on d: the force response of the nominal model is uncertain by a
 fraction ``kappa`` (the plant's 80 % model gives 0.25), so a change of the commanded tau
-moves the disturbance by about that much.
+moves the disturbance by about that much (:class:`FilterSettings` for the derivation).
 
 Every sensor measures components of x directly (H a row of the identity), so the update
 is processed one scalar at a time, in the Joseph form
@@ -68,24 +68,33 @@ def _finite_positive(name: str, value: float) -> None:
 
 @dataclass(frozen=True)
 class FilterSettings:
-    """Process noise and prior of the navigation filter (docs/navigation.md, tuned by NEES).
+    """Process noise and prior of the navigation filter (docs/navigation.md "Filter").
 
     Densities are per square root of a second (the per-step variance is density^2 dt).
+    The defaults follow from the models, not from a tuning (docs/decisions.md
+    "Navigation consistency"): with d in the state the kinematics (3) and the kinetics
+    are exact, so the densities on eta and nu cover only the Euler step against the
+    plant's RK4 (below 1e-4 m per second of travel); the disturbance's random walk is
+    that of eq. (65) as the nominal model sees it, ``(1 + kappa) a sin(w t)``: its
+    density ``(1 + kappa) a sqrt(w / 2)`` spreads, over one correlation time 1/w, as far
+    as the sine's RMS (largest over X, Y, Z: 0.145 N/sqrt(s); over M, N: 0.048); kappa is
+    the relative error of the nominal force response, 1/0.8 - 1 = 0.25 for the paper's
+    plant at 80 % of the nominal M, C, D.
     """
 
-    position_noise: float = 1e-3
+    position_noise: float = 1e-4
     """m/sqrt(s): random walk of x, y, z beyond eq. (3) (the Euler step)."""
-    attitude_noise: float = 1e-4
+    attitude_noise: float = 1e-5
     """rad/sqrt(s) on theta, psi."""
-    velocity_noise: float = 1e-3
+    velocity_noise: float = 1e-4
     """(m/s)/sqrt(s) on u, v, w."""
-    rate_noise: float = 3e-4
+    rate_noise: float = 1e-5
     """(rad/s)/sqrt(s) on q, r."""
-    force_noise: float = 0.3
+    force_noise: float = 0.15
     """N/sqrt(s): random walk of the disturbance forces (X, Y, Z)."""
-    moment_noise: float = 0.1
+    moment_noise: float = 0.05
     """N m/sqrt(s) on the disturbance moments (M, N)."""
-    force_model_uncertainty: float = 0.1
+    force_model_uncertainty: float = 0.25
     """kappa: relative error of the nominal force response, per change of tau."""
     initial_position_std: float = 0.5
     initial_attitude_std: float = 0.01
@@ -131,8 +140,15 @@ def continuous_jacobian(sm: ScalarModel, x: FloatArray, A: FloatArray) -> None:
     (:func:`auvdmpc.vehicle.model.hydrodynamic_force`); other entries are left as they are (0).
     """
     th, ps = x[3], x[4]
+    _jacobian(sm, x, math.cos(th), math.sin(th), math.cos(ps), math.sin(ps), A)
+
+
+@njit(cache=True)
+def _jacobian(
+    sm: ScalarModel, x: FloatArray, cth: float, sth: float, cps: float, sps: float, A: FloatArray
+) -> None:
+    """:func:`continuous_jacobian` with the cosines and sines of theta and psi given."""
     u, v, w, q, r = x[5], x[6], x[7], x[8], x[9]
-    cth, sth, cps, sps = math.cos(th), math.sin(th), math.cos(ps), math.sin(ps)
     a = -sth * u + cth * w
     A[0, 3], A[0, 4] = cps * a, -(sps * cth * u + cps * v + sps * sth * w)
     A[0, 5], A[0, 6], A[0, 7] = cps * cth, -sps, cps * sth
@@ -225,7 +241,9 @@ def predict(
     G: FloatArray,
 ) -> None:
     """One forward-Euler EKF prediction in place (module docstring); A, G are workspaces."""
-    continuous_jacobian(sm, x, A)
+    th, ps = x[3], x[4]
+    cth, sth, cps, sps = math.cos(th), math.sin(th), math.cos(ps), math.sin(ps)
+    _jacobian(sm, x, cth, sth, cps, sps, A)
     n = N_STATE
     # F = [[F1, F2], [0, I]] (rows 10.. of F are those of I): with G = F1-rows of F P,
     # P' = F P F' has P'[:10, :10] = G F1', P'[:10, 10:] = G[:, 10:], P'[10:, 10:] = P.
@@ -240,10 +258,8 @@ def predict(
             P[c, r] = G[r, c]
     for i in range(n):
         P[i, i] += qd[i]
-    # mean
-    th, ps = x[3], x[4]
+    # mean (from the state before the step, as F)
     u, v, w, q, r = x[5], x[6], x[7], x[8], x[9]
-    cth, sth, cps, sps = math.cos(th), math.sin(th), math.cos(ps), math.sin(ps)
     h = hydrodynamic_force(sm, cth, sth, u, v, w, q, r)
     x[0] += dt * (cps * cth * u - sps * v + cps * sth * w)
     x[1] += dt * (sps * cth * u + cps * v + sps * sth * w)
@@ -260,9 +276,9 @@ def update_scalar(
 ) -> None:
     """Kalman update with z = x[j] + noise of variance ``var``, Joseph form, in place.
 
-    With H = e_j': K = P[:, j] / (P[j, j] + var) and
-    ``P' = (I - K H) P (I - K H)' + var K K'`` written out entry by entry; ``work`` is a
-    (2, 18) workspace.
+    With H = e_j', p = P[:, j], s = p_j + var and K = p / s, the Joseph form
+    ``P' = (I - K H) P (I - K H)' + var K K'`` is ``P - K p' - p K' + s K K'``, computed on
+    one triangle and mirrored (exactly symmetric); ``work`` is a (2, 18) workspace.
     """
     n = N_STATE
     innov = z - x[j]
@@ -274,14 +290,15 @@ def update_scalar(
     for a in range(n):
         pj[a] = P[j, a]
         k[a] = P[j, a] / s
-    pjj = pj[j]
     for a in range(n):
         x[a] += k[a] * innov
     for a in range(n):
-        ka = k[a]
-        ba = pj[a] - ka * pjj  # ((I - K H) P)[a, j]
-        for b in range(n):
-            P[a, b] = P[a, b] - ka * pj[b] - ba * k[b] + var * ka * k[b]
+        ka, pa, ska = k[a], pj[a], s * k[a]
+        for b in range(a, n):
+            P[a, b] = P[a, b] - ka * pj[b] - pa * k[b] + ska * k[b]
+    for a in range(n):
+        for b in range(a):
+            P[a, b] = P[b, a]
 
 
 @njit(cache=True)
