@@ -33,6 +33,7 @@ from auvdmpc.navigation.filter import (
     update_scalar,
     wrap_angle,
 )
+from auvdmpc.navigation.sensors import sample_step
 from auvdmpc.sim.plant import Plant
 from auvdmpc.vehicle import torpedo
 from auvdmpc.vehicle.model import (
@@ -412,3 +413,51 @@ def test_fleet_navigation_reports_its_estimate_bound_and_nees() -> None:
     np.testing.assert_array_equal(nav.nees(traj_eta[-1], traj_nu[-1]), out)
     with pytest.raises(ValueError, match="bound_sigmas"):
         NavigationSettings(bound_sigmas=-1.0)
+
+
+def test_covariance_on_the_sample_grid_matches_the_plant_rate_filter() -> None:
+    """The covariance every 5 plant steps (the sensors' common step) against every step.
+
+    Same inputs (80 % plant, random force steps, 60 s, 2 AUVs): the standard deviations
+    agree to 2 % and the estimates to 0.3 of a standard deviation; the plant-rate filter
+    is the one checked against filterpy above.
+    """
+    suite = SensorSuite()
+    assert sample_step(suite, DT) == 5
+    nominal = torpedo()
+    plant = Plant(nominal.scaled(0.8, 0.8, 0.8), nominal, 1.0, DT)
+    n, periods = 2, 120
+    est, std = {}, {}
+    for every in (1, 5):
+        rng = np.random.default_rng(7)
+        settings = FilterSettings()
+        sched = schedule(suite, n, periods * N_SUB, DT, rng)
+        filt = NavigationFilter(nominal, n, DT, settings, covariance_every=every)
+        eta, nu = _start(n, rng)
+        filt.reset(*initial_estimate(eta, nu, settings, rng), sched)
+        out_x = np.empty((N_SUB + 1, n, 10))
+        out_std = np.empty_like(out_x)
+        xs, ss = [], []
+        for k in range(periods):
+            tau = _tau(k, n, rng)
+            traj_eta, traj_nu = _truth_period(plant, eta, nu, tau, 0.5 * k)
+            filt.run(sched, k * N_SUB, tau, traj_eta, traj_nu, out_x, out_std)
+            eta, nu = traj_eta[-1].copy(), traj_nu[-1].copy()
+            xs.append(out_x[::5].copy())
+            ss.append(out_std[::5].copy())
+        est[every], std[every] = np.array(xs)[10:], np.array(ss)[10:]
+    np.testing.assert_allclose(std[5], std[1], rtol=0.02)
+    assert np.max(np.abs(est[5] - est[1]) / std[1]) < 0.3
+
+
+def test_covariance_step_must_divide_the_period() -> None:
+    filt = NavigationFilter(torpedo(), 1, DT, covariance_every=5)
+    sched = schedule(SensorSuite(), 1, 100, DT, np.random.default_rng(0))
+    eta, nu = _start(1, np.random.default_rng(0))
+    filt.reset(eta, nu, sched)
+    traj = np.zeros((8, 1, 5))
+    out = np.empty((8, 1, 10))
+    with pytest.raises(ValueError, match="covariance_every = 5"):
+        filt.run(sched, 0, np.zeros((1, 5)), traj, traj, out, out.copy())
+    with pytest.raises(ValueError, match="covariance_every"):
+        NavigationFilter(torpedo(), 1, DT, covariance_every=0)

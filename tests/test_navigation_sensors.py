@@ -18,6 +18,7 @@ from auvdmpc.navigation import (
     SensorSuite,
     schedule,
 )
+from auvdmpc.navigation.sensors import sample_step
 from auvdmpc.vehicle import torpedo
 
 DT = 0.01
@@ -124,3 +125,11 @@ def test_non_finite_input_raises_and_changes_nothing() -> None:
     np.testing.assert_array_equal(filt.P, p0)
     with pytest.raises(ValueError, match="nominal: expected 1 or 2"):
         NavigationFilter([torpedo()] * 3, 2, DT)
+
+
+def test_sample_step_is_the_gcd_of_periods_and_latencies() -> None:
+    dt = 0.01
+    assert sample_step(SensorSuite(), dt) == 5  # AHRS 20 Hz, fix latency 0.5 s
+    assert sample_step(SensorSuite(fix=FixSettings(latency=0.33)), dt) == 1
+    assert sample_step(SensorSuite(ahrs=None, depth=None), dt) == 10  # DVL 20, fix 100, 50
+    assert sample_step(SensorSuite(dvl=None, ahrs=None, depth=None, fix=None), dt) == 0

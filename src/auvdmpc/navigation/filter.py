@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -140,15 +141,8 @@ def continuous_jacobian(sm: ScalarModel, x: FloatArray, A: FloatArray) -> None:
     (:func:`auvdmpc.vehicle.model.hydrodynamic_force`); other entries are left as they are (0).
     """
     th, ps = x[3], x[4]
-    _jacobian(sm, x, math.cos(th), math.sin(th), math.cos(ps), math.sin(ps), A)
-
-
-@njit(cache=True)
-def _jacobian(
-    sm: ScalarModel, x: FloatArray, cth: float, sth: float, cps: float, sps: float, A: FloatArray
-) -> None:
-    """:func:`continuous_jacobian` with the cosines and sines of theta and psi given."""
     u, v, w, q, r = x[5], x[6], x[7], x[8], x[9]
+    cth, sth, cps, sps = math.cos(th), math.sin(th), math.cos(ps), math.sin(ps)
     a = -sth * u + cth * w
     A[0, 3], A[0, 4] = cps * a, -(sps * cth * u + cps * v + sps * sth * w)
     A[0, 5], A[0, 6], A[0, 7] = cps * cth, -sps, cps * sth
@@ -230,6 +224,52 @@ def _f_row_times(A: FloatArray, dt: float, i: int, src: FloatArray, r: int) -> f
 
 
 @njit(cache=True)
+def predict_covariance(
+    sm: ScalarModel,
+    xs: FloatArray,
+    P: FloatArray,
+    h: float,
+    qd: FloatArray,
+    A: FloatArray,
+    G: FloatArray,
+) -> None:
+    """``P = F P F' + Q`` with F = I + h A(xs), in place; A, G are workspaces.
+
+    F = [[F1, F2], [0, I]] (rows 10.. of F are those of I): with G = the F1-rows of F P,
+    F P F' has P'[:10, :10] = G F1', P'[:10, 10:] = G[:, 10:] and P'[10:, 10:] = P.
+    """  # fmt: skip
+    continuous_jacobian(sm, xs, A)
+    n = N_STATE
+    _f_rows_times(A, h, P, G)
+    for r in range(N_NAV):
+        for c in range(r, N_NAV):
+            val = G[r, c] + _f_row_times(A, h, c, G, r)
+            P[r, c] = val
+            P[c, r] = val
+        for c in range(N_NAV, n):
+            P[r, c] = G[r, c]
+            P[c, r] = G[r, c]
+    for i in range(n):
+        P[i, i] += qd[i]
+
+
+@njit(cache=True)
+def predict_mean(sm: ScalarModel, x: FloatArray, tau: FloatArray, dt: float) -> None:
+    """One forward-Euler step of the mean in place (module docstring)."""
+    th, ps = x[3], x[4]
+    cth, sth, cps, sps = math.cos(th), math.sin(th), math.cos(ps), math.sin(ps)
+    u, v, w, q, r = x[5], x[6], x[7], x[8], x[9]
+    h = hydrodynamic_force(sm, cth, sth, u, v, w, q, r)
+    x[0] += dt * (cps * cth * u - sps * v + cps * sth * w)
+    x[1] += dt * (sps * cth * u + cps * v + sps * sth * w)
+    x[2] += dt * (-sth * u + cth * w)
+    x[3] += dt * q
+    x[4] += dt * r / cth
+    for i in range(5):
+        x[5 + i] += dt * (tau[i] + x[DISTURBANCE + i] - h[i]) / sm.inertia[i]
+
+
+@njit(cache=True)
 def predict(
     sm: ScalarModel,
     x: FloatArray,
@@ -240,34 +280,9 @@ def predict(
     A: FloatArray,
     G: FloatArray,
 ) -> None:
-    """One forward-Euler EKF prediction in place (module docstring); A, G are workspaces."""
-    th, ps = x[3], x[4]
-    cth, sth, cps, sps = math.cos(th), math.sin(th), math.cos(ps), math.sin(ps)
-    _jacobian(sm, x, cth, sth, cps, sps, A)
-    n = N_STATE
-    # F = [[F1, F2], [0, I]] (rows 10.. of F are those of I): with G = F1-rows of F P,
-    # P' = F P F' has P'[:10, :10] = G F1', P'[:10, 10:] = G[:, 10:], P'[10:, 10:] = P.
-    _f_rows_times(A, dt, P, G)
-    for r in range(N_NAV):
-        for c in range(r, N_NAV):
-            val = G[r, c] + _f_row_times(A, dt, c, G, r)
-            P[r, c] = val
-            P[c, r] = val
-        for c in range(N_NAV, n):
-            P[r, c] = G[r, c]
-            P[c, r] = G[r, c]
-    for i in range(n):
-        P[i, i] += qd[i]
-    # mean (from the state before the step, as F)
-    u, v, w, q, r = x[5], x[6], x[7], x[8], x[9]
-    h = hydrodynamic_force(sm, cth, sth, u, v, w, q, r)
-    x[0] += dt * (cps * cth * u - sps * v + cps * sth * w)
-    x[1] += dt * (sps * cth * u + cps * v + sps * sth * w)
-    x[2] += dt * (-sth * u + cth * w)
-    x[3] += dt * q
-    x[4] += dt * r / cth
-    for i in range(5):
-        x[5 + i] += dt * (tau[i] + x[DISTURBANCE + i] - h[i]) / sm.inertia[i]
+    """One forward-Euler EKF prediction of ``dt`` in place: covariance, then mean."""
+    predict_covariance(sm, x, P, dt, qd, A, G)
+    predict_mean(sm, x, tau, dt)
 
 
 @njit(cache=True)
@@ -322,6 +337,19 @@ def _truth(traj_eta: FloatArray, traj_nu: FloatArray, row: int, auv: int, comp: 
     return traj_nu[row, auv, comp - 5]
 
 
+class FilterWork(NamedTuple):
+    """Workspaces of every vehicle's filter (no allocation inside the compiled loop)."""
+
+    A: FloatArray
+    """(N, 10, 15): the continuous Jacobian."""
+    G: FloatArray
+    """(N, 18, 18): rows of F P."""
+    pj: FloatArray
+    """(N, 2, 18): a covariance row and the gain of a scalar update."""
+    xs: FloatArray
+    """(N, 18): the state at the start of the covariance step."""
+
+
 @njit(cache=True)
 def _run_vehicle(
     sm: ScalarModel,
@@ -330,27 +358,36 @@ def _run_vehicle(
     P: FloatArray,
     tau: FloatArray,
     dt: float,
+    every: int,
     qd: FloatArray,
     g0: int,
     traj_eta: FloatArray,
     traj_nu: FloatArray,
     sched: SensorSchedule,
     cursors: NDArray[np.int64],
-    A: FloatArray,
-    G: FloatArray,
-    pj: FloatArray,
+    work: FilterWork,
     out_x: FloatArray,
     out_std: FloatArray,
 ) -> None:
-    """Steps g0 + 1 .. g0 + n_sub of vehicle i: predict, fill samples, update, clone."""
+    """Steps g0 + 1 .. g0 + n_sub of vehicle i: predict, fill samples, update, clone.
+
+    The mean moves every plant step; the covariance every ``every`` steps (global step
+    multiples), linearised at the state where its step began, with ``qd`` the process
+    variance of such a step (:class:`NavigationFilter`).
+    """
     n_sub = traj_eta.shape[0] - 1
     end = sched.auv_ptr[i + 1]
+    xs = work.xs[i]
     for c in range(N_NAV):
         out_x[0, i, c] = x[c]
         out_std[0, i, c] = math.sqrt(P[c, c])
     for j in range(1, n_sub + 1):
         g = g0 + j
-        predict(sm, x, P, tau, dt, qd, A, G)
+        if (g - 1) % every == 0:
+            xs[:] = x
+        predict_mean(sm, x, tau, dt)
+        if g % every == 0:
+            predict_covariance(sm, xs, P, every * dt, qd, work.A[i], work.G[i])
         clone = False
         while cursors[1] < end:  # samples taken now get their value
             e = sched.by_taken[cursors[1]]
@@ -368,7 +405,9 @@ def _run_vehicle(
                 break
             comp = sched.component[e]
             target = CLONE + comp if sched.delayed[e] else comp
-            update_scalar(x, P, target, sched.value[e], sched.variance[e], sched.angle[e], pj)
+            update_scalar(
+                x, P, target, sched.value[e], sched.variance[e], sched.angle[e], work.pj[i]
+            )
             cursors[0] += 1
         if clone:
             clone_position(x, P)
@@ -386,15 +425,14 @@ def _run_fleet(
     tau_prev: FloatArray,
     kappa: float,
     dt: float,
+    every: int,
     qd: FloatArray,
     g0: int,
     traj_eta: FloatArray,
     traj_nu: FloatArray,
     sched: SensorSchedule,
     cursors: NDArray[np.int64],
-    A: FloatArray,
-    G: FloatArray,
-    pj: FloatArray,
+    work: FilterWork,
     out_x: FloatArray,
     out_std: FloatArray,
 ) -> bool:
@@ -416,8 +454,8 @@ def _run_fleet(
             P[i, DISTURBANCE + a, DISTURBANCE + a] += jump * jump
             tau_prev[i, a] = tau[i, a]
         _run_vehicle(
-            sm, i, x[i], P[i], tau[i], dt, qd, g0, traj_eta, traj_nu, sched, cursors[i], A[i],
-            G[i], pj[i], out_x, out_std,
+            sm, i, x[i], P[i], tau[i], dt, every, qd, g0, traj_eta, traj_nu, sched, cursors[i],
+            work, out_x, out_std,
         )  # fmt: skip
     return True
 
@@ -464,9 +502,15 @@ class NavigationFilter:
     n_auv
         Number of vehicles.
     dt
-        Plant step [s] (the prediction step).
+        Plant step [s] (the prediction step of the mean).
     settings
         Process noise and prior.
+    covariance_every
+        Plant steps per covariance prediction (>= 1; 1: the exact EKF of the Euler model).
+        The covariance is needed only where a sample is taken or arrives and at the ends
+        of the controller periods: every such step must be a multiple of it
+        (:func:`covariance_step` gives the largest), and in between the reported standard
+        deviations are those of the last covariance step (docs/navigation.md "Filter").
     """
 
     def __init__(
@@ -475,9 +519,14 @@ class NavigationFilter:
         n_auv: int,
         dt: float,
         settings: FilterSettings | None = None,
+        covariance_every: int = 1,
     ) -> None:
         if n_auv < 1:
             raise ValueError(f"n_auv: expected >= 1, got {n_auv!r}")
+        if int(covariance_every) != covariance_every or covariance_every < 1:
+            raise ValueError(
+                f"covariance_every: expected an integer >= 1, got {covariance_every!r}"
+            )
         _finite_positive("dt", dt)
         sets = [nominal] if isinstance(nominal, VehicleParameters) else list(nominal)
         if len(sets) not in (1, n_auv):
@@ -486,16 +535,20 @@ class NavigationFilter:
         self.n_auv = n_auv
         self.dt = float(dt)
         self._packed = np.ascontiguousarray(np.stack([p.packed() for p in sets]))
-        self._qd = self.settings.process_variance(dt)
+        self.covariance_every = int(covariance_every)
+        self._qd = self.settings.process_variance(dt * self.covariance_every)
         self.x = np.zeros((n_auv, N_STATE))
         """Filter state per vehicle (module docstring for the layout)."""
         self.P = np.zeros((n_auv, N_STATE, N_STATE))
         """Covariance per vehicle."""
         self._tau_prev = np.zeros((n_auv, 5))
         self._cursors = np.zeros((n_auv, 2), dtype=np.int64)
-        self._A = np.zeros((n_auv, N_NAV, DISTURBANCE + 5))
-        self._G = np.zeros((n_auv, N_STATE, N_STATE))
-        self._pj = np.zeros((n_auv, 2, N_STATE))
+        self._work = FilterWork(
+            A=np.zeros((n_auv, N_NAV, DISTURBANCE + 5)),
+            G=np.zeros((n_auv, N_STATE, N_STATE)),
+            pj=np.zeros((n_auv, 2, N_STATE)),
+            xs=np.zeros((n_auv, N_STATE)),
+        )
 
     def reset(self, eta: FloatArray, nu: FloatArray, sched: SensorSchedule) -> None:
         """Start from the prior mean (eta, nu), d = 0, the prior covariance, at step 0."""
@@ -537,12 +590,20 @@ class NavigationFilter:
         Raises
         ------
         ValueError
-            For a non-finite tau, state or trajectory (nothing is changed).
+            For a non-finite tau, state or trajectory (nothing is changed), or a period
+            whose ends are not covariance steps.
         """
+        m = self.covariance_every
+        if g0 % m or (traj_eta.shape[0] - 1) % m:
+            raise ValueError(
+                f"g0, n_sub: expected multiples of covariance_every = {m}, got {g0}, "
+                f"{traj_eta.shape[0] - 1}"
+            )
         ok = _run_fleet(
             self._packed, self.x, self.P, np.ascontiguousarray(tau, dtype=np.float64),
-            self._tau_prev, self.settings.force_model_uncertainty, self.dt, self._qd, int(g0),
-            traj_eta, traj_nu, sched, self._cursors, self._A, self._G, self._pj, out_x, out_std,
+            self._tau_prev, self.settings.force_model_uncertainty, self.dt,
+            self.covariance_every, self._qd, int(g0), traj_eta, traj_nu, sched, self._cursors,
+            self._work, out_x, out_std,
         )  # fmt: skip
         if not ok:
             raise ValueError("tau, traj_eta, traj_nu: expected finite values")
@@ -564,12 +625,15 @@ __all__ = [
     "N_NAV",
     "N_STATE",
     "FilterSettings",
+    "FilterWork",
     "NavigationFilter",
     "clone_position",
     "continuous_jacobian",
     "fleet_nees",
     "initial_estimate",
     "predict",
+    "predict_covariance",
+    "predict_mean",
     "update_scalar",
     "wrap_angle",
 ]

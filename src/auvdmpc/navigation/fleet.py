@@ -24,7 +24,7 @@ from auvdmpc.navigation.filter import (
     fleet_nees,
     initial_estimate,
 )
-from auvdmpc.navigation.sensors import SensorSuite, schedule
+from auvdmpc.navigation.sensors import SensorSuite, sample_step, schedule
 from auvdmpc.vehicle.parameters import VehicleParameters
 
 #: sqrt of the 95 % quantile of chi-square with 3 degrees of freedom: a sphere of this many
@@ -72,6 +72,10 @@ class FleetNavigation:
         Fleet size, plant step [s] and length of the run in plant steps.
     rng
         The Generator of every sensor draw and of the prior mean (seeded by the caller).
+    period_steps
+        Plant steps per controller period: the covariance moves every
+        ``gcd(period_steps, sample_step(sensors))`` steps, which keeps it current at every
+        sample and at every period's end (docs/decisions.md "Navigation speed").
     """
 
     def __init__(
@@ -82,11 +86,13 @@ class FleetNavigation:
         dt: float,
         n_steps: int,
         rng: np.random.Generator,
+        period_steps: int = 1,
     ) -> None:
         self.settings = settings
         self.n_auv = n_auv
         self.schedule = schedule(settings.sensors, n_auv, n_steps, dt, rng)
-        self.filter = NavigationFilter(nominal, n_auv, dt, settings.filter)
+        every = math.gcd(int(period_steps), sample_step(settings.sensors, dt))
+        self.filter = NavigationFilter(nominal, n_auv, dt, settings.filter, every)
         self._rng = rng
         self._est = np.zeros((1, n_auv, N_NAV))
         self._std = np.zeros((1, n_auv, N_NAV))

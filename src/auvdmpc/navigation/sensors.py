@@ -242,6 +242,23 @@ def _sensor_rows(
     }
 
 
+def sample_step(suite: SensorSuite, dt: float) -> int:
+    """The largest number of plant steps dividing every sample and arrival step (0: none).
+
+    The gcd of the present sensors' periods and latencies in plant steps: a filter whose
+    covariance moves every such number of steps has it current at every sample.
+    """
+    steps = [
+        n
+        for name, block in (
+            ("dvl", suite.dvl), ("ahrs", suite.ahrs), ("depth", suite.depth), ("fix", suite.fix)
+        )
+        if block is not None
+        for n in block.steps(f"navigation.{name}", dt)
+    ]  # fmt: skip
+    return math.gcd(*steps) if steps else 0
+
+
 def schedule(
     suite: SensorSuite, n_auv: int, n_steps: int, dt: float, rng: np.random.Generator
 ) -> SensorSchedule:
@@ -317,5 +334,6 @@ __all__ = [
     "SensorSchedule",
     "SensorSuite",
     "SensorTiming",
+    "sample_step",
     "schedule",
 ]

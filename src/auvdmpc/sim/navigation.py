@@ -165,7 +165,9 @@ def navigation_loop(
     """The navigation of a run (None when the section is off: nothing is drawn)."""
     if not cfg.enabled:
         return None
-    fleet = FleetNavigation(navigation_settings(cfg), nominal, n_auv, plant_step, n_steps, rng)
+    fleet = FleetNavigation(
+        navigation_settings(cfg), nominal, n_auv, plant_step, n_steps, rng, period_steps=n_sub
+    )
     return NavigationLoop(fleet, n_sub)
 
 
