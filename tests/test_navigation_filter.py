@@ -410,7 +410,7 @@ def test_fleet_navigation_reports_its_estimate_bound_and_nees() -> None:
     np.testing.assert_allclose(std[-1], np.sqrt(np.diagonal(nav.filter.P[:, :10, :10], 0, 1, 2)))
     out = np.empty(2)
     fleet_nees(nav.filter.P, nav.filter.x, traj_eta[-1], traj_nu[-1], out)
-    np.testing.assert_array_equal(nav.nees(traj_eta[-1], traj_nu[-1]), out)
+    np.testing.assert_allclose(nav.nees(), out, rtol=1e-12)
     with pytest.raises(ValueError, match="bound_sigmas"):
         NavigationSettings(bound_sigmas=-1.0)
 

@@ -435,8 +435,14 @@ def _run_fleet(
     work: FilterWork,
     out_x: FloatArray,
     out_std: FloatArray,
+    out_nees: FloatArray,
+    out_pos_std: FloatArray,
 ) -> bool:
-    """One controller period of every vehicle; False (nothing moved) for non-finite input."""
+    """One controller period of every vehicle; False (nothing moved) for non-finite input.
+
+    At the period's end also the NEES against the true state (``out_nees``) and
+    ``sqrt(trace P_pos)`` (``out_pos_std``) of every vehicle, (N,) each.
+    """
     n = x.shape[0]
     for i in range(n):
         for a in range(5):
@@ -457,6 +463,8 @@ def _run_fleet(
             sm, i, x[i], P[i], tau[i], dt, every, qd, g0, traj_eta, traj_nu, sched, cursors[i],
             work, out_x, out_std,
         )  # fmt: skip
+        out_pos_std[i] = math.sqrt(P[i, 0, 0] + P[i, 1, 1] + P[i, 2, 2])
+    fleet_nees(P, x, traj_eta[-1], traj_nu[-1], out_nees)
     return True
 
 
@@ -543,6 +551,10 @@ class NavigationFilter:
         """Covariance per vehicle."""
         self._tau_prev = np.zeros((n_auv, 5))
         self._cursors = np.zeros((n_auv, 2), dtype=np.int64)
+        self.nees = np.full(n_auv, np.nan)
+        """NEES of [eta, nu] against the truth at the end of the last period (nan before)."""
+        self.position_std = np.zeros(n_auv)
+        """sqrt(trace P_pos) per vehicle [m], kept current by :meth:`reset` and :meth:`run`."""
         self._work = FilterWork(
             A=np.zeros((n_auv, N_NAV, DISTURBANCE + 5)),
             G=np.zeros((n_auv, N_STATE, N_STATE)),
@@ -569,6 +581,8 @@ class NavigationFilter:
             clone_position(self.x[i], self.P[i])
         self._tau_prev[:] = 0.0
         self._cursors[:] = sched.auv_ptr[:-1, None]
+        self.nees[:] = np.nan
+        self.position_std[:] = np.sqrt(np.trace(self.P[:, :3, :3], axis1=1, axis2=2))
 
     def run(
         self,
@@ -585,7 +599,8 @@ class NavigationFilter:
         ``traj_eta``, ``traj_nu`` (n_sub + 1, N, 5): the true state at steps g0..g0+n_sub
         (what the sensors sample). Writes the estimate of [eta, nu] and its standard
         deviations at those steps into ``out_x``, ``out_std`` (n_sub + 1, N, 10); row 0 is
-        the estimate the period starts from.
+        the estimate the period starts from. Updates :attr:`nees` (against the truth at
+        step g0 + n_sub) and :attr:`position_std`.
 
         Raises
         ------
@@ -603,7 +618,7 @@ class NavigationFilter:
             self._packed, self.x, self.P, np.ascontiguousarray(tau, dtype=np.float64),
             self._tau_prev, self.settings.force_model_uncertainty, self.dt,
             self.covariance_every, self._qd, int(g0), traj_eta, traj_nu, sched, self._cursors,
-            self._work, out_x, out_std,
+            self._work, out_x, out_std, self.nees, self.position_std,
         )  # fmt: skip
         if not ok:
             raise ValueError("tau, traj_eta, traj_nu: expected finite values")

@@ -21,7 +21,6 @@ from auvdmpc.navigation.filter import (
     FilterSettings,
     FloatArray,
     NavigationFilter,
-    fleet_nees,
     initial_estimate,
 )
 from auvdmpc.navigation.sensors import SensorSuite, sample_step, schedule
@@ -96,7 +95,7 @@ class FleetNavigation:
         self._rng = rng
         self._est = np.zeros((1, n_auv, N_NAV))
         self._std = np.zeros((1, n_auv, N_NAV))
-        self._nees = np.zeros(n_auv)
+        self._bound = np.zeros(n_auv)
 
     def start(self, eta: FloatArray, nu: FloatArray) -> None:
         """Start every filter from a prior drawn around the true (eta, nu) at t = 0."""
@@ -119,14 +118,14 @@ class FleetNavigation:
         return self._est[-1, :, 5:]
 
     def position_bound(self) -> FloatArray:
-        """``bound_sigmas * sqrt(trace P_pos)`` of every vehicle [m], (N,)."""
-        var = np.diagonal(self.filter.P[:, :3, :3], axis1=1, axis2=2).sum(axis=1)
-        return np.asarray(self.settings.bound_sigmas * np.sqrt(var))
+        """``bound_sigmas * sqrt(trace P_pos)`` of every vehicle [m], (N,) (a reused buffer)."""
+        np.multiply(self.settings.bound_sigmas, self.filter.position_std, out=self._bound)
+        return self._bound
 
-    def nees(self, eta: FloatArray, nu: FloatArray) -> FloatArray:
-        """NEES of every vehicle's current [eta, nu] estimate against the truth, (N,)."""
-        fleet_nees(self.filter.P, self.filter.x, eta, nu, self._nees)
-        return self._nees
+    def nees(self) -> FloatArray:
+        """NEES of every vehicle's [eta, nu] estimate against the truth at the end of the
+        last period, (N,) (nan before the first; a view)."""
+        return self.filter.nees
 
     def advance(
         self, step0: int, tau: FloatArray, traj_eta: FloatArray, traj_nu: FloatArray

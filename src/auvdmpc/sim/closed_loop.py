@@ -412,7 +412,7 @@ class _Run:
         self.eta = self.traj_eta[-1].copy()
         self.nu = self.traj_nu[-1].copy()
         if setup.navigation is not None:
-            setup.navigation.log_period(logs.arrays, kb, self.eta, self.nu)
+            setup.navigation.log_period(logs.arrays, kb)
         if isinstance(setup.exchange, CommExchange):  # 5, over the link from the true poses
             setup.exchange.observe(self.eta)
             setup.exchange.post(messages)

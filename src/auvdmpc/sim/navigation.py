@@ -145,11 +145,9 @@ class NavigationLoop:
             src = self._std if name.endswith("_std") else self._est
             arrays[name][r0:r1] = src[rows, :, a:b]
 
-    def log_period(
-        self, arrays: dict[str, NDArray[Any]], kb: int, eta: FloatArray, nu: FloatArray
-    ) -> None:
-        """Log the NEES against the true (eta, nu) at the period's end, and the bound."""
-        arrays["nav_nees"][kb] = self.navigation.nees(eta, nu)
+    def log_period(self, arrays: dict[str, NDArray[Any]], kb: int) -> None:
+        """Log the NEES against the true state at the period's end, and the bound."""
+        arrays["nav_nees"][kb] = self.navigation.nees()
         arrays["position_bound"][kb] = self.navigation.position_bound()
 
 
