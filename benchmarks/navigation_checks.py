@@ -14,7 +14,7 @@ for the dropout, how long after the fixes return the largest formation error tak
 fall back below 0.5 m. ``sweep`` runs usbl_dvl with the USBL noise 0.1, 0.5, 1 and 2 m
 (the grid of examples/sweeps/navigation_usbl_noise.yaml, on seeds 0..N-1). ``speed``
 times the closed loop of the paper scenario (scheme a) with and without navigation,
-interleaved (CPU time of the thread, minimum of 5 each). ``figure`` writes the true and
+interleaved (CPU time of the thread, minimum of 7 each). ``figure`` writes the true and
 estimated paths of seed 47 of usbl_dropout. ``results --example NAME --dir DIR`` prints
 the table of an ``auvdmpc sweep`` of that example from its runs' result.nc files.
 """
@@ -194,7 +194,7 @@ def _closed_loop_cpu(scenario: auvdmpc.Scenario) -> tuple[float, ClosedLoopLogs]
     return time.thread_time() - cpu, logs
 
 
-def speed(repeats: int = 5) -> int:
+def speed(repeats: int = 7) -> int:
     """The paper run (scheme a) with and without navigation, interleaved, min of ``repeats``.
 
     The closed loop alone (as ``auvdmpc bench``), CPU time of the thread: the machine is
@@ -214,17 +214,18 @@ def speed(repeats: int = 5) -> int:
                 best[label] = (cpu, logs)
     print(f"load average at the end: {os.getloadavg()[0]:.1f} (1 min), {repeats} repeats")
     print(
-        "| scheme a, 600 s, 4 AUVs | CPU [s] (min) | x real time (CPU) | wall [s] | "
-        "controllers [s] | plant [s] | observers + filters [s] | logging [s] |"
+        "| scheme a, 600 s, 4 AUVs | CPU [s] (min) | x real time (CPU) | wall of that run [s] | "
+        "observers + filters, wall [s] |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|")
     for label, scenario in cases:
         cpu, logs = best[label]
         print(
             f"| {label} | {cpu:.3f} | {scenario.duration / cpu:.0f} | {logs.wall_time:.3f} | "
-            f"{logs.controller_time:.3f} | {logs.plant_time:.3f} | {logs.observer_time:.3f} | "
-            f"{logs.logging_time:.3f} |"
+            f"{logs.observer_time:.3f} |"
         )
+    ratio = best[cases[1][0]][0] / best[cases[0][0]][0]
+    print(f"navigation / truth CPU time: {ratio:.2f}")
     return 0
 
 

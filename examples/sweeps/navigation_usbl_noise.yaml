@@ -1,5 +1,5 @@
-# USBL noise 0.1, 0.5, 1 and 2 m on examples/navigation/usbl_dvl.yaml, each over 10 random
-# initial conditions (Section 4 ranges), scheme (a): 4 x 10 = 40 runs of 600 s
+# USBL noise 0.1, 0.5, 1 and 2 m on examples/navigation/usbl_dvl.yaml, each over 20 random
+# initial conditions (Section 4 ranges), scheme (a): 4 x 20 = 80 runs of 600 s
 # (docs/navigation.md).
 #
 #   auvdmpc sweep examples/sweeps/navigation_usbl_noise.yaml --out results/usbl_noise
@@ -9,5 +9,5 @@ schemes: [a]
 grid:
   navigation.fix.sigma: [0.1, 0.5, 1.0, 2.0]
 random:
-  count: 10
+  count: 20
   seed: 3

@@ -115,7 +115,8 @@ class FixConfig(_Timing):
 class FilterConfig(Section):
     """Process noise (densities per sqrt(s)) and prior of the filter (docs/navigation.md).
 
-    The defaults are derived from the models (docs/decisions.md "Navigation consistency").
+    The defaults are derived from the models (docs/decisions.md "Navigation consistency
+    and speed").
     """
 
     position_noise: NonNegativeReal = Field(default=1e-4, description="m/sqrt(s)")

@@ -73,7 +73,7 @@ class FilterSettings:
 
     Densities are per square root of a second (the per-step variance is density^2 dt).
     The defaults follow from the models, not from a tuning (docs/decisions.md
-    "Navigation consistency"): with d in the state the kinematics (3) and the kinetics
+    "Navigation consistency and speed"): with d in the state the kinematics (3) and the kinetics
     are exact, so the densities on eta and nu cover only the Euler step against the
     plant's RK4 (below 1e-4 m per second of travel); the disturbance's random walk is
     that of eq. (65) as the nominal model sees it, ``(1 + kappa) a sin(w t)``: its

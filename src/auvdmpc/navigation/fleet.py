@@ -74,7 +74,8 @@ class FleetNavigation:
     period_steps
         Plant steps per controller period: the covariance moves every
         ``gcd(period_steps, sample_step(sensors))`` steps, which keeps it current at every
-        sample and at every period's end (docs/decisions.md "Navigation speed").
+        sample and at every period's end (docs/decisions.md "Navigation consistency and
+        speed").
     """
 
     def __init__(
