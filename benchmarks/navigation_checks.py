@@ -16,13 +16,15 @@ fall back below 0.5 m. ``sweep`` runs usbl_dvl with the USBL noise 0.1, 0.5, 1 a
 times the closed loop of the paper scenario (scheme a) with and without navigation,
 interleaved (CPU time of the thread, minimum of 7 each). ``figure`` writes the true and
 estimated paths of seed 47 of usbl_dropout. ``results --example NAME --dir DIR`` prints
-the table of an ``auvdmpc sweep`` of that example from its runs' result.nc files.
+the table of an ``auvdmpc sweep`` of that example from its runs' result.nc files;
+``noise --dir DIR`` that of the USBL-noise sweep (examples/sweeps/navigation_usbl_noise.yaml).
 """
 
 from __future__ import annotations
 
 import argparse
 import gc
+import json
 import os
 import sys
 import time
@@ -185,6 +187,35 @@ def sweep(seeds: int) -> int:
     return 0
 
 
+def noise_results(directory: Path) -> int:
+    """The USBL-noise table of ``auvdmpc sweep examples/sweeps/navigation_usbl_noise.yaml``.
+
+    From each finished run's run.json (its noise level) and result.nc (formation error from
+    the true positions, closest pair, navigation error, NEES after 60 s).
+    """
+    by_sigma: dict[float, list[list[float]]] = {}
+    for folder in sorted(p.parent for p in directory.glob("runs/*/result.nc")):
+        run = json.loads((folder / "run.json").read_text(encoding="utf-8"))
+        sigma = float(run["values"]["navigation.fix.sigma"])
+        by_sigma.setdefault(sigma, []).append(_row(load_result(folder)[0], None))
+    if not by_sigma:
+        print(f"error: no runs/*/result.nc under {directory}", file=sys.stderr)
+        return 2
+    print(
+        "| USBL sigma [m] | runs | formation RMS after 60 s [m] (mean / worst) | "
+        "navigation RMS after 60 s [m] (mean / worst) | closest pair [m] | mean NEES |"
+    )
+    print("|---|---|---|---|---|---|")
+    for sigma in sorted(by_sigma):
+        a = np.array(by_sigma[sigma])
+        print(
+            f"| {sigma:g} | {a.shape[0]} | {a[:, 0].mean():.3f} / {a[:, 0].max():.3f} | "
+            f"{a[:, 3].mean():.3f} / {a[:, 3].max():.3f} | {a[:, 2].min():.2f} | "
+            f"{a[:, 5].mean():.2f} |"
+        )
+    return 0
+
+
 def _closed_loop_cpu(scenario: auvdmpc.Scenario) -> tuple[float, ClosedLoopLogs]:
     """CPU time of this thread for one closed loop (the setup built outside the timing)."""
     setup = build_setup(scenario)
@@ -255,7 +286,8 @@ def figure(out: Path) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument(
-        "what", choices=("usbl_dvl", "usbl_dropout", "sweep", "speed", "figure", "results")
+        "what",
+        choices=("usbl_dvl", "usbl_dropout", "sweep", "speed", "figure", "results", "noise"),
     )
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--example", choices=("usbl_dvl", "usbl_dropout"), default="usbl_dvl")
@@ -268,6 +300,10 @@ def main(argv: list[str] | None = None) -> int:
         return figure(args.out)
     if args.what == "sweep":
         return sweep(args.seeds)
+    if args.what == "noise":
+        if args.dir is None:
+            parser.error("noise: --dir is required")
+        return noise_results(args.dir)
     if args.what == "results":
         if args.dir is None:
             parser.error("results: --dir is required")
