@@ -5,6 +5,8 @@
     python benchmarks/navigation_checks.py sweep --seeds 10
     python benchmarks/navigation_checks.py speed
     python benchmarks/navigation_checks.py figure --out docs/figures
+    python benchmarks/navigation_checks.py results --example usbl_dvl --dir DIR
+    python benchmarks/navigation_checks.py noise --dir DIR
 
 ``usbl_dvl`` / ``usbl_dropout`` run ``examples/navigation/<name>.yaml`` with seeds 0..N-1
 (scheme a, 600 s) and print one markdown table: the formation error from the TRUE
@@ -16,7 +18,10 @@ fall back below 0.5 m. ``sweep`` runs usbl_dvl with the USBL noise 0.1, 0.5, 1 a
 times the closed loop of the paper scenario (scheme a) with and without navigation,
 interleaved (CPU time of the thread, minimum of 7 each). ``figure`` writes the true and
 estimated paths of seed 47 of usbl_dropout. ``results --example NAME --dir DIR`` prints
-the table of an ``auvdmpc sweep`` of that example from its runs' result.nc files;
+the table of an ``auvdmpc sweep`` of that example from its runs' result.nc files (exit 1
+when a check fails: a run below r_s, the formation RMS after 60 s above 0.1 m or the
+recovery after the fixes above 30 s, the pooled NEES inside its band in fewer than 90 %
+of the periods or on one side of it in more than 5 %);
 ``noise --dir DIR`` that of the USBL-noise sweep (examples/sweeps/navigation_usbl_noise.yaml).
 """
 
@@ -53,6 +58,11 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples" / "navigation"
 #: Threshold and window of the dropout recovery check [m], [s].
 RECOVERY_THRESHOLD_M = 0.5
 RECOVERY_WINDOW_S = 30.0
+
+#: The NEES check (as tests/test_navigation_filter.py): the pooled NEES inside its 95 %
+#: band in at least this share of the periods, and on neither side in more than that.
+NEES_INSIDE_MIN = 0.9
+NEES_SIDE_MAX = 0.05
 
 #: USBL noise levels of the sweep [m].
 USBL_SIGMAS = (0.1, 0.5, 1.0, 2.0)
@@ -134,8 +144,13 @@ def table(name: str, datasets: Iterable[xr.Dataset], scenario: auvdmpc.Scenario)
         f"its 95 % band [{lo:.2f}, {hi:.2f}] (below / above) | {inside:.1%} | "
         f"{np.mean(mean < lo):.1%} / {np.mean(mean > hi):.1%} |"
     )
-    ok = below == 0 and (
-        np.max(arr[:, 0]) <= 0.1 if outage is None else np.max(arr[:, 8]) <= RECOVERY_WINDOW_S
+    consistent = inside >= NEES_INSIDE_MIN and max(np.mean(mean < lo), np.mean(mean > hi)) <= (
+        NEES_SIDE_MAX
+    )
+    ok = (
+        below == 0
+        and consistent
+        and (np.max(arr[:, 0]) <= 0.1 if outage is None else np.max(arr[:, 8]) <= RECOVERY_WINDOW_S)
     )
     return 0 if ok else 1
 
