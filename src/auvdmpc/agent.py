@@ -39,8 +39,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvdmpc.mpc import InnerLoop, OuterLoop, SingleLoop, SolveStats
-from auvdmpc.mpc.safety import SafetyAction
-from auvdmpc.network import LEADER, Extrapolation, Message, shift_plan, shift_plan_into
+from auvdmpc.mpc.safety import Broadcast, SafetyAction, broadcast_rho
+from auvdmpc.network import (
+    LEADER,
+    Commitment,
+    Extrapolation,
+    Message,
+    shift_plan,
+    shift_plan_into,
+)
 from auvdmpc.observers import DisturbanceObserver
 from auvdmpc.scheme import Scheme
 
@@ -110,6 +117,9 @@ class AgentStep:
     """:class:`~auvdmpc.mpc.safety.SafetyAction` of the period (robust collision form)."""
     tube_error: float = float("nan")
     """||p(k) - y(k|k-1)|| of the own previous plan [m] (NaN: none; docs/safety.md A1)."""
+    broadcast_breach: float = float("nan")
+    """Largest excess of the plan over the broadcast commitment's box [m] (0: kept; NaN:
+    no commitment this period; docs/safety.md "Broadcast commitment")."""
 
 
 class _Planned(NamedTuple):
@@ -122,6 +132,7 @@ class _Planned(NamedTuple):
     inner_stats: SolveStats | None
     n_ca_rows: int
     action: SafetyAction
+    breach: float = float("nan")
 
 
 class _Received(NamedTuple):
@@ -132,6 +143,10 @@ class _Received(NamedTuple):
     others: FloatArray
     ages: NDArray[np.int64]
     bounds: FloatArray
+    caps: FloatArray | None = None
+    """Per plan in ``others``: its sender's broadcast commitment as a bound [m] (inf: none)."""
+    broadcast: Broadcast | None = None
+    """The broadcast commitment this vehicle keeps (docs/safety.md)."""
 
 
 class Agent:
@@ -199,6 +214,8 @@ class Agent:
         # age, docs/safety.md), and the rows need each plan's age and declared bound
         self._robust = loop.settings.collision.robust
         self._position_margin = 0.0
+        self._caps = np.empty(0)
+        self._rho_cache: dict[Commitment, float] = {}
 
     # -- faults ---------------------------------------------------------------------------
     def stop(self) -> None:
@@ -331,6 +348,45 @@ class Agent:
             n_used += 1
         return self._others[:n_used], self._ages[:n_used], self._bounds[:n_used], oldest
 
+    def _commitments(
+        self,
+        k: int,
+        proximity: Sequence[Message],
+        commitments: Sequence[Commitment | None] | None,
+        broadcast: tuple[Message, float, float] | None,
+    ) -> tuple[FloatArray | None, Broadcast | None]:
+        """The caps of the proximity plans used (docs/safety.md "Broadcast commitment";
+        None: no commitment known) and the broadcast commitment to keep (dual loop only)."""
+        safety = None if self.outer is None or not self._dual_loop else self.outer.safety
+        if safety is None:
+            return None, None
+        committed = None
+        if broadcast is not None:
+            msg, delta, growth = broadcast
+            ref = shift_plan_into(
+                np.empty((msg.y_plan.shape[0], 3)), msg.y_plan, k - msg.stamp,
+                self.config.stale_extrapolation,
+            )  # fmt: skip
+            committed = Broadcast(ref, delta, growth)
+        if commitments is None or not any(c is not None for c in commitments):
+            return None, committed
+        caps = []
+        for msg, c in zip(proximity, commitments, strict=True):
+            if self._expired(k, msg) and not self._robust:
+                continue  # as in _others_near
+            if c is None:
+                caps.append(np.inf)
+                continue
+            rho = self._rho_cache.get(c)
+            if rho is None:
+                if len(self._rho_cache) >= 256:
+                    self._rho_cache.clear()
+                rho = self._rho_cache[c] = broadcast_rho(
+                    safety.model, c.width, c.links, c.delta, c.growth, c.in_box
+                )
+            caps.append(rho)
+        return np.array(caps), committed
+
     def _tube_error(self, k: int, eta: FloatArray) -> float:
         """||p(k) - y(k|k-1)|| of the own plan of the previous period (NaN: none)."""
         own = self._own_plan
@@ -352,6 +408,8 @@ class Agent:
         leader_plan: Message | FloatArray | None,
         inbox: Sequence[Message | None],
         proximity: Sequence[Message],
+        commitments: Sequence[Commitment | None] | None = None,
+        broadcast: tuple[Message, float, float] | None = None,
     ) -> AgentStep:
         """One controller period (Figure 2).
 
@@ -370,6 +428,13 @@ class Agent:
             the order of ``config.neighbours``.
         proximity
             Newest messages of the vehicles that may come within r_d (collision avoidance).
+        commitments
+            Robust rows: per proximity message, what this vehicle knows of its sender's
+            broadcast commitment (None: nothing; docs/safety.md "Broadcast commitment").
+        broadcast
+            Robust rows: this vehicle's last broadcast as decoded and delta_B, the box it
+            keeps its plan in around it and its growth per lead (None: no broadcast
+            commitment).
         """
         start = time.perf_counter()
         cfg = self.config
@@ -390,13 +455,14 @@ class Agent:
             y_f = self._own_target(k, eta)
         others, ages, bounds, others_age = self._others_near(k, proximity)
         tube_error = self._tube_error(k, eta)
-        received = _Received(y_f, neighbours, others, ages, bounds)
+        caps, committed = self._commitments(k, proximity, commitments, broadcast)
+        received = _Received(y_f, neighbours, others, ages, bounds, caps, committed)
         if self._dual_loop:
             plan = self._solve_dual(eta, nu, received)
             self.v_prev = plan.v_cmd.copy()
         else:
             plan = self._solve_single(eta, nu, received)
-        tau, y_plan, v_cmd, outer_stats, inner_stats, n_ca, action = plan
+        tau, y_plan, v_cmd, outer_stats, inner_stats, n_ca, action, breach = plan
         self.tau_prev = tau.copy()
         msg = Message(cfg.index, k, y_plan, position_bound=self._position_margin)
         self._own_plan = msg
@@ -414,6 +480,7 @@ class Agent:
             leader_age=leader_age,
             safety_action=int(action),
             tube_error=tube_error,
+            broadcast_breach=breach,
         )
 
     def _solve_single(self, eta: FloatArray, nu: FloatArray, got: _Received) -> _Planned:
@@ -433,7 +500,7 @@ class Agent:
         assert self.outer is not None and self.inner is not None
         out = self.outer.solve(
             eta, self.v_prev, got.y_f, got.neighbours, got.others, ages=got.ages,
-            position_bounds=got.bounds,
+            position_bounds=got.bounds, caps=got.caps, broadcast=got.broadcast,
         )  # fmt: skip
         n_inner = self.inner.settings.Np
         # docs/decisions.md "Outer loop": nu(k+l|k) tracks v(k+l-1|k).
@@ -446,7 +513,14 @@ class Agent:
         tau_d_hat = self._no_estimate if self.observer is None else self.observer.tau_d_hat_view
         inn = self.inner.solve(nu, self.tau_prev, tau_d_hat, v_ref)
         return _Planned(
-            inn.tau, out.y_plan, out.v_cmd, out.stats, inn.stats, out.n_ca_rows, out.safety
+            inn.tau,
+            out.y_plan,
+            out.v_cmd,
+            out.stats,
+            inn.stats,
+            out.n_ca_rows,
+            out.safety,
+            out.broadcast_breach,
         )
 
     def _stopped_step(self, k: int, eta: FloatArray, start: float) -> AgentStep:

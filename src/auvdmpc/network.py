@@ -29,7 +29,7 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -83,6 +83,26 @@ class Message:
     y_plan: FloatArray
     active: bool = True
     position_bound: float = 0.0
+
+
+class Commitment(NamedTuple):
+    """What a receiver knows of a sender's promise about the plan it holds from it
+    (docs/safety.md "Broadcast commitment"): the sender's current plan is within
+    ``width`` plus one link per entry of ``links`` of the held plan, shifted by the
+    receivers' rule, whatever the held plan's age (:func:`auvdmpc.mpc.safety.broadcast_rho`)."""
+
+    width: float
+    """m (norm): the sender's current plan against its last broadcast at the first leads."""
+    links: tuple[int, ...]
+    """Ages at the current period of the sender's broadcasts after the held one that the
+    receiver may not hold (in flight, lost, or the next one): one link each."""
+    delta: float
+    """m: delta_B, the box half-width per axis at the first leads (0: no links)."""
+    growth: float
+    """m: how much wider the box is per lead after them."""
+    in_box: bool = True
+    """Whether the current plan keeps the box (False: an event trigger's current plan may
+    be a new, unconstrained broadcast)."""
 
 
 def shift_plan(y_plan: FloatArray, steps: int, extrapolation: Extrapolation = "hold") -> FloatArray:
@@ -423,6 +443,17 @@ class PlanExchange:
             return self._leader if j == LEADER else self._latest[j]
         held: Message | None = self._held[i, self.n_auv if j == LEADER else j]
         return held
+
+    def commitment(self, i: int, j: int, k: int) -> Commitment | None:
+        """What AUV i knows at period k of AUV j's promise about the plan it holds from j;
+        None: no promise (today's exchange: every plan is broadcast)."""
+        return None
+
+    def broadcast_reference(self, j: int) -> tuple[Message, float, float] | None:
+        """AUV j's last broadcast as its receivers decode it and the box (delta_B, growth
+        per lead) [m] it keeps its plans in around it (docs/safety.md "Broadcast
+        commitment"); None: no broadcast commitment (today's exchange)."""
+        return None
 
     def neighbours(self, i: int) -> NDArray[np.intp]:
         """Indices j with a_ij > 0 (the graph neighbours N_i of Section 2.2)."""

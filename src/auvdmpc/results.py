@@ -102,6 +102,12 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str, str]] = {
         "",
         "||p(k) - y(k|k-1)||: distance of the position from the own previous plan (NaN: none)",
     ),
+    "broadcast_breach": (
+        ("period", "auv"),
+        "m",
+        "",
+        "largest excess of the plan over the broadcast commitment's box (0 kept, NaN none)",
+    ),
     "tau_cmd": (
         ("time", "auv", "dof"),
         TAU_UNITS,

@@ -208,6 +208,25 @@ class AcousticChannel:
         events.sort()
         return events
 
+    def slot_stamps(self, node: int, first: int, last: int, period: float) -> list[int] | None:
+        """The stamps ``first..last`` of the plans ``node`` may send (TDMA: a slot of its
+        within period stamp + 1, where the newest plan is the previous period's); None for
+        ALOHA (any period may hold one). Every node knows the schedule."""
+        if self.settings.mac != Mac.TDMA:
+            return None
+        L, n = self.slot_length, self.n_nodes
+        pos = self._order.index(node)
+        # slot s lies in the window of period floor(s L / T_s) (as in :meth:`slots`)
+        s = math.ceil((first + 1) * period / L - 1e-9)
+        s += (pos - s) % n
+        out: list[int] = []
+        while (t := s * L) < (last + 2) * period:
+            stamp = math.floor((t + 1e-9 * L) / period) - 1
+            if first <= stamp <= last:
+                out.append(stamp)
+            s += n
+        return out
+
     # -- physics ---------------------------------------------------------------------------
     def _link_lost(self, receiver: int, sender: int, distance: float) -> bool:
         """One packet's loss draw on link (receiver, sender): burst state, iid, range."""

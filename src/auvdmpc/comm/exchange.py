@@ -25,6 +25,7 @@ collision, half-duplex) and corrupt (dropped by the codec) at that vehicle as re
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
@@ -33,7 +34,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from auvdmpc.comm.channel import AcousticChannel, AcousticSettings, ChannelKind, Outcome
+from auvdmpc.comm.channel import AcousticChannel, AcousticSettings, ChannelKind, Mac, Outcome
 from auvdmpc.comm.codec import (
     SENDER_LEADER,
     CodecSettings,
@@ -43,7 +44,7 @@ from auvdmpc.comm.codec import (
     unwrap_stamp,
 )
 from auvdmpc.comm.trigger import EventTrigger, TriggerSettings
-from auvdmpc.network import LEADER, Message, PlanExchange
+from auvdmpc.network import LEADER, Commitment, Message, PlanExchange
 
 FloatArray = NDArray[np.float64]
 
@@ -74,6 +75,18 @@ class CommSettings:
     """Acoustic: a surface node at ``surface_position`` broadcasts the leader's reference
     in the last slot; False: the reference is the mission loaded before the dive."""
     surface_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    commitment: float = 0.0
+    """Acoustic TDMA: delta_B [m], every vehicle keeps its plan within this box (per axis)
+    of its last broadcast, shifted by the receivers' rule; 0: no broadcast commitment
+    (docs/safety.md "Broadcast commitment")."""
+    commitment_growth: float = 0.1
+    """m: the box is this much wider per lead after the first two (a funnel)."""
+
+    def __post_init__(self) -> None:
+        for name in ("commitment", "commitment_growth"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name}: expected a finite value >= 0 (m), got {value!r}")
 
     @property
     def default(self) -> bool:
@@ -158,6 +171,9 @@ class CommExchange(PlanExchange):
         self._others = np.zeros(n_auv * n_auv, dtype=np.intp)
         self._linear = settings.trigger.extrapolation == "linear"
         self._now = 0
+        # a broadcast commitment needs a schedule every receiver knows (TDMA)
+        self._committed_mac = self.channel is not None and settings.acoustic.mac == Mac.TDMA
+        self._links: dict[tuple[int, int, int], tuple[int, ...]] = {}
         self._counters: dict[int, PeriodCounters] = {}
         self.frames_sent = 0
 
@@ -192,6 +208,7 @@ class CommExchange(PlanExchange):
             self._own_pos[m.sender] = m.y_plan[:, :3]
             self._has_own[m.sender] = True
         self._now = stamp + 1
+        self._links.clear()
         if stamp < 0:  # the poses before the first solve: known at launch
             for m in messages:
                 self._hold_everywhere(m, 0.0)
@@ -348,6 +365,45 @@ class CommExchange(PlanExchange):
     def position_bound(self, i: int, j: int) -> float:
         """m within which AUV i knows the positions of the plan it holds from j."""
         return float(self._bound[i, self.n_auv if j == LEADER else j])
+
+    def broadcast_reference(self, j: int) -> tuple[Message, float, float] | None:
+        """AUV j's last frame as decoded, delta_B and the growth per lead, on an acoustic
+        TDMA link with a broadcast commitment (docs/safety.md "Broadcast commitment")."""
+        delta = self.settings.commitment
+        if delta <= 0.0 or not self._committed_mac:
+            return None
+        ref = self._triggers[j].reference
+        if ref is None:
+            return None
+        return Message(j, ref[0], ref[1]), delta, self.settings.commitment_growth
+
+    def commitment(self, i: int, j: int, k: int) -> Commitment | None:
+        """What AUV i knows at period k of j's promise about the plan it holds from j.
+
+        Acoustic TDMA with a broadcast commitment: ``sqrt(3) delta_B`` and one link per
+        slot of j whose plan i may not hold (stamps after the held one up to k, the next
+        slot's included). Ideal channel with an event trigger (lossless): j's plans since
+        the held one were not sent, so each is within the threshold of it (plus the
+        frame's bound); the current one may be new (the ``rho(1, .)`` of
+        :func:`auvdmpc.mpc.safety.broadcast_rho`). Else None.
+        """
+        held = self._inbox[i][j]
+        if held is None or held.stamp < 0 or not held.active:
+            return None
+        if not self.acoustic:
+            if self._threshold <= 0.0:
+                return None
+            return Commitment(float(self._bound[i, j]), (), 0.0, 0.0, in_box=False)
+        delta = self.settings.commitment
+        if delta <= 0.0 or not self._committed_mac:
+            return None
+        key = (j, held.stamp, k)
+        links = self._links.get(key)
+        if links is None:
+            assert self.channel is not None
+            stamps = self.channel.slot_stamps(j, held.stamp + 1, k, self.period) or []
+            links = self._links[key] = tuple(k - s for s in stamps)
+        return Commitment(math.sqrt(3.0) * delta, links, delta, self.settings.commitment_growth)
 
     def proximity_candidates(self, radius: float, k: int | None = None) -> list[NDArray[np.intp]]:
         """For every AUV i, the AUVs j whose plan as i holds it comes within ``radius`` plus

@@ -101,6 +101,11 @@ class EventTrigger:
         self.last_drift = _drift(self._copy, age, linear, np.asarray(y_plan, dtype=np.float64))
         return self.last_drift > s.threshold
 
+    @property
+    def reference(self) -> tuple[int, FloatArray] | None:
+        """The stamp and decoded plan of the last frame sent (None before the first)."""
+        return None if self._copy is None else (self._stamp, self._copy)
+
     def sent(self, stamp: int, decoded_plan: FloatArray) -> None:
         """Record the frame just sent: its stamp and the plan its receivers decode."""
         self._copy = np.array(decoded_plan, dtype=np.float64)

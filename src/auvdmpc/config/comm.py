@@ -101,6 +101,16 @@ class CommConfig(Section):
     trigger: TriggerConfig = Field(
         default_factory=TriggerConfig, description="When a vehicle sends its plan."
     )
+    commitment: NonNegativeReal = Field(
+        default=0.0,
+        description="Acoustic TDMA with outer.collision.form robust: every vehicle keeps its "
+        "plan within this box (per axis) of its last broadcast [m] (docs/safety.md "
+        "'Broadcast commitment'); 0: none.",
+    )
+    commitment_growth: NonNegativeReal = Field(
+        default=0.1,
+        description="How much wider the commitment's box is per lead after the second [m].",
+    )
 
     @model_validator(mode="after")
     def _check(self) -> CommConfig:
@@ -143,6 +153,14 @@ class CommConfig(Section):
             raise InvalidField(
                 "comm.acoustic.max_payload",
                 f"{a.max_payload} bytes; allowed: >= {frame} (one plan frame per packet)",
+            )
+        col = scenario.outer.collision
+        if self.commitment > 0 and (col.form != "robust" or col.commitment > 0):
+            raise InvalidField(
+                "comm.commitment",
+                f"{self.commitment:g} with outer.collision form {col.form!r} and commitment "
+                f"{col.commitment:g}; allowed: form robust and outer.collision.commitment 0 "
+                "(the broadcast commitment replaces it, docs/safety.md)",
             )
         f = scenario.faults.comm
         if f.loss_probability > 0 or f.delay_periods > 0 or f.link_down:
@@ -200,6 +218,8 @@ class CommConfig(Section):
             encode=self.encode,
             surface_node=a.surface_node,
             surface_position=a.surface_position,
+            commitment=self.commitment,
+            commitment_growth=self.commitment_growth,
         )
 
 

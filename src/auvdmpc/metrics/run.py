@@ -145,13 +145,19 @@ def compute_metrics(
     return m
 
 
+#: m: a plan further out of its broadcast box than this counts as a breach (solver tolerance).
+BREACH_TOLERANCE = 1e-3
+
+
 def safety_metrics(ds: xr.Dataset) -> dict[str, Any]:
     """The safety layer's counts (docs/safety.md), or {} when the run has no safety layer.
 
     ``safety_backup_periods``: (period, vehicle) pairs in which the robust rows could not
     all hold (action 1 or 2); ``safety_brake_periods``: those that applied the braking
     plan; ``max_tube_error_m``: the largest ||p(k) - y(k|k-1)||; ``tube_exceedances``: the
-    pairs in which it exceeded the assumed ``anchor`` (attribute ``safety_anchor``).
+    pairs in which it exceeded the assumed ``anchor`` (attribute ``safety_anchor``);
+    with a broadcast commitment, ``broadcast_breaches``: the pairs whose plan left its box
+    (by more than 1 mm), ``max_broadcast_breach_m``: by how much at most.
     """
     if "safety_backup" not in ds:
         return {}
@@ -164,6 +170,18 @@ def safety_metrics(ds: xr.Dataset) -> dict[str, Any]:
         "safety_brake_periods": int((action == 2).sum()),
         "max_tube_error_m": float(finite.max()) if finite.size else 0.0,
         "tube_exceedances": int((finite > anchor).sum()) if np.isfinite(anchor) else 0,
+    } | _breach_metrics(ds)
+
+
+def _breach_metrics(ds: xr.Dataset) -> dict[str, Any]:
+    """The broadcast commitment's breaches (docs/safety.md "Broadcast commitment")."""
+    if "broadcast_breach" not in ds:
+        return {}
+    breach = ds["broadcast_breach"].values
+    kept = breach[np.isfinite(breach)]
+    return {
+        "broadcast_breaches": int((kept > BREACH_TOLERANCE).sum()),
+        "max_broadcast_breach_m": float(kept.max()) if kept.size else 0.0,
     }
 
 

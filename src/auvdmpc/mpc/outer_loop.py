@@ -58,8 +58,11 @@ from auvdmpc.mpc.qp import (
     weighted_gram,
 )
 from auvdmpc.mpc.safety import (
+    Broadcast,
     SafetyAction,
     SafetyLayer,
+    broadcast_breach,
+    broadcast_rows,
     commitment_kept,
     commitment_rows,
     robust_rows,
@@ -130,6 +133,9 @@ class OuterResult:
     safety: SafetyAction = SafetyAction.NONE
     """What the safety layer did (robust form, docs/safety.md); the plans are the braking
     plan when it is :attr:`~auvdmpc.mpc.safety.SafetyAction.BRAKE`."""
+    broadcast_breach: float = math.nan
+    """Largest excess [m] of the applied plan over the broadcast commitment's box (0: kept;
+    NaN: no commitment this period; docs/safety.md "Broadcast commitment")."""
 
 
 @njit(cache=True)
@@ -409,6 +415,8 @@ class OuterLoop(LoopCore):
         *,
         ages: NDArray[np.int64] | None = None,
         position_bounds: FloatArray | None = None,
+        caps: FloatArray | None = None,
+        broadcast: Broadcast | None = None,
     ) -> OuterResult:
         """Solve the outer QP (32) at time k and return the move (33) and the plan.
 
@@ -430,6 +438,12 @@ class OuterLoop(LoopCore):
         ages, position_bounds : ndarray, shape (n_o,), optional
             Robust form (docs/safety.md): the age in periods of each plan in ``others``
             (default 1) and its sender's declared position bound [m] (default 0).
+        caps : ndarray, shape (n_o,), optional
+            Robust form: a second bound on each sender's plan, its broadcast commitment
+            (:func:`~auvdmpc.mpc.safety.capped_radii`; inf: none).
+        broadcast : Broadcast, optional
+            Robust form: the broadcast commitment this vehicle keeps (hard rows, docs/safety.md
+            "Broadcast commitment").
 
         Returns
         -------
@@ -472,14 +486,16 @@ class OuterLoop(LoopCore):
             raise ValueError("eta, v_prev, y_f, neighbours: expected finite values")
         radii = None
         if self.safety is not None and others_arr.shape[0]:
-            n_ca, radii = self._robust_rows(others_arr, ages, position_bounds)
+            n_ca, radii = self._robust_rows(others_arr, ages, position_bounds, caps)
         A_ca = self._ca_A[:n_ca]
         lower = self._ca_lower[:n_ca]
         # The commitment rows (docs/safety.md A4) rarely bind: solve without them first; a
         # solution that meets them is the optimum with them too (a convex QP), else solve
         # again with them as hard rows.
+        if self.safety is None:
+            broadcast = None
         result, v_plan, y_plan = self._solve_committed(
-            outcome == BLOCKS_FILLED, eta, v_prev, A_ca, lower
+            outcome == BLOCKS_FILLED, eta, v_prev, A_ca, lower, broadcast
         )
         action = SafetyAction.NONE
         if radii is not None:
@@ -493,18 +509,28 @@ class OuterLoop(LoopCore):
         self._prev_y_plan = y_plan
         if action is SafetyAction.BRAKE:
             self._prev_z = None  # the decision no longer describes the plan applied
-        return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, A_ca.shape[0], action)
+        breach = math.nan
+        if broadcast is not None:
+            breach = broadcast_breach(y_plan, broadcast)
+        return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, A_ca.shape[0], action, breach)
 
     def _solve_committed(
-        self, blocks: bool, eta: FloatArray, v_prev: FloatArray, A_ca: FloatArray, lower: FloatArray
+        self,
+        blocks: bool,
+        eta: FloatArray,
+        v_prev: FloatArray,
+        A_ca: FloatArray,
+        lower: FloatArray,
+        broadcast: Broadcast | None = None,
     ) -> tuple[SolveOutcome, FloatArray, FloatArray]:
-        """The QP without the commitment rows, again with them if its plan breaks them; the
-        outcome and its velocity and output plans."""
+        """The QP without the commitment rows, again with them (A4 and the broadcast
+        commitment) if its plan breaks either; the outcome and its velocity and output plans."""
         result = self._solve_qp(blocks, v_prev, A_ca, lower, None)
         v_plan, y_plan = self._plans(result, eta, v_prev)
         # (a failed relaxed QP is not solved again: the rows can only make it harder)
-        if result.ok and not self._keeps_commitment(eta, y_plan):
-            hard = self._commitment_rows(eta)
+        kept = broadcast is None or broadcast_breach(y_plan, broadcast) <= 0.0
+        if result.ok and not (kept and self._keeps_commitment(eta, y_plan)):
+            hard = self._commitment_rows(eta, broadcast)
             if hard is not None:
                 result = self._solve_qp(blocks, v_prev, A_ca, lower, hard)
                 v_plan, y_plan = self._plans(result, eta, v_prev)
@@ -552,6 +578,7 @@ class OuterLoop(LoopCore):
         others: FloatArray,
         ages: NDArray[np.int64] | None,
         position_bounds: FloatArray | None,
+        caps: FloatArray | None = None,
     ) -> tuple[int, FloatArray]:
         """The robust rows (docs/safety.md) into the collision buffers, and their radii."""
         assert self.safety is not None
@@ -563,15 +590,28 @@ class OuterLoop(LoopCore):
         gamma = self._gamma2.reshape(Np, 5, -1)
         return robust_rows(
             self.safety, own, others, ages, position_bounds, self._free, gamma, self._ca_A,
-            self._ca_lower, self._position_margin,
+            self._ca_lower, self._position_margin, caps,
         )  # fmt: skip
 
-    def _commitment_rows(self, eta: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray] | None:
-        """The commitment A4 (docs/safety.md) against the previous plan, or None."""
-        if self._commitment <= 0.0 or self._prev_y_plan is None:
-            return None
+    def _commitment_rows(
+        self, eta: FloatArray, broadcast: Broadcast | None = None
+    ) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+        """The commitment A4 (docs/safety.md) against the previous plan and the broadcast
+        commitment against the last broadcast, stacked, or None (neither)."""
         gamma = self._gamma2.reshape(self._Np, 5, -1)
-        return commitment_rows(gamma, self._free, self._prev_y_plan, eta, self._commitment)
+        parts = []
+        if self._commitment > 0.0 and self._prev_y_plan is not None:
+            parts.append(
+                commitment_rows(gamma, self._free, self._prev_y_plan, eta, self._commitment)
+            )
+        if broadcast is not None:
+            parts.append(broadcast_rows(gamma, self._free, broadcast))
+        if not parts:
+            return None
+        if len(parts) == 1:
+            return parts[0]
+        C, lo, hi = (np.concatenate(rows) for rows in zip(*parts, strict=True))
+        return np.ascontiguousarray(C), lo, hi
 
     def _backup(
         self,

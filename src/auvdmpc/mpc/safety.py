@@ -28,6 +28,7 @@ Layer 1: numpy, numba and the vehicle model only (docs/architecture.md).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
 from typing import NamedTuple
@@ -546,12 +547,14 @@ def robust_rows(
     A: FloatArray,
     lower: FloatArray,
     own_margin: float = 0.0,
+    caps: FloatArray | None = None,
 ) -> tuple[int, FloatArray]:
     """The robust rows of one solve into ``A``, ``lower`` (capacity n_o Np) and the radii.
 
     ``ages`` None: every plan is one period old (no faults); ``position_bounds`` None: 0.
     ``own_margin`` [m]: the receiver's own position bound (docs/navigation.md "Collision
     margins"); it adds to every sender's bound, as the two uncertainties add up.
+    ``caps`` (n_o,) [m]: a second bound on each sender's plan (:func:`capped_radii`).
     Returns the number of rows and the radii (n_o, Np) (for the backup's clearance).
     """
     n_o, Np = others.shape[0], others.shape[1]
@@ -566,7 +569,10 @@ def robust_rows(
         )
     if own_margin:
         position_bounds = position_bounds + own_margin
-    radii = layer.radii_into(np.empty((n_o, Np)), ages, position_bounds)
+    if caps is not None:
+        radii = capped_radii(layer, ages, position_bounds, caps + own_margin)
+    else:
+        radii = layer.radii_into(np.empty((n_o, Np)), ages, position_bounds)
     count = robust_rows_kernel(own, others, radii, layer.lookahead, free, gamma, A, lower)
     return count, radii
 
@@ -585,3 +591,113 @@ def commitment_kept(
             if abs(moved) > width:
                 return False
     return True
+
+
+# -- broadcast commitment (docs/safety.md "Broadcast commitment") ------------------------------
+
+#: First lead the broadcast commitment binds: lead 1 starts at the measured pose (the
+#: re-anchoring), so it is left to the one-period bound rho(1, 1) of the receivers.
+BROADCAST_FIRST_LEAD = 2
+
+
+def broadcast_widths(delta: float, growth: float, n: int) -> FloatArray:
+    """W(l), l = 1..n: the box half-width per axis at lead l, ``delta`` up to
+    :data:`BROADCAST_FIRST_LEAD` and ``growth`` more per lead after it (a funnel: the same
+    sample's box narrows by ``growth`` every period as it comes closer)."""
+    leads = np.arange(1, n + 1)
+    return delta + growth * np.maximum(leads - BROADCAST_FIRST_LEAD, 0)
+
+
+class Broadcast(NamedTuple):
+    """The broadcast commitment a vehicle keeps this period (docs/safety.md)."""
+
+    reference: FloatArray
+    """(Np, >= 3): its last broadcast plan, as decoded, shifted to k+1..k+Np by the
+    receivers' rule (past its end: the stale extrapolation)."""
+    delta: float
+    """delta_B: half-width per axis of the box at the first leads [m]."""
+    growth: float
+    """g: how much wider the box is per lead after them [m]."""
+
+
+def broadcast_rho(
+    model: UncertaintyModel,
+    width: float,
+    link_ages: Sequence[int],
+    delta: float,
+    growth: float,
+    in_box: bool = True,
+) -> float:
+    """rho_B: how far the sender's current plan may be from the held broadcast at the leads
+    of the guarantee rows (<= G + 1), whatever its age (docs/safety.md "Broadcast commitment").
+
+    ``width`` [m, norm] bounds the sender's current plan there against the held broadcast
+    shifted by the receivers' rule (``sqrt(3) W(G + 1)`` of the box rows of
+    :func:`broadcast_rows`; the threshold for an event trigger on a lossless channel).
+    Every broadcast the receiver may not hold adds a link: that broadcast, of age a_n, kept
+    the box of the one before it at its lead a_n + G + 1, ``sqrt(3) W``, and past its Np
+    samples (an extrapolation of both) the two part at most at the relative speed 2 V.
+    ``in_box``: the current plan keeps the box from lead :data:`BROADCAST_FIRST_LEAD` on;
+    its lead 1 is within ``rho(1, 1)`` of the previous plan's lead 2 (one period of the age
+    model). Else (an event trigger: the current plan may be a new broadcast) every lead
+    up to G + 1 is within ``rho(1, G + 1)`` of the previous plan.
+    """
+    lead = model.params.guarantee_leads + 1
+    Np = model.horizon
+    W = broadcast_widths(delta, growth, Np)
+    past = 2.0 * model.chord  # 2 V Ts per sample past a link's end
+    links = sum(
+        math.sqrt(3.0) * float(W[min(a + lead, Np) - 1]) + past * max(0, a + lead - Np)
+        for a in link_ages
+    )
+    return width + links + model.plan_radius(1, 1 if in_box else lead)
+
+
+def capped_radii(
+    layer: SafetyLayer, ages: NDArray[np.int64], position_bounds: FloatArray, caps: FloatArray
+) -> FloatArray:
+    """R(a_o, l) as :meth:`SafetyLayer.radii_into`, with rho + b_o capped at ``caps[o]``.
+
+    ``caps[o]`` [m] is a second valid bound on the sender's plan (its broadcast commitment,
+    :func:`broadcast_rho`, its declared bound included); inf: none. Returns (n_o, Np).
+    """
+    p = layer.model.params
+    base = p.r_s + 2.0 * p.tube
+    top = MAX_TABULATED_AGE
+    extra = np.maximum(ages - top, 0) * layer.model.growth + position_bounds
+    rho = layer._inner[np.minimum(ages, top)] - base + extra[:, None]
+    inner = base + np.minimum(rho, caps[:, None])
+    return np.sqrt(inner * inner + layer._chord2)
+
+
+def broadcast_rows(
+    gamma: FloatArray, free: FloatArray, commitment: Broadcast
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The broadcast commitment as hard rows ``lower <= C z <= upper`` (docs/safety.md).
+
+    The new plan's position at lead l = :data:`BROADCAST_FIRST_LEAD`..Np,
+    ``free[l-1] + gamma[l-1] z``, stays within W(l) (:func:`broadcast_widths`) per axis of
+    the reference's sample l. Rows are ordered by sample, then x, y, z.
+    """
+    Np, _, n_z = gamma.shape
+    first = BROADCAST_FIRST_LEAD - 1
+    C = gamma[first:, :3, :].reshape(3 * (Np - first), n_z)
+    target = (commitment.reference[first:, :3] - free[first:, :3]).ravel()
+    width = np.repeat(broadcast_widths(commitment.delta, commitment.growth, Np)[first:], 3)
+    return np.ascontiguousarray(C), target - width, target + width
+
+
+@njit(cache=True)
+def _breach(y_plan: FloatArray, reference: FloatArray, delta: float, growth: float) -> float:
+    worst = 0.0
+    for l in range(BROADCAST_FIRST_LEAD - 1, y_plan.shape[0]):
+        width = delta + growth * (l + 1 - BROADCAST_FIRST_LEAD)
+        for c in range(3):
+            worst = max(worst, abs(y_plan[l, c] - reference[l, c]) - width)
+    return worst
+
+
+def broadcast_breach(y_plan: FloatArray, commitment: Broadcast) -> float:
+    """Largest excess [m] of ``y_plan`` over the broadcast commitment's box (0: kept)."""
+    c = commitment
+    return float(_breach(y_plan, c.reference, c.delta, c.growth))

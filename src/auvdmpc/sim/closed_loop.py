@@ -209,6 +209,9 @@ def _allocate(
     if setup.safety:
         spec["safety_backup"] = ((periods, n), np.int8, 0)
         spec["tube_error"] = ((periods, n), np.float64, nan)
+        ex = setup.exchange
+        if isinstance(ex, CommExchange) and ex.settings.commitment > 0:
+            spec["broadcast_breach"] = ((periods, n), np.float64, nan)
     dt_log = setup.plant_step * setup.log_every
     return ClosedLoopLogs(
         time=np.arange(n_log, dtype=np.float64) * dt_log,
@@ -240,6 +243,8 @@ def _record_safety(arrays: dict[str, NDArray[Any]], k: int, i: int, step: AgentS
     if "safety_backup" in arrays:
         arrays["safety_backup"][k, i] = step.safety_action
         arrays["tube_error"][k, i] = step.tube_error
+        if "broadcast_breach" in arrays:
+            arrays["broadcast_breach"][k, i] = step.broadcast_breach
 
 
 def _record_stats(logs: _PeriodLogs, k: int, i: int, step: AgentStep, record_timings: bool) -> None:
@@ -471,7 +476,9 @@ class _Run:
             leader = exchange.received(i, LEADER) if agent.config.hears_leader else None
             inbox = [exchange.received(i, j) for j in agent.config.neighbours]
             near = [m for j in candidates[i] if (m := exchange.received(i, int(j))) is not None]
-            step = agent.step(k, meas_eta[i], meas_nu[i], leader, inbox, near)
+            promises = [exchange.commitment(i, m.sender, k) for m in near]
+            broadcast = exchange.broadcast_reference(i)
+            step = agent.step(k, meas_eta[i], meas_nu[i], leader, inbox, near, promises, broadcast)
             tau[i] = step.tau
             v_cmd[i] = step.v_cmd
             messages.append(step.message)
