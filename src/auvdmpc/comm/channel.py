@@ -216,12 +216,12 @@ class AcousticChannel:
             return None
         L, n = self.slot_length, self.n_nodes
         pos = self._order.index(node)
-        # slot s lies in the window of period floor(s L / T_s) (as in :meth:`slots`)
+        # slot s (at t = s L) lies in the window of period floor(t / T_s), as in :meth:`slots`
         s = math.ceil((first + 1) * period / L - 1e-9)
         s += (pos - s) % n
         out: list[int] = []
         while (t := s * L) < (last + 2) * period:
-            stamp = math.floor((t + 1e-9 * L) / period) - 1
+            stamp = math.floor(t / period) - 1  # t in [p T_s, (p + 1) T_s): window p
             if first <= stamp <= last:
                 out.append(stamp)
             s += n

@@ -75,6 +75,11 @@ from auvdmpc.mpc.terms import Neighbour, TrackingTerms, _collision_kernel, stack
 FloatArray = NDArray[np.float64]
 
 
+#: A broadcast box that cannot be kept is tried once more, widened by this fraction of the
+#: excess of the plan solved without it (docs/safety.md "Broadcast commitment").
+BREACH_WIDENING = 0.5
+
+
 class PlanUse(IntFlag):
     """How :func:`_outer_prediction` uses the previous plan (its ``plan_use`` argument)."""
 
@@ -528,13 +533,25 @@ class OuterLoop(LoopCore):
         result = self._solve_qp(blocks, v_prev, A_ca, lower, None)
         v_plan, y_plan = self._plans(result, eta, v_prev)
         # (a failed relaxed QP is not solved again: the rows can only make it harder)
-        kept = broadcast is None or broadcast_breach(y_plan, broadcast) <= 0.0
-        if result.ok and not (kept and self._keeps_commitment(eta, y_plan)):
-            hard = self._commitment_rows(eta, broadcast)
-            if hard is not None:
-                result = self._solve_qp(blocks, v_prev, A_ca, lower, hard)
-                v_plan, y_plan = self._plans(result, eta, v_prev)
-        return result, v_plan, y_plan
+        excess = 0.0 if broadcast is None else broadcast_breach(y_plan, broadcast)
+        if not result.ok or (excess <= 0.0 and self._keeps_commitment(eta, y_plan)):
+            return result, v_plan, y_plan
+        relaxed = (result, v_plan, y_plan)
+        hard = self._commitment_rows(eta, broadcast)
+        if hard is None:
+            return relaxed
+        result = self._solve_qp(blocks, v_prev, A_ca, lower, hard)
+        if result.ok or broadcast is None:
+            return result, *self._plans(result, eta, v_prev)
+        # the broadcast box cannot be kept (docs/safety.md "Broadcast commitment"): keep it
+        # widened by part of the relaxed plan's excess, else that plan itself (the breach
+        # is logged); never the braking fallback of a failed QP, which would leave the box
+        # further behind every period
+        widened = broadcast._replace(delta=broadcast.delta + BREACH_WIDENING * excess)
+        result = self._solve_qp(blocks, v_prev, A_ca, lower, self._commitment_rows(eta, widened))
+        if result.ok:
+            return result, *self._plans(result, eta, v_prev)
+        return relaxed
 
     def _plans(
         self, result: SolveOutcome, eta: FloatArray, v_prev: FloatArray
