@@ -4,7 +4,12 @@
 #
 #   auvdmpc run examples/comm/acoustic_80bps.yaml --out results/acoustic_80bps
 name: acoustic-80bps
+outer:
+  collision:
+    form: robust        # collision rows robust to the plans' age (docs/safety.md)
+    commitment: 0.0     # replaced by the broadcast commitment below
 comm:
   channel: acoustic
+  commitment: 0.5       # every vehicle keeps its plan within 0.5 m of its last broadcast
   acoustic:
     bit_rate: 80.0

@@ -174,6 +174,7 @@ class CommExchange(PlanExchange):
         # a broadcast commitment needs a schedule every receiver knows (TDMA)
         self._committed_mac = self.channel is not None and settings.acoustic.mac == Mac.TDMA
         self._links: dict[tuple[int, int, int], tuple[int, ...]] = {}
+        self._sent_frames: dict[bytes, DecodedPlan] = {}
         self._counters: dict[int, PeriodCounters] = {}
         self.frames_sent = 0
 
@@ -275,6 +276,9 @@ class CommExchange(PlanExchange):
         for t, node in self.channel.slots(t0, t1):
             out = self._frame_of(node, k)
             if out is not None:
+                # what its receivers decode from the frame as sent (decode reproduces
+                # encode_decoded's plan exactly, tests/test_comm_codec.py): no decode then
+                self._sent_frames[out[0]] = out[1]
                 self.channel.send(node, t, out[0], self._positions)
                 if node < self.n_auv:
                     self._row(k).messages_sent[node] += 1
@@ -283,6 +287,10 @@ class CommExchange(PlanExchange):
         if bits.any():
             self._row(k).bytes_sent[:] += bits / 8.0
         receptions = self.channel.receptions(t1)
+        if len(self._sent_frames) > 4 * self.channel.n_nodes:
+            # frames older than a few cycles have been received or lost by now
+            keep = list(self._sent_frames.items())[-2 * self.channel.n_nodes :]
+            self._sent_frames = dict(keep)
         if not receptions:
             return
         row = self._row(k)
@@ -309,7 +317,8 @@ class CommExchange(PlanExchange):
     def _message(self, frame: bytes, k: int) -> tuple[DecodedPlan, Message] | DecodeError:
         """A frame decoded in period k, and the message its receivers hold (true stamp)."""
         assert self.codec is not None
-        got = self.codec.decode(frame)
+        sent = self._sent_frames.get(frame)
+        got = sent if sent is not None else self.codec.decode(frame)
         if isinstance(got, DecodeError):
             return got
         if got.sender == SENDER_LEADER:
