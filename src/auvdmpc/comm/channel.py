@@ -333,8 +333,11 @@ class AcousticChannel:
         """Bits each node put on the wire during ``[t0, t1)`` (a packet is split by time)."""
         out = np.zeros(self.n_nodes)
         rate = self.settings.bit_rate
-        for tx in reversed(self._sent):  # newest first: stop at the first that ended before t0
-            if tx.end <= t0 and tx.start < t0 - self.cycle:
+        # newest first (they are in start order, none longer than the longest packet): stop
+        # at the first that started a longest packet before t0
+        longest = self.settings.packet_time(self.settings.max_payload)
+        for tx in reversed(self._sent):
+            if tx.start < t0 - longest:
                 break
             overlap = min(tx.end, t1) - max(tx.start, t0)
             if overlap > 0:

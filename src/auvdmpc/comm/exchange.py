@@ -188,8 +188,11 @@ class CommExchange(PlanExchange):
         return self._counters.pop(k, None) or _zero_counters(self.n_auv)
 
     def record(self, k: int, arrays: dict[str, NDArray[Any]], row: int) -> None:
-        """Write period k's counters into row ``row`` of the :data:`COUNTER_ARRAYS` logs."""
-        counters = self.counters(k)
+        """Write period k's counters into row ``row`` of the :data:`COUNTER_ARRAYS` logs
+        (a period without traffic leaves the row as it is: the logs are filled with 0)."""
+        counters = self._counters.pop(k, None)
+        if counters is None:
+            return
         for name in COUNTER_ARRAYS:
             arrays[name][row] = getattr(counters, name)
 
