@@ -443,12 +443,9 @@ class OuterLoop(LoopCore):
         ages, position_bounds : ndarray, shape (n_o,), optional
             Robust form (docs/safety.md): the age in periods of each plan in ``others``
             (default 1) and its sender's declared position bound [m] (default 0).
-        caps : ndarray, shape (n_o,), optional
-            Robust form: a second bound on each sender's plan, its broadcast commitment
-            (:func:`~auvdmpc.mpc.safety.capped_radii`; inf: none).
-        broadcast : Broadcast, optional
-            Robust form: the broadcast commitment this vehicle keeps (hard rows, docs/safety.md
-            "Broadcast commitment").
+        caps, broadcast : ndarray, shape (n_o,), and Broadcast, optional
+            Robust form (docs/safety.md "Broadcast commitment"): each sender's commitment as
+            a bound [m] (inf: none), and the one this vehicle keeps (hard rows).
 
         Returns
         -------
@@ -494,11 +491,8 @@ class OuterLoop(LoopCore):
             n_ca, radii = self._robust_rows(others_arr, ages, position_bounds, caps)
         A_ca = self._ca_A[:n_ca]
         lower = self._ca_lower[:n_ca]
-        # The commitment rows (docs/safety.md A4) rarely bind: solve without them first; a
-        # solution that meets them is the optimum with them too (a convex QP), else solve
-        # again with them as hard rows.
-        if self.safety is None:
-            broadcast = None
+        # commitment rows rarely bind: solved without them first (_solve_committed)
+        broadcast = broadcast if self.safety is not None else None
         result, v_plan, y_plan = self._solve_committed(
             outcome == BLOCKS_FILLED, eta, v_prev, A_ca, lower, broadcast
         )
@@ -514,9 +508,7 @@ class OuterLoop(LoopCore):
         self._prev_y_plan = y_plan
         if action is SafetyAction.BRAKE:
             self._prev_z = None  # the decision no longer describes the plan applied
-        breach = math.nan
-        if broadcast is not None:
-            breach = broadcast_breach(y_plan, broadcast)
+        breach = math.nan if broadcast is None else broadcast_breach(y_plan, broadcast)
         return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, A_ca.shape[0], action, breach)
 
     def _solve_committed(
@@ -529,7 +521,10 @@ class OuterLoop(LoopCore):
         broadcast: Broadcast | None = None,
     ) -> tuple[SolveOutcome, FloatArray, FloatArray]:
         """The QP without the commitment rows, again with them (A4 and the broadcast
-        commitment) if its plan breaks either; the outcome and its velocity and output plans."""
+        commitment) if its plan breaks either; the outcome and its velocity and output plans.
+
+        The rows rarely bind: a solution that meets them is the optimum with them too (a
+        convex QP)."""
         result = self._solve_qp(blocks, v_prev, A_ca, lower, None)
         v_plan, y_plan = self._plans(result, eta, v_prev)
         # (a failed relaxed QP is not solved again: the rows can only make it harder)
