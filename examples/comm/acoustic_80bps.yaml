@@ -6,10 +6,10 @@
 name: acoustic-80bps
 outer:
   collision:
-    form: robust        # collision rows robust to the plans' age (docs/safety.md)
-    commitment: 0.0     # replaced by the broadcast commitment below
+    form: robust        # collision rows robust to the plans' age (docs/safety.md); the
+                        # broadcast commitment is not used here: at 80 bit/s its box cannot be
+                        # kept (docs/communication.md "Measured with the broadcast commitment")
 comm:
   channel: acoustic
-  commitment: 0.5       # every vehicle keeps its plan within 0.5 m of its last broadcast
   acoustic:
     bit_rate: 80.0
