@@ -58,8 +58,11 @@ from auvdmpc.mpc.qp import (
     weighted_gram,
 )
 from auvdmpc.mpc.safety import (
+    Broadcast,
     SafetyAction,
     SafetyLayer,
+    broadcast_breach,
+    broadcast_rows,
     commitment_kept,
     commitment_rows,
     robust_rows,
@@ -70,6 +73,11 @@ from auvdmpc.mpc.soft import SoftAssembly, SoftRows, assemble_soft, soft_problem
 from auvdmpc.mpc.terms import Neighbour, TrackingTerms, _collision_kernel, stack_others
 
 FloatArray = NDArray[np.float64]
+
+
+#: A broadcast box that cannot be kept is tried once more, widened by this fraction of the
+#: excess of the plan solved without it (docs/safety.md "Broadcast commitment").
+BREACH_WIDENING = 0.5
 
 
 class PlanUse(IntFlag):
@@ -130,6 +138,9 @@ class OuterResult:
     safety: SafetyAction = SafetyAction.NONE
     """What the safety layer did (robust form, docs/safety.md); the plans are the braking
     plan when it is :attr:`~auvdmpc.mpc.safety.SafetyAction.BRAKE`."""
+    broadcast_breach: float = math.nan
+    """Largest excess [m] of the applied plan over the broadcast commitment's box (0: kept;
+    NaN: no commitment this period; docs/safety.md "Broadcast commitment")."""
 
 
 @njit(cache=True)
@@ -409,6 +420,8 @@ class OuterLoop(LoopCore):
         *,
         ages: NDArray[np.int64] | None = None,
         position_bounds: FloatArray | None = None,
+        caps: FloatArray | None = None,
+        broadcast: Broadcast | None = None,
     ) -> OuterResult:
         """Solve the outer QP (32) at time k and return the move (33) and the plan.
 
@@ -430,6 +443,9 @@ class OuterLoop(LoopCore):
         ages, position_bounds : ndarray, shape (n_o,), optional
             Robust form (docs/safety.md): the age in periods of each plan in ``others``
             (default 1) and its sender's declared position bound [m] (default 0).
+        caps, broadcast : ndarray, shape (n_o,), and Broadcast, optional
+            Robust form (docs/safety.md "Broadcast commitment"): each sender's commitment as
+            a bound [m] (inf: none), and the one this vehicle keeps (hard rows).
 
         Returns
         -------
@@ -472,14 +488,13 @@ class OuterLoop(LoopCore):
             raise ValueError("eta, v_prev, y_f, neighbours: expected finite values")
         radii = None
         if self.safety is not None and others_arr.shape[0]:
-            n_ca, radii = self._robust_rows(others_arr, ages, position_bounds)
+            n_ca, radii = self._robust_rows(others_arr, ages, position_bounds, caps)
         A_ca = self._ca_A[:n_ca]
         lower = self._ca_lower[:n_ca]
-        # The commitment rows (docs/safety.md A4) rarely bind: solve without them first; a
-        # solution that meets them is the optimum with them too (a convex QP), else solve
-        # again with them as hard rows.
+        # commitment rows rarely bind: solved without them first (_solve_committed)
+        broadcast = broadcast if self.safety is not None else None
         result, v_plan, y_plan = self._solve_committed(
-            outcome == BLOCKS_FILLED, eta, v_prev, A_ca, lower
+            outcome == BLOCKS_FILLED, eta, v_prev, A_ca, lower, broadcast
         )
         action = SafetyAction.NONE
         if radii is not None:
@@ -493,22 +508,45 @@ class OuterLoop(LoopCore):
         self._prev_y_plan = y_plan
         if action is SafetyAction.BRAKE:
             self._prev_z = None  # the decision no longer describes the plan applied
-        return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, A_ca.shape[0], action)
+        breach = math.nan if broadcast is None else broadcast_breach(y_plan, broadcast)
+        return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, A_ca.shape[0], action, breach)
 
     def _solve_committed(
-        self, blocks: bool, eta: FloatArray, v_prev: FloatArray, A_ca: FloatArray, lower: FloatArray
+        self,
+        blocks: bool,
+        eta: FloatArray,
+        v_prev: FloatArray,
+        A_ca: FloatArray,
+        lower: FloatArray,
+        broadcast: Broadcast | None = None,
     ) -> tuple[SolveOutcome, FloatArray, FloatArray]:
-        """The QP without the commitment rows, again with them if its plan breaks them; the
-        outcome and its velocity and output plans."""
+        """The QP without the commitment rows, again with them (A4 and the broadcast
+        commitment) if its plan breaks either; the outcome and its velocity and output plans.
+
+        The rows rarely bind: a solution that meets them is the optimum with them too (a
+        convex QP)."""
         result = self._solve_qp(blocks, v_prev, A_ca, lower, None)
         v_plan, y_plan = self._plans(result, eta, v_prev)
         # (a failed relaxed QP is not solved again: the rows can only make it harder)
-        if result.ok and not self._keeps_commitment(eta, y_plan):
-            hard = self._commitment_rows(eta)
-            if hard is not None:
-                result = self._solve_qp(blocks, v_prev, A_ca, lower, hard)
-                v_plan, y_plan = self._plans(result, eta, v_prev)
-        return result, v_plan, y_plan
+        excess = 0.0 if broadcast is None else broadcast_breach(y_plan, broadcast)
+        if not result.ok or (excess <= 0.0 and self._keeps_commitment(eta, y_plan)):
+            return result, v_plan, y_plan
+        relaxed = (result, v_plan, y_plan)
+        hard = self._commitment_rows(eta, broadcast)
+        if hard is None:
+            return relaxed
+        result = self._solve_qp(blocks, v_prev, A_ca, lower, hard)
+        if result.ok or broadcast is None:
+            return result, *self._plans(result, eta, v_prev)
+        # the broadcast box cannot be kept (docs/safety.md "Broadcast commitment"): keep it
+        # widened by part of the relaxed plan's excess, else that plan itself (the breach
+        # is logged); never the braking fallback of a failed QP, which would leave the box
+        # further behind every period
+        widened = broadcast._replace(delta=broadcast.delta + BREACH_WIDENING * excess)
+        result = self._solve_qp(blocks, v_prev, A_ca, lower, self._commitment_rows(eta, widened))
+        if result.ok:
+            return result, *self._plans(result, eta, v_prev)
+        return relaxed
 
     def _plans(
         self, result: SolveOutcome, eta: FloatArray, v_prev: FloatArray
@@ -552,6 +590,7 @@ class OuterLoop(LoopCore):
         others: FloatArray,
         ages: NDArray[np.int64] | None,
         position_bounds: FloatArray | None,
+        caps: FloatArray | None = None,
     ) -> tuple[int, FloatArray]:
         """The robust rows (docs/safety.md) into the collision buffers, and their radii."""
         assert self.safety is not None
@@ -563,15 +602,28 @@ class OuterLoop(LoopCore):
         gamma = self._gamma2.reshape(Np, 5, -1)
         return robust_rows(
             self.safety, own, others, ages, position_bounds, self._free, gamma, self._ca_A,
-            self._ca_lower, self._position_margin,
+            self._ca_lower, self._position_margin, caps,
         )  # fmt: skip
 
-    def _commitment_rows(self, eta: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray] | None:
-        """The commitment A4 (docs/safety.md) against the previous plan, or None."""
-        if self._commitment <= 0.0 or self._prev_y_plan is None:
-            return None
+    def _commitment_rows(
+        self, eta: FloatArray, broadcast: Broadcast | None = None
+    ) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+        """The commitment A4 (docs/safety.md) against the previous plan and the broadcast
+        commitment against the last broadcast, stacked, or None (neither)."""
         gamma = self._gamma2.reshape(self._Np, 5, -1)
-        return commitment_rows(gamma, self._free, self._prev_y_plan, eta, self._commitment)
+        parts = []
+        if self._commitment > 0.0 and self._prev_y_plan is not None:
+            parts.append(
+                commitment_rows(gamma, self._free, self._prev_y_plan, eta, self._commitment)
+            )
+        if broadcast is not None:
+            parts.append(broadcast_rows(gamma, self._free, broadcast))
+        if not parts:
+            return None
+        if len(parts) == 1:
+            return parts[0]
+        C, lo, hi = (np.concatenate(rows) for rows in zip(*parts, strict=True))
+        return np.ascontiguousarray(C), lo, hi
 
     def _backup(
         self,
