@@ -155,3 +155,67 @@ def test_faulty_scenarios_through_the_wire_equal_the_in_process_run(name):
     for var in reference.data_vars:
         if var not in WALL_TIMES:
             np.testing.assert_array_equal(run.dataset[var].values, reference[var].values, var)
+
+
+def _assert_equal_logs(run, reference):
+    for var in reference.data_vars:
+        if var not in WALL_TIMES:
+            np.testing.assert_array_equal(run.dataset[var].values, reference[var].values, var)
+
+
+@pytest.mark.parametrize("scheme", ["a", "c"])
+@pytest.mark.parametrize("form", ["midpoint", "robust"])
+def test_each_collision_form_through_the_wire_equals_the_in_process_run(form, scheme):
+    """The safety layer's logs (safety_backup, tube_error) come back over the wire too; in
+    the first periods of the paper scenario its backup acts (so the check can fail)."""
+    from auvdmpc.config import with_overrides
+
+    scenario = apply_run_options(
+        with_overrides(builtin_scenario("paper"), {"outer.collision.form": form}),
+        duration=5.0,
+        scheme=scheme,
+    )
+    reference = simulate(scenario).dataset
+    if form == "robust":
+        assert (reference["safety_backup"].values > 0).any()
+        assert np.isfinite(reference["tube_error"].values).any()
+    _assert_equal_logs(_world(scenario, LoopbackLinks(scenario)), reference)
+
+
+@pytest.mark.parametrize("name", ["navigation/usbl_dvl", "comm/event_triggered"])
+def test_declared_position_bounds_cross_the_wire(name):
+    """Robust rows widen by every received plan's position_bound (the sender's navigation
+    margin, the trigger's threshold): the input frames carry them (BOUNDS record)."""
+    from pathlib import Path
+
+    from auvdmpc.config import load_scenario, with_overrides
+
+    path = Path(__file__).resolve().parents[1] / "examples" / f"{name}.yaml"
+    scenario = apply_run_options(
+        with_overrides(load_scenario(path), {"outer.collision.form": "robust"}), duration=10.0
+    )
+    reference = simulate(scenario).dataset
+    assert (reference["n_ca_constraints"].values > 0).any()
+    _assert_equal_logs(_world(scenario, LoopbackLinks(scenario)), reference)
+
+
+@pytest.mark.parametrize("bounds", [[[0.5]], [[0.5, 0.5, 0.5]], [[-1.0, 0.0]]])
+def test_bounds_that_do_not_match_the_plans_are_refused(scenario, bounds):
+    """A BOUNDS record must give one bound >= 0 per PLAN record: otherwise the frame is
+    counted as garbage and answered without a force (the world counts a miss)."""
+    from auvdmpc.fleet.protocol import Frame, Record, RecordFlag, RecordType
+
+    onboard = OnBoard(build_setup(scenario), 0, ros_topics=False)
+    plan = np.zeros((build_setup(scenario).horizon, 5))
+    meas = np.zeros((1, 10))
+    records = (
+        Record(RecordType.MEASUREMENT, meas, 0, 0),
+        Record(RecordType.PLAN, plan, 1, -1, RecordFlag.NEIGHBOUR | RecordFlag.ACTIVE),
+        Record(RecordType.PLAN, plan, 2, -1, RecordFlag.NEAR | RecordFlag.ACTIVE),
+        Record(RecordType.BOUNDS, np.array(bounds), 0, 0),
+    )
+    reply = onboard.handle(Frame(FrameKind.INPUT, 0, 0, records), 0.0)
+    assert reply is not None
+    assert all(r.type != RecordType.FORCE for r in reply.records)
+    assert onboard.drops.counts["input:garbage"] == 1
+    assert onboard.periods == 0

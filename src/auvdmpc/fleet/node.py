@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 import numpy as np
+from numpy.typing import NDArray
 
 from auvdmpc.agent import Agent, AgentStep
 from auvdmpc.config import Scenario
@@ -34,6 +35,7 @@ from auvdmpc.fleet.protocol import (
     NO_TUBE_ERROR,
     STATS_FIELDS,
     DropCounter,
+    DropReason,
     Frame,
     FrameFlag,
     FrameKind,
@@ -54,6 +56,8 @@ from auvdmpc.observers.bank import ObserverBank
 from auvdmpc.sim.build import build_setup
 from auvdmpc.sim.closed_loop import ClosedLoopSetup
 from auvdmpc.sim.faults import FaultSchedule
+
+FloatArray = NDArray[np.float64]
 
 #: How often the agent's loop wakes without input to check that the world is alive [s].
 POLL_S = 0.2
@@ -116,10 +120,15 @@ class OnBoard:
         if frame.flags & FrameFlag.FINAL or meas is None:
             self._last_k = k
             return self._output(k, records)
+        heard = _heard(frame, self.agent)
+        if heard is None:  # plans and their bounds do not match: refused, nothing answered
+            self.drops.drop("input", DropReason.GARBAGE)
+            self._last_k = k
+            return self._output(k, records)  # no force: the world counts a miss
         self._begin_period(k)
         if (margin := _one(frame, RecordType.MARGIN)) is not None:
             self.agent.set_position_margin(float(margin.data[0, 0]))
-        step = self.agent.step(k, meas.data[0, :5], meas.data[0, 5:], *_heard(frame, self.agent))
+        step = self.agent.step(k, meas.data[0, :5], meas.data[0, 5:], *heard)
         self._tau_cmd[0] = step.tau
         self._last_k = k
         self.periods += 1
@@ -181,21 +190,34 @@ def _one(frame: Frame, rtype: RecordType) -> Record | None:
     return next((r for r in frame.records if r.type == rtype), None)
 
 
+def _bounds(frame: Frame, n_plans: int) -> FloatArray | None:
+    """The declared position bounds of the frame's plans (None: malformed)."""
+    rec = _one(frame, RecordType.BOUNDS)
+    if rec is None:
+        return np.zeros(n_plans)
+    if rec.data.shape != (1, n_plans) or (rec.data < 0.0).any():
+        return None
+    return rec.data[0]
+
+
 def _heard(
     frame: Frame, agent: Agent
-) -> tuple[Message | None, list[Message | None], list[Message]]:
-    """(leader plan, inbox in the order of the neighbours, proximity plans) of a frame."""
+) -> tuple[Message | None, list[Message | None], list[Message]] | None:
+    """(leader plan, inbox in the order of the neighbours, proximity plans) of a frame
+    (None: its BOUNDS record does not match its plans)."""
     leader: Message | None = None
     by_sender: dict[int, Message] = {}
     near: list[Message] = []
-    for rec in frame.records:
-        if rec.type != RecordType.PLAN:
-            continue
+    plans = [rec for rec in frame.records if rec.type == RecordType.PLAN]
+    bounds = _bounds(frame, len(plans))
+    if bounds is None:
+        return None
+    for rec, bound in zip(plans, bounds, strict=True):
         active = bool(rec.flags & RecordFlag.ACTIVE)
         if rec.flags & RecordFlag.LEADER and rec.sender == LEADER_SENDER:
-            leader = Message(sender=LEADER, stamp=rec.stamp, y_plan=rec.data, active=active)
+            leader = Message(LEADER, rec.stamp, rec.data, active, float(bound))
             continue
-        msg = Message(sender=rec.sender, stamp=rec.stamp, y_plan=rec.data, active=active)
+        msg = Message(rec.sender, rec.stamp, rec.data, active, float(bound))
         if rec.flags & RecordFlag.NEIGHBOUR:
             by_sender[rec.sender] = msg
         if rec.flags & RecordFlag.NEAR:

@@ -95,6 +95,10 @@ class RecordType(IntEnum):
     MARGIN = 10
     """1 x 1: the vehicle's own position bound [m] for its collision rows (input, with
     navigation on: docs/navigation.md "Collision margins")."""
+    BOUNDS = 11
+    """1 x n: the declared position bounds [m] (``auvdmpc.network.Message.position_bound``)
+    of the frame's n PLAN records, in their order (input; absent: every bound is 0). The
+    robust collision rows widen by them (docs/safety.md)."""
 
 
 class RecordFlag(IntFlag):

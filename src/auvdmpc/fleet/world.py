@@ -54,7 +54,6 @@ from auvdmpc.sim.closed_loop import (
     ClosedLoopLogs,
     ClosedLoopRun,
     ClosedLoopSetup,
-    _record_stats,
     run_closed_loop,
 )
 from auvdmpc.sim.faults import first_period_at
@@ -153,8 +152,10 @@ def input_frame(
         Record(RecordType.MEASUREMENT, np.concatenate([per.meas_eta[i], per.meas_nu[i]]), i, k)
     )
     cfg = setup.agents[i].config
+    heard: list[Message] = []
     if cfg.hears_leader and (leader := ex.received(i, LEADER)) is not None:
         records.append(_plan_record(leader, RecordFlag.LEADER))
+        heard.append(leader)
     plans: dict[int, RecordFlag] = {}
     for j in cfg.neighbours:
         plans[j] = RecordFlag.NEIGHBOUR
@@ -168,6 +169,10 @@ def input_frame(
         msg = ex.received(i, j)
         if msg is not None:
             records.append(_plan_record(msg, plans[j]))
+            heard.append(msg)
+    if any(m.position_bound != 0.0 for m in heard):
+        bounds = np.array([[m.position_bound for m in heard]])
+        records.append(Record(RecordType.BOUNDS, bounds, i, k))
     return Frame(FrameKind.INPUT, i, k, tuple(records), time.monotonic_ns())
 
 
@@ -347,10 +352,7 @@ class World(ClosedLoopRun):
             return None
         if frame is not None:
             links.records[i].answered += 1
-        self.tau[i] = step.tau
-        self.v_cmd[i] = step.v_cmd
-        _record_stats(self.period_logs, kb, i, step, self.setup.record_timings)
-        self.logs.stale_events += len(step.stale_neighbours)
+        self.record_step(kb, i, step)
         return step.message
 
     def observe(self, k: int) -> None:

@@ -460,26 +460,26 @@ class _Run:
         exchange = setup.exchange
         c0 = time.perf_counter()
         meas_eta, meas_nu, candidates = self.sense(k, kb)
-        tau, v_cmd, period_logs, timings = (
-            self.tau,
-            self.v_cmd,
-            self.period_logs,
-            setup.record_timings,
-        )
         messages: list[Message] = []
         for i, agent in enumerate(setup.agents):
             leader = exchange.received(i, LEADER) if agent.config.hears_leader else None
             inbox = [exchange.received(i, j) for j in agent.config.neighbours]
             near = [m for j in candidates[i] if (m := exchange.received(i, int(j))) is not None]
             step = agent.step(k, meas_eta[i], meas_nu[i], leader, inbox, near)
-            tau[i] = step.tau
-            v_cmd[i] = step.v_cmd
+            self.record_step(kb, i, step)
             messages.append(step.message)
-            _record_stats(period_logs, kb, i, step, timings)
-            _record_safety(logs.arrays, kb, i, step)
-            logs.stale_events += len(step.stale_neighbours)
         logs.controller_time += time.perf_counter() - c0
         return messages
+
+    def record_step(self, kb: int, i: int, step: AgentStep) -> None:
+        """3: vehicle i's force and command of the period, and its step's logs (period kb of
+        the block); the one place a step is logged (the fleet's world logs its agents' too)."""
+        self.tau[i] = step.tau
+        self.v_cmd[i] = step.v_cmd
+        logs = self.logs
+        _record_stats(self.period_logs, kb, i, step, self.setup.record_timings)
+        _record_safety(logs.arrays, kb, i, step)
+        logs.stale_events += len(step.stale_neighbours)
 
     def advance(self, k: int) -> FloatArray:
         """4: the true actuators, then the true plant with the applied tau held (returned)."""
