@@ -166,12 +166,15 @@ def _assert_equal_logs(run, reference):
 @pytest.mark.parametrize("scheme", ["a", "c"])
 @pytest.mark.parametrize("form", ["midpoint", "robust"])
 def test_each_collision_form_through_the_wire_equals_the_in_process_run(form, scheme):
-    """The safety layer's logs (safety_backup, tube_error) come back over the wire too; in
-    the first periods of the paper scenario its backup acts (so the check can fail)."""
+    """The safety layer's logs (safety_backup, tube_error) come back over the wire too (in
+    the first periods of the paper scenario its backup acts, so the check can fail), and
+    so do the logged plans (output.plans)."""
     from auvdmpc.config import with_overrides
 
     scenario = apply_run_options(
-        with_overrides(builtin_scenario("paper"), {"outer.collision.form": form}),
+        with_overrides(
+            builtin_scenario("paper"), {"outer.collision.form": form, "output.plans": True}
+        ),
         duration=5.0,
         scheme=scheme,
     )
@@ -179,6 +182,7 @@ def test_each_collision_form_through_the_wire_equals_the_in_process_run(form, sc
     if form == "robust":
         assert (reference["safety_backup"].values > 0).any()
         assert np.isfinite(reference["tube_error"].values).any()
+    assert np.isfinite(reference["plan"].values).all()
     _assert_equal_logs(_world(scenario, LoopbackLinks(scenario)), reference)
 
 

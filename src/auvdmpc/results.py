@@ -102,6 +102,13 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str, str]] = {
         "",
         "||p(k) - y(k|k-1)||: distance of the position from the own previous plan (NaN: none)",
     ),
+    "plan": (
+        ("period", "auv", "lead", "dof"),
+        ETA_UNITS,
+        ETA_COMPONENTS,
+        "plan y(k+l|k), l = 1..Np, the vehicle computed and broadcast at the period (NaN: "
+        "none; output.plans)",
+    ),
     "tau_cmd": (
         ("time", "auv", "dof"),
         TAU_UNITS,
@@ -179,6 +186,8 @@ def make_dataset(
         "observer": ("observer", np.asarray(observers, dtype=str)),
         "loop": ("loop", np.asarray(["outer", "inner"])),
     }
+    if "plan" in arrays:  # lead l of y(k+l|k)
+        coords["lead"] = ("lead", np.arange(1, arrays["plan"].shape[2] + 1))
     data_vars = {}
     for name, arr in arrays.items():
         dims, units, components, long_name = VARIABLES[name]

@@ -42,6 +42,7 @@ def run_memory_bytes(
     plant_step: float,
     log_every: int,
     n_observers: int,
+    plan_values: int = 0,
 ) -> int:
     """Estimated memory of one run: the result Dataset plus the N x N graph arrays.
 
@@ -56,10 +57,12 @@ def run_memory_bytes(
         As in the scenario (N, s, s, s, plant steps).
     n_observers
         Observers whose estimate is logged (the active one plus the compared ones).
+    plan_values
+        Values of the logged plan per AUV and period (``output.plans``: 5 Np; 0: off).
     """
     n_samples = math.floor(duration / (plant_step * log_every) + DIVISION_TOLERANCE) + 1
     n_periods = math.floor(duration / controller_period + DIVISION_TOLERANCE)
     per_sample = 5 * n_auv * (LOG_VARIABLES_PER_AUV + n_observers) + 5
-    per_period = PERIOD_VARIABLES_PER_AUV * n_auv
+    per_period = (PERIOD_VARIABLES_PER_AUV + plan_values) * n_auv
     floats = n_samples * per_sample + n_periods * per_period
     return 8 * floats + pair_bytes(n_auv)

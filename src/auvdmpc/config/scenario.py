@@ -524,6 +524,12 @@ class OutputConfig(Section):
         description="Record wall times (qp_time, controller_time, the *_time attributes); "
         "false writes 0, so the same scenario and seed give byte-identical result files.",
     )
+    plans: StrictBool = Field(
+        default=False,
+        description="Log every vehicle's plan y(k+1..k+Np|k) of every period (variable "
+        "plan; auvdmpc export-bag writes it as /auv<i>/plan): about 5 Np float64 per vehicle "
+        "and period.",
+    )
     stream_above_mb: PositiveReal = Field(
         default=200.0,
         description="Runs whose estimated logs exceed this many MB (10^6 bytes) stream them "
@@ -679,6 +685,7 @@ class Scenario(Section):
             self.plant_step,
             self.output.log_every,
             self.n_observers,
+            plan_values=5 * self.outer.Np if self.output.plans else 0,
         )
 
     # -- cross-field checks ----------------------------------------------------------------

@@ -564,6 +564,7 @@ def build_setup(
         faults=schedule,
         current=current,
         record_timings=scenario.output.timings,
+        log_plans=scenario.output.plans,
         sink=sink,
         progress=progress,
         should_stop=should_stop,

@@ -61,6 +61,7 @@ PERIOD_ARRAYS = (
     *NAV_PERIOD_ARRAYS,
     "safety_backup",
     "tube_error",
+    "plan",
 )
 
 
@@ -137,6 +138,8 @@ class ClosedLoopSetup:
     """Navigation filters (docs/navigation.md): the agents see their estimates; None = off."""
     safety: bool = False
     """Robust collision rows (docs/safety.md): log ``safety_backup`` and ``tube_error``."""
+    log_plans: bool = False
+    """Log every vehicle's plan of every period (``output.plans``: the variable ``plan``)."""
 
 
 @dataclass
@@ -209,6 +212,8 @@ def _allocate(
     if setup.safety:
         spec["safety_backup"] = ((periods, n), np.int8, 0)
         spec["tube_error"] = ((periods, n), np.float64, nan)
+    if setup.log_plans:
+        spec["plan"] = ((periods, n, setup.horizon, 5), np.float64, nan)
     dt_log = setup.plant_step * setup.log_every
     return ClosedLoopLogs(
         time=np.arange(n_log, dtype=np.float64) * dt_log,
@@ -479,6 +484,8 @@ class _Run:
         logs = self.logs
         _record_stats(self.period_logs, kb, i, step, self.setup.record_timings)
         _record_safety(logs.arrays, kb, i, step)
+        if self.setup.log_plans:
+            logs.arrays["plan"][kb, i] = step.message.y_plan
         logs.stale_events += len(step.stale_neighbours)
 
     def advance(self, k: int) -> FloatArray:
