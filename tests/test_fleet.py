@@ -45,8 +45,20 @@ def _no_children_left() -> None:
         time.sleep(0.1)
 
 
-def test_lockstep_fleet_equals_the_in_process_run(tmp_path):
-    scenario = _scenario(3.0)
+def _acoustic_robust(duration: float):
+    """The acoustic link (plans as codec frames), robust collision rows, logged plans."""
+    from pathlib import Path
+
+    from auvdmpc.config import load_scenario, with_overrides
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "comm" / "acoustic_500bps.yaml"
+    overrides = {"outer.collision.form": "robust", "output.plans": True}
+    return apply_run_options(with_overrides(load_scenario(path), overrides), duration=duration)
+
+
+@pytest.mark.parametrize("make", [_scenario, _acoustic_robust], ids=["paper", "acoustic-robust"])
+def test_lockstep_fleet_equals_the_in_process_run(tmp_path, make):
+    scenario = make(3.0 if make is _scenario else 8.0)
     ref = simulate(scenario).dataset
     run = run_fleet(
         scenario, options=FleetOptions(startup_timeout=600), log_dir=tmp_path / "agents"
@@ -65,6 +77,9 @@ def test_lockstep_fleet_equals_the_in_process_run(tmp_path):
     assert [a["periods_answered"] for a in agents] == [scenario.n_periods] * scenario.n_auv
     assert all(a["deadline_misses"] == 0 and a["estimates_held"] == 0 for a in agents)
     assert run.metrics["fleet"]["payloads_dropped"] == {}
+    if make is _acoustic_robust:  # frames did cross, and the safety layer's logs came back
+        assert ref["bytes_sent"].values.sum() > 0 and ref["messages_received"].values.sum() > 0
+        assert np.isfinite(got["tube_error"].values).any()
 
 
 def test_a_killed_agent_is_a_stopped_vehicle_and_a_restarted_one_rejoins(tmp_path):

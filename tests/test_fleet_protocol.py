@@ -106,6 +106,8 @@ def _frame() -> p.Frame:
             p.Record(
                 RecordType.PLAN, np.zeros((20, 5)), 1, 16, RecordFlag.NEIGHBOUR | RecordFlag.NEAR
             ),
+            p.Record(RecordType.CODED, p.NO_DATA, 2, 15, RecordFlag.NEAR, bytes(range(32))),
+            p.Record(RecordType.BOUNDS, np.array([[0.0, 0.25, 0.5]]), 3, 17),
         ),
         123456789,
     )
@@ -119,7 +121,17 @@ def test_frames_round_trip_exactly():
     assert len(got.records) == len(frame.records)
     for a, b in zip(got.records, frame.records, strict=True):
         assert (a.type, a.sender, a.stamp, a.flags) == (b.type, b.sender, b.stamp, b.flags)
-        assert np.array_equal(a.data, b.data)
+        assert np.array_equal(a.data, b.data) and a.raw == b.raw
+
+
+@pytest.mark.parametrize(("rows", "cols"), [(2, 16), (1, 0), (1, p.MAX_RAW + 1)])
+def test_byte_records_of_another_shape_are_dropped(rows, cols):
+    """A CODED record is one row of 1..MAX_RAW bytes (docs/protocol.md)."""
+    head = p._HEADER.pack(p.MAGIC, p.VERSION, 1, 0, 3, 1, 17, 0)
+    rec = p._RECORD.pack(int(RecordType.CODED), 0, 1, 16, rows, cols) + bytes(rows * cols)
+    drops = DropCounter()
+    assert p.decode_frame(head + rec, FrameKind.INPUT, 3, drops) is None
+    assert drops.counts == {"input:garbage": 1}
 
 
 @pytest.mark.parametrize(

@@ -10,6 +10,7 @@ import pytest
 pytest.importorskip("rosbags")
 
 from auvdmpc import builtin_scenario
+from auvdmpc.comm.codec import SENDER_LEADER, PlanCodec
 from auvdmpc.experiments.runner import apply_run_options, run_result, simulate
 from auvdmpc.fleet.links import AgentRecord
 from auvdmpc.fleet.node import OnBoard
@@ -31,6 +32,7 @@ class LoopbackLinks:
         self.n = scenario.n_auv
         self.onboard = [OnBoard(build_setup(scenario), i, ros_topics=False) for i in range(self.n)]
         self.records = [AgentRecord() for _ in range(self.n)]
+        self.drops = DropCounter()
         self.alive = [True] * self.n
         self.silent_from = silent_from or {}
         self.gone_from = gone_from or {}
@@ -223,3 +225,102 @@ def test_bounds_that_do_not_match_the_plans_are_refused(scenario, bounds):
     assert all(r.type != RecordType.FORCE for r in reply.records)
     assert onboard.drops.counts["input:garbage"] == 1
     assert onboard.periods == 0
+
+
+class CodedSpy(LoopbackLinks):
+    """LoopbackLinks that keeps the codec frames the agents send and those they receive;
+    ``tamper(i, k, raw)`` may replace agent i's frame of period k on its way to the world."""
+
+    def __init__(self, scenario, tamper=None):
+        super().__init__(scenario)
+        self.sent: dict[tuple[int, int], bytes] = {}
+        self.received: list[tuple[int, int, bytes]] = []
+        self.raw_plans = 0
+        self.tamper = tamper
+
+    def send_input(self, i, payload):
+        from auvdmpc.fleet.protocol import RecordType
+
+        frame = decode_frame(payload, FrameKind.INPUT, i, DropCounter())
+        for r in frame.records:
+            if r.type == RecordType.CODED:
+                self.received.append((r.sender, r.stamp, r.raw))
+            elif r.type == RecordType.PLAN and r.sender >= 0 and r.stamp >= 0:
+                self.raw_plans += 1
+        super().send_input(i, payload)
+        reply = self._replies.get(i)
+        if reply is None or reply.period != frame.period:
+            return
+        records = []
+        for r in reply.records:
+            if r.type == RecordType.CODED:
+                self.sent[(r.sender, r.stamp)] = r.raw
+                if self.tamper is not None:
+                    r = r._replace(raw=self.tamper(i, r.stamp, r.raw))
+            records.append(r)
+        self._replies[i] = reply._replace(records=tuple(records))
+
+
+def _example(name, duration, **overrides):
+    from pathlib import Path
+
+    from auvdmpc.config import load_scenario, with_overrides
+
+    path = Path(__file__).resolve().parents[1] / "examples" / f"{name}.yaml"
+    return apply_run_options(with_overrides(load_scenario(path), overrides), duration=duration)
+
+
+@pytest.mark.parametrize(
+    ("name", "overrides"),
+    [
+        ("comm/acoustic_500bps", {}),
+        ("comm/acoustic_500bps", {"comm.acoustic.surface_node": True, "scheme": "c"}),
+        ("comm/acoustic_80bps", {"outer.collision.form": "robust"}),
+        ("comm/event_triggered", {"comm.encode": True}),
+    ],
+)
+def test_coded_plans_cross_the_wire_as_the_codec_frames_the_agents_sent(name, overrides):
+    """On a coded link the agents' modems send codec frames, the world's channel (the
+    simulator's CommExchange) carries those very bytes, and every receiver decodes them
+    itself: no vehicle's plan crosses as float64, and the run (bytes_sent and the other
+    link counters included) equals the in-process one."""
+    scenario = _example(name, 20.0, **overrides)
+    reference = simulate(scenario).dataset
+    links = CodedSpy(scenario)
+    setup = build_setup(scenario)
+    codec = setup.exchange.codec
+    own_encodings = []  # the world's channel encodes no vehicle's plan itself
+    encode = codec.encode_decoded
+    codec.encode_decoded = lambda j, *a: own_encodings.append(j) or encode(j, *a)
+    logs = World(setup, links, FleetOptions()).run()
+    _assert_equal_logs(run_result(scenario, setup, logs, None), reference)
+    assert all(j == SENDER_LEADER for j in own_encodings)
+    assert reference["bytes_sent"].values.sum() > 0
+    assert links.raw_plans == 0 and links.received
+    for sender, stamp, raw in links.received:
+        if sender >= 0:
+            assert links.sent[(sender, stamp)] == raw
+    assert all(not o.drops.counts for o in links.onboard)
+
+
+@pytest.mark.parametrize("how", ["bit_flip", "other_plan"])
+def test_a_bad_codec_frame_from_an_agent_is_dropped(how):
+    """A frame that does not decode, or decodes to another plan than the agent reports,
+    is refused: counted, and that period counts as a miss (the force is held)."""
+    scenario = _example("comm/acoustic_500bps", 3.0)
+    codec = PlanCodec(scenario.outer.Np)
+
+    def tamper(i, k, raw):
+        if i != 1 or k != 2:
+            return raw
+        if how == "bit_flip":
+            return bytes([raw[0], raw[1] ^ 0x10, *raw[2:]])
+        return codec.encode(i, k, np.zeros((scenario.outer.Np, 5)))
+
+    links = CodedSpy(scenario, tamper)
+    setup = build_setup(scenario)
+    world = World(setup, links, FleetOptions())
+    world.run()
+    assert world.links.drops.counts["output:garbage"] == 1
+    assert links.records[1].deadline_misses == 1
+    assert links.records[0].deadline_misses == 0

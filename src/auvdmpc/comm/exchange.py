@@ -147,6 +147,10 @@ class CommExchange(PlanExchange):
         self._leader_sent = -2
         # what receiver i holds from sender j (column n_auv: the leader), with its bound
         self._inbox: list[list[Message | None]] = [[None] * (n_auv + 1) for _ in range(n_auv)]
+        # the codec frame each held plan was decoded from (None: a raw plan)
+        self._frames: list[list[bytes | None]] = [[None] * (n_auv + 1) for _ in range(n_auv)]
+        # frames the senders encoded themselves (a fleet's agents): sender -> (stamp, frame)
+        self._offered: dict[int, tuple[int, bytes, DecodedPlan]] = {}
         self._bound = np.zeros((n_auv, n_auv + 1))
         # positions of the held plans and of every vehicle's own newest plan (proximity)
         self._held_pos = np.zeros((n_auv, n_auv, horizon, 3))
@@ -182,6 +186,20 @@ class CommExchange(PlanExchange):
         return self._counters[k]
 
     # -- sending ---------------------------------------------------------------------------
+    def offer_frame(self, stamp: int, frame: bytes, decoded: DecodedPlan) -> None:
+        """The codec frame a sender encoded of its plan of period ``stamp`` itself (a fleet
+        agent's modem; ``decoded``: :meth:`PlanCodec.decode` of it, sender checked): the
+        channel carries these bytes instead of encoding that plan here."""
+        self._offered[decoded.sender] = (stamp, frame, decoded)
+
+    def _encoded(self, m: Message) -> tuple[bytes, DecodedPlan]:
+        """The frame of a plan (the sender's own, if it offered one) and what it decodes to."""
+        assert self.codec is not None
+        offered = self._offered.get(m.sender)
+        if offered is not None and offered[0] == m.stamp:
+            return offered[1], offered[2]
+        return self.codec.encode_decoded(m.sender, m.stamp, m.y_plan, m.active)
+
     def post(self, messages: list[Message]) -> None:
         """This period's plans; on the acoustic channel, also the traffic of the next period."""
         if not messages:
@@ -212,11 +230,12 @@ class CommExchange(PlanExchange):
         for m in messages:
             if not self._triggers[m.sender].should_send(m.stamp, m.y_plan):
                 continue
+            frame: bytes | None = None
             if self.codec is None:
                 size = RAW_WORD_BYTES * (2 + m.y_plan.size)
                 y_sent, bound = m.y_plan, 0.0
             else:
-                frame, got = self.codec.encode_decoded(m.sender, m.stamp, m.y_plan, m.active)
+                frame, got = self._encoded(m)
                 size, bound = len(frame), got.bound
                 y_sent = got.y_plan
             # the receivers' bound (position_bound) rides on the message (docs/safety.md)
@@ -229,7 +248,7 @@ class CommExchange(PlanExchange):
             row.messages_received[m.sender] -= 1
             self.frames_sent += 1
             self.messages_delivered += n - 1
-            self._hold_everywhere(sent, bound + m.position_bound)
+            self._hold_everywhere(sent, bound + m.position_bound, frame)
 
     def _frame_of(self, node: int, k: int) -> tuple[bytes, DecodedPlan] | None:
         """The frame node sends at an opportunity in period k, or None (nothing new)."""
@@ -246,7 +265,7 @@ class CommExchange(PlanExchange):
                 return None
             if not self._triggers[node].should_send(m.stamp, m.y_plan):
                 return None
-            frame, got = self.codec.encode_decoded(node, m.stamp, m.y_plan, m.active)
+            frame, got = self._encoded(m)
             self._sent_stamp[node] = m.stamp
             self._triggers[node].sent(m.stamp, got.y_plan)
         return frame, got
@@ -287,7 +306,7 @@ class CommExchange(PlanExchange):
                 continue
             row.messages_received[r.receiver] += 1
             self.messages_delivered += 1
-            self._hold(r.receiver, *got)
+            self._hold(r.receiver, *got, r.frame)
 
     def _message(self, frame: bytes, k: int) -> tuple[DecodedPlan, Message] | DecodeError:
         """A frame decoded in period k, and the message its receivers hold (true stamp)."""
@@ -302,7 +321,7 @@ class CommExchange(PlanExchange):
         return got, Message(got.sender, stamp, got.y_plan, got.active, known)
 
     # -- receiving -------------------------------------------------------------------------
-    def _hold(self, i: int, got: DecodedPlan, msg: Message) -> None:
+    def _hold(self, i: int, got: DecodedPlan, msg: Message, frame: bytes) -> None:
         j = self.n_auv if msg.sender == LEADER else msg.sender
         if j == i or j > self.n_auv:
             return
@@ -310,15 +329,17 @@ class CommExchange(PlanExchange):
         if held is not None and held.stamp >= msg.stamp:
             return  # an older frame overtaken by a newer one
         self._inbox[i][j] = msg
+        self._frames[i][j] = frame
         self._bound[i, j] = got.bound + (0.0 if j == self.n_auv else self._threshold)
         if j < self.n_auv:
             self._keep_held(i, j, msg)
 
-    def _hold_everywhere(self, msg: Message, bound: float) -> None:
+    def _hold_everywhere(self, msg: Message, bound: float, frame: bytes | None = None) -> None:
         j = msg.sender
         for i in range(self.n_auv):
             if i != j:
                 self._inbox[i][j] = msg
+                self._frames[i][j] = frame
                 self._bound[i, j] = bound + (self._threshold if msg.stamp >= 0 else 0.0)
                 self._keep_held(i, j, msg)
 
@@ -335,6 +356,11 @@ class CommExchange(PlanExchange):
                 return self._inbox[i][self.n_auv]
             return super().received(i, LEADER)
         return self._inbox[i][j]
+
+    def received_frame(self, i: int, j: int) -> bytes | None:
+        """The codec frame AUV i decoded the plan it holds from j from (None: a raw plan,
+        the mission's leader plan, or the poses known at launch)."""
+        return self._frames[i][self.n_auv if j == LEADER else j]
 
     def latest(self, j: int) -> Message | None:
         """The newest plan of AUV j any vehicle holds."""

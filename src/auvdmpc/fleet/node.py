@@ -29,9 +29,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvdmpc.agent import Agent, AgentStep
+from auvdmpc.comm.codec import SENDER_LEADER, STAMP_MODULUS, DecodeError, PlanCodec
+from auvdmpc.comm.exchange import CommExchange
 from auvdmpc.config import Scenario
 from auvdmpc.fleet.protocol import (
     LEADER_SENDER,
+    NO_DATA,
     NO_TUBE_ERROR,
     STATS_FIELDS,
     DropCounter,
@@ -94,6 +97,9 @@ class OnBoard:
         self._last_k: int | None = None
         self._faults_done = 0
         self._ros: tuple[bytes, bytes] | None = None
+        # on a coded link the plans travel as the codec's frames (docs/protocol.md)
+        ex = s.exchange
+        self.codec: PlanCodec | None = ex.codec if isinstance(ex, CommExchange) else None
 
     # -- one frame -----------------------------------------------------------------------
     def handle(self, frame: Frame, latency: float, control: bool = True) -> Frame | None:
@@ -120,8 +126,8 @@ class OnBoard:
         if frame.flags & FrameFlag.FINAL or meas is None:
             self._last_k = k
             return self._output(k, records)
-        heard = _heard(frame, self.agent)
-        if heard is None:  # plans and their bounds do not match: refused, nothing answered
+        heard = _heard(frame, self.agent, self.codec)
+        if heard is None:  # bad bounds or coded plans: refused, answered without a force
             self.drops.drop("input", DropReason.GARBAGE)
             self._last_k = k
             return self._output(k, records)  # no force: the world counts a miss
@@ -133,6 +139,11 @@ class OnBoard:
         self._last_k = k
         self.periods += 1
         records += _step_records(self.index, step, latency)
+        if self.codec is not None:  # the frame this vehicle's modem sends
+            msg = step.message
+            coded = self.codec.encode(self.index, k, msg.y_plan, msg.active)
+            flags = RecordFlag.ACTIVE if msg.active else RecordFlag.NONE
+            records.append(Record(RecordType.CODED, NO_DATA, self.index, k, flags, coded))
         if self.ros_topics:
             self._ros = (
                 encode_wrench(self.index, k * self.setup.controller_period, step.tau),
@@ -200,24 +211,42 @@ def _bounds(frame: Frame, n_plans: int) -> FloatArray | None:
     return rec.data[0]
 
 
+def _decoded(rec: Record, codec: PlanCodec | None) -> tuple[FloatArray, bool] | None:
+    """(plan, active) of a PLAN record, or of a CODED one decoded (None: undecodable, or
+    not the plan of its sender and period)."""
+    if rec.type == RecordType.PLAN:
+        return rec.data, bool(rec.flags & RecordFlag.ACTIVE)
+    if codec is None:
+        return None
+    got = codec.decode(rec.raw)
+    if isinstance(got, DecodeError) or got.stamp_mod != rec.stamp % STAMP_MODULUS:
+        return None
+    if got.sender != (SENDER_LEADER if rec.sender == LEADER_SENDER else rec.sender):
+        return None
+    return got.y_plan, got.active
+
+
 def _heard(
-    frame: Frame, agent: Agent
+    frame: Frame, agent: Agent, codec: PlanCodec | None
 ) -> tuple[Message | None, list[Message | None], list[Message]] | None:
     """(leader plan, inbox in the order of the neighbours, proximity plans) of a frame
-    (None: its BOUNDS record does not match its plans)."""
+    (None: its BOUNDS record does not match its plans, or a CODED plan is bad)."""
     leader: Message | None = None
     by_sender: dict[int, Message] = {}
     near: list[Message] = []
-    plans = [rec for rec in frame.records if rec.type == RecordType.PLAN]
+    plans = [rec for rec in frame.records if rec.type in (RecordType.PLAN, RecordType.CODED)]
     bounds = _bounds(frame, len(plans))
     if bounds is None:
         return None
     for rec, bound in zip(plans, bounds, strict=True):
-        active = bool(rec.flags & RecordFlag.ACTIVE)
+        decoded = _decoded(rec, codec)
+        if decoded is None:
+            return None
+        y_plan, active = decoded
         if rec.flags & RecordFlag.LEADER and rec.sender == LEADER_SENDER:
-            leader = Message(LEADER, rec.stamp, rec.data, active, float(bound))
+            leader = Message(LEADER, rec.stamp, y_plan, active, float(bound))
             continue
-        msg = Message(rec.sender, rec.stamp, rec.data, active, float(bound))
+        msg = Message(rec.sender, rec.stamp, y_plan, active, float(bound))
         if rec.flags & RecordFlag.NEIGHBOUR:
             by_sender[rec.sender] = msg
         if rec.flags & RecordFlag.NEAR:
@@ -290,13 +319,19 @@ def _warm_up(onboard: OnBoard) -> None:
     near = np.repeat(s.eta0[i : i + 1], H, axis=0) + np.array([2.0, 0.0, 0.0, 0.0, 0.0])
     heard = RecordFlag.NEIGHBOUR | RecordFlag.NEAR | RecordFlag.ACTIVE
     neighbours = onboard.agent.config.neighbours
+    codec = onboard.codec
     for k in range(2):
         records = [
             Record(RecordType.MEASUREMENT, meas, i, k),
             Record(RecordType.PLAN, s.leader_grid[k + 1 : k + 1 + H], LEADER_SENDER, k,
                    RecordFlag.LEADER | RecordFlag.ACTIVE),
-            *(Record(RecordType.PLAN, near, j, k - 1, heard) for j in neighbours),
         ]  # fmt: skip
+        for j in neighbours:  # on a coded link, the decoder's path too (period 0 has none)
+            if codec is None or k == 0:
+                records.append(Record(RecordType.PLAN, near, j, k - 1, heard))
+            else:
+                frame = codec.encode(j, k - 1, near)
+                records.append(Record(RecordType.CODED, NO_DATA, j, k - 1, heard, frame))
         if k:
             records.append(Record(RecordType.SAMPLES, np.tile(meas, (onboard.n_sub, 1)), i, 0))
         onboard.handle(Frame(FrameKind.INPUT, i, k, tuple(records)), 0.0)

@@ -99,6 +99,17 @@ class RecordType(IntEnum):
     """1 x n: the declared position bounds [m] (``auvdmpc.network.Message.position_bound``)
     of the frame's n PLAN records, in their order (input; absent: every bound is 0). The
     robust collision rows widen by them (docs/safety.md)."""
+    CODED = 12
+    """A plan as the compact frame of :mod:`auvdmpc.comm.codec` (the acoustic channel, or
+    ``comm.encode``): 1 x n BYTES (``Record.raw``, not float64) of ``sender``'s plan of
+    period ``stamp``, flags as a PLAN record's (input: the frame the receiver decoded;
+    output: the frame the agent's modem sends)."""
+
+
+#: Record types whose payload is bytes (``Record.raw``): 1 row of ``cols`` bytes.
+BYTE_RECORDS = frozenset({RecordType.CODED})
+#: Longest byte record [bytes] (a codec frame is 32-36 bytes).
+MAX_RAW = 256
 
 
 class RecordFlag(IntFlag):
@@ -179,6 +190,12 @@ class Record(NamedTuple):
     sender: int = 0
     stamp: int = 0
     flags: RecordFlag = RecordFlag.NONE
+    raw: bytes = b""
+    """The bytes of a :data:`BYTE_RECORDS` record (its ``data`` is then empty)."""
+
+
+#: ``data`` of a byte record.
+NO_DATA: FloatArray = np.zeros((1, 0))
 
 
 class Frame(NamedTuple):
@@ -228,6 +245,10 @@ def encode_frame(frame: Frame) -> bytes:
         )
     ]  # fmt: skip
     for rec in frame.records:
+        if rec.type in BYTE_RECORDS:
+            head = (int(rec.type), int(rec.flags), rec.sender, rec.stamp, 1, len(rec.raw))
+            parts += [_RECORD.pack(*head), bytes(rec.raw)]
+            continue
         data = np.ascontiguousarray(rec.data, dtype="<f8")
         if data.ndim == 1:
             data = data.reshape(1, -1)
@@ -279,6 +300,17 @@ def _decode_records(payload: bytes, offset: int, count: int) -> tuple[Record, ..
         offset += _RECORD.size
         if rtype not in RecordType._value2member_map_ or flags & ~0xF:
             return DropReason.GARBAGE
+        if rtype in BYTE_RECORDS:
+            if rows != 1 or not 1 <= cols <= MAX_RAW:
+                return DropReason.GARBAGE
+            if offset + cols > len(payload):
+                return DropReason.TRUNCATED
+            raw = payload[offset : offset + cols]
+            offset += cols
+            records.append(
+                Record(RecordType(rtype), NO_DATA, sender, stamp, RecordFlag(flags), bytes(raw))
+            )
+            continue
         if not (1 <= rows <= MAX_ROWS and 0 <= cols <= MAX_COLS):
             return DropReason.GARBAGE
         n_bytes = rows * cols * 8

@@ -36,10 +36,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvdmpc.agent import AgentStep
+from auvdmpc.comm.codec import STAMP_MODULUS, DecodeError
+from auvdmpc.comm.exchange import CommExchange
 from auvdmpc.fleet.links import FleetLinks
 from auvdmpc.fleet.protocol import (
     LEADER_SENDER,
+    NO_DATA,
     STATS_FIELDS,
+    DropReason,
     Frame,
     FrameFlag,
     FrameKind,
@@ -127,11 +131,18 @@ class _Period:
     """(N,): each vehicle's position bound for its collision rows (navigation on)."""
 
 
-def _plan_record(msg: Message, flags: RecordFlag) -> Record:
+def _plan_record(msg: Message, flags: RecordFlag, frame: bytes | None) -> Record:
+    """A held plan: the codec frame it was decoded from (CODED), else its float64 values."""
     if msg.active:
         flags |= RecordFlag.ACTIVE
     sender = LEADER_SENDER if msg.sender == LEADER else msg.sender
+    if frame is not None:
+        return Record(RecordType.CODED, NO_DATA, sender, msg.stamp, flags, frame)
     return Record(RecordType.PLAN, msg.y_plan, sender, msg.stamp, flags)
+
+
+def _held_frame(ex: PlanExchange, i: int, j: int) -> bytes | None:
+    return ex.received_frame(i, j) if isinstance(ex, CommExchange) else None
 
 
 def input_frame(
@@ -154,7 +165,7 @@ def input_frame(
     cfg = setup.agents[i].config
     heard: list[Message] = []
     if cfg.hears_leader and (leader := ex.received(i, LEADER)) is not None:
-        records.append(_plan_record(leader, RecordFlag.LEADER))
+        records.append(_plan_record(leader, RecordFlag.LEADER, _held_frame(ex, i, LEADER)))
         heard.append(leader)
     plans: dict[int, RecordFlag] = {}
     for j in cfg.neighbours:
@@ -168,7 +179,7 @@ def input_frame(
     for j in order:
         msg = ex.received(i, j)
         if msg is not None:
-            records.append(_plan_record(msg, plans[j]))
+            records.append(_plan_record(msg, plans[j], _held_frame(ex, i, j)))
             heard.append(msg)
     if any(m.position_bound != 0.0 for m in heard):
         bounds = np.array([[m.position_bound for m in heard]])
@@ -345,6 +356,9 @@ class World(ClosedLoopRun):
         step = None if frame is None else step_of(frame, self.setup.horizon)
         if frame is not None:
             self.estimates.write(frame)
+        if step is not None and frame is not None and not self._offer(frame, step):
+            links.drops.drop("output", DropReason.GARBAGE)
+            step = None
         if step is None and not links.alive[i]:
             step = self._stopped_step(k, i, per)
         if step is None:  # alive but missed the deadline: the previous force stays
@@ -379,6 +393,28 @@ class World(ClosedLoopRun):
         super().finish(wall_start)
 
     # -- what only the world does ----------------------------------------------------------
+    def _offer(self, frame: Frame, step: AgentStep) -> bool:
+        """On a coded link, hand the agent's own codec frame of its plan to the channel;
+        False if it is missing or is not that plan's (sender, period, activity, positions
+        within the frame's bound)."""
+        ex = self.setup.exchange
+        if not isinstance(ex, CommExchange) or ex.codec is None:
+            return True
+        coded = next((r for r in frame.records if r.type == RecordType.CODED), None)
+        if coded is None:
+            return False
+        msg = step.message
+        got = ex.codec.decode(coded.raw)
+        if isinstance(got, DecodeError) or (got.sender, got.active) != (msg.sender, msg.active):
+            return False
+        if got.stamp_mod != msg.stamp % STAMP_MODULUS:
+            return False
+        error = np.sqrt(((got.y_plan[:, :3] - msg.y_plan[:, :3]) ** 2).sum(axis=1)).max()
+        if not error <= got.bound * (1.0 + 1e-9) + 1e-12:
+            return False
+        ex.offer_frame(msg.stamp, coded.raw, got)
+        return True
+
     def _stopped_step(self, k: int, i: int, per: _Period) -> AgentStep:
         """The world's copy of vehicle i's agent, stopped (its own agent is gone)."""
         proxy = self.setup.agents[i]
