@@ -7,6 +7,7 @@ time per agent per simulated second, and the machine's load. Never asserts a tim
 
     python benchmarks/fleet_bench.py                 # 4 AUVs 1x 60 s, 20x 120 s; 16 AUVs 1x 30 s
     python benchmarks/fleet_bench.py --only 4x1 --duration 20
+    python benchmarks/fleet_bench.py --only acoustic4x20   # the acoustic link, codec frames
 """
 
 from __future__ import annotations
@@ -20,18 +21,29 @@ from pathlib import Path
 
 import numpy as np
 
-from auvdmpc import builtin_scenario
+from auvdmpc import builtin_scenario, load_scenario
 from auvdmpc.experiments.bench import grid_scenario
 from auvdmpc.experiments.runner import apply_run_options
 from auvdmpc.fleet.run import run_fleet
 from auvdmpc.fleet.world import FleetOptions, Mode
 
-#: name -> (AUVs, speed, default simulated duration [s])
-CONFIGS = {"4x1": (4, 1.0, 60.0), "4x20": (4, 20.0, 120.0), "16x1": (16, 1.0, 30.0)}
+#: name -> (AUVs, speed, default simulated duration [s], example scenario or None)
+CONFIGS = {
+    "4x1": (4, 1.0, 60.0, None),
+    "4x20": (4, 20.0, 120.0, None),
+    "16x1": (16, 1.0, 30.0, None),
+    "acoustic4x20": (4, 20.0, 120.0, "comm/acoustic_500bps.yaml"),
+}
+DEFAULT = ("4x1", "4x20", "16x1")
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 
-def measure(n_auv: int, speed: float, duration: float) -> dict[str, object]:
-    if n_auv == 4:
+def measure(
+    n_auv: int, speed: float, duration: float, example: str | None = None
+) -> dict[str, object]:
+    if example is not None:
+        scenario = apply_run_options(load_scenario(EXAMPLES / example), duration=duration)
+    elif n_auv == 4:
         scenario = apply_run_options(builtin_scenario("paper"), duration=duration)
     else:
         scenario = grid_scenario(n_auv, duration)
@@ -73,9 +85,9 @@ def main() -> int:
     parser.add_argument("--out", help="also write the results as JSON")
     args = parser.parse_args()
     results = []
-    for name in args.only or list(CONFIGS):
-        n, speed, duration = CONFIGS[name]
-        res = measure(n, speed, args.duration or duration)
+    for name in args.only or DEFAULT:
+        n, speed, duration, example = CONFIGS[name]
+        res = measure(n, speed, args.duration or duration, example)
         results.append(res)
         print(json.dumps({"config": name, **res}), flush=True)
     if args.out:

@@ -163,8 +163,8 @@ class FleetLinks:
         st.enter_context(
             s.liveliness().declare_subscriber(f"{prefix}/*/alive", self._on_alive, history=True)
         )
-        self._inputs = [
-            st.enter_context(s.declare_publisher(vehicle_key(prefix, i, "input")))
+        self._inputs = [  # express: sent at once, not batched (the loop waits for them)
+            st.enter_context(s.declare_publisher(vehicle_key(prefix, i, "input"), express=True))
             for i in range(self.n)
         ]
         self._states = [
@@ -269,7 +269,10 @@ class FleetLinks:
 
         With a ``deadline`` (time.monotonic()), waits at most until then (real time); without
         one, until every expected agent answered or died, at most ``answer_timeout`` s per
-        wait for one frame (lockstep). Outputs of earlier periods are late: dropped, counted.
+        wait for one frame (lockstep). An output counts as in time by when it arrived (the
+        subscriber's time stamp), not by when this thread reads it: a world that is itself
+        descheduled past the deadline still takes the answers that came in time. Outputs
+        of earlier periods, or that arrived after the deadline, are late: dropped, counted.
         """
         got: dict[int, Frame] = {}
         waiting = set(expected)
@@ -279,16 +282,17 @@ class FleetLinks:
             if not waiting:
                 break
             timeout = limit - time.monotonic()
-            if timeout <= 0:
-                break
-            try:
-                i, payload, received = self._outputs.get(timeout=min(timeout, 0.05))
+            try:  # past the deadline: only what is queued already
+                item = self._outputs.get(timeout=min(timeout, 0.05)) if timeout > 0 else None
+                i, payload, received = item or self._outputs.get_nowait()
             except queue.Empty:
+                if timeout <= 0:
+                    break
                 continue
             frame = decode_frame(payload, FrameKind.OUTPUT, i, self.drops)
             if frame is None:
                 continue
-            if frame.period != k:
+            if frame.period != k or received > limit * 1e9:
                 self.records[i].late += 1
                 continue
             got[i] = frame

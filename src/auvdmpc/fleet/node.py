@@ -367,7 +367,7 @@ def serve(
         with (
             liveliness.declare_subscriber(world_key(fleet, "alive"), on_world, history=True),
             session.declare_subscriber(vehicle_key(fleet, i, "input"), on_input),
-            session.declare_publisher(vehicle_key(fleet, i, "output")) as out_pub,
+            session.declare_publisher(vehicle_key(fleet, i, "output"), express=True) as out_pub,
             session.declare_publisher(vehicle_key(fleet, i, "wrench")) as wrench_pub,
             session.declare_publisher(vehicle_key(fleet, i, "plan")) as plan_pub,
             liveliness.declare_token(vehicle_key(fleet, i, "alive")),

@@ -344,8 +344,9 @@ class World(ClosedLoopRun):
         live = {i for i in range(self.n) if links.alive[i]}
         for i in sorted(live):
             links.send_input(i, encode_frame(input_frame(s, k, i, per, candidates)))
-        links.publish_ros(k * self.Ts, meas_eta, meas_nu)
         replies = links.collect(k, live, deadline, opts.answer_timeout)
+        # for outside readers only: after the answers, so it never delays the agents
+        links.publish_ros(k * self.Ts, meas_eta, meas_nu)
         messages = [m for i in range(self.n) if (m := self._use(k, kb, i, replies.get(i), per))]
         self.logs.controller_time += time.perf_counter() - c0
         return messages
