@@ -324,3 +324,22 @@ def test_a_bad_codec_frame_from_an_agent_is_dropped(how):
     assert world.links.drops.counts["output:garbage"] == 1
     assert links.records[1].deadline_misses == 1
     assert links.records[0].deadline_misses == 0
+
+
+def test_an_output_is_in_time_by_when_it_arrived_not_when_it_is_read():
+    """Real time: a world that reads its queue after the deadline (it was descheduled)
+    still takes the outputs that arrived before it; one that arrived after is late."""
+    import time
+
+    from auvdmpc.fleet.links import FleetLinks
+    from auvdmpc.fleet.protocol import Frame, Record, RecordType
+
+    links = FleetLinks(2, "t", "tcp/127.0.0.1:1", lambda i: [])
+    links.alive = [True, True]
+    deadline = time.monotonic() - 0.5  # already past when the world gets to read
+    for i, arrived in ((0, deadline - 0.01), (1, deadline + 0.01)):
+        out = Frame(FrameKind.OUTPUT, i, 7, (Record(RecordType.FORCE, np.zeros((1, 5)), i, 7),))
+        links._outputs.put((i, encode_frame(out), int(arrived * 1e9)))
+    got = links.collect(7, {0, 1}, deadline, 60.0)
+    assert sorted(got) == [0]
+    assert [r.late for r in links.records] == [0, 1]
