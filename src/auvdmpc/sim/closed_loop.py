@@ -61,6 +61,7 @@ PERIOD_ARRAYS = (
     *NAV_PERIOD_ARRAYS,
     "safety_backup",
     "tube_error",
+    "plan",
 )
 
 
@@ -137,6 +138,8 @@ class ClosedLoopSetup:
     """Navigation filters (docs/navigation.md): the agents see their estimates; None = off."""
     safety: bool = False
     """Robust collision rows (docs/safety.md): log ``safety_backup`` and ``tube_error``."""
+    log_plans: bool = False
+    """Log every vehicle's plan of every period (``output.plans``: the variable ``plan``)."""
 
 
 @dataclass
@@ -212,6 +215,8 @@ def _allocate(
         ex = setup.exchange
         if isinstance(ex, CommExchange) and ex.settings.commitment > 0:
             spec["broadcast_breach"] = ((periods, n), np.float64, nan)
+    if setup.log_plans:
+        spec["plan"] = ((periods, n, setup.horizon, 5), np.float64, nan)
     dt_log = setup.plant_step * setup.log_every
     return ClosedLoopLogs(
         time=np.arange(n_log, dtype=np.float64) * dt_log,
@@ -465,12 +470,6 @@ class _Run:
         exchange = setup.exchange
         c0 = time.perf_counter()
         meas_eta, meas_nu, candidates = self.sense(k, kb)
-        tau, v_cmd, period_logs, timings = (
-            self.tau,
-            self.v_cmd,
-            self.period_logs,
-            setup.record_timings,
-        )
         messages: list[Message] = []
         for i, agent in enumerate(setup.agents):
             leader = exchange.received(i, LEADER) if agent.config.hears_leader else None
@@ -479,14 +478,22 @@ class _Run:
             promises = [exchange.commitment(i, m.sender, k) for m in near]
             broadcast = exchange.broadcast_reference(i)
             step = agent.step(k, meas_eta[i], meas_nu[i], leader, inbox, near, promises, broadcast)
-            tau[i] = step.tau
-            v_cmd[i] = step.v_cmd
+            self.record_step(kb, i, step)
             messages.append(step.message)
-            _record_stats(period_logs, kb, i, step, timings)
-            _record_safety(logs.arrays, kb, i, step)
-            logs.stale_events += len(step.stale_neighbours)
         logs.controller_time += time.perf_counter() - c0
         return messages
+
+    def record_step(self, kb: int, i: int, step: AgentStep) -> None:
+        """3: vehicle i's force and command of the period, and its step's logs (period kb of
+        the block); the one place a step is logged (the fleet's world logs its agents' too)."""
+        self.tau[i] = step.tau
+        self.v_cmd[i] = step.v_cmd
+        logs = self.logs
+        _record_stats(self.period_logs, kb, i, step, self.setup.record_timings)
+        _record_safety(logs.arrays, kb, i, step)
+        if self.setup.log_plans:
+            logs.arrays["plan"][kb, i] = step.message.y_plan
+        logs.stale_events += len(step.stale_neighbours)
 
     def advance(self, k: int) -> FloatArray:
         """4: the true actuators, then the true plant with the applied tau held (returned)."""
