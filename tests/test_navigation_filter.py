@@ -9,6 +9,7 @@ import pytest
 from filterpy.kalman import ExtendedKalmanFilter
 from scipy.stats import chi2
 
+from auvdmpc.environment import SINE_AMPLITUDE, SINE_FREQUENCY
 from auvdmpc.navigation import (
     BOUND_SIGMAS_95,
     DvlSettings,
@@ -32,6 +33,7 @@ from auvdmpc.navigation.filter import (
     update_scalar,
     wrap_angle,
 )
+from auvdmpc.navigation.sensors import sample_step
 from auvdmpc.sim.plant import Plant
 from auvdmpc.vehicle import torpedo
 from auvdmpc.vehicle.model import (
@@ -305,16 +307,36 @@ def _nees_run(
 
 
 def test_nees_stays_in_its_95_percent_band_averaged_over_seeds() -> None:
-    """[eta, nu] (10 dof): the NEES averaged over 4 seeds x 2 AUVs, every period of 120 s."""
+    """[eta, nu] (10 dof): the NEES averaged over 4 seeds x 2 AUVs, every period of 120 s.
+
+    A consistent filter's ensemble mean lies in the chi-square(80)/8 band 95 % of the time;
+    the defaults (derived from the models, FilterSettings) must keep it there at least 90 %
+    of the time, leaving it no more than 5 % on either side. The earlier hand tuning
+    (velocity 1e-3, force 0.3, kappa 0.1) was above the band in 13 % of the periods.
+    """
     runs = [_nees_run(seed, 2, 240, SensorSuite())[0] for seed in range(4)]
     nees = np.concatenate(runs, axis=1)
     m = nees.shape[1]
     lo, hi = chi2.ppf([0.025, 0.975], 10 * m) / m
     mean = nees.mean(axis=1)
     inside = np.mean((mean >= lo) & (mean <= hi))
-    assert inside >= 0.8, f"NEES inside its 95 % band at {inside:.0%} of the periods"
-    # the run average: neither overconfident nor uselessly pessimistic
-    assert 0.7 * 10 <= nees.mean() <= 1.3 * 10
+    assert inside >= 0.9, f"NEES inside its 95 % band at {inside:.0%} of the periods"
+    assert np.mean(mean < lo) <= 0.05, "pessimistic: covariance too large"
+    assert np.mean(mean > hi) <= 0.05, "optimistic: covariance too small"
+    assert 9.0 <= nees.mean() <= 11.0
+
+
+def test_default_disturbance_noise_is_that_of_eq65() -> None:
+    """The random-walk densities of d cover eq. (65) as the nominal model sees it.
+
+    ``(1 + kappa) a sqrt(w / 2)`` per DOF: over one correlation time 1/w the walk spreads
+    as far as the sine's RMS; kappa = 1/0.8 - 1 for the plant at 80 % of the nominal model.
+    """
+    s = FilterSettings()
+    assert s.force_model_uncertainty == pytest.approx(1 / 0.8 - 1)
+    q = (1 + s.force_model_uncertainty) * SINE_AMPLITUDE * np.sqrt(SINE_FREQUENCY / 2)
+    for density, dofs in ((s.force_noise, slice(0, 3)), (s.moment_noise, slice(3, 5))):
+        assert q[dofs].max() <= density <= 1.1 * q[dofs].max()
 
 
 def test_position_uncertainty_grows_in_a_fix_outage_and_collapses_after() -> None:
@@ -388,6 +410,54 @@ def test_fleet_navigation_reports_its_estimate_bound_and_nees() -> None:
     np.testing.assert_allclose(std[-1], np.sqrt(np.diagonal(nav.filter.P[:, :10, :10], 0, 1, 2)))
     out = np.empty(2)
     fleet_nees(nav.filter.P, nav.filter.x, traj_eta[-1], traj_nu[-1], out)
-    np.testing.assert_array_equal(nav.nees(traj_eta[-1], traj_nu[-1]), out)
+    np.testing.assert_allclose(nav.nees(), out, rtol=1e-12)
     with pytest.raises(ValueError, match="bound_sigmas"):
         NavigationSettings(bound_sigmas=-1.0)
+
+
+def test_covariance_on_the_sample_grid_matches_the_plant_rate_filter() -> None:
+    """The covariance every 5 plant steps (the sensors' common step) against every step.
+
+    Same inputs (80 % plant, random force steps, 60 s, 2 AUVs): the standard deviations
+    agree to 2 % and the estimates to 0.3 of a standard deviation; the plant-rate filter
+    is the one checked against filterpy above.
+    """
+    suite = SensorSuite()
+    assert sample_step(suite, DT) == 5
+    nominal = torpedo()
+    plant = Plant(nominal.scaled(0.8, 0.8, 0.8), nominal, 1.0, DT)
+    n, periods = 2, 120
+    est, std = {}, {}
+    for every in (1, 5):
+        rng = np.random.default_rng(7)
+        settings = FilterSettings()
+        sched = schedule(suite, n, periods * N_SUB, DT, rng)
+        filt = NavigationFilter(nominal, n, DT, settings, covariance_every=every)
+        eta, nu = _start(n, rng)
+        filt.reset(*initial_estimate(eta, nu, settings, rng), sched)
+        out_x = np.empty((N_SUB + 1, n, 10))
+        out_std = np.empty_like(out_x)
+        xs, ss = [], []
+        for k in range(periods):
+            tau = _tau(k, n, rng)
+            traj_eta, traj_nu = _truth_period(plant, eta, nu, tau, 0.5 * k)
+            filt.run(sched, k * N_SUB, tau, traj_eta, traj_nu, out_x, out_std)
+            eta, nu = traj_eta[-1].copy(), traj_nu[-1].copy()
+            xs.append(out_x[::5].copy())
+            ss.append(out_std[::5].copy())
+        est[every], std[every] = np.array(xs)[10:], np.array(ss)[10:]
+    np.testing.assert_allclose(std[5], std[1], rtol=0.02)
+    assert np.max(np.abs(est[5] - est[1]) / std[1]) < 0.3
+
+
+def test_covariance_step_must_divide_the_period() -> None:
+    filt = NavigationFilter(torpedo(), 1, DT, covariance_every=5)
+    sched = schedule(SensorSuite(), 1, 100, DT, np.random.default_rng(0))
+    eta, nu = _start(1, np.random.default_rng(0))
+    filt.reset(eta, nu, sched)
+    traj = np.zeros((8, 1, 5))
+    out = np.empty((8, 1, 10))
+    with pytest.raises(ValueError, match="covariance_every = 5"):
+        filt.run(sched, 0, np.zeros((1, 5)), traj, traj, out, out.copy())
+    with pytest.raises(ValueError, match="covariance_every"):
+        NavigationFilter(torpedo(), 1, DT, covariance_every=0)
