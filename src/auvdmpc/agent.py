@@ -30,10 +30,10 @@ Under faults (docs/faults.md) the agent works with what it has:
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -108,11 +108,14 @@ class AgentStep:
     arrived or expired, and the y_if term of (30) is dropped)."""
     safety_action: int = 0
     """:class:`~auvdmpc.mpc.safety.SafetyAction` of the period (robust collision form)."""
-    tube_error: float = float("nan")
+    tube_error: float = math.nan
     """||p(k) - y(k|k-1)|| of the own previous plan [m] (NaN: none; docs/safety.md A1)."""
 
 
-class _Planned(NamedTuple):
+# Plain records (slots): built every vehicle and period, where a NamedTuple costs three
+# times as much (BENCHMARKS.md "Side by side").
+@dataclass(slots=True)
+class _Planned:
     """What the controllers of one period planned (before it is logged)."""
 
     tau: FloatArray
@@ -124,14 +127,16 @@ class _Planned(NamedTuple):
     action: SafetyAction
 
 
-class _Received(NamedTuple):
+@dataclass(slots=True)
+class _Received:
     """What the controllers of one period plan from (the messages, shifted to k+1..k+Np)."""
 
     y_f: FloatArray | None
     neighbours: list[NeighbourPlan]
     others: FloatArray
-    ages: NDArray[np.int64]
-    bounds: FloatArray
+    ages: NDArray[np.int64] | None
+    """Robust rows only (None otherwise: nothing reads them)."""
+    bounds: FloatArray | None
 
 
 class Agent:
@@ -311,31 +316,37 @@ class Agent:
 
     def _others_near(
         self, k: int, proximity: Sequence[Message]
-    ) -> tuple[FloatArray, NDArray[np.int64], FloatArray, int]:
+    ) -> tuple[FloatArray, NDArray[np.int64] | None, FloatArray | None, int]:
         """Positions (n_o, Np, 3) of the usable proximity plans at k+1..k+Np, their ages and
-        declared position bounds, and the oldest age."""
+        declared position bounds (robust rows only, else None: nothing reads them), and
+        the oldest age."""
         if len(proximity) > self._others.shape[0]:
             self._others = np.empty((len(proximity), *self._others.shape[1:]))
             self._ages = np.empty(len(proximity), dtype=np.int64)
             self._bounds = np.empty(len(proximity))
+        robust = self._robust
         n_used = 0
         oldest = 0
         for msg in proximity:
-            if self._expired(k, msg) and not self._robust:
+            if not robust and self._expired(k, msg):
                 continue
             self._shift_into(self._others[n_used], k, msg, 1)
             age = k - msg.stamp
-            self._ages[n_used] = age
-            self._bounds[n_used] = msg.position_bound
+            if robust:
+                self._ages[n_used] = age
+                self._bounds[n_used] = msg.position_bound
             oldest = max(oldest, age)
             n_used += 1
+        if not robust:
+            return self._others[:n_used], None, None, oldest
         return self._others[:n_used], self._ages[:n_used], self._bounds[:n_used], oldest
 
     def _tube_error(self, k: int, eta: FloatArray) -> float:
-        """||p(k) - y(k|k-1)|| of the own plan of the previous period (NaN: none)."""
+        """||p(k) - y(k|k-1)|| of the own plan of the previous period (NaN: none, or not the
+        robust rows, the only ones that log it: BENCHMARKS.md "Side by side")."""
         own = self._own_plan
-        if own is None or own.stamp != k - 1:
-            return float("nan")
+        if not self._robust or own is None or own.stamp != k - 1:
+            return math.nan
         return float(np.linalg.norm(np.asarray(eta[:3]) - own.y_plan[0, :3]))
 
     def _own_target(self, k: int, eta: FloatArray) -> FloatArray:
@@ -396,23 +407,23 @@ class Agent:
             self.v_prev = plan.v_cmd.copy()
         else:
             plan = self._solve_single(eta, nu, received)
-        tau, y_plan, v_cmd, outer_stats, inner_stats, n_ca, action = plan
+        tau = plan.tau
         self.tau_prev = tau.copy()
-        msg = Message(cfg.index, k, y_plan, position_bound=self._position_margin)
+        msg = Message(cfg.index, k, plan.y_plan, position_bound=self._position_margin)
         self._own_plan = msg
         return AgentStep(
             tau=tau,
             message=msg,
-            v_cmd=v_cmd,
-            outer_stats=outer_stats,
-            inner_stats=inner_stats,
-            slack=float(outer_stats.slack),
-            n_ca_rows=int(n_ca),
+            v_cmd=plan.v_cmd,
+            outer_stats=plan.outer_stats,
+            inner_stats=plan.inner_stats,
+            slack=float(plan.outer_stats.slack),
+            n_ca_rows=int(plan.n_ca_rows),
             compute_time=time.perf_counter() - start,
             stale_neighbours=stale,
             plan_age=max(plan_age, others_age),
             leader_age=leader_age,
-            safety_action=int(action),
+            safety_action=int(plan.action),
             tube_error=tube_error,
         )
 

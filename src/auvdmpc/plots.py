@@ -39,6 +39,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
+from auvdmpc.log_codes import QpStatus
 from auvdmpc.metrics.observer import settling_time
 from auvdmpc.metrics.run import pair_distances as pair_distance_series
 from auvdmpc.metrics.run import position_errors
@@ -626,8 +627,9 @@ def formation_errors(runs: Mapping[str, xr.Dataset], path: str | Path) -> Path:
 def solve_times(runs: Mapping[str, xr.Dataset], path: str | Path) -> Path:
     """Histograms of the QP solve time per scheme, one panel per loop (outer, inner).
 
-    Only QPs that ran (``qp_status >= 0``) count; scheme (c) logs its single QP under
-    ``outer`` (docs/results.md). Bins are logarithmic and shared by all runs.
+    Only QPs that ran (``qp_status`` not :attr:`~auvdmpc.log_codes.QpStatus.NOT_RUN`) count;
+    scheme (c) logs its single QP under ``outer`` (docs/results.md). Bins are logarithmic and
+    shared by all runs.
 
     Parameters
     ----------
@@ -645,7 +647,7 @@ def solve_times(runs: Mapping[str, xr.Dataset], path: str | Path) -> Path:
     samples: dict[str, dict[str, FloatArray]] = {"outer": {}, "inner": {}}
     for label, ds in checked.items():
         for loop in samples:
-            ran = ds["qp_status"].sel(loop=loop).values >= 0
+            ran = ds["qp_status"].sel(loop=loop).values != QpStatus.NOT_RUN
             times = ds["qp_time"].sel(loop=loop).values[ran]
             samples[loop][label] = 1e3 * times[np.isfinite(times) & (times > 0.0)]
     every = np.concatenate([s for loop in samples.values() for s in loop.values()])

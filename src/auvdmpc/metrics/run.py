@@ -8,6 +8,7 @@ import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
 
+from auvdmpc.log_codes import QpStatus
 from auvdmpc.metrics.comm import comm_metrics
 from auvdmpc.metrics.navigation import navigation_metrics
 from auvdmpc.metrics.observer import (
@@ -101,7 +102,7 @@ def compute_metrics(
     v_cmd = ds["v_cmd"].values
     nu = ds["nu"].values
     status = ds["qp_status"].values
-    ran = status >= 0
+    ran = status != QpStatus.NOT_RUN
     qp_time = ds["qp_time"].values[ran]
     ctrl = ds["controller_time"].values
     scheme = str(attrs.get("scheme", ""))
@@ -120,7 +121,7 @@ def compute_metrics(
         "observer_time_s": float(attrs.get("observer_time", np.nan)),
         "logging_time_s": float(attrs.get("logging_time", np.nan)),
         "qp_solves": int(ran.sum()),
-        "qp_fallbacks": int((status == 0).sum()),
+        "qp_fallbacks": int((status == QpStatus.FALLBACK).sum()),
         "qp_time_mean_s": float(qp_time.mean()) if qp_time.size else float("nan"),
         "qp_time_median_s": float(np.median(qp_time)) if qp_time.size else float("nan"),
         "qp_time_p99_s": float(np.percentile(qp_time, 99)) if qp_time.size else float("nan"),

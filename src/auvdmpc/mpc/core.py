@@ -216,8 +216,14 @@ def solve_safely(solver: QPSolver, *args: object) -> QpSolution:
     return solution
 
 
-class SolveOutcome(NamedTuple):
-    """What a loop's QP solve gave (whole QP or blocks), before the plans are formed."""
+@dataclass(slots=True)
+class SolveOutcome:
+    """What a loop's QP solve gave (whole QP or blocks), before the plans are formed.
+
+    A plain record, as :class:`~auvdmpc.mpc.qp.SolveStats`: built once or twice per loop
+    and period, where a NamedTuple costs three times as much (0.64 against 0.2 us,
+    BENCHMARKS.md "Side by side").
+    """
 
     ok: bool
     """Whether the solver returned a usable solution (else the loop falls back)."""

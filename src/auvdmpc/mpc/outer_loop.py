@@ -88,6 +88,11 @@ NO_PLAN = int(PlanUse.NONE)
 SHIFTED_PLAN = int(PlanUse.SHIFTED)
 JACOBIAN_ALONG_PLAN = int(PlanUse.JACOBIAN)
 
+# The safety actions every solve reads, bound once: an enum member costs an attribute
+# lookup through its class (BENCHMARKS.md "Side by side").
+_NO_ACTION = SafetyAction.NONE
+_BRAKE = SafetyAction.BRAKE
+
 
 @njit(cache=True)
 def _chain_free_error(
@@ -475,13 +480,13 @@ class OuterLoop(LoopCore):
             n_ca, radii = self._robust_rows(others_arr, ages, position_bounds)
         A_ca = self._ca_A[:n_ca]
         lower = self._ca_lower[:n_ca]
-        # The commitment rows (docs/safety.md A4) rarely bind: solve without them first; a
-        # solution that meets them is the optimum with them too (a convex QP), else solve
-        # again with them as hard rows.
-        result, v_plan, y_plan = self._solve_committed(
-            outcome == BLOCKS_FILLED, eta, v_prev, A_ca, lower
-        )
-        action = SafetyAction.NONE
+        blocks = outcome == BLOCKS_FILLED
+        if self._commitment > 0.0:
+            result, v_plan, y_plan = self._solve_committed(blocks, eta, v_prev, A_ca, lower)
+        else:  # no commitment rows (the default): one solve
+            result = self._solve_qp(blocks, v_prev, A_ca, lower, None)
+            v_plan, y_plan = self._plans(result, eta, v_prev)
+        action = _NO_ACTION
         if radii is not None:
             # a failed QP (the shifted previous plan) has rows nobody checked: as violated
             slack = result.slack if result.ok else math.inf
@@ -491,7 +496,7 @@ class OuterLoop(LoopCore):
         stats = self._conclude(result, v_plan)
         self._plan_from_qp = result.ok
         self._prev_y_plan = y_plan
-        if action is SafetyAction.BRAKE:
+        if action is _BRAKE:
             self._prev_z = None  # the decision no longer describes the plan applied
         return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, A_ca.shape[0], action)
 
@@ -499,7 +504,12 @@ class OuterLoop(LoopCore):
         self, blocks: bool, eta: FloatArray, v_prev: FloatArray, A_ca: FloatArray, lower: FloatArray
     ) -> tuple[SolveOutcome, FloatArray, FloatArray]:
         """The QP without the commitment rows, again with them if its plan breaks them; the
-        outcome and its velocity and output plans."""
+        outcome and its velocity and output plans.
+
+        The commitment rows (docs/safety.md A4) rarely bind: a solution without them that
+        meets them is the optimum with them too (a convex QP), else the QP is solved again
+        with them as hard rows.
+        """
         result = self._solve_qp(blocks, v_prev, A_ca, lower, None)
         v_plan, y_plan = self._plans(result, eta, v_prev)
         # (a failed relaxed QP is not solved again: the rows can only make it harder)

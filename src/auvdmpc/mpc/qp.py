@@ -34,13 +34,16 @@ import importlib.util
 import time
 import warnings
 from dataclasses import dataclass
-from enum import IntEnum
 from typing import Any, Protocol, runtime_checkable
 
 import daqp
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
+
+# the logged codes, re-exported for the controllers (their home is layer 0)
+from auvdmpc.log_codes import LoopSlot as LoopSlot
+from auvdmpc.log_codes import QpStatus as QpStatus
 
 FloatArray = NDArray[np.float64]
 
@@ -153,26 +156,6 @@ class SolveStats:
     """Collision-avoidance slack used (m); 0 when no collision rows were present."""
     fallback: bool
     """Whether the applied move came from a fallback instead of the QP."""
-
-
-class QpStatus(IntEnum):
-    """The per-solve code the closed loop logs (``qp_status`` of result.nc)."""
-
-    NOT_RUN = -1
-    """No QP in this slot (a stopped vehicle, or the inner slot of scheme (c))."""
-    FALLBACK = 0
-    """The applied move came from a fallback (:attr:`SolveStats.fallback`)."""
-    SOLVED = 1
-    """The applied move came from the QP."""
-
-
-class LoopSlot(IntEnum):
-    """Which controller a logged solve statistic belongs to (the ``loop`` dimension)."""
-
-    OUTER = 0
-    """The outer loop, or the single loop of scheme (c)."""
-    INNER = 1
-    """The inner loop."""
 
 
 @runtime_checkable

@@ -47,6 +47,9 @@ from auvdmpc.vehicle.parameters import VehicleParameters
 
 FloatArray = NDArray[np.float64]
 
+#: Bound once: an enum member costs an attribute lookup through its class.
+_NO_ACTION = SafetyAction.NONE
+
 
 @dataclass(slots=True, eq=False)
 class SingleResult:
@@ -227,7 +230,7 @@ class SingleLoop(LoopCore):
         stats = self._conclude(result, tau_plan)
         self._plan_from_qp = result.ok
         self._prev_y_plan = y_plan
-        action = SafetyAction.NONE
+        action = _NO_ACTION
         if self.safety is not None and radii is not None:
             slack = result.slack if result.ok else math.inf
             action = self.safety.backup(slack, eta, None, y_plan, others_arr, radii)[0].action

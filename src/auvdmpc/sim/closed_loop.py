@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from auvdmpc.agent import Agent, AgentStep
 from auvdmpc.comm.exchange import COUNTER_ARRAYS, CommExchange
-from auvdmpc.mpc.qp import LoopSlot, QpStatus
+from auvdmpc.log_codes import LoopSlot, QpStatus
 from auvdmpc.network import LEADER, Message, PlanExchange
 from auvdmpc.observers.bank import ObserverBank
 from auvdmpc.sim.faults import FaultSchedule, Sensors
@@ -236,19 +236,25 @@ class _PeriodLogs(NamedTuple):
 
 
 def _record_safety(arrays: dict[str, NDArray[Any]], k: int, i: int, step: AgentStep) -> None:
-    """The safety layer's action and tube check of one vehicle and period."""
-    if "safety_backup" in arrays:
-        arrays["safety_backup"][k, i] = step.safety_action
-        arrays["tube_error"][k, i] = step.tube_error
+    """The safety layer's action and tube check of one vehicle and period (its arrays are
+    there only with the safety layer: ``setup.safety``)."""
+    arrays["safety_backup"][k, i] = step.safety_action
+    arrays["tube_error"][k, i] = step.tube_error
+
+
+# The loop slots and statuses as plain ints: an enum member costs an attribute lookup
+# through its class, per vehicle and period (BENCHMARKS.md "Side by side").
+_OUTER, _INNER = int(LoopSlot.OUTER), int(LoopSlot.INNER)
+_SOLVED, _FALLBACK = int(QpStatus.SOLVED), int(QpStatus.FALLBACK)
 
 
 def _record_stats(logs: _PeriodLogs, k: int, i: int, step: AgentStep, record_timings: bool) -> None:
-    for loop, stats in ((LoopSlot.OUTER, step.outer_stats), (LoopSlot.INNER, step.inner_stats)):
+    for loop, stats in ((_OUTER, step.outer_stats), (_INNER, step.inner_stats)):
         if stats is None:
             continue
         logs.qp_time[k, i, loop] = stats.solve_time if record_timings else 0.0
         logs.qp_iterations[k, i, loop] = stats.iterations
-        logs.qp_status[k, i, loop] = QpStatus.FALLBACK if stats.fallback else QpStatus.SOLVED
+        logs.qp_status[k, i, loop] = _FALLBACK if stats.fallback else _SOLVED
         logs.active_set[k, i, loop] = stats.active_set_size
     logs.slack[k, i] = step.slack
     logs.controller_time[k, i] = step.compute_time if record_timings else 0.0
@@ -467,6 +473,7 @@ class _Run:
             setup.record_timings,
         )
         messages: list[Message] = []
+        safety = setup.safety
         for i, agent in enumerate(setup.agents):
             leader = exchange.received(i, LEADER) if agent.config.hears_leader else None
             inbox = [exchange.received(i, j) for j in agent.config.neighbours]
@@ -476,7 +483,8 @@ class _Run:
             v_cmd[i] = step.v_cmd
             messages.append(step.message)
             _record_stats(period_logs, kb, i, step, timings)
-            _record_safety(logs.arrays, kb, i, step)
+            if safety:
+                _record_safety(logs.arrays, kb, i, step)
             logs.stale_events += len(step.stale_neighbours)
         logs.controller_time += time.perf_counter() - c0
         return messages
