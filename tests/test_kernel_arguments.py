@@ -50,6 +50,7 @@ def test_plan_use_flags_are_distinct_bits() -> None:
 @pytest.mark.parametrize("steps", [0, 1, 3, 5, 8])
 def test_shift_and_hold_against_the_index_formula(steps: int) -> None:
     plan = np.arange(5 * 4, dtype=float).reshape(5, 4)
-    out = shift_and_hold(np.empty((5, 3)), plan, steps)
+    out = np.empty((5, 3))
+    shift_and_hold(out, plan, steps)
     expected = np.array([plan[min(l + steps, 4), :3] for l in range(5)])
     np.testing.assert_array_equal(out, expected)

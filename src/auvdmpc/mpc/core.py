@@ -90,10 +90,13 @@ def clip_move(
 
 
 @njit(cache=True)
-def shift_and_hold(out: FloatArray, plan: FloatArray, steps: int) -> FloatArray:
+def shift_and_hold(out: FloatArray, plan: FloatArray, steps: int) -> None:
     """The first ``out.shape[1]`` columns of ``plan`` shifted by ``steps >= 0`` samples, the
-    last sample held: ``out[l] = plan[min(l + steps, n - 1)]`` (docs/decisions.md
-    "Communication"; the fallback plan of every loop). Returns ``out`` (``plan``'s length).
+    last sample held, into ``out`` (``plan``'s length): ``out[l] = plan[min(l + steps, n - 1)]``
+    (docs/decisions.md "Communication"; the fallback plan of every loop).
+
+    Returns nothing: a compiled function that returns an array boxes it for Python, 1.5 us
+    per call from Python, three times the shift itself (BENCHMARKS.md "Side by side").
     """
     n, cols = out.shape
     last = plan.shape[0] - 1
@@ -101,7 +104,6 @@ def shift_and_hold(out: FloatArray, plan: FloatArray, steps: int) -> FloatArray:
         row = min(l + steps, last)
         for c in range(cols):
             out[l, c] = plan[row, c]
-    return out
 
 
 def make_basis(Np: int, Nc: int, laguerre: LaguerreSettings | None) -> IncrementBasis:
@@ -540,7 +542,8 @@ class LoopCore(ControllerViews):
         end, else ``previous`` (u(k-1)) held; row 0 clipped into the bounds."""
         Np = self.settings.Np
         if self._prev_plan is not None:
-            plan = shift_and_hold(np.empty((Np, previous.shape[0])), self._prev_plan, 1)
+            plan = np.empty((Np, previous.shape[0]))
+            shift_and_hold(plan, self._prev_plan, 1)
         else:
             plan = np.tile(previous, (Np, 1))
         plan[0] = self._clip(plan[0], previous)

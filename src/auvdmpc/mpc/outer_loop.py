@@ -567,7 +567,8 @@ class OuterLoop(LoopCore):
         assert self.safety is not None
         Np = self._Np
         if self._prev_y_plan is not None:
-            own = shift_and_hold(np.empty((Np, 3)), self._prev_y_plan, 1)
+            own = np.empty((Np, 3))
+            shift_and_hold(own, self._prev_y_plan, 1)
         else:
             own = self._free[:, :3].copy()
         gamma = self._gamma2.reshape(Np, 5, -1)

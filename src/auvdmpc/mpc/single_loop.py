@@ -356,7 +356,8 @@ class SingleLoop(LoopCore):
         if not (s.collision.enabled and others.shape[0]):
             return self._no_rows, None
         if self._prev_y_plan is not None:
-            own = shift_and_hold(np.empty((s.Np, 3)), self._prev_y_plan, 1)
+            own = np.empty((s.Np, 3))
+            shift_and_hold(own, self._prev_y_plan, 1)
         else:
             own = free[:, :3].copy()
         radii = None
