@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+import yaml
 from pydantic import BaseModel, ValidationError
 
 from auvdmpc.config import (
@@ -197,6 +198,29 @@ def test_yaml_round_trip(text: str) -> None:
     again = load_scenario(yaml_text)
     assert again == scenario
     assert scenario_to_yaml(again) == yaml_text
+
+
+SCENARIO_FILES = sorted(Path(__file__).resolve().parents[1].glob("examples/**/*.yaml"))
+
+
+@pytest.mark.parametrize(
+    "source", ["paper", *SCENARIO_FILES], ids=["paper", *(p.name for p in SCENARIO_FILES)]
+)
+def test_scenario_yaml_is_the_python_emitters_text(source: str | Path) -> None:
+    # scenario_to_yaml uses libyaml's emitter when PyYAML has it: the text must be what the
+    # pure-Python emitter writes (results written either way are the same bytes)
+    try:
+        scenario = builtin_scenario("paper") if source == "paper" else load_scenario(source)
+    except ScenarioError:
+        pytest.skip(f"{source}: not a scenario file")
+    body = yaml.safe_dump(
+        scenario_to_dict(scenario),
+        sort_keys=False,
+        default_flow_style=None,
+        allow_unicode=True,
+        width=100,
+    )
+    assert scenario_to_yaml(scenario).endswith(body)
 
 
 def test_rich_scenario_values() -> None:

@@ -342,10 +342,9 @@ class Agent:
         return self._others[:n_used], self._ages[:n_used], self._bounds[:n_used], oldest
 
     def _tube_error(self, k: int, eta: FloatArray) -> float:
-        """||p(k) - y(k|k-1)|| of the own plan of the previous period (NaN: none, or not the
-        robust rows, the only ones that log it: BENCHMARKS.md "Side by side")."""
+        """||p(k) - y(k|k-1)|| of the own plan of the previous period (NaN: none)."""
         own = self._own_plan
-        if not self._robust or own is None or own.stamp != k - 1:
+        if own is None or own.stamp != k - 1:
             return math.nan
         return float(np.linalg.norm(np.asarray(eta[:3]) - own.y_plan[0, :3]))
 
@@ -400,7 +399,8 @@ class Agent:
         if y_f is None and not neighbours:
             y_f = self._own_target(k, eta)
         others, ages, bounds, others_age = self._others_near(k, proximity)
-        tube_error = self._tube_error(k, eta)
+        # only the robust rows log it (BENCHMARKS.md "Side by side")
+        tube_error = self._tube_error(k, eta) if self._robust else math.nan
         received = _Received(y_f, neighbours, others, ages, bounds)
         if self._dual_loop:
             plan = self._solve_dual(eta, nu, received)

@@ -245,14 +245,21 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     return scenario.model_dump(mode="json", by_alias=True)
 
 
+#: libyaml's emitter where PyYAML has it: the same text (tests/test_config.py checks every
+#: example) in a quarter of the time; every run writes its scenario into result.nc
+#: (10 ms of a 0.7 s paper run with the Python emitter, BENCHMARKS.md "Side by side").
+_DUMPER: type = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+
 def scenario_to_yaml(scenario: Scenario) -> str:
     """YAML text of a scenario, with every field explicit; ``load_scenario`` reads it back.
 
     Floats are written with Python's shortest round-trip representation, so
     ``load_scenario(scenario_to_yaml(s)) == s`` exactly.
     """
-    body = yaml.safe_dump(
+    body = yaml.dump(
         scenario_to_dict(scenario),
+        Dumper=_DUMPER,
         sort_keys=False,
         default_flow_style=None,
         allow_unicode=True,

@@ -289,6 +289,13 @@ def solve_decision(
     )
 
 
+#: The dtype of a float64 array, compared by identity in the argument checks: numpy's
+#: built-in dtypes are singletons, and ``dtype == np.float64`` costs five times as much
+#: (0.14 against 0.03 us, about ten checks per vehicle and period; BENCHMARKS.md "Side by
+#: side"). Another float64 dtype object (a byte-swapped one) takes the converting path.
+FLOAT64 = np.dtype(np.float64)
+
+
 def checked_shape(name: str, value: ArrayLike, shape: tuple[int, ...]) -> FloatArray:
     """Return ``value`` as a float array of the given shape, or raise ValueError.
 
@@ -296,7 +303,7 @@ def checked_shape(name: str, value: ArrayLike, shape: tuple[int, ...]) -> FloatA
     times per solve). Finiteness is checked later, once, in the compiled kernels, so a NaN
     input is still rejected with a ValueError.
     """
-    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == shape:
+    if type(value) is np.ndarray and value.dtype is FLOAT64 and value.shape == shape:
         return value
     arr = np.asarray(value, dtype=float)
     if arr.shape != shape:
@@ -334,7 +341,7 @@ def load_into(buffer: FloatArray, name: str, value: ArrayLike) -> FloatArray:
     ValueError
         When ``value`` does not have the buffer's shape (the message names ``name``).
     """
-    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == buffer.shape:
+    if type(value) is np.ndarray and value.dtype is FLOAT64 and value.shape == buffer.shape:
         buffer[...] = value
     else:
         buffer[...] = checked_shape(name, value, buffer.shape)
@@ -489,7 +496,7 @@ class LoopCore(ControllerViews):
         self._du_max = np.array(settings.du_max)
         self._lower = np.array(amplitude_bounds[0])
         self._upper = np.array(amplitude_bounds[1])
-        n_z = self._basis.n_parameters
+        n_z = self._n_z = self._basis.n_parameters
         self._no_rows = SoftRows(np.zeros((0, n_z)), np.zeros(0), 0.0, 1.0)
         self._layout: BlockLayout | None = None
         self._blocks: BlockSolver | None = None
@@ -524,13 +531,13 @@ class LoopCore(ControllerViews):
     def _solve_blocks(self, soft: DaqpWorkspace | None = None) -> SolveOutcome:
         """Solve the translation and rotation blocks; ``soft`` replaces the translation
         block (it carries a slack as last variable)."""
-        assert self._blocks is not None and self._layout is not None
-        z = np.empty(self._basis.n_parameters)
-        ok, status, iterations, solve_time, active, first = self._blocks.solve(
-            z, self._warm_start, soft
-        )
+        blocks = self._blocks
+        assert blocks is not None
+        z = np.empty(self._n_z)
+        ok, status, iterations, solve_time, active, first = blocks.solve(z, self._warm_start, soft)
         slack = 0.0
         if ok and first is not None:
+            assert self._layout is not None
             slack = max(float(first[self._layout.cols[0].size]), 0.0)
         return SolveOutcome(ok, status, iterations, solve_time, active, z, slack)
 

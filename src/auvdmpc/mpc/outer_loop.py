@@ -35,6 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 from auvdmpc.mpc.blocks import BlockLayout, fill_blocks
 from auvdmpc.mpc.core import (
     BLOCKS_FILLED,
+    FLOAT64,
     NOT_FINITE,
     WHOLE_QP,
     LoopCore,
@@ -455,7 +456,7 @@ class OuterLoop(LoopCore):
             others
             if type(others) is np.ndarray
             and others.shape[1:] == (Np, 3)
-            and others.dtype == np.float64
+            and others.dtype is FLOAT64
             else stack_others(others, Np)
         )
         previous = self._prev_y_plan
@@ -467,7 +468,7 @@ class OuterLoop(LoopCore):
             previous = self._free
         capacity = others_arr.shape[0] * Np if self._collision_on else 0
         if self._ca_A.shape[0] < capacity:
-            self._ca_A = np.empty((capacity, self._basis.n_parameters))
+            self._ca_A = np.empty((capacity, self._n_z))
             self._ca_lower = np.empty(capacity)
         outcome, n_ca = _outer_prediction(
             eta, v_prev, weighted, weight, previous, plan_use, others_arr, self._ca_A,
@@ -552,9 +553,9 @@ class OuterLoop(LoopCore):
         self._last_inputs = (v_prev, A_ca, lower, hard)
         if blocks:
             soft = self._soft
-            use_soft = soft is not None and (A_ca.shape[0] or hard is not None)
-            ws = soft.fill(A_ca, lower, hard) if use_soft and soft is not None else None
-            return self._solve_blocks(ws)
+            if soft is not None and (A_ca.shape[0] or hard is not None):
+                return self._solve_blocks(soft.fill(A_ca, lower, hard))
+            return self._solve_blocks()
         return self._solve_whole(v_prev, A_ca, lower, hard)
 
     def _robust_rows(

@@ -10,7 +10,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from auvdmpc.mpc.core import checked_shape
+from auvdmpc.mpc.core import FLOAT64, checked_shape
 from auvdmpc.mpc.settings import CollisionSettings
 
 FloatArray = NDArray[np.float64]
@@ -124,9 +124,9 @@ class TrackingTerms:
             if scaled is None:
                 scaled = self._scaled_Q_n[a] = a * self._Q_n
             # the names are formatted only for an argument that needs checking
-            if not (type(y_j) is np.ndarray and y_j.dtype == np.float64 and y_j.shape == (Np, 5)):
+            if not (type(y_j) is np.ndarray and y_j.dtype is FLOAT64 and y_j.shape == (Np, 5)):
                 y_j = checked_shape(f"neighbours[{j}].y_j", y_j, (Np, 5))
-            if not (type(r_ij) is np.ndarray and r_ij.dtype == np.float64 and r_ij.shape == (5,)):
+            if not (type(r_ij) is np.ndarray and r_ij.dtype is FLOAT64 and r_ij.shape == (5,)):
                 r_ij = checked_shape(f"neighbours[{j}].r_ij", r_ij, (5,))
             self.sequences[count] = y_j
             self.offsets[count] = r_ij
