@@ -74,22 +74,6 @@ def clip_into(
 
 
 @njit(cache=True)
-def clip_move(
-    value: FloatArray,
-    previous: FloatArray,
-    increment_lower: FloatArray,
-    increment_upper: FloatArray,
-    lower: FloatArray,
-    upper: FloatArray,
-) -> FloatArray:
-    """:func:`clip_into` a new array (the applied move of every loop, eqs. (24)-(25),
-    (38)-(39))."""
-    out = np.empty(value.shape[0])
-    clip_into(out, value, previous, increment_lower, increment_upper, lower, upper)
-    return out
-
-
-@njit(cache=True)
 def shift_and_hold(out: FloatArray, plan: FloatArray, steps: int) -> None:
     """The first ``out.shape[1]`` columns of ``plan`` shifted by ``steps >= 0`` samples, the
     last sample held, into ``out`` (``plan``'s length): ``out[l] = plan[min(l + steps, n - 1)]``
@@ -394,7 +378,7 @@ def plans_from_decision(
     """The plans of a solved QP: inputs ``u(k+l) = u(k-1) + sum_{j<=l} du(k+j)`` and outputs.
 
     ``input_plan`` (Np, n_u) gets ``previous + cumulative @ z`` with row 0 clipped as
-    :func:`clip_move` does (the applied move always satisfies the bounds), ``output_plan``
+    :func:`clip_into` does (the applied move always satisfies the bounds), ``output_plan``
     (Np, n_y) gets ``free + gamma @ z`` (``gamma`` stacked, shape (Np * n_y, n_z)).
     """
     n_z = z.shape[0]
@@ -541,8 +525,11 @@ class LoopCore(ControllerViews):
             slack = max(float(first[self._layout.cols[0].size]), 0.0)
         return SolveOutcome(ok, status, iterations, solve_time, active, z, slack)
 
-    def _clip(self, value: FloatArray, previous: FloatArray) -> FloatArray:
-        return clip_move(value, previous, self._du_min, self._du_max, self._lower, self._upper)
+    def _clip(self, move: FloatArray, previous: FloatArray) -> None:
+        """Clip the applied ``move`` in place into its bounds (eqs. (24)-(25), (38)-(39)):
+        in place because a compiled function that returns an array boxes it, 1.5 us per
+        call (BENCHMARKS.md "Side by side")."""
+        clip_into(move, move, previous, self._du_min, self._du_max, self._lower, self._upper)
 
     def _held_plan(self, previous: FloatArray) -> FloatArray:
         """The fallback input plan: the previous plan shifted by one step and held at its
@@ -553,7 +540,7 @@ class LoopCore(ControllerViews):
             shift_and_hold(plan, self._prev_plan, 1)
         else:
             plan = np.tile(previous, (Np, 1))
-        plan[0] = self._clip(plan[0], previous)
+        self._clip(plan[0], previous)
         return plan
 
     def _conclude(self, result: SolveOutcome, input_plan: FloatArray) -> SolveStats:

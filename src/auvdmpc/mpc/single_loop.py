@@ -109,7 +109,7 @@ class SingleLoop(LoopCore):
             else np.array(s.constraint_sample_indices)
         )
         self._velocity_samples = samples
-        n_z = self._basis.n_parameters
+        n_z = self._n_z
         self._zero5 = np.zeros(5)
         self._B = np.zeros((10, 5))
         self._B[5:] = np.eye(5)
@@ -192,7 +192,7 @@ class SingleLoop(LoopCore):
         """
         s = self.settings
         Np = s.Np
-        n_z = self._basis.n_parameters
+        n_z = self._n_z
         eta = checked_shape("eta", eta, (5,))
         nu = checked_shape("nu", nu, (5,))
         tau_prev = checked_shape("tau_prev", tau_prev, (5,))
@@ -222,7 +222,7 @@ class SingleLoop(LoopCore):
         if result.ok:
             z = result.z
             tau_plan = tau_prev + (self._basis.cumulative @ z).reshape(Np, 5)
-            tau_plan[0] = self._clip(tau_plan[0], tau_prev)
+            self._clip(tau_plan[0], tau_prev)
             y_plan = free + (gamma_eta.reshape(Np * 5, n_z) @ z).reshape(Np, 5)
             nu_plan = nu_free + (nu_gamma.reshape(Np * 5, n_z) @ z).reshape(Np, 5)
         else:
@@ -245,7 +245,7 @@ class SingleLoop(LoopCore):
         """The whole QP with the bounds (38)-(39) and the soft rows (collision, velocity),
         solved by the backend. Returns the outcome (its slack: the collision slack) and the
         velocity slack."""
-        n_z = self._basis.n_parameters
+        n_z = self._n_z
         bl, bu = self._bounds.row_bounds(tau_prev)
         b = self._bounds
         problem, slack_index = soft_problem(H, f, b.z_lower, b.z_upper, b.A, bl, bu, soft)
@@ -272,7 +272,7 @@ class SingleLoop(LoopCore):
         s = self.settings
         velocity_model(self._packed, nu, self._zero5, s.Ts, self._form, self._A, self._D)
         self._B[:5] = self._A[:5, 5:]
-        vel_gamma = np.empty((s.Np + 1, 5, self._basis.n_parameters))
+        vel_gamma = np.empty((s.Np + 1, 5, self._n_z))
         lti_kernel(
             self._A,
             self._B,
@@ -316,7 +316,7 @@ class SingleLoop(LoopCore):
         ValueError
             When the prediction or the targets are not finite.
         """
-        n_z = self._basis.n_parameters
+        n_z = self._n_z
         free_response_error(
             self._phi_eta, self._no_offset, x0, target, weight, 0, free, self._error,
             self._row_weight,
@@ -331,7 +331,7 @@ class SingleLoop(LoopCore):
     def _velocity_rows(self, nu_gamma: FloatArray, nu_free: FloatArray) -> SoftRows:
         """The soft velocity bounds (24) at the constraint samples (one shared slack)."""
         s = self.settings
-        n_z = self._basis.n_parameters
+        n_z = self._n_z
         g_v = nu_gamma[self._velocity_samples].reshape(-1, n_z)
         f_v = nu_free[self._velocity_samples]
         return SoftRows(
