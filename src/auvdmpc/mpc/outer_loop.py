@@ -35,6 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 from auvdmpc.mpc.blocks import BlockLayout, fill_blocks
 from auvdmpc.mpc.core import (
     BLOCKS_FILLED,
+    FLOAT64,
     NOT_FINITE,
     WHOLE_QP,
     LoopCore,
@@ -95,6 +96,11 @@ class PlanUse(IntFlag):
 NO_PLAN = int(PlanUse.NONE)
 SHIFTED_PLAN = int(PlanUse.SHIFTED)
 JACOBIAN_ALONG_PLAN = int(PlanUse.JACOBIAN)
+
+# The safety actions every solve reads, bound once: an enum member costs an attribute
+# lookup through its class (BENCHMARKS.md "Side by side").
+_NO_ACTION = SafetyAction.NONE
+_BRAKE = SafetyAction.BRAKE
 
 
 @njit(cache=True)
@@ -466,7 +472,7 @@ class OuterLoop(LoopCore):
             others
             if type(others) is np.ndarray
             and others.shape[1:] == (Np, 3)
-            and others.dtype == np.float64
+            and others.dtype is FLOAT64
             else stack_others(others, Np)
         )
         previous = self._prev_y_plan
@@ -478,7 +484,7 @@ class OuterLoop(LoopCore):
             previous = self._free
         capacity = others_arr.shape[0] * Np if self._collision_on else 0
         if self._ca_A.shape[0] < capacity:
-            self._ca_A = np.empty((capacity, self._basis.n_parameters))
+            self._ca_A = np.empty((capacity, self._n_z))
             self._ca_lower = np.empty(capacity)
         outcome, n_ca = _outer_prediction(
             eta, v_prev, weighted, weight, previous, plan_use, others_arr, self._ca_A,
@@ -491,12 +497,17 @@ class OuterLoop(LoopCore):
             n_ca, radii = self._robust_rows(others_arr, ages, position_bounds, caps)
         A_ca = self._ca_A[:n_ca]
         lower = self._ca_lower[:n_ca]
-        # commitment rows rarely bind: solved without them first (_solve_committed)
+        blocks = outcome == BLOCKS_FILLED
         broadcast = broadcast if self.safety is not None else None
-        result, v_plan, y_plan = self._solve_committed(
-            outcome == BLOCKS_FILLED, eta, v_prev, A_ca, lower, broadcast
-        )
-        action = SafetyAction.NONE
+        if self._commitment > 0.0 or broadcast is not None:
+            # commitment rows rarely bind: solved without them first (_solve_committed)
+            result, v_plan, y_plan = self._solve_committed(
+                blocks, eta, v_prev, A_ca, lower, broadcast
+            )
+        else:  # no commitment rows (the default): one solve
+            result = self._solve_qp(blocks, v_prev, A_ca, lower, None)
+            v_plan, y_plan = self._plans(result, eta, v_prev)
+        action = _NO_ACTION
         if radii is not None:
             # a failed QP (the shifted previous plan) has rows nobody checked: as violated
             slack = result.slack if result.ok else math.inf
@@ -506,7 +517,7 @@ class OuterLoop(LoopCore):
         stats = self._conclude(result, v_plan)
         self._plan_from_qp = result.ok
         self._prev_y_plan = y_plan
-        if action is SafetyAction.BRAKE:
+        if action is _BRAKE:
             self._prev_z = None  # the decision no longer describes the plan applied
         breach = math.nan if broadcast is None else broadcast_breach(y_plan, broadcast)
         return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, A_ca.shape[0], action, breach)
@@ -580,9 +591,9 @@ class OuterLoop(LoopCore):
         self._last_inputs = (v_prev, A_ca, lower, hard)
         if blocks:
             soft = self._soft
-            use_soft = soft is not None and (A_ca.shape[0] or hard is not None)
-            ws = soft.fill(A_ca, lower, hard) if use_soft and soft is not None else None
-            return self._solve_blocks(ws)
+            if soft is not None and (A_ca.shape[0] or hard is not None):
+                return self._solve_blocks(soft.fill(A_ca, lower, hard))
+            return self._solve_blocks()
         return self._solve_whole(v_prev, A_ca, lower, hard)
 
     def _robust_rows(
@@ -596,7 +607,8 @@ class OuterLoop(LoopCore):
         assert self.safety is not None
         Np = self._Np
         if self._prev_y_plan is not None:
-            own = shift_and_hold(np.empty((Np, 3)), self._prev_y_plan, 1)
+            own = np.empty((Np, 3))
+            shift_and_hold(own, self._prev_y_plan, 1)
         else:
             own = self._free[:, :3].copy()
         gamma = self._gamma2.reshape(Np, 5, -1)

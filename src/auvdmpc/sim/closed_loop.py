@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from auvdmpc.agent import Agent, AgentStep
 from auvdmpc.comm.exchange import COUNTER_ARRAYS, CommExchange
-from auvdmpc.mpc.qp import LoopSlot, QpStatus
+from auvdmpc.log_codes import LoopSlot, QpStatus
 from auvdmpc.network import LEADER, Message, PlanExchange
 from auvdmpc.observers.bank import ObserverBank
 from auvdmpc.sim.faults import FaultSchedule, Sensors
@@ -244,21 +244,27 @@ class _PeriodLogs(NamedTuple):
 
 
 def _record_safety(arrays: dict[str, NDArray[Any]], k: int, i: int, step: AgentStep) -> None:
-    """The safety layer's action and tube check of one vehicle and period."""
-    if "safety_backup" in arrays:
-        arrays["safety_backup"][k, i] = step.safety_action
-        arrays["tube_error"][k, i] = step.tube_error
-        if "broadcast_breach" in arrays:
-            arrays["broadcast_breach"][k, i] = step.broadcast_breach
+    """The safety layer's action and tube check of one vehicle and period (its arrays are
+    there only with the safety layer: ``setup.safety``)."""
+    arrays["safety_backup"][k, i] = step.safety_action
+    arrays["tube_error"][k, i] = step.tube_error
+    if "broadcast_breach" in arrays:
+        arrays["broadcast_breach"][k, i] = step.broadcast_breach
+
+
+# The loop slots and statuses as plain ints: an enum member costs an attribute lookup
+# through its class, per vehicle and period (BENCHMARKS.md "Side by side").
+_OUTER, _INNER = int(LoopSlot.OUTER), int(LoopSlot.INNER)
+_SOLVED, _FALLBACK = int(QpStatus.SOLVED), int(QpStatus.FALLBACK)
 
 
 def _record_stats(logs: _PeriodLogs, k: int, i: int, step: AgentStep, record_timings: bool) -> None:
-    for loop, stats in ((LoopSlot.OUTER, step.outer_stats), (LoopSlot.INNER, step.inner_stats)):
+    for loop, stats in ((_OUTER, step.outer_stats), (_INNER, step.inner_stats)):
         if stats is None:
             continue
         logs.qp_time[k, i, loop] = stats.solve_time if record_timings else 0.0
         logs.qp_iterations[k, i, loop] = stats.iterations
-        logs.qp_status[k, i, loop] = QpStatus.FALLBACK if stats.fallback else QpStatus.SOLVED
+        logs.qp_status[k, i, loop] = _FALLBACK if stats.fallback else _SOLVED
         logs.active_set[k, i, loop] = stats.active_set_size
     logs.slack[k, i] = step.slack
     logs.controller_time[k, i] = step.compute_time if record_timings else 0.0
@@ -471,12 +477,14 @@ class _Run:
         c0 = time.perf_counter()
         meas_eta, meas_nu, candidates = self.sense(k, kb)
         messages: list[Message] = []
+        # promises exist only on a comm link with the robust rows (docs/safety.md)
+        promising = setup.safety and isinstance(exchange, CommExchange)
         for i, agent in enumerate(setup.agents):
             leader = exchange.received(i, LEADER) if agent.config.hears_leader else None
             inbox = [exchange.received(i, j) for j in agent.config.neighbours]
             near = [m for j in candidates[i] if (m := exchange.received(i, int(j))) is not None]
-            promises = [exchange.commitment(i, m.sender, k) for m in near]
-            broadcast = exchange.broadcast_reference(i)
+            promises = [exchange.commitment(i, m.sender, k) for m in near] if promising else None
+            broadcast = exchange.broadcast_reference(i) if promising else None
             step = agent.step(k, meas_eta[i], meas_nu[i], leader, inbox, near, promises, broadcast)
             self.record_step(kb, i, step)
             messages.append(step.message)
@@ -490,7 +498,8 @@ class _Run:
         self.v_cmd[i] = step.v_cmd
         logs = self.logs
         _record_stats(self.period_logs, kb, i, step, self.setup.record_timings)
-        _record_safety(logs.arrays, kb, i, step)
+        if self.setup.safety:
+            _record_safety(logs.arrays, kb, i, step)
         if self.setup.log_plans:
             logs.arrays["plan"][kb, i] = step.message.y_plan
         logs.stale_events += len(step.stale_neighbours)
