@@ -497,16 +497,11 @@ class OuterLoop(LoopCore):
             n_ca, radii = self._robust_rows(others_arr, ages, position_bounds, caps)
         A_ca = self._ca_A[:n_ca]
         lower = self._ca_lower[:n_ca]
-        blocks = outcome == BLOCKS_FILLED
         broadcast = broadcast if self.safety is not None else None
-        if self._commitment > 0.0 or broadcast is not None:
-            # commitment rows rarely bind: solved without them first (_solve_committed)
-            result, v_plan, y_plan = self._solve_committed(
-                blocks, eta, v_prev, A_ca, lower, broadcast
-            )
-        else:  # no commitment rows (the default): one solve
-            result = self._solve_qp(blocks, v_prev, A_ca, lower, None)
-            v_plan, y_plan = self._plans(result, eta, v_prev)
+        # commitment rows rarely bind: solved without them first (_solve_committed)
+        result, v_plan, y_plan = self._solve_committed(
+            outcome == BLOCKS_FILLED, eta, v_prev, A_ca, lower, broadcast
+        )
         action = _NO_ACTION
         if radii is not None:
             # a failed QP (the shifted previous plan) has rows nobody checked: as violated
@@ -539,6 +534,8 @@ class OuterLoop(LoopCore):
         result = self._solve_qp(blocks, v_prev, A_ca, lower, None)
         v_plan, y_plan = self._plans(result, eta, v_prev)
         # (a failed relaxed QP is not solved again: the rows can only make it harder)
+        if broadcast is None and self._commitment <= 0.0:
+            return result, v_plan, y_plan  # no commitment rows (the default): one solve
         excess = 0.0 if broadcast is None else broadcast_breach(y_plan, broadcast)
         if not result.ok or (excess <= 0.0 and self._keeps_commitment(eta, y_plan)):
             return result, v_plan, y_plan
