@@ -10,6 +10,7 @@ import pytest
 pytest.importorskip("rosbags")
 
 from auvdmpc import builtin_scenario
+from auvdmpc.comm.codec import SENDER_LEADER, PlanCodec
 from auvdmpc.experiments.runner import apply_run_options, run_result, simulate
 from auvdmpc.fleet.links import AgentRecord
 from auvdmpc.fleet.node import OnBoard
@@ -31,6 +32,7 @@ class LoopbackLinks:
         self.n = scenario.n_auv
         self.onboard = [OnBoard(build_setup(scenario), i, ros_topics=False) for i in range(self.n)]
         self.records = [AgentRecord() for _ in range(self.n)]
+        self.drops = DropCounter()
         self.alive = [True] * self.n
         self.silent_from = silent_from or {}
         self.gone_from = gone_from or {}
@@ -155,3 +157,189 @@ def test_faulty_scenarios_through_the_wire_equal_the_in_process_run(name):
     for var in reference.data_vars:
         if var not in WALL_TIMES:
             np.testing.assert_array_equal(run.dataset[var].values, reference[var].values, var)
+
+
+def _assert_equal_logs(run, reference):
+    for var in reference.data_vars:
+        if var not in WALL_TIMES:
+            np.testing.assert_array_equal(run.dataset[var].values, reference[var].values, var)
+
+
+@pytest.mark.parametrize("scheme", ["a", "c"])
+@pytest.mark.parametrize("form", ["midpoint", "robust"])
+def test_each_collision_form_through_the_wire_equals_the_in_process_run(form, scheme):
+    """The safety layer's logs (safety_backup, tube_error) come back over the wire too (in
+    the first periods of the paper scenario its backup acts, so the check can fail), and
+    so do the logged plans (output.plans)."""
+    from auvdmpc.config import with_overrides
+
+    scenario = apply_run_options(
+        with_overrides(
+            builtin_scenario("paper"), {"outer.collision.form": form, "output.plans": True}
+        ),
+        duration=5.0,
+        scheme=scheme,
+    )
+    reference = simulate(scenario).dataset
+    if form == "robust":
+        assert (reference["safety_backup"].values > 0).any()
+        assert np.isfinite(reference["tube_error"].values).any()
+    assert np.isfinite(reference["plan"].values).all()
+    _assert_equal_logs(_world(scenario, LoopbackLinks(scenario)), reference)
+
+
+@pytest.mark.parametrize("name", ["navigation/usbl_dvl", "comm/event_triggered"])
+def test_declared_position_bounds_cross_the_wire(name):
+    """Robust rows widen by every received plan's position_bound (the sender's navigation
+    margin, the trigger's threshold): the input frames carry them (BOUNDS record)."""
+    from pathlib import Path
+
+    from auvdmpc.config import load_scenario, with_overrides
+
+    path = Path(__file__).resolve().parents[1] / "examples" / f"{name}.yaml"
+    scenario = apply_run_options(
+        with_overrides(load_scenario(path), {"outer.collision.form": "robust"}), duration=10.0
+    )
+    reference = simulate(scenario).dataset
+    assert (reference["n_ca_constraints"].values > 0).any()
+    _assert_equal_logs(_world(scenario, LoopbackLinks(scenario)), reference)
+
+
+@pytest.mark.parametrize("bounds", [[[0.5]], [[0.5, 0.5, 0.5]], [[-1.0, 0.0]]])
+def test_bounds_that_do_not_match_the_plans_are_refused(scenario, bounds):
+    """A BOUNDS record must give one bound >= 0 per PLAN record: otherwise the frame is
+    counted as garbage and answered without a force (the world counts a miss)."""
+    from auvdmpc.fleet.protocol import Frame, Record, RecordFlag, RecordType
+
+    onboard = OnBoard(build_setup(scenario), 0, ros_topics=False)
+    plan = np.zeros((build_setup(scenario).horizon, 5))
+    meas = np.zeros((1, 10))
+    records = (
+        Record(RecordType.MEASUREMENT, meas, 0, 0),
+        Record(RecordType.PLAN, plan, 1, -1, RecordFlag.NEIGHBOUR | RecordFlag.ACTIVE),
+        Record(RecordType.PLAN, plan, 2, -1, RecordFlag.NEAR | RecordFlag.ACTIVE),
+        Record(RecordType.BOUNDS, np.array(bounds), 0, 0),
+    )
+    reply = onboard.handle(Frame(FrameKind.INPUT, 0, 0, records), 0.0)
+    assert reply is not None
+    assert all(r.type != RecordType.FORCE for r in reply.records)
+    assert onboard.drops.counts["input:garbage"] == 1
+    assert onboard.periods == 0
+
+
+class CodedSpy(LoopbackLinks):
+    """LoopbackLinks that keeps the codec frames the agents send and those they receive;
+    ``tamper(i, k, raw)`` may replace agent i's frame of period k on its way to the world."""
+
+    def __init__(self, scenario, tamper=None):
+        super().__init__(scenario)
+        self.sent: dict[tuple[int, int], bytes] = {}
+        self.received: list[tuple[int, int, bytes]] = []
+        self.raw_plans = 0
+        self.tamper = tamper
+
+    def send_input(self, i, payload):
+        from auvdmpc.fleet.protocol import RecordType
+
+        frame = decode_frame(payload, FrameKind.INPUT, i, DropCounter())
+        for r in frame.records:
+            if r.type == RecordType.CODED:
+                self.received.append((r.sender, r.stamp, r.raw))
+            elif r.type == RecordType.PLAN and r.sender >= 0 and r.stamp >= 0:
+                self.raw_plans += 1
+        super().send_input(i, payload)
+        reply = self._replies.get(i)
+        if reply is None or reply.period != frame.period:
+            return
+        records = []
+        for r in reply.records:
+            if r.type == RecordType.CODED:
+                self.sent[(r.sender, r.stamp)] = r.raw
+                if self.tamper is not None:
+                    r = r._replace(raw=self.tamper(i, r.stamp, r.raw))
+            records.append(r)
+        self._replies[i] = reply._replace(records=tuple(records))
+
+
+def _example(name, duration, **overrides):
+    from pathlib import Path
+
+    from auvdmpc.config import load_scenario, with_overrides
+
+    path = Path(__file__).resolve().parents[1] / "examples" / f"{name}.yaml"
+    return apply_run_options(with_overrides(load_scenario(path), overrides), duration=duration)
+
+
+@pytest.mark.parametrize(
+    ("name", "overrides"),
+    [
+        ("comm/acoustic_500bps", {}),
+        ("comm/acoustic_500bps", {"comm.acoustic.surface_node": True, "scheme": "c"}),
+        ("comm/acoustic_80bps", {"outer.collision.form": "robust"}),
+        ("comm/event_triggered", {"comm.encode": True}),
+    ],
+)
+def test_coded_plans_cross_the_wire_as_the_codec_frames_the_agents_sent(name, overrides):
+    """On a coded link the agents' modems send codec frames, the world's channel (the
+    simulator's CommExchange) carries those very bytes, and every receiver decodes them
+    itself: no vehicle's plan crosses as float64, and the run (bytes_sent and the other
+    link counters included) equals the in-process one."""
+    scenario = _example(name, 20.0, **overrides)
+    reference = simulate(scenario).dataset
+    links = CodedSpy(scenario)
+    setup = build_setup(scenario)
+    codec = setup.exchange.codec
+    own_encodings = []  # the world's channel encodes no vehicle's plan itself
+    encode = codec.encode_decoded
+    codec.encode_decoded = lambda j, *a: own_encodings.append(j) or encode(j, *a)
+    logs = World(setup, links, FleetOptions()).run()
+    _assert_equal_logs(run_result(scenario, setup, logs, None), reference)
+    assert all(j == SENDER_LEADER for j in own_encodings)
+    assert reference["bytes_sent"].values.sum() > 0
+    assert links.raw_plans == 0 and links.received
+    for sender, stamp, raw in links.received:
+        if sender >= 0:
+            assert links.sent[(sender, stamp)] == raw
+    assert all(not o.drops.counts for o in links.onboard)
+
+
+@pytest.mark.parametrize("how", ["bit_flip", "other_plan"])
+def test_a_bad_codec_frame_from_an_agent_is_dropped(how):
+    """A frame that does not decode, or decodes to another plan than the agent reports,
+    is refused: counted, and that period counts as a miss (the force is held)."""
+    scenario = _example("comm/acoustic_500bps", 3.0)
+    codec = PlanCodec(scenario.outer.Np)
+
+    def tamper(i, k, raw):
+        if i != 1 or k != 2:
+            return raw
+        if how == "bit_flip":
+            return bytes([raw[0], raw[1] ^ 0x10, *raw[2:]])
+        return codec.encode(i, k, np.zeros((scenario.outer.Np, 5)))
+
+    links = CodedSpy(scenario, tamper)
+    setup = build_setup(scenario)
+    world = World(setup, links, FleetOptions())
+    world.run()
+    assert world.links.drops.counts["output:garbage"] == 1
+    assert links.records[1].deadline_misses == 1
+    assert links.records[0].deadline_misses == 0
+
+
+def test_an_output_is_in_time_by_when_it_arrived_not_when_it_is_read():
+    """Real time: a world that reads its queue after the deadline (it was descheduled)
+    still takes the outputs that arrived before it; one that arrived after is late."""
+    import time
+
+    from auvdmpc.fleet.links import FleetLinks
+    from auvdmpc.fleet.protocol import Frame, Record, RecordType
+
+    links = FleetLinks(2, "t", "tcp/127.0.0.1:1", lambda i: [])
+    links.alive = [True, True]
+    deadline = time.monotonic() - 0.5  # already past when the world gets to read
+    for i, arrived in ((0, deadline - 0.01), (1, deadline + 0.01)):
+        out = Frame(FrameKind.OUTPUT, i, 7, (Record(RecordType.FORCE, np.zeros((1, 5)), i, 7),))
+        links._outputs.put((i, encode_frame(out), int(arrived * 1e9)))
+    got = links.collect(7, {0, 1}, deadline, 60.0)
+    assert sorted(got) == [0]
+    assert [r.late for r in links.records] == [0, 1]

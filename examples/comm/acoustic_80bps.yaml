@@ -4,6 +4,11 @@
 #
 #   auvdmpc run examples/comm/acoustic_80bps.yaml --out results/acoustic_80bps
 name: acoustic-80bps
+outer:
+  collision:
+    form: robust        # collision rows robust to the plans' age (docs/safety.md); the
+                        # broadcast commitment is not used here: at 80 bit/s its box cannot be
+                        # kept (docs/communication.md "Measured with the broadcast commitment")
 comm:
   channel: acoustic
   acoustic:

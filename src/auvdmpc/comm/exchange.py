@@ -25,6 +25,7 @@ collision, half-duplex) and corrupt (dropped by the codec) at that vehicle as re
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
@@ -33,7 +34,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from auvdmpc.comm.channel import AcousticChannel, AcousticSettings, ChannelKind, Outcome
+from auvdmpc.comm.channel import AcousticChannel, AcousticSettings, ChannelKind, Mac, Outcome
 from auvdmpc.comm.codec import (
     SENDER_LEADER,
     CodecSettings,
@@ -43,7 +44,7 @@ from auvdmpc.comm.codec import (
     unwrap_stamp,
 )
 from auvdmpc.comm.trigger import EventTrigger, TriggerSettings
-from auvdmpc.network import LEADER, Message, PlanExchange
+from auvdmpc.network import LEADER, Commitment, Message, PlanExchange
 
 FloatArray = NDArray[np.float64]
 
@@ -74,6 +75,18 @@ class CommSettings:
     """Acoustic: a surface node at ``surface_position`` broadcasts the leader's reference
     in the last slot; False: the reference is the mission loaded before the dive."""
     surface_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    commitment: float = 0.0
+    """Acoustic TDMA: delta_B [m], every vehicle keeps its plan within this box (per axis)
+    of its last broadcast, shifted by the receivers' rule; 0: no broadcast commitment
+    (docs/safety.md "Broadcast commitment")."""
+    commitment_growth: float = 0.1
+    """m: the box is this much wider per lead after the first two (a funnel)."""
+
+    def __post_init__(self) -> None:
+        for name in ("commitment", "commitment_growth"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name}: expected a finite value >= 0 (m), got {value!r}")
 
     @property
     def default(self) -> bool:
@@ -147,6 +160,10 @@ class CommExchange(PlanExchange):
         self._leader_sent = -2
         # what receiver i holds from sender j (column n_auv: the leader), with its bound
         self._inbox: list[list[Message | None]] = [[None] * (n_auv + 1) for _ in range(n_auv)]
+        # the codec frame each held plan was decoded from (None: a raw plan)
+        self._frames: list[list[bytes | None]] = [[None] * (n_auv + 1) for _ in range(n_auv)]
+        # frames the senders encoded themselves (a fleet's agents): sender -> (stamp, frame)
+        self._offered: dict[int, tuple[int, bytes, DecodedPlan]] = {}
         self._bound = np.zeros((n_auv, n_auv + 1))
         # positions of the held plans and of every vehicle's own newest plan (proximity)
         self._held_pos = np.zeros((n_auv, n_auv, horizon, 3))
@@ -158,6 +175,10 @@ class CommExchange(PlanExchange):
         self._others = np.zeros(n_auv * n_auv, dtype=np.intp)
         self._linear = settings.trigger.extrapolation == "linear"
         self._now = 0
+        # a broadcast commitment needs a schedule every receiver knows (TDMA)
+        self._committed_mac = self.channel is not None and settings.acoustic.mac == Mac.TDMA
+        self._links: dict[tuple[int, int, int], tuple[int, ...]] = {}
+        self._sent_frames: dict[bytes, DecodedPlan] = {}
         self._counters: dict[int, PeriodCounters] = {}
         self.frames_sent = 0
 
@@ -171,8 +192,11 @@ class CommExchange(PlanExchange):
         return self._counters.pop(k, None) or _zero_counters(self.n_auv)
 
     def record(self, k: int, arrays: dict[str, NDArray[Any]], row: int) -> None:
-        """Write period k's counters into row ``row`` of the :data:`COUNTER_ARRAYS` logs."""
-        counters = self.counters(k)
+        """Write period k's counters into row ``row`` of the :data:`COUNTER_ARRAYS` logs
+        (a period without traffic leaves the row as it is: the logs are filled with 0)."""
+        counters = self._counters.pop(k, None)
+        if counters is None:
+            return
         for name in COUNTER_ARRAYS:
             arrays[name][row] = getattr(counters, name)
 
@@ -182,6 +206,20 @@ class CommExchange(PlanExchange):
         return self._counters[k]
 
     # -- sending ---------------------------------------------------------------------------
+    def offer_frame(self, stamp: int, frame: bytes, decoded: DecodedPlan) -> None:
+        """The codec frame a sender encoded of its plan of period ``stamp`` itself (a fleet
+        agent's modem; ``decoded``: :meth:`PlanCodec.decode` of it, sender checked): the
+        channel carries these bytes instead of encoding that plan here."""
+        self._offered[decoded.sender] = (stamp, frame, decoded)
+
+    def _encoded(self, m: Message) -> tuple[bytes, DecodedPlan]:
+        """The frame of a plan (the sender's own, if it offered one) and what it decodes to."""
+        assert self.codec is not None
+        offered = self._offered.get(m.sender)
+        if offered is not None and offered[0] == m.stamp:
+            return offered[1], offered[2]
+        return self.codec.encode_decoded(m.sender, m.stamp, m.y_plan, m.active)
+
     def post(self, messages: list[Message]) -> None:
         """This period's plans; on the acoustic channel, also the traffic of the next period."""
         if not messages:
@@ -192,6 +230,7 @@ class CommExchange(PlanExchange):
             self._own_pos[m.sender] = m.y_plan[:, :3]
             self._has_own[m.sender] = True
         self._now = stamp + 1
+        self._links.clear()
         if stamp < 0:  # the poses before the first solve: known at launch
             for m in messages:
                 self._hold_everywhere(m, 0.0)
@@ -212,11 +251,12 @@ class CommExchange(PlanExchange):
         for m in messages:
             if not self._triggers[m.sender].should_send(m.stamp, m.y_plan):
                 continue
+            frame: bytes | None = None
             if self.codec is None:
                 size = RAW_WORD_BYTES * (2 + m.y_plan.size)
                 y_sent, bound = m.y_plan, 0.0
             else:
-                frame, got = self.codec.encode_decoded(m.sender, m.stamp, m.y_plan, m.active)
+                frame, got = self._encoded(m)
                 size, bound = len(frame), got.bound
                 y_sent = got.y_plan
             # the receivers' bound (position_bound) rides on the message (docs/safety.md)
@@ -229,7 +269,7 @@ class CommExchange(PlanExchange):
             row.messages_received[m.sender] -= 1
             self.frames_sent += 1
             self.messages_delivered += n - 1
-            self._hold_everywhere(sent, bound + m.position_bound)
+            self._hold_everywhere(sent, bound + m.position_bound, frame)
 
     def _frame_of(self, node: int, k: int) -> tuple[bytes, DecodedPlan] | None:
         """The frame node sends at an opportunity in period k, or None (nothing new)."""
@@ -246,7 +286,7 @@ class CommExchange(PlanExchange):
                 return None
             if not self._triggers[node].should_send(m.stamp, m.y_plan):
                 return None
-            frame, got = self.codec.encode_decoded(node, m.stamp, m.y_plan, m.active)
+            frame, got = self._encoded(m)
             self._sent_stamp[node] = m.stamp
             self._triggers[node].sent(m.stamp, got.y_plan)
         return frame, got
@@ -258,6 +298,9 @@ class CommExchange(PlanExchange):
         for t, node in self.channel.slots(t0, t1):
             out = self._frame_of(node, k)
             if out is not None:
+                # what its receivers decode from the frame as sent (decode reproduces
+                # encode_decoded's plan exactly, tests/test_comm_codec.py): no decode then
+                self._sent_frames[out[0]] = out[1]
                 self.channel.send(node, t, out[0], self._positions)
                 if node < self.n_auv:
                     self._row(k).messages_sent[node] += 1
@@ -266,6 +309,10 @@ class CommExchange(PlanExchange):
         if bits.any():
             self._row(k).bytes_sent[:] += bits / 8.0
         receptions = self.channel.receptions(t1)
+        if len(self._sent_frames) > 4 * self.channel.n_nodes:
+            # frames older than a few cycles have been received or lost by now
+            keep = list(self._sent_frames.items())[-2 * self.channel.n_nodes :]
+            self._sent_frames = dict(keep)
         if not receptions:
             return
         row = self._row(k)
@@ -287,12 +334,13 @@ class CommExchange(PlanExchange):
                 continue
             row.messages_received[r.receiver] += 1
             self.messages_delivered += 1
-            self._hold(r.receiver, *got)
+            self._hold(r.receiver, *got, r.frame)
 
     def _message(self, frame: bytes, k: int) -> tuple[DecodedPlan, Message] | DecodeError:
         """A frame decoded in period k, and the message its receivers hold (true stamp)."""
         assert self.codec is not None
-        got = self.codec.decode(frame)
+        sent = self._sent_frames.get(frame)
+        got = sent if sent is not None else self.codec.decode(frame)
         if isinstance(got, DecodeError):
             return got
         if got.sender == SENDER_LEADER:
@@ -302,7 +350,7 @@ class CommExchange(PlanExchange):
         return got, Message(got.sender, stamp, got.y_plan, got.active, known)
 
     # -- receiving -------------------------------------------------------------------------
-    def _hold(self, i: int, got: DecodedPlan, msg: Message) -> None:
+    def _hold(self, i: int, got: DecodedPlan, msg: Message, frame: bytes) -> None:
         j = self.n_auv if msg.sender == LEADER else msg.sender
         if j == i or j > self.n_auv:
             return
@@ -310,15 +358,17 @@ class CommExchange(PlanExchange):
         if held is not None and held.stamp >= msg.stamp:
             return  # an older frame overtaken by a newer one
         self._inbox[i][j] = msg
+        self._frames[i][j] = frame
         self._bound[i, j] = got.bound + (0.0 if j == self.n_auv else self._threshold)
         if j < self.n_auv:
             self._keep_held(i, j, msg)
 
-    def _hold_everywhere(self, msg: Message, bound: float) -> None:
+    def _hold_everywhere(self, msg: Message, bound: float, frame: bytes | None = None) -> None:
         j = msg.sender
         for i in range(self.n_auv):
             if i != j:
                 self._inbox[i][j] = msg
+                self._frames[i][j] = frame
                 self._bound[i, j] = bound + (self._threshold if msg.stamp >= 0 else 0.0)
                 self._keep_held(i, j, msg)
 
@@ -336,6 +386,11 @@ class CommExchange(PlanExchange):
             return super().received(i, LEADER)
         return self._inbox[i][j]
 
+    def received_frame(self, i: int, j: int) -> bytes | None:
+        """The codec frame AUV i decoded the plan it holds from j from (None: a raw plan,
+        the mission's leader plan, or the poses known at launch)."""
+        return self._frames[i][self.n_auv if j == LEADER else j]
+
     def latest(self, j: int) -> Message | None:
         """The newest plan of AUV j any vehicle holds."""
         best: Message | None = None
@@ -348,6 +403,45 @@ class CommExchange(PlanExchange):
     def position_bound(self, i: int, j: int) -> float:
         """m within which AUV i knows the positions of the plan it holds from j."""
         return float(self._bound[i, self.n_auv if j == LEADER else j])
+
+    def broadcast_reference(self, j: int) -> tuple[Message, float, float] | None:
+        """AUV j's last frame as decoded, delta_B and the growth per lead, on an acoustic
+        TDMA link with a broadcast commitment (docs/safety.md "Broadcast commitment")."""
+        delta = self.settings.commitment
+        if delta <= 0.0 or not self._committed_mac:
+            return None
+        ref = self._triggers[j].reference
+        if ref is None:
+            return None
+        return Message(j, ref[0], ref[1]), delta, self.settings.commitment_growth
+
+    def commitment(self, i: int, j: int, k: int) -> Commitment | None:
+        """What AUV i knows at period k of j's promise about the plan it holds from j.
+
+        Acoustic TDMA with a broadcast commitment: ``sqrt(3) delta_B`` and one link per
+        slot of j whose plan i may not hold (stamps after the held one up to k, the next
+        slot's included). Ideal channel with an event trigger (lossless): j's plans since
+        the held one were not sent, so each is within the threshold of it (plus the
+        frame's bound); the current one may be new (the ``rho(1, .)`` of
+        :func:`auvdmpc.mpc.safety.broadcast_rho`). Else None.
+        """
+        held = self._inbox[i][j]
+        if held is None or held.stamp < 0 or not held.active:
+            return None
+        if not self.acoustic:
+            if self._threshold <= 0.0:
+                return None
+            return Commitment(float(self._bound[i, j]), (), 0.0, 0.0, in_box=False)
+        delta = self.settings.commitment
+        if delta <= 0.0 or not self._committed_mac:
+            return None
+        key = (j, held.stamp, k)
+        links = self._links.get(key)
+        if links is None:
+            assert self.channel is not None
+            stamps = self.channel.slot_stamps(j, held.stamp + 1, k, self.period) or []
+            links = self._links[key] = tuple(k - s for s in stamps)
+        return Commitment(math.sqrt(3.0) * delta, links, delta, self.settings.commitment_growth)
 
     def proximity_candidates(self, radius: float, k: int | None = None) -> list[NDArray[np.intp]]:
         """For every AUV i, the AUVs j whose plan as i holds it comes within ``radius`` plus

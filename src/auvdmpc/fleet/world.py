@@ -36,10 +36,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvdmpc.agent import AgentStep
+from auvdmpc.comm.codec import STAMP_MODULUS, DecodeError
+from auvdmpc.comm.exchange import CommExchange
 from auvdmpc.fleet.links import FleetLinks
 from auvdmpc.fleet.protocol import (
     LEADER_SENDER,
+    NO_DATA,
     STATS_FIELDS,
+    DropReason,
     Frame,
     FrameFlag,
     FrameKind,
@@ -54,7 +58,6 @@ from auvdmpc.sim.closed_loop import (
     ClosedLoopLogs,
     ClosedLoopRun,
     ClosedLoopSetup,
-    _record_stats,
     run_closed_loop,
 )
 from auvdmpc.sim.faults import first_period_at
@@ -128,11 +131,18 @@ class _Period:
     """(N,): each vehicle's position bound for its collision rows (navigation on)."""
 
 
-def _plan_record(msg: Message, flags: RecordFlag) -> Record:
+def _plan_record(msg: Message, flags: RecordFlag, frame: bytes | None) -> Record:
+    """A held plan: the codec frame it was decoded from (CODED), else its float64 values."""
     if msg.active:
         flags |= RecordFlag.ACTIVE
     sender = LEADER_SENDER if msg.sender == LEADER else msg.sender
+    if frame is not None:
+        return Record(RecordType.CODED, NO_DATA, sender, msg.stamp, flags, frame)
     return Record(RecordType.PLAN, msg.y_plan, sender, msg.stamp, flags)
+
+
+def _held_frame(ex: PlanExchange, i: int, j: int) -> bytes | None:
+    return ex.received_frame(i, j) if isinstance(ex, CommExchange) else None
 
 
 def input_frame(
@@ -153,8 +163,10 @@ def input_frame(
         Record(RecordType.MEASUREMENT, np.concatenate([per.meas_eta[i], per.meas_nu[i]]), i, k)
     )
     cfg = setup.agents[i].config
+    heard: list[Message] = []
     if cfg.hears_leader and (leader := ex.received(i, LEADER)) is not None:
-        records.append(_plan_record(leader, RecordFlag.LEADER))
+        records.append(_plan_record(leader, RecordFlag.LEADER, _held_frame(ex, i, LEADER)))
+        heard.append(leader)
     plans: dict[int, RecordFlag] = {}
     for j in cfg.neighbours:
         plans[j] = RecordFlag.NEIGHBOUR
@@ -167,7 +179,11 @@ def input_frame(
     for j in order:
         msg = ex.received(i, j)
         if msg is not None:
-            records.append(_plan_record(msg, plans[j]))
+            records.append(_plan_record(msg, plans[j], _held_frame(ex, i, j)))
+            heard.append(msg)
+    if any(m.position_bound != 0.0 for m in heard):
+        bounds = np.array([[m.position_bound for m in heard]])
+        records.append(Record(RecordType.BOUNDS, bounds, i, k))
     return Frame(FrameKind.INPUT, i, k, tuple(records), time.monotonic_ns())
 
 
@@ -328,8 +344,9 @@ class World(ClosedLoopRun):
         live = {i for i in range(self.n) if links.alive[i]}
         for i in sorted(live):
             links.send_input(i, encode_frame(input_frame(s, k, i, per, candidates)))
-        links.publish_ros(k * self.Ts, meas_eta, meas_nu)
         replies = links.collect(k, live, deadline, opts.answer_timeout)
+        # for outside readers only: after the answers, so it never delays the agents
+        links.publish_ros(k * self.Ts, meas_eta, meas_nu)
         messages = [m for i in range(self.n) if (m := self._use(k, kb, i, replies.get(i), per))]
         self.logs.controller_time += time.perf_counter() - c0
         return messages
@@ -340,6 +357,9 @@ class World(ClosedLoopRun):
         step = None if frame is None else step_of(frame, self.setup.horizon)
         if frame is not None:
             self.estimates.write(frame)
+        if step is not None and frame is not None and not self._offer(frame, step):
+            links.drops.drop("output", DropReason.GARBAGE)
+            step = None
         if step is None and not links.alive[i]:
             step = self._stopped_step(k, i, per)
         if step is None:  # alive but missed the deadline: the previous force stays
@@ -347,10 +367,7 @@ class World(ClosedLoopRun):
             return None
         if frame is not None:
             links.records[i].answered += 1
-        self.tau[i] = step.tau
-        self.v_cmd[i] = step.v_cmd
-        _record_stats(self.period_logs, kb, i, step, self.setup.record_timings)
-        self.logs.stale_events += len(step.stale_neighbours)
+        self.record_step(kb, i, step)
         return step.message
 
     def observe(self, k: int) -> None:
@@ -377,6 +394,28 @@ class World(ClosedLoopRun):
         super().finish(wall_start)
 
     # -- what only the world does ----------------------------------------------------------
+    def _offer(self, frame: Frame, step: AgentStep) -> bool:
+        """On a coded link, hand the agent's own codec frame of its plan to the channel;
+        False if it is missing or is not that plan's (sender, period, activity, positions
+        within the frame's bound)."""
+        ex = self.setup.exchange
+        if not isinstance(ex, CommExchange) or ex.codec is None:
+            return True
+        coded = next((r for r in frame.records if r.type == RecordType.CODED), None)
+        if coded is None:
+            return False
+        msg = step.message
+        got = ex.codec.decode(coded.raw)
+        if isinstance(got, DecodeError) or (got.sender, got.active) != (msg.sender, msg.active):
+            return False
+        if got.stamp_mod != msg.stamp % STAMP_MODULUS:
+            return False
+        error = np.sqrt(((got.y_plan[:, :3] - msg.y_plan[:, :3]) ** 2).sum(axis=1)).max()
+        if not error <= got.bound * (1.0 + 1e-9) + 1e-12:
+            return False
+        ex.offer_frame(msg.stamp, coded.raw, got)
+        return True
+
     def _stopped_step(self, k: int, i: int, per: _Period) -> AgentStep:
         """The world's copy of vehicle i's agent, stopped (its own agent is gone)."""
         proxy = self.setup.agents[i]

@@ -74,26 +74,13 @@ def clip_into(
 
 
 @njit(cache=True)
-def clip_move(
-    value: FloatArray,
-    previous: FloatArray,
-    increment_lower: FloatArray,
-    increment_upper: FloatArray,
-    lower: FloatArray,
-    upper: FloatArray,
-) -> FloatArray:
-    """:func:`clip_into` a new array (the applied move of every loop, eqs. (24)-(25),
-    (38)-(39))."""
-    out = np.empty(value.shape[0])
-    clip_into(out, value, previous, increment_lower, increment_upper, lower, upper)
-    return out
-
-
-@njit(cache=True)
-def shift_and_hold(out: FloatArray, plan: FloatArray, steps: int) -> FloatArray:
+def shift_and_hold(out: FloatArray, plan: FloatArray, steps: int) -> None:
     """The first ``out.shape[1]`` columns of ``plan`` shifted by ``steps >= 0`` samples, the
-    last sample held: ``out[l] = plan[min(l + steps, n - 1)]`` (docs/decisions.md
-    "Communication"; the fallback plan of every loop). Returns ``out`` (``plan``'s length).
+    last sample held, into ``out`` (``plan``'s length): ``out[l] = plan[min(l + steps, n - 1)]``
+    (docs/decisions.md "Communication"; the fallback plan of every loop).
+
+    Returns nothing: a compiled function that returns an array boxes it for Python, 1.5 us
+    per call from Python, three times the shift itself (BENCHMARKS.md "Side by side").
     """
     n, cols = out.shape
     last = plan.shape[0] - 1
@@ -101,7 +88,6 @@ def shift_and_hold(out: FloatArray, plan: FloatArray, steps: int) -> FloatArray:
         row = min(l + steps, last)
         for c in range(cols):
             out[l, c] = plan[row, c]
-    return out
 
 
 def make_basis(Np: int, Nc: int, laguerre: LaguerreSettings | None) -> IncrementBasis:
@@ -216,8 +202,14 @@ def solve_safely(solver: QPSolver, *args: object) -> QpSolution:
     return solution
 
 
-class SolveOutcome(NamedTuple):
-    """What a loop's QP solve gave (whole QP or blocks), before the plans are formed."""
+@dataclass(slots=True)
+class SolveOutcome:
+    """What a loop's QP solve gave (whole QP or blocks), before the plans are formed.
+
+    A plain record, as :class:`~auvdmpc.mpc.qp.SolveStats`: built once or twice per loop
+    and period, where a NamedTuple costs three times as much (0.64 against 0.2 us,
+    BENCHMARKS.md "Side by side").
+    """
 
     ok: bool
     """Whether the solver returned a usable solution (else the loop falls back)."""
@@ -281,6 +273,13 @@ def solve_decision(
     )
 
 
+#: The dtype of a float64 array, compared by identity in the argument checks: numpy's
+#: built-in dtypes are singletons, and ``dtype == np.float64`` costs five times as much
+#: (0.14 against 0.03 us, about ten checks per vehicle and period; BENCHMARKS.md "Side by
+#: side"). Another float64 dtype object (a byte-swapped one) takes the converting path.
+FLOAT64 = np.dtype(np.float64)
+
+
 def checked_shape(name: str, value: ArrayLike, shape: tuple[int, ...]) -> FloatArray:
     """Return ``value`` as a float array of the given shape, or raise ValueError.
 
@@ -288,7 +287,7 @@ def checked_shape(name: str, value: ArrayLike, shape: tuple[int, ...]) -> FloatA
     times per solve). Finiteness is checked later, once, in the compiled kernels, so a NaN
     input is still rejected with a ValueError.
     """
-    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == shape:
+    if type(value) is np.ndarray and value.dtype is FLOAT64 and value.shape == shape:
         return value
     arr = np.asarray(value, dtype=float)
     if arr.shape != shape:
@@ -326,7 +325,7 @@ def load_into(buffer: FloatArray, name: str, value: ArrayLike) -> FloatArray:
     ValueError
         When ``value`` does not have the buffer's shape (the message names ``name``).
     """
-    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == buffer.shape:
+    if type(value) is np.ndarray and value.dtype is FLOAT64 and value.shape == buffer.shape:
         buffer[...] = value
     else:
         buffer[...] = checked_shape(name, value, buffer.shape)
@@ -379,7 +378,7 @@ def plans_from_decision(
     """The plans of a solved QP: inputs ``u(k+l) = u(k-1) + sum_{j<=l} du(k+j)`` and outputs.
 
     ``input_plan`` (Np, n_u) gets ``previous + cumulative @ z`` with row 0 clipped as
-    :func:`clip_move` does (the applied move always satisfies the bounds), ``output_plan``
+    :func:`clip_into` does (the applied move always satisfies the bounds), ``output_plan``
     (Np, n_y) gets ``free + gamma @ z`` (``gamma`` stacked, shape (Np * n_y, n_z)).
     """
     n_z = z.shape[0]
@@ -481,7 +480,7 @@ class LoopCore(ControllerViews):
         self._du_max = np.array(settings.du_max)
         self._lower = np.array(amplitude_bounds[0])
         self._upper = np.array(amplitude_bounds[1])
-        n_z = self._basis.n_parameters
+        n_z = self._n_z = self._basis.n_parameters
         self._no_rows = SoftRows(np.zeros((0, n_z)), np.zeros(0), 0.0, 1.0)
         self._layout: BlockLayout | None = None
         self._blocks: BlockSolver | None = None
@@ -516,28 +515,32 @@ class LoopCore(ControllerViews):
     def _solve_blocks(self, soft: DaqpWorkspace | None = None) -> SolveOutcome:
         """Solve the translation and rotation blocks; ``soft`` replaces the translation
         block (it carries a slack as last variable)."""
-        assert self._blocks is not None and self._layout is not None
-        z = np.empty(self._basis.n_parameters)
-        ok, status, iterations, solve_time, active, first = self._blocks.solve(
-            z, self._warm_start, soft
-        )
+        blocks = self._blocks
+        assert blocks is not None
+        z = np.empty(self._n_z)
+        ok, status, iterations, solve_time, active, first = blocks.solve(z, self._warm_start, soft)
         slack = 0.0
         if ok and first is not None:
+            assert self._layout is not None
             slack = max(float(first[self._layout.cols[0].size]), 0.0)
         return SolveOutcome(ok, status, iterations, solve_time, active, z, slack)
 
-    def _clip(self, value: FloatArray, previous: FloatArray) -> FloatArray:
-        return clip_move(value, previous, self._du_min, self._du_max, self._lower, self._upper)
+    def _clip(self, move: FloatArray, previous: FloatArray) -> None:
+        """Clip the applied ``move`` in place into its bounds (eqs. (24)-(25), (38)-(39)):
+        in place because a compiled function that returns an array boxes it, 1.5 us per
+        call (BENCHMARKS.md "Side by side")."""
+        clip_into(move, move, previous, self._du_min, self._du_max, self._lower, self._upper)
 
     def _held_plan(self, previous: FloatArray) -> FloatArray:
         """The fallback input plan: the previous plan shifted by one step and held at its
         end, else ``previous`` (u(k-1)) held; row 0 clipped into the bounds."""
         Np = self.settings.Np
         if self._prev_plan is not None:
-            plan = shift_and_hold(np.empty((Np, previous.shape[0])), self._prev_plan, 1)
+            plan = np.empty((Np, previous.shape[0]))
+            shift_and_hold(plan, self._prev_plan, 1)
         else:
             plan = np.tile(previous, (Np, 1))
-        plan[0] = self._clip(plan[0], previous)
+        self._clip(plan[0], previous)
         return plan
 
     def _conclude(self, result: SolveOutcome, input_plan: FloatArray) -> SolveStats:
