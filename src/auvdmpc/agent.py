@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvdmpc.mpc import InnerLoop, OuterLoop, SingleLoop, SolveStats
-from auvdmpc.mpc.safety import Broadcast, SafetyAction, broadcast_rho
+from auvdmpc.mpc.safety import COLD_STAMP, Broadcast, SafetyAction, broadcast_rho
 from auvdmpc.network import (
     LEADER,
     Commitment,
@@ -148,6 +148,8 @@ class _Received:
     ages: NDArray[np.int64] | None
     """Robust rows only (None otherwise: nothing reads them)."""
     bounds: FloatArray | None
+    cold: NDArray[np.bool_] | None
+    """Which of ``others`` are their sender's first plan (docs/safety.md "Cold start")."""
     caps: FloatArray | None = None
     """Per plan in ``others``: its sender's broadcast commitment as a bound [m] (inf: none)."""
     broadcast: Broadcast | None = None
@@ -466,8 +468,9 @@ class Agent:
         others, ages, bounds, others_age = self._others_near(k, proximity)
         # only the robust rows log it (BENCHMARKS.md "Side by side")
         tube_error = self._tube_error(k, eta) if self._robust else math.nan
+        cold = None if ages is None else ages == k - COLD_STAMP
         caps, committed = self._commitments(k, proximity, commitments, broadcast)
-        received = _Received(y_f, neighbours, others, ages, bounds, caps, committed)
+        received = _Received(y_f, neighbours, others, ages, bounds, cold, caps, committed)
         if self._dual_loop:
             plan = self._solve_dual(eta, nu, received)
             self.v_prev = plan.v_cmd.copy()
@@ -511,7 +514,7 @@ class Agent:
         assert self.outer is not None and self.inner is not None
         out = self.outer.solve(
             eta, self.v_prev, got.y_f, got.neighbours, got.others, ages=got.ages,
-            position_bounds=got.bounds, caps=got.caps, broadcast=got.broadcast,
+            position_bounds=got.bounds, cold=got.cold, caps=got.caps, broadcast=got.broadcast,
         )  # fmt: skip
         n_inner = self.inner.settings.Np
         # docs/decisions.md "Outer loop": nu(k+l|k) tracks v(k+l-1|k).

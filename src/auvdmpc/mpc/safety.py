@@ -44,6 +44,11 @@ FloatArray = NDArray[np.float64]
 #: Ages above this are extended by the worst growth per period (not tabulated).
 MAX_TABULATED_AGE = 64
 
+#: The stamp of every vehicle's first plan: made before any message and any previous plan
+#: (collision-blind, with the frozen J), so its successor is not committed to it (A4) and
+#: receivers give it the reachable radius (docs/safety.md "Cold start").
+COLD_STAMP = 0
+
 
 class SafetyAction(IntEnum):
     """What the safety layer did in one period (result.nc ``safety_backup``)."""
@@ -55,6 +60,10 @@ class SafetyAction(IntEnum):
     because it was at least as safe as braking."""
     BRAKE = 2
     """They could not all hold and the braking plan was safer: it was applied."""
+    UNCOMMITTED = 3
+    """The QP failed and the fallback plan (the previous plan's moves replayed) breaks the
+    commitment A4: the neighbours' committed radii do not cover this period (a breach of
+    A4, counted as such)."""
 
 
 class MotionBounds(NamedTuple):
@@ -194,6 +203,13 @@ class UncertaintyModel:
         self.horizon = horizon
         self.chord = bounds.speed * bounds.Ts
         """L / 2 = V Ts: half the largest relative motion of a pair within one period."""
+        self.commitment_slope = (
+            params.commitment + params.heading_anchor * self.chord if params.commitment > 0 else 0.0
+        )
+        """Half-width per lead of the commitment box (A4) [m]: delta plus what the attitude
+        re-anchoring (<= ``heading_anchor``) moves a plan replayed from the measured pose,
+        ``heading_anchor V Ts`` per sample (||J1 - J2|| <= |dpsi| + |dtheta|), so that the
+        previous plan's moves, replayed, keep the box (docs/safety.md A4)."""
         A = MAX_TABULATED_AGE
         # leads up to Np + 1 (the chord needs the next lead's radius)
         self._rho = np.empty((A + 1, horizon + 2))
@@ -222,7 +238,7 @@ class UncertaintyModel:
             return reach
         # link m: the newer plan's lead j = a + l - m, box half-width delta j per axis
         leads = a * (2 * l + a - 1) // 2  # sum of j over l..a+l-1
-        return min(reach, a * p.anchor + math.sqrt(3.0) * p.commitment * leads)
+        return min(reach, a * p.anchor + math.sqrt(3.0) * self.commitment_slope * leads)
 
     def plan_radius(self, a: int, l: int) -> float:
         """rho(a, l): how far the sender's current plan may be from the received one at the
@@ -411,30 +427,47 @@ class SafetyLayer:
         self.model = model
         self.lookahead = lookahead
         self.tolerance = tolerance
-        Np = model.horizon
+        free = model.params._replace(commitment=0.0)
+        self.reach_model = (
+            model
+            if model.params.commitment <= 0.0
+            else UncertaintyModel(model.bounds, free, model.horizon)
+        )
+        """The radii of plans nobody committed to (a sender's first plan, COLD_STAMP)."""
+        self._inner = self._inner_table(model)
+        self._inner_reach = self._inner_table(self.reach_model)
+        self._chord2 = model.chord * model.chord
+        self._radii_cache: dict[tuple[bytes, ...], FloatArray] = {}
+        b = model.bounds
+        self._brake_args = (b.du_min, b.du_max, b.u_min, b.u_max, b.Ts)
+
+    @staticmethod
+    def _inner_table(model: UncertaintyModel) -> FloatArray:
+        """r_s + 2 eps + rho(a, min(l, G) + 1) by age 0..MAX_TABULATED_AGE and lead 1..Np."""
         p = model.params
-        # r_s + 2 eps + rho(a, min(l, G) + 1) by age 0..MAX_TABULATED_AGE and lead 1..Np
-        self._inner = np.array(
+        table = np.array(
             [
                 [
                     p.r_s + 2.0 * p.tube + model.plan_radius(a, min(l, p.guarantee_leads) + 1)
-                    for l in range(1, Np + 1)
+                    for l in range(1, model.horizon + 1)
                 ]
                 for a in range(MAX_TABULATED_AGE + 1)
             ]
         )
-        self._inner.flags.writeable = False
-        self._chord2 = model.chord * model.chord
-        self._radii_cache: dict[tuple[bytes, bytes], FloatArray] = {}
-        b = model.bounds
-        self._brake_args = (b.du_min, b.du_max, b.u_min, b.u_max, b.Ts)
+        table.flags.writeable = False
+        return table
 
     def radii_into(
-        self, out: FloatArray, ages: NDArray[np.int64], position_bounds: FloatArray
+        self,
+        out: FloatArray,
+        ages: NDArray[np.int64],
+        position_bounds: FloatArray,
+        cold: NDArray[np.bool_] | None = None,
     ) -> FloatArray:
-        """R(a_o, l) + the declared bounds, row o per received plan, l = 1..Np, into ``out``."""
+        """R(a_o, l) + the declared bounds, row o per received plan, l = 1..Np, into ``out``;
+        ``cold[o]``: plan o is its sender's first (no commitment: the reachable radius)."""
         n_o = ages.shape[0]
-        key = (ages.tobytes(), position_bounds.tobytes())
+        key = (ages.tobytes(), position_bounds.tobytes(), b"" if cold is None else cold.tobytes())
         cached = self._radii_cache.get(key)
         if cached is not None:  # the same ages and bounds as a recent period
             out[:n_o] = cached
@@ -443,7 +476,11 @@ class SafetyLayer:
             raise ValueError(f"ages: expected values >= 0, got {ages.tolist()}")
         top = MAX_TABULATED_AGE
         extra = np.maximum(ages - top, 0) * self.model.growth + position_bounds
-        inner = self._inner[np.minimum(ages, top)] + extra[:, None]
+        at = np.minimum(ages, top)
+        table = self._inner[at]
+        if cold is not None and cold.any():
+            table = np.where(cold[:, None], self._inner_reach[at], table)
+        inner = table + extra[:, None]
         radii = np.sqrt(inner * inner + self._chord2, out=out[:n_o])
         if len(self._radii_cache) >= 64:
             self._radii_cache.clear()
@@ -451,9 +488,11 @@ class SafetyLayer:
         return radii
 
     def widening(self, age: int, position_bound: float = 0.0) -> float:
-        """How much farther than r_d a plan of this age must be searched for rows [m]."""
+        """How much farther than r_d a plan of this age must be searched for rows [m]: by
+        its reachable radius, which also covers a first plan (COLD_STAMP; the search does
+        not see stamps), never less than the committed one."""
         Np = self.model.horizon
-        return self.model.row_radius(age, Np, position_bound) - self.model.params.r_s
+        return self.reach_model.row_radius(age, Np, position_bound) - self.model.params.r_s
 
     def backup(
         self,
@@ -463,10 +502,13 @@ class SafetyLayer:
         qp_plan: FloatArray,
         others: FloatArray,
         radii: FloatArray,
+        previous: FloatArray | None = None,
     ) -> tuple[BackupChoice, FloatArray | None, FloatArray | None]:
         """The period's safety action and, for :attr:`SafetyAction.BRAKE`, the braking
         velocity and output plans (None otherwise). ``v_prev`` None: no velocity plan
-        (scheme c), best effort only."""
+        (scheme c), best effort only. ``previous``: the own previous plan; under a
+        commitment (A4) the braking plan is a candidate only when it keeps the commitment to
+        it, as every plan the neighbours' radii count on must (docs/safety.md)."""
         if not slack > self.tolerance:
             return BackupChoice(SafetyAction.NONE, math.nan, math.nan), None, None
         if v_prev is None:
@@ -479,9 +521,14 @@ class SafetyLayer:
         v_plan = np.empty((Np, 5))
         y_plan = np.empty((Np, 5))
         brake_plan(eta, v_prev, *self._brake_args, v_plan, y_plan)
-        choice = choose_backup(
-            slack, self.tolerance, qp_plan, y_plan, others, radii, self.lookahead
+        slope = self.model.commitment_slope
+        committed = (
+            slope <= 0.0 or previous is None or commitment_kept(y_plan, previous, eta, slope)
         )
+        choice = choose_backup(
+            slack, self.tolerance, qp_plan, y_plan if committed else None, others, radii,
+            self.lookahead,
+        )  # fmt: skip
         if choice.action is SafetyAction.BRAKE:
             return choice, v_plan, y_plan
         return choice, None, None
@@ -547,13 +594,15 @@ def robust_rows(
     A: FloatArray,
     lower: FloatArray,
     own_margin: float = 0.0,
+    cold: NDArray[np.bool_] | None = None,
     caps: FloatArray | None = None,
 ) -> tuple[int, FloatArray]:
     """The robust rows of one solve into ``A``, ``lower`` (capacity n_o Np) and the radii.
 
     ``ages`` None: every plan is one period old (no faults); ``position_bounds`` None: 0.
     ``own_margin`` [m]: the receiver's own position bound (docs/navigation.md "Collision
-    margins"); it adds to every sender's bound, as the two uncertainties add up.
+    margins"); it adds to every sender's bound, as the two uncertainties add up. ``cold``
+    (n_o,) bool, optional: plans that are their sender's first (the reachable radius).
     ``caps`` (n_o,) [m]: a second bound on each sender's plan (:func:`capped_radii`).
     Returns the number of rows and the radii (n_o, Np) (for the backup's clearance).
     """
@@ -569,10 +618,12 @@ def robust_rows(
         )
     if own_margin:
         position_bounds = position_bounds + own_margin
+    if cold is not None and cold.shape != (n_o,):
+        raise ValueError(f"cold: expected shape ({n_o},), got {cold.shape}")
     if caps is not None:
-        radii = capped_radii(layer, ages, position_bounds, caps + own_margin)
+        radii = capped_radii(layer, ages, position_bounds, caps + own_margin, cold)
     else:
-        radii = layer.radii_into(np.empty((n_o, Np)), ages, position_bounds)
+        radii = layer.radii_into(np.empty((n_o, Np)), ages, position_bounds, cold)
     count = robust_rows_kernel(own, others, radii, layer.lookahead, free, gamma, A, lower)
     return count, radii
 
@@ -654,9 +705,14 @@ def broadcast_rho(
 
 
 def capped_radii(
-    layer: SafetyLayer, ages: NDArray[np.int64], position_bounds: FloatArray, caps: FloatArray
+    layer: SafetyLayer,
+    ages: NDArray[np.int64],
+    position_bounds: FloatArray,
+    caps: FloatArray,
+    cold: NDArray[np.bool_] | None = None,
 ) -> FloatArray:
-    """R(a_o, l) as :meth:`SafetyLayer.radii_into`, with rho + b_o capped at ``caps[o]``.
+    """R(a_o, l) as :meth:`SafetyLayer.radii_into` (``cold`` as there), with rho + b_o
+    capped at ``caps[o]``.
 
     ``caps[o]`` [m] is a second valid bound on the sender's plan (its broadcast commitment,
     :func:`broadcast_rho`, its declared bound included); inf: none. Returns (n_o, Np).
@@ -665,7 +721,11 @@ def capped_radii(
     base = p.r_s + 2.0 * p.tube
     top = MAX_TABULATED_AGE
     extra = np.maximum(ages - top, 0) * layer.model.growth + position_bounds
-    rho = layer._inner[np.minimum(ages, top)] - base + extra[:, None]
+    at = np.minimum(ages, top)
+    table = layer._inner[at]
+    if cold is not None and cold.any():
+        table = np.where(cold[:, None], layer._inner_reach[at], table)
+    rho = table - base + extra[:, None]
     inner = base + np.minimum(rho, caps[:, None])
     return np.sqrt(inner * inner + layer._chord2)
 
