@@ -30,17 +30,24 @@ Under faults (docs/faults.md) the agent works with what it has:
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from auvdmpc.mpc import InnerLoop, OuterLoop, SingleLoop, SolveStats
-from auvdmpc.mpc.safety import COLD_STAMP, SafetyAction
-from auvdmpc.network import LEADER, Extrapolation, Message, shift_plan, shift_plan_into
+from auvdmpc.mpc.safety import COLD_STAMP, Broadcast, SafetyAction, broadcast_rho
+from auvdmpc.network import (
+    LEADER,
+    Commitment,
+    Extrapolation,
+    Message,
+    shift_plan,
+    shift_plan_into,
+)
 from auvdmpc.observers import DisturbanceObserver
 from auvdmpc.scheme import Scheme
 
@@ -108,11 +115,17 @@ class AgentStep:
     arrived or expired, and the y_if term of (30) is dropped)."""
     safety_action: int = 0
     """:class:`~auvdmpc.mpc.safety.SafetyAction` of the period (robust collision form)."""
-    tube_error: float = float("nan")
+    tube_error: float = math.nan
     """||p(k) - y(k|k-1)|| of the own previous plan [m] (NaN: none; docs/safety.md A1)."""
+    broadcast_breach: float = float("nan")
+    """Largest excess of the plan over the broadcast commitment's box [m] (0: kept; NaN:
+    no commitment this period; docs/safety.md "Broadcast commitment")."""
 
 
-class _Planned(NamedTuple):
+# Plain records (slots): built every vehicle and period, where a NamedTuple costs three
+# times as much (BENCHMARKS.md "Side by side").
+@dataclass(slots=True)
+class _Planned:
     """What the controllers of one period planned (before it is logged)."""
 
     tau: FloatArray
@@ -122,18 +135,25 @@ class _Planned(NamedTuple):
     inner_stats: SolveStats | None
     n_ca_rows: int
     action: SafetyAction
+    breach: float = float("nan")
 
 
-class _Received(NamedTuple):
+@dataclass(slots=True)
+class _Received:
     """What the controllers of one period plan from (the messages, shifted to k+1..k+Np)."""
 
     y_f: FloatArray | None
     neighbours: list[NeighbourPlan]
     others: FloatArray
-    ages: NDArray[np.int64]
-    bounds: FloatArray
-    cold: NDArray[np.bool_]
+    ages: NDArray[np.int64] | None
+    """Robust rows only (None otherwise: nothing reads them)."""
+    bounds: FloatArray | None
+    cold: NDArray[np.bool_] | None
     """Which of ``others`` are their sender's first plan (docs/safety.md "Cold start")."""
+    caps: FloatArray | None = None
+    """Per plan in ``others``: its sender's broadcast commitment as a bound [m] (inf: none)."""
+    broadcast: Broadcast | None = None
+    """The broadcast commitment this vehicle keeps (docs/safety.md)."""
 
 
 class Agent:
@@ -201,6 +221,8 @@ class Agent:
         # age, docs/safety.md), and the rows need each plan's age and declared bound
         self._robust = loop.settings.collision.robust
         self._position_margin = 0.0
+        self._caps = np.empty(0)
+        self._rho_cache: dict[Commitment, float] = {}
 
     # -- faults ---------------------------------------------------------------------------
     def stop(self) -> None:
@@ -313,31 +335,75 @@ class Agent:
 
     def _others_near(
         self, k: int, proximity: Sequence[Message]
-    ) -> tuple[FloatArray, NDArray[np.int64], FloatArray, int]:
+    ) -> tuple[FloatArray, NDArray[np.int64] | None, FloatArray | None, int]:
         """Positions (n_o, Np, 3) of the usable proximity plans at k+1..k+Np, their ages and
-        declared position bounds, and the oldest age."""
+        declared position bounds (robust rows only, else None: nothing reads them), and
+        the oldest age."""
         if len(proximity) > self._others.shape[0]:
             self._others = np.empty((len(proximity), *self._others.shape[1:]))
             self._ages = np.empty(len(proximity), dtype=np.int64)
             self._bounds = np.empty(len(proximity))
+        robust = self._robust
         n_used = 0
         oldest = 0
         for msg in proximity:
-            if self._expired(k, msg) and not self._robust:
+            if not robust and self._expired(k, msg):
                 continue
             self._shift_into(self._others[n_used], k, msg, 1)
             age = k - msg.stamp
-            self._ages[n_used] = age
-            self._bounds[n_used] = msg.position_bound
+            if robust:
+                self._ages[n_used] = age
+                self._bounds[n_used] = msg.position_bound
             oldest = max(oldest, age)
             n_used += 1
+        if not robust:
+            return self._others[:n_used], None, None, oldest
         return self._others[:n_used], self._ages[:n_used], self._bounds[:n_used], oldest
+
+    def _commitments(
+        self,
+        k: int,
+        proximity: Sequence[Message],
+        commitments: Sequence[Commitment | None] | None,
+        broadcast: tuple[Message, float, float] | None,
+    ) -> tuple[FloatArray | None, Broadcast | None]:
+        """The caps of the proximity plans used (docs/safety.md "Broadcast commitment";
+        None: no commitment known) and the broadcast commitment to keep (dual loop only)."""
+        safety = None if self.outer is None or not self._dual_loop else self.outer.safety
+        if safety is None:
+            return None, None
+        committed = None
+        if broadcast is not None:
+            msg, delta, growth = broadcast
+            ref = shift_plan_into(
+                np.empty((msg.y_plan.shape[0], 3)), msg.y_plan, k - msg.stamp,
+                self.config.stale_extrapolation,
+            )  # fmt: skip
+            committed = Broadcast(ref, delta, growth)
+        if commitments is None or not any(c is not None for c in commitments):
+            return None, committed
+        caps = []
+        for msg, c in zip(proximity, commitments, strict=True):
+            if self._expired(k, msg) and not self._robust:
+                continue  # as in _others_near
+            if c is None:
+                caps.append(np.inf)
+                continue
+            rho = self._rho_cache.get(c)
+            if rho is None:
+                if len(self._rho_cache) >= 256:
+                    self._rho_cache.clear()
+                rho = self._rho_cache[c] = broadcast_rho(
+                    safety.model, c.width, c.links, c.delta, c.growth, c.in_box
+                )
+            caps.append(rho)
+        return np.array(caps), committed
 
     def _tube_error(self, k: int, eta: FloatArray) -> float:
         """||p(k) - y(k|k-1)|| of the own plan of the previous period (NaN: none)."""
         own = self._own_plan
         if own is None or own.stamp != k - 1:
-            return float("nan")
+            return math.nan
         return float(np.linalg.norm(np.asarray(eta[:3]) - own.y_plan[0, :3]))
 
     def _own_target(self, k: int, eta: FloatArray) -> FloatArray:
@@ -354,6 +420,8 @@ class Agent:
         leader_plan: Message | FloatArray | None,
         inbox: Sequence[Message | None],
         proximity: Sequence[Message],
+        commitments: Sequence[Commitment | None] | None = None,
+        broadcast: tuple[Message, float, float] | None = None,
     ) -> AgentStep:
         """One controller period (Figure 2).
 
@@ -372,6 +440,13 @@ class Agent:
             the order of ``config.neighbours``.
         proximity
             Newest messages of the vehicles that may come within r_d (collision avoidance).
+        commitments
+            Robust rows: per proximity message, what this vehicle knows of its sender's
+            broadcast commitment (None: nothing; docs/safety.md "Broadcast commitment").
+        broadcast
+            Robust rows: this vehicle's last broadcast as decoded and delta_B, the box it
+            keeps its plan in around it and its growth per lead (None: no broadcast
+            commitment).
         """
         start = time.perf_counter()
         cfg = self.config
@@ -391,31 +466,35 @@ class Agent:
         if y_f is None and not neighbours:
             y_f = self._own_target(k, eta)
         others, ages, bounds, others_age = self._others_near(k, proximity)
-        tube_error = self._tube_error(k, eta)
-        received = _Received(y_f, neighbours, others, ages, bounds, ages == k - COLD_STAMP)
+        # only the robust rows log it (BENCHMARKS.md "Side by side")
+        tube_error = self._tube_error(k, eta) if self._robust else math.nan
+        cold = None if ages is None else ages == k - COLD_STAMP
+        caps, committed = self._commitments(k, proximity, commitments, broadcast)
+        received = _Received(y_f, neighbours, others, ages, bounds, cold, caps, committed)
         if self._dual_loop:
             plan = self._solve_dual(eta, nu, received)
             self.v_prev = plan.v_cmd.copy()
         else:
             plan = self._solve_single(eta, nu, received)
-        tau, y_plan, v_cmd, outer_stats, inner_stats, n_ca, action = plan
+        tau = plan.tau
         self.tau_prev = tau.copy()
-        msg = Message(cfg.index, k, y_plan, position_bound=self._position_margin)
+        msg = Message(cfg.index, k, plan.y_plan, position_bound=self._position_margin)
         self._own_plan = msg
         return AgentStep(
             tau=tau,
             message=msg,
-            v_cmd=v_cmd,
-            outer_stats=outer_stats,
-            inner_stats=inner_stats,
-            slack=float(outer_stats.slack),
-            n_ca_rows=int(n_ca),
+            v_cmd=plan.v_cmd,
+            outer_stats=plan.outer_stats,
+            inner_stats=plan.inner_stats,
+            slack=float(plan.outer_stats.slack),
+            n_ca_rows=int(plan.n_ca_rows),
             compute_time=time.perf_counter() - start,
             stale_neighbours=stale,
             plan_age=max(plan_age, others_age),
             leader_age=leader_age,
-            safety_action=int(action),
+            safety_action=int(plan.action),
             tube_error=tube_error,
+            broadcast_breach=plan.breach,
         )
 
     def _solve_single(self, eta: FloatArray, nu: FloatArray, got: _Received) -> _Planned:
@@ -435,7 +514,7 @@ class Agent:
         assert self.outer is not None and self.inner is not None
         out = self.outer.solve(
             eta, self.v_prev, got.y_f, got.neighbours, got.others, ages=got.ages,
-            position_bounds=got.bounds, cold=got.cold,
+            position_bounds=got.bounds, cold=got.cold, caps=got.caps, broadcast=got.broadcast,
         )  # fmt: skip
         n_inner = self.inner.settings.Np
         # docs/decisions.md "Outer loop": nu(k+l|k) tracks v(k+l-1|k).
@@ -448,7 +527,14 @@ class Agent:
         tau_d_hat = self._no_estimate if self.observer is None else self.observer.tau_d_hat_view
         inn = self.inner.solve(nu, self.tau_prev, tau_d_hat, v_ref)
         return _Planned(
-            inn.tau, out.y_plan, out.v_cmd, out.stats, inn.stats, out.n_ca_rows, out.safety
+            inn.tau,
+            out.y_plan,
+            out.v_cmd,
+            out.stats,
+            inn.stats,
+            out.n_ca_rows,
+            out.safety,
+            out.broadcast_breach,
         )
 
     def _stopped_step(self, k: int, eta: FloatArray, start: float) -> AgentStep:

@@ -208,6 +208,25 @@ class AcousticChannel:
         events.sort()
         return events
 
+    def slot_stamps(self, node: int, first: int, last: int, period: float) -> list[int] | None:
+        """The stamps ``first..last`` of the plans ``node`` may send (TDMA: a slot of its
+        within period stamp + 1, where the newest plan is the previous period's); None for
+        ALOHA (any period may hold one). Every node knows the schedule."""
+        if self.settings.mac != Mac.TDMA:
+            return None
+        L, n = self.slot_length, self.n_nodes
+        pos = self._order.index(node)
+        # slot s (at t = s L) lies in the window of period floor(t / T_s), as in :meth:`slots`
+        s = math.ceil((first + 1) * period / L - 1e-9)
+        s += (pos - s) % n
+        out: list[int] = []
+        while (t := s * L) < (last + 2) * period:
+            stamp = math.floor(t / period) - 1  # t in [p T_s, (p + 1) T_s): window p
+            if first <= stamp <= last:
+                out.append(stamp)
+            s += n
+        return out
+
     # -- physics ---------------------------------------------------------------------------
     def _link_lost(self, receiver: int, sender: int, distance: float) -> bool:
         """One packet's loss draw on link (receiver, sender): burst state, iid, range."""
@@ -314,8 +333,11 @@ class AcousticChannel:
         """Bits each node put on the wire during ``[t0, t1)`` (a packet is split by time)."""
         out = np.zeros(self.n_nodes)
         rate = self.settings.bit_rate
-        for tx in reversed(self._sent):  # newest first: stop at the first that ended before t0
-            if tx.end <= t0 and tx.start < t0 - self.cycle:
+        # newest first (they are in start order, none longer than the longest packet): stop
+        # at the first that started a longest packet before t0
+        longest = self.settings.packet_time(self.settings.max_payload)
+        for tx in reversed(self._sent):
+            if tx.start < t0 - longest:
                 break
             overlap = min(tx.end, t1) - max(tx.start, t0)
             if overlap > 0:

@@ -8,6 +8,7 @@ import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
 
+from auvdmpc.log_codes import QpStatus
 from auvdmpc.metrics.comm import comm_metrics
 from auvdmpc.metrics.navigation import navigation_metrics
 from auvdmpc.metrics.observer import (
@@ -101,7 +102,7 @@ def compute_metrics(
     v_cmd = ds["v_cmd"].values
     nu = ds["nu"].values
     status = ds["qp_status"].values
-    ran = status >= 0
+    ran = status != QpStatus.NOT_RUN
     qp_time = ds["qp_time"].values[ran]
     ctrl = ds["controller_time"].values
     scheme = str(attrs.get("scheme", ""))
@@ -120,7 +121,7 @@ def compute_metrics(
         "observer_time_s": float(attrs.get("observer_time", np.nan)),
         "logging_time_s": float(attrs.get("logging_time", np.nan)),
         "qp_solves": int(ran.sum()),
-        "qp_fallbacks": int((status == 0).sum()),
+        "qp_fallbacks": int((status == QpStatus.FALLBACK).sum()),
         "qp_time_mean_s": float(qp_time.mean()) if qp_time.size else float("nan"),
         "qp_time_median_s": float(np.median(qp_time)) if qp_time.size else float("nan"),
         "qp_time_p99_s": float(np.percentile(qp_time, 99)) if qp_time.size else float("nan"),
@@ -145,6 +146,10 @@ def compute_metrics(
     return m
 
 
+#: m: a plan further out of its broadcast box than this counts as a breach (solver tolerance).
+BREACH_TOLERANCE = 1e-3
+
+
 def safety_metrics(ds: xr.Dataset) -> dict[str, Any]:
     """The safety layer's counts (docs/safety.md), or {} when the run has no safety layer.
 
@@ -153,7 +158,8 @@ def safety_metrics(ds: xr.Dataset) -> dict[str, Any]:
     plan; ``commitment_breaks``: those whose fallback plan broke the commitment (action 3,
     a breach of assumption A4); ``max_tube_error_m``: the largest ||p(k) - y(k|k-1)||;
     ``tube_exceedances``: the pairs in which it exceeded the assumed ``anchor`` (attribute
-    ``safety_anchor``).
+    ``safety_anchor``); with a broadcast commitment, ``broadcast_breaches``: the pairs whose
+    plan left its box (by more than 1 mm), ``max_broadcast_breach_m``: by how much at most.
     """
     if "safety_backup" not in ds:
         return {}
@@ -167,6 +173,18 @@ def safety_metrics(ds: xr.Dataset) -> dict[str, Any]:
         "commitment_breaks": int((action == 3).sum()),
         "max_tube_error_m": float(finite.max()) if finite.size else 0.0,
         "tube_exceedances": int((finite > anchor).sum()) if np.isfinite(anchor) else 0,
+    } | _breach_metrics(ds)
+
+
+def _breach_metrics(ds: xr.Dataset) -> dict[str, Any]:
+    """The broadcast commitment's breaches (docs/safety.md "Broadcast commitment")."""
+    if "broadcast_breach" not in ds:
+        return {}
+    breach = ds["broadcast_breach"].values
+    kept = breach[np.isfinite(breach)]
+    return {
+        "broadcast_breaches": int((kept > BREACH_TOLERANCE).sum()),
+        "max_broadcast_breach_m": float(kept.max()) if kept.size else 0.0,
     }
 
 

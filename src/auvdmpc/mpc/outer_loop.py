@@ -35,6 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 from auvdmpc.mpc.blocks import BlockLayout, fill_blocks
 from auvdmpc.mpc.core import (
     BLOCKS_FILLED,
+    FLOAT64,
     NOT_FINITE,
     WHOLE_QP,
     LoopCore,
@@ -58,8 +59,11 @@ from auvdmpc.mpc.qp import (
     weighted_gram,
 )
 from auvdmpc.mpc.safety import (
+    Broadcast,
     SafetyAction,
     SafetyLayer,
+    broadcast_breach,
+    broadcast_rows,
     commitment_kept,
     commitment_rows,
     robust_rows,
@@ -70,6 +74,11 @@ from auvdmpc.mpc.soft import SoftAssembly, SoftRows, assemble_soft, soft_problem
 from auvdmpc.mpc.terms import Neighbour, TrackingTerms, _collision_kernel, stack_others
 
 FloatArray = NDArray[np.float64]
+
+
+#: A broadcast box that cannot be kept is tried once more, widened by this fraction of the
+#: excess of the plan solved without it (docs/safety.md "Broadcast commitment").
+BREACH_WIDENING = 0.5
 
 
 class PlanUse(IntFlag):
@@ -87,6 +96,11 @@ class PlanUse(IntFlag):
 NO_PLAN = int(PlanUse.NONE)
 SHIFTED_PLAN = int(PlanUse.SHIFTED)
 JACOBIAN_ALONG_PLAN = int(PlanUse.JACOBIAN)
+
+# The safety actions every solve reads, bound once: an enum member costs an attribute
+# lookup through its class (BENCHMARKS.md "Side by side").
+_NO_ACTION = SafetyAction.NONE
+_BRAKE = SafetyAction.BRAKE
 
 
 @njit(cache=True)
@@ -130,6 +144,9 @@ class OuterResult:
     safety: SafetyAction = SafetyAction.NONE
     """What the safety layer did (robust form, docs/safety.md); the plans are the braking
     plan when it is :attr:`~auvdmpc.mpc.safety.SafetyAction.BRAKE`."""
+    broadcast_breach: float = math.nan
+    """Largest excess [m] of the applied plan over the broadcast commitment's box (0: kept;
+    NaN: no commitment this period; docs/safety.md "Broadcast commitment")."""
 
 
 @njit(cache=True)
@@ -412,6 +429,8 @@ class OuterLoop(LoopCore):
         ages: NDArray[np.int64] | None = None,
         position_bounds: FloatArray | None = None,
         cold: NDArray[np.bool_] | None = None,
+        caps: FloatArray | None = None,
+        broadcast: Broadcast | None = None,
     ) -> OuterResult:
         """Solve the outer QP (32) at time k and return the move (33) and the plan.
 
@@ -430,12 +449,13 @@ class OuterLoop(LoopCore):
         others : sequence of array_like, shape (Np, 3), or ndarray, shape (n_o, Np, 3)
             Nominal positions at k+1..k+Np of every vehicle that might come within r_d
             (neighbours or not), for collision avoidance.
-        ages, position_bounds : ndarray, shape (n_o,), optional
-            Robust form (docs/safety.md): the age in periods of each plan in ``others``
-            (default 1) and its sender's declared position bound [m] (default 0).
-        cold : ndarray of bool, shape (n_o,), optional
-            Robust form: which plans are their sender's first (stamp
-            :data:`~auvdmpc.mpc.safety.COLD_STAMP`, nobody committed to them).
+        ages, position_bounds, cold, caps : ndarray, shape (n_o,), optional
+            Robust form (docs/safety.md), per plan in ``others``: its age in periods
+            (default 1), its sender's declared position bound [m] (default 0), whether it
+            is its sender's first plan ("Cold start") and its sender's broadcast commitment
+            as a bound [m] (inf: none; "Broadcast commitment").
+        broadcast : Broadcast, optional
+            Robust form: the broadcast commitment this vehicle keeps (hard rows).
 
         Returns
         -------
@@ -456,20 +476,13 @@ class OuterLoop(LoopCore):
             others
             if type(others) is np.ndarray
             and others.shape[1:] == (Np, 3)
-            and others.dtype == np.float64
+            and others.dtype is FLOAT64
             else stack_others(others, Np)
         )
-        previous = self._prev_y_plan
-        plan_use = NO_PLAN
-        if previous is not None:
-            # the robust form's fallback plan is a plan of the model (its J along it too)
-            along = self._jacobian_along_plan and (self._plan_from_qp or self.safety is not None)
-            plan_use = JACOBIAN_ALONG_PLAN | SHIFTED_PLAN if along else SHIFTED_PLAN
-        else:
-            previous = self._free
+        previous, plan_use = self._linearisation()
         capacity = others_arr.shape[0] * Np if self._collision_on else 0
         if self._ca_A.shape[0] < capacity:
-            self._ca_A = np.empty((capacity, self._basis.n_parameters))
+            self._ca_A = np.empty((capacity, self._n_z))
             self._ca_lower = np.empty(capacity)
         outcome, n_ca = _outer_prediction(
             eta, v_prev, weighted, weight, previous, plan_use, others_arr, self._ca_A,
@@ -479,16 +492,15 @@ class OuterLoop(LoopCore):
             raise ValueError("eta, v_prev, y_f, neighbours: expected finite values")
         radii = None
         if self.safety is not None and others_arr.shape[0]:
-            n_ca, radii = self._robust_rows(others_arr, ages, position_bounds, cold)
+            n_ca, radii = self._robust_rows(others_arr, ages, position_bounds, cold, caps)
         A_ca = self._ca_A[:n_ca]
         lower = self._ca_lower[:n_ca]
-        # The commitment rows (docs/safety.md A4) rarely bind: solve without them first; a
-        # solution that meets them is the optimum with them too (a convex QP), else solve
-        # again with them as hard rows.
+        broadcast = broadcast if self.safety is not None else None
+        # commitment rows rarely bind: solved without them first (_solve_committed)
         result, v_plan, y_plan = self._solve_committed(
-            outcome == BLOCKS_FILLED, eta, v_prev, A_ca, lower
+            outcome == BLOCKS_FILLED, eta, v_prev, A_ca, lower, broadcast
         )
-        action = SafetyAction.NONE
+        action = _NO_ACTION
         if radii is not None:
             action, v_plan, y_plan = self._backup(
                 result, eta, v_prev, v_plan, y_plan, others_arr, radii
@@ -497,24 +509,60 @@ class OuterLoop(LoopCore):
         self._plan_from_qp = result.ok
         self._prev_cold = self._prev_y_plan is None
         self._prev_y_plan = y_plan
-        if action is SafetyAction.BRAKE:
+        if action is _BRAKE:
             self._prev_z = None  # the decision no longer describes the plan applied
-        return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, A_ca.shape[0], action)
+        breach = math.nan if broadcast is None else broadcast_breach(y_plan, broadcast)
+        return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, A_ca.shape[0], action, breach)
+
+    def _linearisation(self) -> tuple[FloatArray, int]:
+        """The plan the prediction is linearised around and how it is used: the previous
+        plan (shifted; J along it when it is a plan of the model), else the free response;
+        the use as :class:`PlanUse` bits in a plain int (the kernel takes it so)."""
+        previous = self._prev_y_plan
+        if previous is None:
+            return self._free, NO_PLAN
+        # the robust form's fallback plan is a plan of the model (its J along it too)
+        along = self._jacobian_along_plan and (self._plan_from_qp or self.safety is not None)
+        return previous, JACOBIAN_ALONG_PLAN | SHIFTED_PLAN if along else SHIFTED_PLAN
 
     def _solve_committed(
-        self, blocks: bool, eta: FloatArray, v_prev: FloatArray, A_ca: FloatArray, lower: FloatArray
+        self,
+        blocks: bool,
+        eta: FloatArray,
+        v_prev: FloatArray,
+        A_ca: FloatArray,
+        lower: FloatArray,
+        broadcast: Broadcast | None = None,
     ) -> tuple[SolveOutcome, FloatArray, FloatArray]:
-        """The QP without the commitment rows, again with them if its plan breaks them; the
-        outcome and its velocity and output plans."""
+        """The QP without the commitment rows, again with them (A4 and the broadcast
+        commitment) if its plan breaks either; the outcome and its velocity and output plans.
+
+        The rows rarely bind: a solution that meets them is the optimum with them too (a
+        convex QP)."""
         result = self._solve_qp(blocks, v_prev, A_ca, lower, None)
         v_plan, y_plan = self._plans(result, eta, v_prev)
         # (a failed relaxed QP is not solved again: the rows can only make it harder)
-        if result.ok and not self._keeps_commitment(eta, y_plan):
-            hard = self._commitment_rows(eta)
-            if hard is not None:
-                result = self._solve_qp(blocks, v_prev, A_ca, lower, hard)
-                v_plan, y_plan = self._plans(result, eta, v_prev)
-        return result, v_plan, y_plan
+        if broadcast is None and self._commitment <= 0.0:
+            return result, v_plan, y_plan  # no commitment rows (the default): one solve
+        excess = 0.0 if broadcast is None else broadcast_breach(y_plan, broadcast)
+        if not result.ok or (excess <= 0.0 and self._keeps_commitment(eta, y_plan)):
+            return result, v_plan, y_plan
+        relaxed = (result, v_plan, y_plan)
+        hard = self._commitment_rows(eta, broadcast)
+        if hard is None:
+            return relaxed
+        result = self._solve_qp(blocks, v_prev, A_ca, lower, hard)
+        if result.ok or broadcast is None:
+            return result, *self._plans(result, eta, v_prev)
+        # the broadcast box cannot be kept (docs/safety.md "Broadcast commitment"): keep it
+        # widened by part of the relaxed plan's excess, else that plan itself (the breach
+        # is logged); never the braking fallback of a failed QP, which would leave the box
+        # further behind every period
+        widened = broadcast._replace(delta=broadcast.delta + BREACH_WIDENING * excess)
+        result = self._solve_qp(blocks, v_prev, A_ca, lower, self._commitment_rows(eta, widened))
+        if result.ok:
+            return result, *self._plans(result, eta, v_prev)
+        return relaxed
 
     def _plans(
         self, result: SolveOutcome, eta: FloatArray, v_prev: FloatArray
@@ -548,9 +596,9 @@ class OuterLoop(LoopCore):
         self._last_inputs = (v_prev, A_ca, lower, hard)
         if blocks:
             soft = self._soft
-            use_soft = soft is not None and (A_ca.shape[0] or hard is not None)
-            ws = soft.fill(A_ca, lower, hard) if use_soft and soft is not None else None
-            return self._solve_blocks(ws)
+            if soft is not None and (A_ca.shape[0] or hard is not None):
+                return self._solve_blocks(soft.fill(A_ca, lower, hard))
+            return self._solve_blocks()
         return self._solve_whole(v_prev, A_ca, lower, hard)
 
     def _robust_rows(
@@ -559,27 +607,40 @@ class OuterLoop(LoopCore):
         ages: NDArray[np.int64] | None,
         position_bounds: FloatArray | None,
         cold: NDArray[np.bool_] | None,
+        caps: FloatArray | None = None,
     ) -> tuple[int, FloatArray]:
         """The robust rows (docs/safety.md) into the collision buffers, and their radii."""
         assert self.safety is not None
         Np = self._Np
         if self._prev_y_plan is not None:
-            own = shift_and_hold(np.empty((Np, 3)), self._prev_y_plan, 1)
+            own = np.empty((Np, 3))
+            shift_and_hold(own, self._prev_y_plan, 1)
         else:
             own = self._free[:, :3].copy()
         gamma = self._gamma2.reshape(Np, 5, -1)
         return robust_rows(
             self.safety, own, others, ages, position_bounds, self._free, gamma, self._ca_A,
-            self._ca_lower, self._position_margin, cold,
+            self._ca_lower, self._position_margin, cold, caps,
         )  # fmt: skip
 
-    def _commitment_rows(self, eta: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray] | None:
-        """The commitment A4 (docs/safety.md) against the previous plan, or None."""
-        previous = self._committed_to()
-        if previous is None:
-            return None
+    def _commitment_rows(
+        self, eta: FloatArray, broadcast: Broadcast | None = None
+    ) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+        """The commitment A4 (docs/safety.md) against the previous plan and the broadcast
+        commitment against the last broadcast, stacked, or None (neither)."""
         gamma = self._gamma2.reshape(self._Np, 5, -1)
-        return commitment_rows(gamma, self._free, previous, eta, self._commitment)
+        parts = []
+        previous = self._committed_to()
+        if previous is not None:
+            parts.append(commitment_rows(gamma, self._free, previous, eta, self._commitment))
+        if broadcast is not None:
+            parts.append(broadcast_rows(gamma, self._free, broadcast))
+        if not parts:
+            return None
+        if len(parts) == 1:
+            return parts[0]
+        C, lo, hi = (np.concatenate(rows) for rows in zip(*parts, strict=True))
+        return np.ascontiguousarray(C), lo, hi
 
     def _committed_to(self) -> FloatArray | None:
         """The previous plan when this period's plan is committed to it (A4), else None: no

@@ -21,10 +21,9 @@ from auvdmpc.navigation.filter import (
     FilterSettings,
     FloatArray,
     NavigationFilter,
-    fleet_nees,
     initial_estimate,
 )
-from auvdmpc.navigation.sensors import SensorSuite, schedule
+from auvdmpc.navigation.sensors import SensorSuite, sample_step, schedule
 from auvdmpc.vehicle.parameters import VehicleParameters
 
 #: sqrt of the 95 % quantile of chi-square with 3 degrees of freedom: a sphere of this many
@@ -72,6 +71,11 @@ class FleetNavigation:
         Fleet size, plant step [s] and length of the run in plant steps.
     rng
         The Generator of every sensor draw and of the prior mean (seeded by the caller).
+    period_steps
+        Plant steps per controller period: the covariance moves every
+        ``gcd(period_steps, sample_step(sensors))`` steps, which keeps it current at every
+        sample and at every period's end (docs/decisions.md "Navigation consistency and
+        speed").
     """
 
     def __init__(
@@ -82,15 +86,17 @@ class FleetNavigation:
         dt: float,
         n_steps: int,
         rng: np.random.Generator,
+        period_steps: int = 1,
     ) -> None:
         self.settings = settings
         self.n_auv = n_auv
         self.schedule = schedule(settings.sensors, n_auv, n_steps, dt, rng)
-        self.filter = NavigationFilter(nominal, n_auv, dt, settings.filter)
+        every = math.gcd(int(period_steps), sample_step(settings.sensors, dt))
+        self.filter = NavigationFilter(nominal, n_auv, dt, settings.filter, every)
         self._rng = rng
         self._est = np.zeros((1, n_auv, N_NAV))
         self._std = np.zeros((1, n_auv, N_NAV))
-        self._nees = np.zeros(n_auv)
+        self._bound = np.zeros(n_auv)
 
     def start(self, eta: FloatArray, nu: FloatArray) -> None:
         """Start every filter from a prior drawn around the true (eta, nu) at t = 0."""
@@ -113,14 +119,14 @@ class FleetNavigation:
         return self._est[-1, :, 5:]
 
     def position_bound(self) -> FloatArray:
-        """``bound_sigmas * sqrt(trace P_pos)`` of every vehicle [m], (N,)."""
-        var = np.diagonal(self.filter.P[:, :3, :3], axis1=1, axis2=2).sum(axis=1)
-        return np.asarray(self.settings.bound_sigmas * np.sqrt(var))
+        """``bound_sigmas * sqrt(trace P_pos)`` of every vehicle [m], (N,) (a reused buffer)."""
+        np.multiply(self.settings.bound_sigmas, self.filter.position_std, out=self._bound)
+        return self._bound
 
-    def nees(self, eta: FloatArray, nu: FloatArray) -> FloatArray:
-        """NEES of every vehicle's current [eta, nu] estimate against the truth, (N,)."""
-        fleet_nees(self.filter.P, self.filter.x, eta, nu, self._nees)
-        return self._nees
+    def nees(self) -> FloatArray:
+        """NEES of every vehicle's [eta, nu] estimate against the truth at the end of the
+        last period, (N,) (nan before the first; a view)."""
+        return self.filter.nees
 
     def advance(
         self, step0: int, tau: FloatArray, traj_eta: FloatArray, traj_nu: FloatArray

@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from auvdmpc.agent import Agent, AgentStep
 from auvdmpc.comm.exchange import COUNTER_ARRAYS, CommExchange
-from auvdmpc.mpc.qp import LoopSlot, QpStatus
+from auvdmpc.log_codes import LoopSlot, QpStatus
 from auvdmpc.network import LEADER, Message, PlanExchange
 from auvdmpc.observers.bank import ObserverBank
 from auvdmpc.sim.faults import FaultSchedule, Sensors
@@ -61,6 +61,7 @@ PERIOD_ARRAYS = (
     *NAV_PERIOD_ARRAYS,
     "safety_backup",
     "tube_error",
+    "plan",
 )
 
 
@@ -137,6 +138,8 @@ class ClosedLoopSetup:
     """Navigation filters (docs/navigation.md): the agents see their estimates; None = off."""
     safety: bool = False
     """Robust collision rows (docs/safety.md): log ``safety_backup`` and ``tube_error``."""
+    log_plans: bool = False
+    """Log every vehicle's plan of every period (``output.plans``: the variable ``plan``)."""
 
 
 @dataclass
@@ -209,6 +212,11 @@ def _allocate(
     if setup.safety:
         spec["safety_backup"] = ((periods, n), np.int8, 0)
         spec["tube_error"] = ((periods, n), np.float64, nan)
+        ex = setup.exchange
+        if isinstance(ex, CommExchange) and ex.settings.commitment > 0:
+            spec["broadcast_breach"] = ((periods, n), np.float64, nan)
+    if setup.log_plans:
+        spec["plan"] = ((periods, n, setup.horizon, 5), np.float64, nan)
     dt_log = setup.plant_step * setup.log_every
     return ClosedLoopLogs(
         time=np.arange(n_log, dtype=np.float64) * dt_log,
@@ -236,19 +244,27 @@ class _PeriodLogs(NamedTuple):
 
 
 def _record_safety(arrays: dict[str, NDArray[Any]], k: int, i: int, step: AgentStep) -> None:
-    """The safety layer's action and tube check of one vehicle and period."""
-    if "safety_backup" in arrays:
-        arrays["safety_backup"][k, i] = step.safety_action
-        arrays["tube_error"][k, i] = step.tube_error
+    """The safety layer's action and tube check of one vehicle and period (its arrays are
+    there only with the safety layer: ``setup.safety``)."""
+    arrays["safety_backup"][k, i] = step.safety_action
+    arrays["tube_error"][k, i] = step.tube_error
+    if "broadcast_breach" in arrays:
+        arrays["broadcast_breach"][k, i] = step.broadcast_breach
+
+
+# The loop slots and statuses as plain ints: an enum member costs an attribute lookup
+# through its class, per vehicle and period (BENCHMARKS.md "Side by side").
+_OUTER, _INNER = int(LoopSlot.OUTER), int(LoopSlot.INNER)
+_SOLVED, _FALLBACK = int(QpStatus.SOLVED), int(QpStatus.FALLBACK)
 
 
 def _record_stats(logs: _PeriodLogs, k: int, i: int, step: AgentStep, record_timings: bool) -> None:
-    for loop, stats in ((LoopSlot.OUTER, step.outer_stats), (LoopSlot.INNER, step.inner_stats)):
+    for loop, stats in ((_OUTER, step.outer_stats), (_INNER, step.inner_stats)):
         if stats is None:
             continue
         logs.qp_time[k, i, loop] = stats.solve_time if record_timings else 0.0
         logs.qp_iterations[k, i, loop] = stats.iterations
-        logs.qp_status[k, i, loop] = QpStatus.FALLBACK if stats.fallback else QpStatus.SOLVED
+        logs.qp_status[k, i, loop] = _FALLBACK if stats.fallback else _SOLVED
         logs.active_set[k, i, loop] = stats.active_set_size
     logs.slack[k, i] = step.slack
     logs.controller_time[k, i] = step.compute_time if record_timings else 0.0
@@ -412,7 +428,7 @@ class _Run:
         self.eta = self.traj_eta[-1].copy()
         self.nu = self.traj_nu[-1].copy()
         if setup.navigation is not None:
-            setup.navigation.log_period(logs.arrays, kb, self.eta, self.nu)
+            setup.navigation.log_period(logs.arrays, kb)
         if isinstance(setup.exchange, CommExchange):  # 5, over the link from the true poses
             setup.exchange.observe(self.eta)
             setup.exchange.post(messages)
@@ -460,26 +476,33 @@ class _Run:
         exchange = setup.exchange
         c0 = time.perf_counter()
         meas_eta, meas_nu, candidates = self.sense(k, kb)
-        tau, v_cmd, period_logs, timings = (
-            self.tau,
-            self.v_cmd,
-            self.period_logs,
-            setup.record_timings,
-        )
         messages: list[Message] = []
+        # promises exist only on a comm link with the robust rows (docs/safety.md)
+        promising = setup.safety and isinstance(exchange, CommExchange)
         for i, agent in enumerate(setup.agents):
             leader = exchange.received(i, LEADER) if agent.config.hears_leader else None
             inbox = [exchange.received(i, j) for j in agent.config.neighbours]
             near = [m for j in candidates[i] if (m := exchange.received(i, int(j))) is not None]
-            step = agent.step(k, meas_eta[i], meas_nu[i], leader, inbox, near)
-            tau[i] = step.tau
-            v_cmd[i] = step.v_cmd
+            promises = [exchange.commitment(i, m.sender, k) for m in near] if promising else None
+            broadcast = exchange.broadcast_reference(i) if promising else None
+            step = agent.step(k, meas_eta[i], meas_nu[i], leader, inbox, near, promises, broadcast)
+            self.record_step(kb, i, step)
             messages.append(step.message)
-            _record_stats(period_logs, kb, i, step, timings)
-            _record_safety(logs.arrays, kb, i, step)
-            logs.stale_events += len(step.stale_neighbours)
         logs.controller_time += time.perf_counter() - c0
         return messages
+
+    def record_step(self, kb: int, i: int, step: AgentStep) -> None:
+        """3: vehicle i's force and command of the period, and its step's logs (period kb of
+        the block); the one place a step is logged (the fleet's world logs its agents' too)."""
+        self.tau[i] = step.tau
+        self.v_cmd[i] = step.v_cmd
+        logs = self.logs
+        _record_stats(self.period_logs, kb, i, step, self.setup.record_timings)
+        if self.setup.safety:
+            _record_safety(logs.arrays, kb, i, step)
+        if self.setup.log_plans:
+            logs.arrays["plan"][kb, i] = step.message.y_plan
+        logs.stale_events += len(step.stale_neighbours)
 
     def advance(self, k: int) -> FloatArray:
         """4: the true actuators, then the true plant with the applied tau held (returned)."""
