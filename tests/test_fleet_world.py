@@ -4,6 +4,8 @@ runs without Zenoh or processes (fast; tests/test_fleet.py runs the real process
 
 from __future__ import annotations
 
+from collections import Counter
+
 import numpy as np
 import pytest
 
@@ -14,8 +16,18 @@ from auvdmpc.comm.codec import SENDER_LEADER, PlanCodec
 from auvdmpc.experiments.runner import apply_run_options, run_result, simulate
 from auvdmpc.fleet.links import AgentRecord
 from auvdmpc.fleet.node import OnBoard
-from auvdmpc.fleet.protocol import DropCounter, FrameKind, decode_frame, encode_frame
+from auvdmpc.fleet.protocol import (
+    DropCounter,
+    Frame,
+    FrameKind,
+    Record,
+    RecordFlag,
+    RecordType,
+    decode_frame,
+    encode_frame,
+)
 from auvdmpc.fleet.world import FleetOptions, Mode, World
+from auvdmpc.network import Commitment
 from auvdmpc.sim.build import build_setup
 
 WALL_TIMES = {"qp_time", "controller_time"}
@@ -188,29 +200,167 @@ def test_each_collision_form_through_the_wire_equals_the_in_process_run(form, sc
     _assert_equal_logs(_world(scenario, LoopbackLinks(scenario)), reference)
 
 
-@pytest.mark.parametrize("name", ["navigation/usbl_dvl", "comm/event_triggered"])
-def test_declared_position_bounds_cross_the_wire(name):
+class RecordSpy(LoopbackLinks):
+    """LoopbackLinks that counts the record types of the input frames it carries."""
+
+    def __init__(self, scenario):
+        super().__init__(scenario)
+        self.types = Counter()
+
+    def send_input(self, i, payload):
+        frame = decode_frame(payload, FrameKind.INPUT, i, DropCounter())
+        self.types.update(r.type for r in frame.records)
+        super().send_input(i, payload)
+
+
+@pytest.mark.parametrize(
+    ("name", "crossing"),
+    [
+        ("navigation/usbl_dvl", {RecordType.BOUNDS}),
+        ("comm/event_triggered", {RecordType.BOUNDS, RecordType.COMMITMENTS}),
+        (
+            "comm/acoustic_500bps",
+            {RecordType.BOUNDS, RecordType.COMMITMENTS, RecordType.LINKS, RecordType.BROADCAST},
+        ),
+    ],
+)
+def test_declared_position_bounds_cross_the_wire(name, crossing):
     """Robust rows widen by every received plan's position_bound (the sender's navigation
-    margin, the trigger's threshold): the input frames carry them (BOUNDS record)."""
-    from pathlib import Path
-
-    from auvdmpc.config import load_scenario, with_overrides
-
-    path = Path(__file__).resolve().parents[1] / "examples" / f"{name}.yaml"
-    scenario = apply_run_options(
-        with_overrides(load_scenario(path), {"outer.collision.form": "robust"}), duration=10.0
-    )
+    margin, the trigger's threshold: BOUNDS) and are capped by the senders' broadcast
+    commitments (the event trigger's promise, the acoustic ``comm.commitment``:
+    COMMITMENTS, LINKS), and the vehicle keeps its own (BROADCAST): all cross the wire."""
+    scenario = _example(name, 10.0, **{"outer.collision.form": "robust"})
     reference = simulate(scenario).dataset
     assert (reference["n_ca_constraints"].values > 0).any()
-    _assert_equal_logs(_world(scenario, LoopbackLinks(scenario)), reference)
+    links = RecordSpy(scenario)
+    _assert_equal_logs(_world(scenario, links), reference)
+    assert {t for t in crossing if links.types[t] == 0} == set()
+    assert all(not o.drops.counts for o in links.onboard)
+    if RecordType.BROADCAST in crossing:  # the box was kept and logged on board
+        assert np.isfinite(reference["broadcast_breach"].values).any()
+
+
+def _commitment_frame(horizon, commitments=None, links=None, broadcast=None, k=2):
+    """Vehicle 0's input of period k: a neighbour's plan (1), two proximity plans (2, 3)
+    and the given COMMITMENTS and LINKS data and BROADCAST record."""
+    plan = np.zeros((horizon, 5))
+    records = [
+        Record(RecordType.MEASUREMENT, np.zeros((1, 10)), 0, k),
+        Record(RecordType.PLAN, plan, 1, -1, RecordFlag.NEIGHBOUR | RecordFlag.ACTIVE),
+        Record(RecordType.PLAN, plan + 3.0, 2, -1, RecordFlag.NEAR | RecordFlag.ACTIVE),
+        Record(RecordType.PLAN, plan - 3.0, 3, -1, RecordFlag.NEAR | RecordFlag.ACTIVE),
+    ]
+    if commitments is not None:
+        records.append(Record(RecordType.COMMITMENTS, np.array(commitments, float), 0, k))
+    if links is not None:
+        records.append(Record(RecordType.LINKS, np.array(links, float), 0, k))
+    if broadcast is not None:
+        records.append(broadcast)
+    return Frame(FrameKind.INPUT, 0, k, tuple(records))
+
+
+#: A valid COMMITMENTS and LINKS pair for _commitment_frame: vehicle 2's promise with two
+#: links, vehicle 3's unknown.
+GOOD_COMMITMENTS = [[2, 1, 0.9, 0.5, 0.1, 1, 2], [3, 0, 0, 0, 0, 0, 0]]
+GOOD_LINKS = [[0], [2]]
+
+
+def _broadcast(horizon, stamp=1, box=(0.5, 0.1, 0, 0, 0), sender=0):
+    """A BROADCAST record: vehicle ``sender``'s plan of period ``stamp`` (all ones)."""
+    return Record(RecordType.BROADCAST, np.vstack([box, np.ones((horizon, 5))]), sender, stamp)
+
+
+def _answer(scenario, frame):
+    onboard = OnBoard(build_setup(scenario), 0, ros_topics=False)
+    reply = onboard.handle(frame, 0.0)
+    assert reply is not None
+    return onboard, any(r.type == RecordType.FORCE for r in reply.records)
+
+
+def test_valid_commitments_are_handed_to_the_agent(scenario):
+    """The positive control of the refusals below: a frame with valid COMMITMENTS, LINKS
+    and BROADCAST is stepped, and the agent gets exactly the commitments and reference."""
+    H = build_setup(scenario).horizon
+    onboard = OnBoard(build_setup(scenario), 0, ros_topics=False)
+    got = []
+    step = onboard.agent.step
+    onboard.agent.step = lambda *a: got.append(a[6:]) or step(*a)
+    frame = _commitment_frame(H, GOOD_COMMITMENTS, GOOD_LINKS, _broadcast(H))
+    reply = onboard.handle(frame, 0.0)
+    assert any(r.type == RecordType.FORCE for r in reply.records)
+    assert not onboard.drops.counts
+    ((commitments, (reference, delta, growth)),) = got
+    assert commitments == [Commitment(0.9, (0, 2), 0.5, 0.1, True), None]
+    assert (reference.sender, reference.stamp, delta, growth) == (0, 1, 0.5, 0.1)
+    np.testing.assert_array_equal(reference.y_plan, np.ones((H, 5)))
+
+
+@pytest.mark.parametrize(
+    "how",
+    [
+        "one_row_for_two_plans",
+        "other_sender",
+        "known_not_0_or_1",
+        "negative_width",
+        "unknown_with_values",
+        "more_links_than_rows",
+        "links_left_over",
+        "fractional_link",
+        "link_older_than_the_run",
+        "links_without_commitments",
+        "broadcast_of_another_length",
+        "broadcast_of_another_vehicle",
+        "broadcast_from_the_future",
+        "broadcast_negative_delta",
+        "broadcast_box_padding",
+    ],
+)
+def test_commitments_that_do_not_match_the_plans_are_refused(scenario, how):
+    """COMMITMENTS must give one row per NEAR plan with its sender, 0/1 flags, widths >= 0
+    and link counts that use up the LINKS rows (integer ages 0..k); BROADCAST must be the
+    vehicle's own plan of Np samples of a period <= k with a box >= 0: otherwise the frame
+    is counted as garbage and answered without a force (the world counts a miss)."""
+    H = build_setup(scenario).horizon
+    rows, links, bcast = [list(r) for r in GOOD_COMMITMENTS], list(GOOD_LINKS), None
+    if how == "one_row_for_two_plans":
+        rows = rows[:1]
+    elif how == "other_sender":
+        rows[1][0] = 1
+    elif how == "known_not_0_or_1":
+        rows[0][1] = 0.5
+    elif how == "negative_width":
+        rows[0][2] = -0.1
+    elif how == "unknown_with_values":
+        rows[1][3] = 0.5
+    elif how == "more_links_than_rows":
+        rows[0][6] = 3
+    elif how == "links_left_over":
+        links = [[0], [2], [1]]
+    elif how == "fractional_link":
+        links = [[0], [1.5]]
+    elif how == "link_older_than_the_run":
+        links = [[0], [3]]
+    elif how == "links_without_commitments":
+        rows = None
+    elif how.startswith("broadcast"):
+        bcast = {
+            "broadcast_of_another_length": _broadcast(H)._replace(data=np.ones((H, 5))),
+            "broadcast_of_another_vehicle": _broadcast(H, sender=1),
+            "broadcast_from_the_future": _broadcast(H, stamp=3),
+            "broadcast_negative_delta": _broadcast(H, box=(-0.5, 0.1, 0, 0, 0)),
+            "broadcast_box_padding": _broadcast(H, box=(0.5, 0.1, 1, 0, 0)),
+        }[how]
+    frame = _commitment_frame(H, rows, links, bcast)
+    onboard, answered = _answer(scenario, frame)
+    assert not answered
+    assert onboard.drops.counts["input:garbage"] == 1
+    assert onboard.periods == 0
 
 
 @pytest.mark.parametrize("bounds", [[[0.5]], [[0.5, 0.5, 0.5]], [[-1.0, 0.0]]])
 def test_bounds_that_do_not_match_the_plans_are_refused(scenario, bounds):
     """A BOUNDS record must give one bound >= 0 per PLAN record: otherwise the frame is
     counted as garbage and answered without a force (the world counts a miss)."""
-    from auvdmpc.fleet.protocol import Frame, Record, RecordFlag, RecordType
-
     onboard = OnBoard(build_setup(scenario), 0, ros_topics=False)
     plan = np.zeros((build_setup(scenario).horizon, 5))
     meas = np.zeros((1, 10))

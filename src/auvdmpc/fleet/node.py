@@ -33,7 +33,9 @@ from auvdmpc.comm.codec import SENDER_LEADER, STAMP_MODULUS, DecodeError, PlanCo
 from auvdmpc.comm.exchange import CommExchange
 from auvdmpc.config import Scenario
 from auvdmpc.fleet.protocol import (
+    COMMITMENT_FIELDS,
     LEADER_SENDER,
+    NO_BREACH,
     NO_DATA,
     NO_TUBE_ERROR,
     STATS_FIELDS,
@@ -54,7 +56,7 @@ from auvdmpc.fleet.protocol import (
 )
 from auvdmpc.fleet.session import open_session
 from auvdmpc.mpc import SolveStats
-from auvdmpc.network import LEADER, Message
+from auvdmpc.network import LEADER, Commitment, Message
 from auvdmpc.observers.bank import ObserverBank
 from auvdmpc.sim.build import build_setup
 from auvdmpc.sim.closed_loop import ClosedLoopSetup
@@ -126,8 +128,8 @@ class OnBoard:
         if frame.flags & FrameFlag.FINAL or meas is None:
             self._last_k = k
             return self._output(k, records)
-        heard = _heard(frame, self.agent, self.codec)
-        if heard is None:  # bad bounds or coded plans: refused, answered without a force
+        heard = _heard(frame, self.agent, self.codec, self.setup.horizon)
+        if heard is None:  # bad bounds, coded plans or commitments: refused, no force
             self.drops.drop("input", DropReason.GARBAGE)
             self._last_k = k
             return self._output(k, records)  # no force: the world counts a miss
@@ -226,11 +228,85 @@ def _decoded(rec: Record, codec: PlanCodec | None) -> tuple[FloatArray, bool] | 
     return got.y_plan, got.active
 
 
-def _heard(
-    frame: Frame, agent: Agent, codec: PlanCodec | None
-) -> tuple[Message | None, list[Message | None], list[Message]] | None:
-    """(leader plan, inbox in the order of the neighbours, proximity plans) of a frame
-    (None: its BOUNDS record does not match its plans, or a CODED plan is bad)."""
+class Heard(NamedTuple):
+    """What an input frame hands ``Agent.step`` after the measurement, in its order."""
+
+    leader: Message | None
+    inbox: list[Message | None]
+    """In the order of the agent's neighbours."""
+    near: list[Message]
+    """The proximity plans (NEAR records), in the frame's order."""
+    commitments: list[Commitment | None]
+    """Per proximity plan, its sender's broadcast commitment (COMMITMENTS, LINKS)."""
+    broadcast: tuple[Message, float, float] | None
+    """The vehicle's own last broadcast and its box (BROADCAST)."""
+
+
+def _commitments(frame: Frame, near: list[Message]) -> list[Commitment | None] | None:
+    """Per proximity plan, the commitment the COMMITMENTS and LINKS records give (all None
+    without them; None: malformed, i.e. not one row per NEAR plan with its sender, flags
+    not 0/1, a negative width, delta or growth, or links that are not the LINKS rows,
+    integer ages 0..k)."""
+    rec, links_rec = _one(frame, RecordType.COMMITMENTS), _one(frame, RecordType.LINKS)
+    if rec is None:
+        return [None] * len(near) if links_rec is None else None
+    if rec.data.shape != (len(near), len(COMMITMENT_FIELDS)):
+        return None
+    links = np.zeros((0, 1)) if links_rec is None else links_rec.data
+    if links.shape[1] != 1 or not _whole(links, 0, frame.period):
+        return None
+    ages = [int(a) for a in links.ravel()]
+    out: list[Commitment | None] = []
+    for msg, row in zip(near, rec.data, strict=True):
+        f = dict(zip(COMMITMENT_FIELDS, row.tolist(), strict=True))
+        if f["sender"] != msg.sender or f["known"] not in (0.0, 1.0) or min(row) < 0.0:
+            return None
+        if f["known"] == 0.0:
+            if any(row[1:]):
+                return None
+            out.append(None)
+            continue
+        n = f["links"]
+        if f["in_box"] not in (0.0, 1.0) or not _whole(np.array([n]), 0, len(ages)):
+            return None
+        mine, ages = tuple(ages[: int(n)]), ages[int(n) :]
+        out.append(Commitment(f["width"], mine, f["delta"], f["growth"], f["in_box"] == 1.0))
+    return None if ages else out
+
+
+def _whole(values: FloatArray, low: int, high: int) -> bool:
+    """Whether every value is an integer in low..high."""
+    return bool(((values == np.round(values)) & (values >= low) & (values <= high)).all())
+
+
+def _broadcast(frame: Frame) -> tuple[Message, float, float] | None:
+    """The BROADCAST record as ``Agent.step`` takes it (None: absent)."""
+    rec = _one(frame, RecordType.BROADCAST)
+    if rec is None:
+        return None
+    delta, growth = float(rec.data[0, 0]), float(rec.data[0, 1])
+    return Message(frame.vehicle, rec.stamp, rec.data[1:]), delta, growth
+
+
+def _valid_broadcast(frame: Frame, horizon: int) -> bool:
+    """Whether a BROADCAST record, if any, is the agent's own plan of Np samples of a
+    period 0..k with a box delta_B, growth >= 0 (the rest of its row 0 zero)."""
+    rec = _one(frame, RecordType.BROADCAST)
+    if rec is None:
+        return True
+    box = rec.data[0]
+    return (
+        rec.data.shape == (1 + horizon, 5)
+        and rec.sender == frame.vehicle
+        and 0 <= rec.stamp <= frame.period
+        and bool((box[:2] >= 0.0).all())
+        and not box[2:].any()
+    )
+
+
+def _heard(frame: Frame, agent: Agent, codec: PlanCodec | None, horizon: int) -> Heard | None:
+    """What ``Agent.step`` hears from a frame (None: its BOUNDS record does not match its
+    plans, a CODED plan is bad, or a COMMITMENTS, LINKS or BROADCAST record is malformed)."""
     leader: Message | None = None
     by_sender: dict[int, Message] = {}
     near: list[Message] = []
@@ -252,7 +328,10 @@ def _heard(
         if rec.flags & RecordFlag.NEAR:
             near.append(msg)
     inbox = [by_sender.get(j) for j in agent.config.neighbours]
-    return leader, inbox, near
+    commitments = _commitments(frame, near)
+    if commitments is None or not _valid_broadcast(frame, horizon):
+        return None
+    return Heard(leader, inbox, near, commitments, _broadcast(frame))
 
 
 def _stats_row(stats: SolveStats | None) -> list[float]:
@@ -277,6 +356,7 @@ def _step_records(index: int, step: AgentStep, latency: float) -> list[Record]:
         step.safety_action,
         step.tube_error if np.isfinite(step.tube_error) else NO_TUBE_ERROR,
         msg.position_bound,
+        step.broadcast_breach if np.isfinite(step.broadcast_breach) else NO_BREACH,
     ]
     assert len(stats) == len(STATS_FIELDS)
     out = [

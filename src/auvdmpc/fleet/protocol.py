@@ -104,6 +104,17 @@ class RecordType(IntEnum):
     ``comm.encode``): 1 x n BYTES (``Record.raw``, not float64) of ``sender``'s plan of
     period ``stamp``, flags as a PLAN record's (input: the frame the receiver decoded;
     output: the frame the agent's modem sends)."""
+    COMMITMENTS = 13
+    """n x len(COMMITMENT_FIELDS): per NEAR plan record of the frame, in their order, what
+    the receiver knows of its sender's broadcast commitment (``auvdmpc.network.Commitment``,
+    docs/safety.md "Broadcast commitment"; input; absent: none is known)."""
+    LINKS = 14
+    """m x 1: the links (ages [periods]) of the COMMITMENTS rows, concatenated in their
+    order (input; absent: no row has a link)."""
+    BROADCAST = 15
+    """(1 + Np) x 5: the vehicle's own last broadcast as its receivers decoded it (stamp:
+    its period), row 0 its box [delta_B, growth per lead, 0, 0, 0] [m], rows 1.. the plan
+    (input, with a broadcast commitment: ``PlanExchange.broadcast_reference``)."""
 
 
 #: Record types whose payload is bytes (``Record.raw``): 1 row of ``cols`` bytes.
@@ -148,10 +159,18 @@ STATS_FIELDS = (
     "safety_action",
     "tube_error",
     "position_bound",
+    "broadcast_breach",
 )
+#: Columns of the COMMITMENTS record: the sender of the plan it belongs to, whether a
+#: commitment is known (1) or not (0: every other column 0), ``Commitment``'s width, delta,
+#: growth and in_box (0/1), and how many of the LINKS rows are its links.
+COMMITMENT_FIELDS = ("sender", "known", "width", "delta", "growth", "in_box", "links")
+
 #: ``tube_error`` on the wire when there is none (NaN never crosses: non-finite frames are
 #: dropped); decoded back to NaN.
 NO_TUBE_ERROR = -1.0
+#: ``broadcast_breach`` (>= 0) on the wire when there is no commitment; decoded to NaN.
+NO_BREACH = -1.0
 
 _HEADER = struct.Struct("<4sHBBHHiq")  # magic, version, kind, flags, vehicle, records, k, ns
 _RECORD = struct.Struct("<BBhiHH")  # type, flags, sender, stamp, rows, cols

@@ -40,6 +40,7 @@ from auvdmpc.comm.codec import STAMP_MODULUS, DecodeError
 from auvdmpc.comm.exchange import CommExchange
 from auvdmpc.fleet.links import FleetLinks
 from auvdmpc.fleet.protocol import (
+    COMMITMENT_FIELDS,
     LEADER_SENDER,
     NO_DATA,
     STATS_FIELDS,
@@ -53,7 +54,7 @@ from auvdmpc.fleet.protocol import (
     encode_frame,
 )
 from auvdmpc.mpc import SolveStats
-from auvdmpc.network import LEADER, Message, PlanExchange
+from auvdmpc.network import LEADER, Commitment, Message, PlanExchange
 from auvdmpc.sim.closed_loop import (
     ClosedLoopLogs,
     ClosedLoopRun,
@@ -176,15 +177,48 @@ def input_frame(
     # other neighbours (the agent orders those by its own neighbour list)
     near = [int(j) for j in candidates[i]]
     order = [*near, *(j for j in cfg.neighbours if j not in near)]
+    near_heard: list[Message] = []
     for j in order:
         msg = ex.received(i, j)
         if msg is not None:
             records.append(_plan_record(msg, plans[j], _held_frame(ex, i, j)))
             heard.append(msg)
+            if plans[j] & RecordFlag.NEAR:
+                near_heard.append(msg)
     if any(m.position_bound != 0.0 for m in heard):
         bounds = np.array([[m.position_bound for m in heard]])
         records.append(Record(RecordType.BOUNDS, bounds, i, k))
+    records += _commitment_records(ex, k, i, near_heard)
     return Frame(FrameKind.INPUT, i, k, tuple(records), time.monotonic_ns())
+
+
+def _commitment_records(ex: PlanExchange, k: int, i: int, near: list[Message]) -> list[Record]:
+    """What the in-process loop hands ``Agent.step`` of the broadcast commitments (docs/
+    safety.md "Broadcast commitment"): per proximity plan its sender's promise
+    (COMMITMENTS, LINKS) and vehicle i's own last broadcast with its box (BROADCAST)."""
+    records: list[Record] = []
+    promises = [ex.commitment(i, m.sender, k) for m in near]
+    if any(c is not None for c in promises):
+        rows = [_commitment_row(m.sender, c) for m, c in zip(near, promises, strict=True)]
+        records.append(Record(RecordType.COMMITMENTS, np.array(rows), i, k))
+        links = [a for c in promises if c is not None for a in c.links]
+        if links:
+            records.append(Record(RecordType.LINKS, np.array(links, float)[:, None], i, k))
+    if (reference := ex.broadcast_reference(i)) is not None:
+        msg, delta, growth = reference
+        box = np.array([[delta, growth, 0.0, 0.0, 0.0]])
+        data = np.concatenate([box, msg.y_plan])
+        records.append(Record(RecordType.BROADCAST, data, i, msg.stamp))
+    return records
+
+
+def _commitment_row(sender: int, c: Commitment | None) -> list[float]:
+    """A COMMITMENTS row (``COMMITMENT_FIELDS``; every column but the sender 0 if unknown)."""
+    got: dict[str, float] = {"sender": sender}
+    if c is not None:
+        got |= {"known": 1.0, "width": c.width, "delta": c.delta, "growth": c.growth}
+        got |= {"in_box": float(c.in_box), "links": len(c.links)}
+    return [float(got.get(name, 0.0)) for name in COMMITMENT_FIELDS]
 
 
 def _solve_stats(row: FloatArray, at: int) -> SolveStats | None:
@@ -240,6 +274,7 @@ def step_of(frame: Frame, horizon: int) -> AgentStep | None:
         leader_age=int(f["leader_age"]),
         safety_action=int(f["safety_action"]),
         tube_error=f["tube_error"] if f["tube_error"] >= 0.0 else float("nan"),
+        broadcast_breach=f["broadcast_breach"] if f["broadcast_breach"] >= 0.0 else math.nan,
     )
 
 
