@@ -8,6 +8,8 @@ from collections import Counter
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 pytest.importorskip("rosbags")
 
@@ -355,6 +357,26 @@ def test_commitments_that_do_not_match_the_plans_are_refused(scenario, how):
     assert not answered
     assert onboard.drops.counts["input:garbage"] == 1
     assert onboard.periods == 0
+
+
+_VALUES = st.sampled_from([-1.0, 0.0, 0.5, 1.0, 2.0, 3.0])
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    rows=st.lists(st.lists(_VALUES, min_size=7, max_size=7), min_size=1, max_size=3),
+    links=st.none() | st.lists(st.lists(_VALUES, min_size=1, max_size=1), max_size=4),
+)
+def test_fuzz_commitments_are_stepped_or_refused_never_raise(scenario, rows, links):
+    """Any COMMITMENTS and LINKS data: the frame is stepped (only if every row is valid)
+    or refused and counted; nothing raises."""
+    H = build_setup(scenario).horizon
+    rows[0][:2] = [2, 1]  # a known commitment: a valid one needs these, make them likely
+    onboard, answered = _answer(scenario, _commitment_frame(H, rows, links or None))
+    assert answered == (not onboard.drops.counts)
+    assert onboard.drops.counts["input:garbage"] == (0 if answered else 1)
+    if answered:
+        assert len(rows) == 2 and [r[0] for r in rows] == [2, 3]
 
 
 @pytest.mark.parametrize("bounds", [[[0.5]], [[0.5, 0.5, 0.5]], [[-1.0, 0.0]]])
