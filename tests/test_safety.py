@@ -307,7 +307,16 @@ def test_layer_radii_match_model() -> None:
     for o in range(3):
         assert np.allclose(out[o], model.row_radii(int(ages[o]), NP, float(bounds[o])))
     assert np.all(out[3] > out[2])
-    assert layer.widening(1) == pytest.approx(model.row_radius(1, NP) - 3.0)
+    # the search covers the reachable radius (a first plan's), never less than the committed
+    free = UncertaintyModel(BOUNDS, params(), NP)
+    assert layer.widening(1) == pytest.approx(free.row_radius(1, NP) - 3.0)
+    assert layer.widening(1) >= model.row_radius(1, NP) - 3.0
+    # a first plan (cold) has the reachable radius, the others the committed one
+    cold = np.array([True, False, False, False])
+    got = layer.radii_into(np.empty((4, NP)), ages, bounds, cold)
+    assert np.allclose(got[0], free.row_radii(1, NP, 0.0))
+    assert np.allclose(got[1:], out[1:])
+    assert np.all(got[0] > out[0])
 
 
 def test_layer_backup_brakes_when_safer() -> None:
@@ -329,6 +338,34 @@ def test_layer_backup_brakes_when_safer() -> None:
     assert choice.action is SafetyAction.BEST_EFFORT and v is None
     choice, v, y = layer.backup(0.0, eta, v_prev, qp, others, radii)
     assert choice.action is SafetyAction.NONE
+
+
+def test_layer_brakes_only_within_the_commitment() -> None:
+    """Under a commitment (A4) the braking plan is applied only when it keeps it: the
+    neighbours' radii count on it (docs/safety.md)."""
+    from auvdmpc.mpc.safety import SafetyLayer, brake_plan
+
+    model = UncertaintyModel(BOUNDS, params(commitment=0.05), NP)
+    layer = SafetyLayer(model, 3.0, 1e-3)
+    b = model.bounds
+    eta = np.zeros(5)
+    v_prev = np.array([1.5, 0.0, 0.0, 0.0, 0.0])
+    qp = np.zeros((NP, 5))
+    qp[:, 0] = 0.75 * np.arange(1, NP + 1)
+    others = np.zeros((1, NP, 3))
+    others[0, :, 0] = 12.0
+    radii = layer.radii_into(np.empty((1, NP)), np.array([1]), np.zeros(1))
+    # previous plan: on at full speed (braking leaves its box); re-anchored at eta
+    moving = np.zeros((NP, 5))
+    moving[:, 0] = 0.75 * np.arange(0, NP)
+    choice, v, _ = layer.backup(0.5, eta, v_prev, qp, others, radii, moving)
+    assert choice.action is SafetyAction.BEST_EFFORT and v is None
+    # previous plan: the braking plan itself, one period earlier (braking keeps its box)
+    v_b, y_b = np.empty((NP, 5)), np.empty((NP, 5))
+    brake_plan(eta, v_prev, b.du_min, b.du_max, b.u_min, b.u_max, b.Ts, v_b, y_b)
+    braking = np.vstack([eta, y_b[:-1]])
+    choice, v, _ = layer.backup(0.5, eta, v_prev, qp, others, radii, braking)
+    assert choice.action is SafetyAction.BRAKE and v is not None
 
 
 def test_commitment_rows_hold_for_the_translated_plan() -> None:

@@ -30,16 +30,16 @@ Under faults (docs/faults.md) the agent works with what it has:
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from auvdmpc.mpc import InnerLoop, OuterLoop, SingleLoop, SolveStats
-from auvdmpc.mpc.safety import Broadcast, SafetyAction, broadcast_rho
+from auvdmpc.mpc.safety import COLD_STAMP, Broadcast, SafetyAction, broadcast_rho
 from auvdmpc.network import (
     LEADER,
     Commitment,
@@ -115,14 +115,17 @@ class AgentStep:
     arrived or expired, and the y_if term of (30) is dropped)."""
     safety_action: int = 0
     """:class:`~auvdmpc.mpc.safety.SafetyAction` of the period (robust collision form)."""
-    tube_error: float = float("nan")
+    tube_error: float = math.nan
     """||p(k) - y(k|k-1)|| of the own previous plan [m] (NaN: none; docs/safety.md A1)."""
     broadcast_breach: float = float("nan")
     """Largest excess of the plan over the broadcast commitment's box [m] (0: kept; NaN:
     no commitment this period; docs/safety.md "Broadcast commitment")."""
 
 
-class _Planned(NamedTuple):
+# Plain records (slots): built every vehicle and period, where a NamedTuple costs three
+# times as much (BENCHMARKS.md "Side by side").
+@dataclass(slots=True)
+class _Planned:
     """What the controllers of one period planned (before it is logged)."""
 
     tau: FloatArray
@@ -135,14 +138,18 @@ class _Planned(NamedTuple):
     breach: float = float("nan")
 
 
-class _Received(NamedTuple):
+@dataclass(slots=True)
+class _Received:
     """What the controllers of one period plan from (the messages, shifted to k+1..k+Np)."""
 
     y_f: FloatArray | None
     neighbours: list[NeighbourPlan]
     others: FloatArray
-    ages: NDArray[np.int64]
-    bounds: FloatArray
+    ages: NDArray[np.int64] | None
+    """Robust rows only (None otherwise: nothing reads them)."""
+    bounds: FloatArray | None
+    cold: NDArray[np.bool_] | None
+    """Which of ``others`` are their sender's first plan (docs/safety.md "Cold start")."""
     caps: FloatArray | None = None
     """Per plan in ``others``: its sender's broadcast commitment as a bound [m] (inf: none)."""
     broadcast: Broadcast | None = None
@@ -328,24 +335,29 @@ class Agent:
 
     def _others_near(
         self, k: int, proximity: Sequence[Message]
-    ) -> tuple[FloatArray, NDArray[np.int64], FloatArray, int]:
+    ) -> tuple[FloatArray, NDArray[np.int64] | None, FloatArray | None, int]:
         """Positions (n_o, Np, 3) of the usable proximity plans at k+1..k+Np, their ages and
-        declared position bounds, and the oldest age."""
+        declared position bounds (robust rows only, else None: nothing reads them), and
+        the oldest age."""
         if len(proximity) > self._others.shape[0]:
             self._others = np.empty((len(proximity), *self._others.shape[1:]))
             self._ages = np.empty(len(proximity), dtype=np.int64)
             self._bounds = np.empty(len(proximity))
+        robust = self._robust
         n_used = 0
         oldest = 0
         for msg in proximity:
-            if self._expired(k, msg) and not self._robust:
+            if not robust and self._expired(k, msg):
                 continue
             self._shift_into(self._others[n_used], k, msg, 1)
             age = k - msg.stamp
-            self._ages[n_used] = age
-            self._bounds[n_used] = msg.position_bound
+            if robust:
+                self._ages[n_used] = age
+                self._bounds[n_used] = msg.position_bound
             oldest = max(oldest, age)
             n_used += 1
+        if not robust:
+            return self._others[:n_used], None, None, oldest
         return self._others[:n_used], self._ages[:n_used], self._bounds[:n_used], oldest
 
     def _commitments(
@@ -391,7 +403,7 @@ class Agent:
         """||p(k) - y(k|k-1)|| of the own plan of the previous period (NaN: none)."""
         own = self._own_plan
         if own is None or own.stamp != k - 1:
-            return float("nan")
+            return math.nan
         return float(np.linalg.norm(np.asarray(eta[:3]) - own.y_plan[0, :3]))
 
     def _own_target(self, k: int, eta: FloatArray) -> FloatArray:
@@ -454,33 +466,35 @@ class Agent:
         if y_f is None and not neighbours:
             y_f = self._own_target(k, eta)
         others, ages, bounds, others_age = self._others_near(k, proximity)
-        tube_error = self._tube_error(k, eta)
+        # only the robust rows log it (BENCHMARKS.md "Side by side")
+        tube_error = self._tube_error(k, eta) if self._robust else math.nan
+        cold = None if ages is None else ages == k - COLD_STAMP
         caps, committed = self._commitments(k, proximity, commitments, broadcast)
-        received = _Received(y_f, neighbours, others, ages, bounds, caps, committed)
+        received = _Received(y_f, neighbours, others, ages, bounds, cold, caps, committed)
         if self._dual_loop:
             plan = self._solve_dual(eta, nu, received)
             self.v_prev = plan.v_cmd.copy()
         else:
             plan = self._solve_single(eta, nu, received)
-        tau, y_plan, v_cmd, outer_stats, inner_stats, n_ca, action, breach = plan
+        tau = plan.tau
         self.tau_prev = tau.copy()
-        msg = Message(cfg.index, k, y_plan, position_bound=self._position_margin)
+        msg = Message(cfg.index, k, plan.y_plan, position_bound=self._position_margin)
         self._own_plan = msg
         return AgentStep(
             tau=tau,
             message=msg,
-            v_cmd=v_cmd,
-            outer_stats=outer_stats,
-            inner_stats=inner_stats,
-            slack=float(outer_stats.slack),
-            n_ca_rows=int(n_ca),
+            v_cmd=plan.v_cmd,
+            outer_stats=plan.outer_stats,
+            inner_stats=plan.inner_stats,
+            slack=float(plan.outer_stats.slack),
+            n_ca_rows=int(plan.n_ca_rows),
             compute_time=time.perf_counter() - start,
             stale_neighbours=stale,
             plan_age=max(plan_age, others_age),
             leader_age=leader_age,
-            safety_action=int(action),
+            safety_action=int(plan.action),
             tube_error=tube_error,
-            broadcast_breach=breach,
+            broadcast_breach=plan.breach,
         )
 
     def _solve_single(self, eta: FloatArray, nu: FloatArray, got: _Received) -> _Planned:
@@ -500,7 +514,7 @@ class Agent:
         assert self.outer is not None and self.inner is not None
         out = self.outer.solve(
             eta, self.v_prev, got.y_f, got.neighbours, got.others, ages=got.ages,
-            position_bounds=got.bounds, caps=got.caps, broadcast=got.broadcast,
+            position_bounds=got.bounds, cold=got.cold, caps=got.caps, broadcast=got.broadcast,
         )  # fmt: skip
         n_inner = self.inner.settings.Np
         # docs/decisions.md "Outer loop": nu(k+l|k) tracks v(k+l-1|k).

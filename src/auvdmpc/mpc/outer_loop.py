@@ -35,6 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 from auvdmpc.mpc.blocks import BlockLayout, fill_blocks
 from auvdmpc.mpc.core import (
     BLOCKS_FILLED,
+    FLOAT64,
     NOT_FINITE,
     WHOLE_QP,
     LoopCore,
@@ -95,6 +96,11 @@ class PlanUse(IntFlag):
 NO_PLAN = int(PlanUse.NONE)
 SHIFTED_PLAN = int(PlanUse.SHIFTED)
 JACOBIAN_ALONG_PLAN = int(PlanUse.JACOBIAN)
+
+# The safety actions every solve reads, bound once: an enum member costs an attribute
+# lookup through its class (BENCHMARKS.md "Side by side").
+_NO_ACTION = SafetyAction.NONE
+_BRAKE = SafetyAction.BRAKE
 
 
 @njit(cache=True)
@@ -367,7 +373,7 @@ class OuterLoop(LoopCore):
         self.safety: SafetyLayer | None = None
         if col.robust:
             self.safety = safety_layer(s.Ts, s.du_min, s.du_max, s.u_min, s.u_max, Np, col)
-        self._commitment = col.commitment if col.robust else 0.0
+        self._commitment = 0.0 if self.safety is None else self.safety.model.commitment_slope
         # Collision rows of the last solve (capacity grows with the number of others).
         self._ca_A = np.empty((0, n_z))
         self._ca_lower = np.empty(0)
@@ -406,6 +412,8 @@ class OuterLoop(LoopCore):
         """Forget the previous plan (the next solve uses the frozen J and no warm start)."""
         super().reset()
         self._prev_y_plan: FloatArray | None = None
+        self._prev_cold = True
+        """The previous plan is the first (no plan before it): nothing commits to it (A4)."""
         self._plan_from_qp = False
         if self._soft is not None:
             self._soft.reset()
@@ -420,6 +428,7 @@ class OuterLoop(LoopCore):
         *,
         ages: NDArray[np.int64] | None = None,
         position_bounds: FloatArray | None = None,
+        cold: NDArray[np.bool_] | None = None,
         caps: FloatArray | None = None,
         broadcast: Broadcast | None = None,
     ) -> OuterResult:
@@ -440,12 +449,13 @@ class OuterLoop(LoopCore):
         others : sequence of array_like, shape (Np, 3), or ndarray, shape (n_o, Np, 3)
             Nominal positions at k+1..k+Np of every vehicle that might come within r_d
             (neighbours or not), for collision avoidance.
-        ages, position_bounds : ndarray, shape (n_o,), optional
-            Robust form (docs/safety.md): the age in periods of each plan in ``others``
-            (default 1) and its sender's declared position bound [m] (default 0).
-        caps, broadcast : ndarray, shape (n_o,), and Broadcast, optional
-            Robust form (docs/safety.md "Broadcast commitment"): each sender's commitment as
-            a bound [m] (inf: none), and the one this vehicle keeps (hard rows).
+        ages, position_bounds, cold, caps : ndarray, shape (n_o,), optional
+            Robust form (docs/safety.md), per plan in ``others``: its age in periods
+            (default 1), its sender's declared position bound [m] (default 0), whether it
+            is its sender's first plan ("Cold start") and its sender's broadcast commitment
+            as a bound [m] (inf: none; "Broadcast commitment").
+        broadcast : Broadcast, optional
+            Robust form: the broadcast commitment this vehicle keeps (hard rows).
 
         Returns
         -------
@@ -466,19 +476,13 @@ class OuterLoop(LoopCore):
             others
             if type(others) is np.ndarray
             and others.shape[1:] == (Np, 3)
-            and others.dtype == np.float64
+            and others.dtype is FLOAT64
             else stack_others(others, Np)
         )
-        previous = self._prev_y_plan
-        plan_use = NO_PLAN
-        if previous is not None:
-            along = self._jacobian_along_plan and self._plan_from_qp
-            plan_use = JACOBIAN_ALONG_PLAN | SHIFTED_PLAN if along else SHIFTED_PLAN
-        else:
-            previous = self._free
+        previous, plan_use = self._linearisation()
         capacity = others_arr.shape[0] * Np if self._collision_on else 0
         if self._ca_A.shape[0] < capacity:
-            self._ca_A = np.empty((capacity, self._basis.n_parameters))
+            self._ca_A = np.empty((capacity, self._n_z))
             self._ca_lower = np.empty(capacity)
         outcome, n_ca = _outer_prediction(
             eta, v_prev, weighted, weight, previous, plan_use, others_arr, self._ca_A,
@@ -488,28 +492,42 @@ class OuterLoop(LoopCore):
             raise ValueError("eta, v_prev, y_f, neighbours: expected finite values")
         radii = None
         if self.safety is not None and others_arr.shape[0]:
-            n_ca, radii = self._robust_rows(others_arr, ages, position_bounds, caps)
+            n_ca, radii = self._robust_rows(others_arr, ages, position_bounds, cold, caps)
         A_ca = self._ca_A[:n_ca]
         lower = self._ca_lower[:n_ca]
-        # commitment rows rarely bind: solved without them first (_solve_committed)
         broadcast = broadcast if self.safety is not None else None
+        # commitment rows rarely bind: solved without them first (_solve_committed)
         result, v_plan, y_plan = self._solve_committed(
             outcome == BLOCKS_FILLED, eta, v_prev, A_ca, lower, broadcast
         )
-        action = SafetyAction.NONE
+        action = _NO_ACTION
         if radii is not None:
             # a failed QP (the shifted previous plan) has rows nobody checked: as violated
             slack = result.slack if result.ok else math.inf
             action, v_plan, y_plan = self._backup(
                 slack, eta, v_prev, v_plan, y_plan, others_arr, radii
             )
+            if not result.ok and not self._keeps_commitment(eta, y_plan):
+                action = SafetyAction.UNCOMMITTED
         stats = self._conclude(result, v_plan)
         self._plan_from_qp = result.ok
+        self._prev_cold = self._prev_y_plan is None
         self._prev_y_plan = y_plan
-        if action is SafetyAction.BRAKE:
+        if action is _BRAKE:
             self._prev_z = None  # the decision no longer describes the plan applied
         breach = math.nan if broadcast is None else broadcast_breach(y_plan, broadcast)
         return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, A_ca.shape[0], action, breach)
+
+    def _linearisation(self) -> tuple[FloatArray, int]:
+        """The plan the prediction is linearised around and how it is used: the previous
+        plan (shifted; J along it when it is a plan of the model), else the free response;
+        the use as :class:`PlanUse` bits in a plain int (the kernel takes it so)."""
+        previous = self._prev_y_plan
+        if previous is None:
+            return self._free, NO_PLAN
+        # the robust form's fallback plan is a plan of the model (its J along it too)
+        along = self._jacobian_along_plan and (self._plan_from_qp or self.safety is not None)
+        return previous, JACOBIAN_ALONG_PLAN | SHIFTED_PLAN if along else SHIFTED_PLAN
 
     def _solve_committed(
         self,
@@ -528,6 +546,8 @@ class OuterLoop(LoopCore):
         result = self._solve_qp(blocks, v_prev, A_ca, lower, None)
         v_plan, y_plan = self._plans(result, eta, v_prev)
         # (a failed relaxed QP is not solved again: the rows can only make it harder)
+        if broadcast is None and self._commitment <= 0.0:
+            return result, v_plan, y_plan  # no commitment rows (the default): one solve
         excess = 0.0 if broadcast is None else broadcast_breach(y_plan, broadcast)
         if not result.ok or (excess <= 0.0 and self._keeps_commitment(eta, y_plan)):
             return result, v_plan, y_plan
@@ -562,8 +582,8 @@ class OuterLoop(LoopCore):
 
     def _keeps_commitment(self, eta: FloatArray, y_plan: FloatArray) -> bool:
         """Whether ``y_plan`` keeps the commitment to the previous plan (or there is none)."""
-        previous = self._prev_y_plan
-        if self._commitment <= 0.0 or previous is None:
+        previous = self._committed_to()
+        if previous is None:
             return True
         return bool(commitment_kept(y_plan, previous, eta, self._commitment))
 
@@ -580,9 +600,9 @@ class OuterLoop(LoopCore):
         self._last_inputs = (v_prev, A_ca, lower, hard)
         if blocks:
             soft = self._soft
-            use_soft = soft is not None and (A_ca.shape[0] or hard is not None)
-            ws = soft.fill(A_ca, lower, hard) if use_soft and soft is not None else None
-            return self._solve_blocks(ws)
+            if soft is not None and (A_ca.shape[0] or hard is not None):
+                return self._solve_blocks(soft.fill(A_ca, lower, hard))
+            return self._solve_blocks()
         return self._solve_whole(v_prev, A_ca, lower, hard)
 
     def _robust_rows(
@@ -590,19 +610,21 @@ class OuterLoop(LoopCore):
         others: FloatArray,
         ages: NDArray[np.int64] | None,
         position_bounds: FloatArray | None,
+        cold: NDArray[np.bool_] | None,
         caps: FloatArray | None = None,
     ) -> tuple[int, FloatArray]:
         """The robust rows (docs/safety.md) into the collision buffers, and their radii."""
         assert self.safety is not None
         Np = self._Np
         if self._prev_y_plan is not None:
-            own = shift_and_hold(np.empty((Np, 3)), self._prev_y_plan, 1)
+            own = np.empty((Np, 3))
+            shift_and_hold(own, self._prev_y_plan, 1)
         else:
             own = self._free[:, :3].copy()
         gamma = self._gamma2.reshape(Np, 5, -1)
         return robust_rows(
             self.safety, own, others, ages, position_bounds, self._free, gamma, self._ca_A,
-            self._ca_lower, self._position_margin, caps,
+            self._ca_lower, self._position_margin, cold, caps,
         )  # fmt: skip
 
     def _commitment_rows(
@@ -612,10 +634,9 @@ class OuterLoop(LoopCore):
         commitment against the last broadcast, stacked, or None (neither)."""
         gamma = self._gamma2.reshape(self._Np, 5, -1)
         parts = []
-        if self._commitment > 0.0 and self._prev_y_plan is not None:
-            parts.append(
-                commitment_rows(gamma, self._free, self._prev_y_plan, eta, self._commitment)
-            )
+        previous = self._committed_to()
+        if previous is not None:
+            parts.append(commitment_rows(gamma, self._free, previous, eta, self._commitment))
         if broadcast is not None:
             parts.append(broadcast_rows(gamma, self._free, broadcast))
         if not parts:
@@ -624,6 +645,14 @@ class OuterLoop(LoopCore):
             return parts[0]
         C, lo, hi = (np.concatenate(rows) for rows in zip(*parts, strict=True))
         return np.ascontiguousarray(C), lo, hi
+
+    def _committed_to(self) -> FloatArray | None:
+        """The previous plan when this period's plan is committed to it (A4), else None: no
+        commitment, no previous plan, or the previous plan was the first (docs/safety.md
+        "Cold start": made blind and with the frozen J, receivers do not count on it)."""
+        if self._commitment <= 0.0 or self._prev_cold:
+            return None
+        return self._prev_y_plan
 
     def _backup(
         self,
@@ -637,7 +666,9 @@ class OuterLoop(LoopCore):
     ) -> tuple[SafetyAction, FloatArray, FloatArray]:
         """The safety action and the plans to apply (the braking plan when it is safer)."""
         assert self.safety is not None
-        choice, v_brake, y_brake = self.safety.backup(slack, eta, v_prev, y_plan, others, radii)
+        choice, v_brake, y_brake = self.safety.backup(
+            slack, eta, v_prev, y_plan, others, radii, self._committed_to()
+        )
         if v_brake is not None and y_brake is not None:
             return choice.action, v_brake, y_brake
         return choice.action, v_plan, y_plan
@@ -682,18 +713,11 @@ class OuterLoop(LoopCore):
         """Shifted previous plan (v(k) = previous v_plan[1]), else v(k-1) held; clipped.
 
         The predicted outputs follow the fallback velocities through this period's
-        prediction model, ``y(k+l) = eta + sum_{m<l} Ts J_m v(k+m)``; under a commitment
-        they are the previous outputs shifted and translated.
+        prediction model, ``y(k+l) = eta + sum_{m<l} Ts J_m v(k+m)``: the plan a vehicle
+        declares is the one it executes (docs/safety.md A1), also under a commitment, which
+        the replayed moves keep to within the attitude re-anchoring the box allows (A4).
         """
         v_plan = self._held_plan(v_prev)
-        previous = self._prev_y_plan
-        if self._commitment > 0.0 and previous is not None:
-            # under the commitment (docs/safety.md A4) the outputs are the previous plan
-            # translated by the re-anchoring, continued at its last step: they keep it exactly
-            y_plan = np.empty_like(previous)
-            y_plan[:-1] = previous[1:] + (eta - previous[0])
-            y_plan[-1] = y_plan[-2] + (previous[-1] - previous[-2])
-            return v_plan, y_plan
         step_jac = np.diff(self._cum_jac, axis=0)
         y_plan = eta + np.cumsum(np.einsum("mij,mj->mi", step_jac, v_plan), axis=0)
         return v_plan, y_plan

@@ -16,7 +16,7 @@ exact for): ``eta+ = eta + dt J(eta) nu`` (eq. (3)), ``nu+ = nu + dt M*^-1 (tau 
 noise of the given densities times dt, plus, at every controller period, the variance
 ``(kappa * delta_tau)^2`` on d: the force response of the nominal model is uncertain by a
 fraction ``kappa`` (the plant's 80 % model gives 0.25), so a change of the commanded tau
-moves the disturbance by about that much.
+moves the disturbance by about that much (:class:`FilterSettings` for the derivation).
 
 Every sensor measures components of x directly (H a row of the identity), so the update
 is processed one scalar at a time, in the Joseph form
@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -68,24 +69,33 @@ def _finite_positive(name: str, value: float) -> None:
 
 @dataclass(frozen=True)
 class FilterSettings:
-    """Process noise and prior of the navigation filter (docs/navigation.md, tuned by NEES).
+    """Process noise and prior of the navigation filter (docs/navigation.md "Filter").
 
     Densities are per square root of a second (the per-step variance is density^2 dt).
+    The defaults follow from the models, not from a tuning (docs/decisions.md
+    "Navigation consistency and speed"): with d in the state the kinematics (3) and the kinetics
+    are exact, so the densities on eta and nu cover only the Euler step against the
+    plant's RK4 (below 1e-4 m per second of travel); the disturbance's random walk is
+    that of eq. (65) as the nominal model sees it, ``(1 + kappa) a sin(w t)``: its
+    density ``(1 + kappa) a sqrt(w / 2)`` spreads, over one correlation time 1/w, as far
+    as the sine's RMS (largest over X, Y, Z: 0.145 N/sqrt(s); over M, N: 0.048); kappa is
+    the relative error of the nominal force response, 1/0.8 - 1 = 0.25 for the paper's
+    plant at 80 % of the nominal M, C, D.
     """
 
-    position_noise: float = 1e-3
+    position_noise: float = 1e-4
     """m/sqrt(s): random walk of x, y, z beyond eq. (3) (the Euler step)."""
-    attitude_noise: float = 1e-4
+    attitude_noise: float = 1e-5
     """rad/sqrt(s) on theta, psi."""
-    velocity_noise: float = 1e-3
+    velocity_noise: float = 1e-4
     """(m/s)/sqrt(s) on u, v, w."""
-    rate_noise: float = 3e-4
+    rate_noise: float = 1e-5
     """(rad/s)/sqrt(s) on q, r."""
-    force_noise: float = 0.3
+    force_noise: float = 0.15
     """N/sqrt(s): random walk of the disturbance forces (X, Y, Z)."""
-    moment_noise: float = 0.1
+    moment_noise: float = 0.05
     """N m/sqrt(s) on the disturbance moments (M, N)."""
-    force_model_uncertainty: float = 0.1
+    force_model_uncertainty: float = 0.25
     """kappa: relative error of the nominal force response, per change of tau."""
     initial_position_std: float = 0.5
     initial_attitude_std: float = 0.01
@@ -214,25 +224,26 @@ def _f_row_times(A: FloatArray, dt: float, i: int, src: FloatArray, r: int) -> f
 
 
 @njit(cache=True)
-def predict(
+def predict_covariance(
     sm: ScalarModel,
-    x: FloatArray,
+    xs: FloatArray,
     P: FloatArray,
-    tau: FloatArray,
-    dt: float,
+    h: float,
     qd: FloatArray,
     A: FloatArray,
     G: FloatArray,
 ) -> None:
-    """One forward-Euler EKF prediction in place (module docstring); A, G are workspaces."""
-    continuous_jacobian(sm, x, A)
+    """``P = F P F' + Q`` with F = I + h A(xs), in place; A, G are workspaces.
+
+    F = [[F1, F2], [0, I]] (rows 10.. of F are those of I): with G = the F1-rows of F P,
+    F P F' has P'[:10, :10] = G F1', P'[:10, 10:] = G[:, 10:] and P'[10:, 10:] = P.
+    """  # fmt: skip
+    continuous_jacobian(sm, xs, A)
     n = N_STATE
-    # F = [[F1, F2], [0, I]] (rows 10.. of F are those of I): with G = F1-rows of F P,
-    # P' = F P F' has P'[:10, :10] = G F1', P'[:10, 10:] = G[:, 10:], P'[10:, 10:] = P.
-    _f_rows_times(A, dt, P, G)
+    _f_rows_times(A, h, P, G)
     for r in range(N_NAV):
         for c in range(r, N_NAV):
-            val = G[r, c] + _f_row_times(A, dt, c, G, r)
+            val = G[r, c] + _f_row_times(A, h, c, G, r)
             P[r, c] = val
             P[c, r] = val
         for c in range(N_NAV, n):
@@ -240,10 +251,14 @@ def predict(
             P[c, r] = G[r, c]
     for i in range(n):
         P[i, i] += qd[i]
-    # mean
+
+
+@njit(cache=True)
+def predict_mean(sm: ScalarModel, x: FloatArray, tau: FloatArray, dt: float) -> None:
+    """One forward-Euler step of the mean in place (module docstring)."""
     th, ps = x[3], x[4]
-    u, v, w, q, r = x[5], x[6], x[7], x[8], x[9]
     cth, sth, cps, sps = math.cos(th), math.sin(th), math.cos(ps), math.sin(ps)
+    u, v, w, q, r = x[5], x[6], x[7], x[8], x[9]
     h = hydrodynamic_force(sm, cth, sth, u, v, w, q, r)
     x[0] += dt * (cps * cth * u - sps * v + cps * sth * w)
     x[1] += dt * (sps * cth * u + cps * v + sps * sth * w)
@@ -255,14 +270,30 @@ def predict(
 
 
 @njit(cache=True)
+def predict(
+    sm: ScalarModel,
+    x: FloatArray,
+    P: FloatArray,
+    tau: FloatArray,
+    dt: float,
+    qd: FloatArray,
+    A: FloatArray,
+    G: FloatArray,
+) -> None:
+    """One forward-Euler EKF prediction of ``dt`` in place: covariance, then mean."""
+    predict_covariance(sm, x, P, dt, qd, A, G)
+    predict_mean(sm, x, tau, dt)
+
+
+@njit(cache=True)
 def update_scalar(
     x: FloatArray, P: FloatArray, j: int, z: float, var: float, angle: bool, work: FloatArray
 ) -> None:
     """Kalman update with z = x[j] + noise of variance ``var``, Joseph form, in place.
 
-    With H = e_j': K = P[:, j] / (P[j, j] + var) and
-    ``P' = (I - K H) P (I - K H)' + var K K'`` written out entry by entry; ``work`` is a
-    (2, 18) workspace.
+    With H = e_j', p = P[:, j], s = p_j + var and K = p / s, the Joseph form
+    ``P' = (I - K H) P (I - K H)' + var K K'`` is ``P - K p' - p K' + s K K'``, computed on
+    one triangle and mirrored (exactly symmetric); ``work`` is a (2, 18) workspace.
     """
     n = N_STATE
     innov = z - x[j]
@@ -274,14 +305,15 @@ def update_scalar(
     for a in range(n):
         pj[a] = P[j, a]
         k[a] = P[j, a] / s
-    pjj = pj[j]
     for a in range(n):
         x[a] += k[a] * innov
     for a in range(n):
-        ka = k[a]
-        ba = pj[a] - ka * pjj  # ((I - K H) P)[a, j]
-        for b in range(n):
-            P[a, b] = P[a, b] - ka * pj[b] - ba * k[b] + var * ka * k[b]
+        ka, pa, ska = k[a], pj[a], s * k[a]
+        for b in range(a, n):
+            P[a, b] = P[a, b] - ka * pj[b] - pa * k[b] + ska * k[b]
+    for a in range(n):
+        for b in range(a):
+            P[a, b] = P[b, a]
 
 
 @njit(cache=True)
@@ -305,6 +337,19 @@ def _truth(traj_eta: FloatArray, traj_nu: FloatArray, row: int, auv: int, comp: 
     return traj_nu[row, auv, comp - 5]
 
 
+class FilterWork(NamedTuple):
+    """Workspaces of every vehicle's filter (no allocation inside the compiled loop)."""
+
+    A: FloatArray
+    """(N, 10, 15): the continuous Jacobian."""
+    G: FloatArray
+    """(N, 18, 18): rows of F P."""
+    pj: FloatArray
+    """(N, 2, 18): a covariance row and the gain of a scalar update."""
+    xs: FloatArray
+    """(N, 18): the state at the start of the covariance step."""
+
+
 @njit(cache=True)
 def _run_vehicle(
     sm: ScalarModel,
@@ -313,27 +358,36 @@ def _run_vehicle(
     P: FloatArray,
     tau: FloatArray,
     dt: float,
+    every: int,
     qd: FloatArray,
     g0: int,
     traj_eta: FloatArray,
     traj_nu: FloatArray,
     sched: SensorSchedule,
     cursors: NDArray[np.int64],
-    A: FloatArray,
-    G: FloatArray,
-    pj: FloatArray,
+    work: FilterWork,
     out_x: FloatArray,
     out_std: FloatArray,
 ) -> None:
-    """Steps g0 + 1 .. g0 + n_sub of vehicle i: predict, fill samples, update, clone."""
+    """Steps g0 + 1 .. g0 + n_sub of vehicle i: predict, fill samples, update, clone.
+
+    The mean moves every plant step; the covariance every ``every`` steps (global step
+    multiples), linearised at the state where its step began, with ``qd`` the process
+    variance of such a step (:class:`NavigationFilter`).
+    """
     n_sub = traj_eta.shape[0] - 1
     end = sched.auv_ptr[i + 1]
+    xs = work.xs[i]
     for c in range(N_NAV):
         out_x[0, i, c] = x[c]
         out_std[0, i, c] = math.sqrt(P[c, c])
     for j in range(1, n_sub + 1):
         g = g0 + j
-        predict(sm, x, P, tau, dt, qd, A, G)
+        if (g - 1) % every == 0:
+            xs[:] = x
+        predict_mean(sm, x, tau, dt)
+        if g % every == 0:
+            predict_covariance(sm, xs, P, every * dt, qd, work.A[i], work.G[i])
         clone = False
         while cursors[1] < end:  # samples taken now get their value
             e = sched.by_taken[cursors[1]]
@@ -351,7 +405,9 @@ def _run_vehicle(
                 break
             comp = sched.component[e]
             target = CLONE + comp if sched.delayed[e] else comp
-            update_scalar(x, P, target, sched.value[e], sched.variance[e], sched.angle[e], pj)
+            update_scalar(
+                x, P, target, sched.value[e], sched.variance[e], sched.angle[e], work.pj[i]
+            )
             cursors[0] += 1
         if clone:
             clone_position(x, P)
@@ -369,19 +425,24 @@ def _run_fleet(
     tau_prev: FloatArray,
     kappa: float,
     dt: float,
+    every: int,
     qd: FloatArray,
     g0: int,
     traj_eta: FloatArray,
     traj_nu: FloatArray,
     sched: SensorSchedule,
     cursors: NDArray[np.int64],
-    A: FloatArray,
-    G: FloatArray,
-    pj: FloatArray,
+    work: FilterWork,
     out_x: FloatArray,
     out_std: FloatArray,
+    out_nees: FloatArray,
+    out_pos_std: FloatArray,
 ) -> bool:
-    """One controller period of every vehicle; False (nothing moved) for non-finite input."""
+    """One controller period of every vehicle; False (nothing moved) for non-finite input.
+
+    At the period's end also the NEES against the true state (``out_nees``) and
+    ``sqrt(trace P_pos)`` (``out_pos_std``) of every vehicle, (N,) each.
+    """
     n = x.shape[0]
     for i in range(n):
         for a in range(5):
@@ -399,9 +460,11 @@ def _run_fleet(
             P[i, DISTURBANCE + a, DISTURBANCE + a] += jump * jump
             tau_prev[i, a] = tau[i, a]
         _run_vehicle(
-            sm, i, x[i], P[i], tau[i], dt, qd, g0, traj_eta, traj_nu, sched, cursors[i], A[i],
-            G[i], pj[i], out_x, out_std,
+            sm, i, x[i], P[i], tau[i], dt, every, qd, g0, traj_eta, traj_nu, sched, cursors[i],
+            work, out_x, out_std,
         )  # fmt: skip
+        out_pos_std[i] = math.sqrt(P[i, 0, 0] + P[i, 1, 1] + P[i, 2, 2])
+    fleet_nees(P, x, traj_eta[-1], traj_nu[-1], out_nees)
     return True
 
 
@@ -447,9 +510,15 @@ class NavigationFilter:
     n_auv
         Number of vehicles.
     dt
-        Plant step [s] (the prediction step).
+        Plant step [s] (the prediction step of the mean).
     settings
         Process noise and prior.
+    covariance_every
+        Plant steps per covariance prediction (>= 1; 1: the exact EKF of the Euler model).
+        The covariance is needed only where a sample is taken or arrives and at the ends
+        of the controller periods: every such step must be a multiple of it
+        (:func:`covariance_step` gives the largest), and in between the reported standard
+        deviations are those of the last covariance step (docs/navigation.md "Filter").
     """
 
     def __init__(
@@ -458,9 +527,14 @@ class NavigationFilter:
         n_auv: int,
         dt: float,
         settings: FilterSettings | None = None,
+        covariance_every: int = 1,
     ) -> None:
         if n_auv < 1:
             raise ValueError(f"n_auv: expected >= 1, got {n_auv!r}")
+        if int(covariance_every) != covariance_every or covariance_every < 1:
+            raise ValueError(
+                f"covariance_every: expected an integer >= 1, got {covariance_every!r}"
+            )
         _finite_positive("dt", dt)
         sets = [nominal] if isinstance(nominal, VehicleParameters) else list(nominal)
         if len(sets) not in (1, n_auv):
@@ -469,16 +543,24 @@ class NavigationFilter:
         self.n_auv = n_auv
         self.dt = float(dt)
         self._packed = np.ascontiguousarray(np.stack([p.packed() for p in sets]))
-        self._qd = self.settings.process_variance(dt)
+        self.covariance_every = int(covariance_every)
+        self._qd = self.settings.process_variance(dt * self.covariance_every)
         self.x = np.zeros((n_auv, N_STATE))
         """Filter state per vehicle (module docstring for the layout)."""
         self.P = np.zeros((n_auv, N_STATE, N_STATE))
         """Covariance per vehicle."""
         self._tau_prev = np.zeros((n_auv, 5))
         self._cursors = np.zeros((n_auv, 2), dtype=np.int64)
-        self._A = np.zeros((n_auv, N_NAV, DISTURBANCE + 5))
-        self._G = np.zeros((n_auv, N_STATE, N_STATE))
-        self._pj = np.zeros((n_auv, 2, N_STATE))
+        self.nees = np.full(n_auv, np.nan)
+        """NEES of [eta, nu] against the truth at the end of the last period (nan before)."""
+        self.position_std = np.zeros(n_auv)
+        """sqrt(trace P_pos) per vehicle [m], kept current by :meth:`reset` and :meth:`run`."""
+        self._work = FilterWork(
+            A=np.zeros((n_auv, N_NAV, DISTURBANCE + 5)),
+            G=np.zeros((n_auv, N_STATE, N_STATE)),
+            pj=np.zeros((n_auv, 2, N_STATE)),
+            xs=np.zeros((n_auv, N_STATE)),
+        )
 
     def reset(self, eta: FloatArray, nu: FloatArray, sched: SensorSchedule) -> None:
         """Start from the prior mean (eta, nu), d = 0, the prior covariance, at step 0."""
@@ -499,6 +581,8 @@ class NavigationFilter:
             clone_position(self.x[i], self.P[i])
         self._tau_prev[:] = 0.0
         self._cursors[:] = sched.auv_ptr[:-1, None]
+        self.nees[:] = np.nan
+        self.position_std[:] = np.sqrt(np.trace(self.P[:, :3, :3], axis1=1, axis2=2))
 
     def run(
         self,
@@ -515,17 +599,26 @@ class NavigationFilter:
         ``traj_eta``, ``traj_nu`` (n_sub + 1, N, 5): the true state at steps g0..g0+n_sub
         (what the sensors sample). Writes the estimate of [eta, nu] and its standard
         deviations at those steps into ``out_x``, ``out_std`` (n_sub + 1, N, 10); row 0 is
-        the estimate the period starts from.
+        the estimate the period starts from. Updates :attr:`nees` (against the truth at
+        step g0 + n_sub) and :attr:`position_std`.
 
         Raises
         ------
         ValueError
-            For a non-finite tau, state or trajectory (nothing is changed).
+            For a non-finite tau, state or trajectory (nothing is changed), or a period
+            whose ends are not covariance steps.
         """
+        m = self.covariance_every
+        if g0 % m or (traj_eta.shape[0] - 1) % m:
+            raise ValueError(
+                f"g0, n_sub: expected multiples of covariance_every = {m}, got {g0}, "
+                f"{traj_eta.shape[0] - 1}"
+            )
         ok = _run_fleet(
             self._packed, self.x, self.P, np.ascontiguousarray(tau, dtype=np.float64),
-            self._tau_prev, self.settings.force_model_uncertainty, self.dt, self._qd, int(g0),
-            traj_eta, traj_nu, sched, self._cursors, self._A, self._G, self._pj, out_x, out_std,
+            self._tau_prev, self.settings.force_model_uncertainty, self.dt,
+            self.covariance_every, self._qd, int(g0), traj_eta, traj_nu, sched, self._cursors,
+            self._work, out_x, out_std, self.nees, self.position_std,
         )  # fmt: skip
         if not ok:
             raise ValueError("tau, traj_eta, traj_nu: expected finite values")
@@ -547,12 +640,15 @@ __all__ = [
     "N_NAV",
     "N_STATE",
     "FilterSettings",
+    "FilterWork",
     "NavigationFilter",
     "clone_position",
     "continuous_jacobian",
     "fleet_nees",
     "initial_estimate",
     "predict",
+    "predict_covariance",
+    "predict_mean",
     "update_scalar",
     "wrap_angle",
 ]
