@@ -59,6 +59,7 @@ from auvdmpc.sim.closed_loop import (
     ClosedLoopLogs,
     ClosedLoopRun,
     ClosedLoopSetup,
+    promises,
     run_closed_loop,
 )
 from auvdmpc.sim.faults import first_period_at
@@ -188,23 +189,25 @@ def input_frame(
     if any(m.position_bound != 0.0 for m in heard):
         bounds = np.array([[m.position_bound for m in heard]])
         records.append(Record(RecordType.BOUNDS, bounds, i, k))
-    records += _commitment_records(ex, k, i, near_heard)
+    records += _commitment_records(setup, k, i, near_heard)
     return Frame(FrameKind.INPUT, i, k, tuple(records), time.monotonic_ns())
 
 
-def _commitment_records(ex: PlanExchange, k: int, i: int, near: list[Message]) -> list[Record]:
-    """What the in-process loop hands ``Agent.step`` of the broadcast commitments (docs/
-    safety.md "Broadcast commitment"): per proximity plan its sender's promise
-    (COMMITMENTS, LINKS) and vehicle i's own last broadcast with its box (BROADCAST)."""
+def _commitment_records(
+    setup: ClosedLoopSetup, k: int, i: int, near: list[Message]
+) -> list[Record]:
+    """The simulator's further arguments of ``Agent.step`` (``promises``): per proximity
+    plan its sender's broadcast commitment (COMMITMENTS, LINKS) and vehicle i's own last
+    broadcast with its box (BROADCAST)."""
     records: list[Record] = []
-    promises = [ex.commitment(i, m.sender, k) for m in near]
-    if any(c is not None for c in promises):
-        rows = [_commitment_row(m.sender, c) for m, c in zip(near, promises, strict=True)]
+    commitments, reference = promises(setup, k, i, near)
+    if commitments is not None and any(c is not None for c in commitments):
+        rows = [_commitment_row(m.sender, c) for m, c in zip(near, commitments, strict=True)]
         records.append(Record(RecordType.COMMITMENTS, np.array(rows), i, k))
-        links = [a for c in promises if c is not None for a in c.links]
+        links = [a for c in commitments if c is not None for a in c.links]
         if links:
             records.append(Record(RecordType.LINKS, np.array(links, float)[:, None], i, k))
-    if (reference := ex.broadcast_reference(i)) is not None:
+    if reference is not None:
         msg, delta, growth = reference
         box = np.array([[delta, growth, 0.0, 0.0, 0.0]])
         data = np.concatenate([box, msg.y_plan])

@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from auvdmpc.agent import Agent, AgentStep
 from auvdmpc.comm.exchange import COUNTER_ARRAYS, CommExchange
 from auvdmpc.log_codes import LoopSlot, QpStatus
-from auvdmpc.network import LEADER, Message, PlanExchange
+from auvdmpc.network import LEADER, Commitment, Message, PlanExchange
 from auvdmpc.observers.bank import ObserverBank
 from auvdmpc.sim.faults import FaultSchedule, Sensors
 from auvdmpc.sim.navigation import PERIOD_ARRAYS as NAV_PERIOD_ARRAYS
@@ -339,6 +339,23 @@ def _check_state(eta: FloatArray, nu: FloatArray, t: float) -> None:
         )
 
 
+#: What ``promises`` returns without a broadcast commitment.
+_NO_PROMISES: tuple[None, None] = (None, None)
+
+
+def promises(
+    setup: ClosedLoopSetup, k: int, i: int, near: Sequence[Message]
+) -> tuple[list[Commitment | None] | None, tuple[Message, float, float] | None]:
+    """``Agent.step``'s ``commitments`` and ``broadcast`` of vehicle i at period k: per
+    proximity plan in ``near`` its sender's promise, and the vehicle's own last broadcast
+    with its box (docs/safety.md "Broadcast commitment"). They exist only on a comm link
+    with the robust rows; the fleet's world sends the same (docs/protocol.md)."""
+    ex = setup.exchange
+    if not setup.safety or not isinstance(ex, CommExchange):
+        return _NO_PROMISES
+    return [ex.commitment(i, m.sender, k) for m in near], ex.broadcast_reference(i)
+
+
 class _Grid(NamedTuple):
     """The run's sizes: periods, plant substeps per period, logged samples, block sizes."""
 
@@ -477,15 +494,12 @@ class _Run:
         c0 = time.perf_counter()
         meas_eta, meas_nu, candidates = self.sense(k, kb)
         messages: list[Message] = []
-        # promises exist only on a comm link with the robust rows (docs/safety.md)
-        promising = setup.safety and isinstance(exchange, CommExchange)
         for i, agent in enumerate(setup.agents):
             leader = exchange.received(i, LEADER) if agent.config.hears_leader else None
             inbox = [exchange.received(i, j) for j in agent.config.neighbours]
             near = [m for j in candidates[i] if (m := exchange.received(i, int(j))) is not None]
-            promises = [exchange.commitment(i, m.sender, k) for m in near] if promising else None
-            broadcast = exchange.broadcast_reference(i) if promising else None
-            step = agent.step(k, meas_eta[i], meas_nu[i], leader, inbox, near, promises, broadcast)
+            promised = promises(setup, k, i, near)
+            step = agent.step(k, meas_eta[i], meas_nu[i], leader, inbox, near, *promised)
             self.record_step(kb, i, step)
             messages.append(step.message)
         logs.controller_time += time.perf_counter() - c0
