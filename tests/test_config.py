@@ -169,13 +169,18 @@ def test_paper_scenario_is_section_4_and_table_1() -> None:
     assert s.steps_per_period == 50 and s.n_periods == 1200
 
 
-def test_paper_literal_differs_only_in_inner_r() -> None:
+def test_paper_literal_differs_only_in_inner_r_and_the_collision_form() -> None:
     paper = dict(_leaves(scenario_to_dict(builtin_scenario("paper"))))
     literal = dict(_leaves(scenario_to_dict(builtin_scenario("paper-literal"))))
     assert paper.keys() == literal.keys()
     differing = {path for path in paper if paper[path] != literal[path]}
-    assert differing == {"name"} | {f"inner.R[{p}]" for p in range(5)}
+    # paper-literal keeps the nominal (midpoint) rows; paper has the robust default
+    # (docs/safety.md)
+    expected = {"name", "outer.collision.form"} | {f"inner.R[{p}]" for p in range(5)}
+    assert differing == expected
     assert builtin_scenario("paper-literal").inner.R == (0.1,) * 5
+    assert builtin_scenario("paper-literal").outer.collision.form == "midpoint"
+    assert builtin_scenario("paper").outer.collision.form == "robust"
     assert "Inner loop" in builtin_scenario_text("paper-literal").split("name:")[0]
 
 

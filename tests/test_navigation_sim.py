@@ -129,7 +129,7 @@ def test_the_own_position_bound_widens_the_robust_rows_as_a_declared_bound() -> 
     declared bound m would, so R grows by more than 0 and at most m (a chord in quadrature)."""
     from auvdmpc.mpc.safety import robust_rows
 
-    robust = {"outer.collision.form": "robust"}  # opt-in in this revision
+    robust = {"outer.collision.form": "robust"}  # the default; explicit for the test
     setup = build_setup(with_overrides(auvdmpc.builtin_scenario("paper"), robust))
     layer = setup.agents[0].outer.safety if setup.agents[0].outer is not None else None
     assert layer is not None

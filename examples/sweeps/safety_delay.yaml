@@ -8,7 +8,7 @@ base: paper
 schemes: [a, b]
 duration: 120.0
 grid:
-  outer.collision.form: [robust]   # opt-in in this revision (docs/safety.md)
+  outer.collision.form: [robust]   # the default; explicit so older revisions run it too
   faults.comm.delay_periods: [2, 4, 8, 16]
 random:
   count: 100

@@ -7,7 +7,7 @@ base: paper
 schemes: [a, b]
 duration: 120.0
 grid:
-  outer.collision.form: [robust]   # opt-in in this revision (docs/safety.md)
+  outer.collision.form: [robust]   # the default; explicit so older revisions run it too
   disturbance.paper_gain: [2.0]
 random:
   count: 100

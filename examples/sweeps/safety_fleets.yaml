@@ -7,7 +7,7 @@ base: ../grid16_lemniscate.yaml
 schemes: [a]
 duration: 120.0
 grid:
-  outer.collision.form: [robust]   # opt-in in this revision (docs/safety.md)
+  outer.collision.form: [robust]   # the default; explicit so older revisions run it too
   formation.n_auv: [16, 64]
 random:
   count: 20

@@ -10,7 +10,7 @@ base: paper
 schemes: [a, b, c]
 duration: 120.0
 grid:
-  outer.collision.form: [robust]   # opt-in in this revision (docs/safety.md)
+  outer.collision.form: [robust]   # the default; explicit so older revisions run it too
 random:
   count: 2000
   seed: 1414

@@ -7,7 +7,7 @@ base: ../faults/thruster_untold.yaml
 schemes: [a, b]
 duration: 120.0
 grid:
-  outer.collision.form: [robust]   # opt-in in this revision (docs/safety.md)
+  outer.collision.form: [robust]   # the default; explicit so older revisions run it too
 random:
   count: 100
   seed: 1418

@@ -340,7 +340,7 @@ class CollisionConfig(Section):
         default=6.0, description="Detection radius r_d [m] (Section 4), > r_s."
     )
     form: Literal["robust", "midpoint", "paper"] = Field(
-        default="midpoint",
+        default="robust",
         description="robust rows against the neighbour's uncertain position (docs/safety.md), "
         "the midpoint half-plane (docs/decisions.md 'Outer loop') or the paper's eq. (27).",
     )

@@ -185,7 +185,7 @@ class CollisionSettings:
     """Detection radius r_d [m]: a vehicle whose nominal predicted trajectory comes within
     r_d of this vehicle's nominal at some horizon sample is in Xi_i, and the constraint
     is imposed at those samples (docs/decisions.md "Outer loop")."""
-    form: CollisionForm = "midpoint"
+    form: CollisionForm = "robust"
     """``'robust'``: each vehicle keeps the real distance r_s against its neighbour's
     uncertain position, ``n^T (p_i - y_hat_j) >= R_j(a, l)`` (docs/safety.md, the
     default); ``'midpoint'``: mutual half-plane through the midpoint of the nominal

@@ -85,7 +85,7 @@ outer:
     enabled: true
     r_s: 3.0
     r_d: 6.0
-    form: midpoint           # robust (docs/safety.md) | midpoint (docs/decisions.md "Outer loop") | paper (eq. 27)
+    form: robust             # robust (docs/safety.md) | midpoint (docs/decisions.md "Outer loop") | paper (eq. 27)
     margin: 0.2              # midpoint form only
     penalty: 1.0e7
     tube: 0.35               # robust form (docs/safety.md): real path around its plan, m
