@@ -25,7 +25,7 @@ import numpy as np
 import yaml
 
 import auvdmpc
-from auvdmpc.config.loader import scenario_to_dict
+from auvdmpc.config.loader import scenario_to_dict, with_overrides
 
 WALL_TIME_VARIABLES = frozenset({"qp_time", "controller_time"})
 WALL_TIME_ATTRIBUTES = frozenset(
@@ -34,9 +34,14 @@ WALL_TIME_ATTRIBUTES = frozenset(
 FAULT_DIR = Path(__file__).resolve().parent.parent / "examples" / "faults"
 
 
-def cases(quick: bool) -> list[tuple[str, auvdmpc.Scenario, dict[str, object]]]:
-    """(name, scenario, simulate() overrides) of every compared run."""
-    paper = auvdmpc.builtin_scenario("paper")
+def cases(
+    quick: bool, form: str | None = None
+) -> list[tuple[str, auvdmpc.Scenario, dict[str, object]]]:
+    """(name, scenario, simulate() overrides) of every compared run; ``form`` sets
+    ``outer.collision.form`` of every scenario (a reference recorded before the default
+    changed to ``robust`` is compared with ``--form midpoint``)."""
+    pin = {} if form is None else {"outer.collision.form": form}
+    paper = with_overrides(auvdmpc.builtin_scenario("paper"), pin)
     duration = 60.0 if quick else None
     out: list[tuple[str, auvdmpc.Scenario, dict[str, object]]] = []
     for scheme in ("a", "b", "c"):
@@ -46,7 +51,7 @@ def cases(quick: bool) -> list[tuple[str, auvdmpc.Scenario, dict[str, object]]]:
                 (name, paper, {"scheme": scheme, "collision": collision, "duration": duration})
             )
     for path in sorted(FAULT_DIR.glob("*.yaml")):
-        out.append((f"faults-{path.stem}", auvdmpc.load_scenario(path), {}))
+        out.append((f"faults-{path.stem}", with_overrides(auvdmpc.load_scenario(path), pin), {}))
     return out
 
 
@@ -90,10 +95,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("directory", type=Path)
     parser.add_argument("--quick", action="store_true", help="paper runs of 60 s")
     parser.add_argument("--only", default="", help="substring of the case names to run")
+    parser.add_argument(
+        "--form", choices=("robust", "midpoint", "paper"), help="outer.collision.form of every run"
+    )
     args = parser.parse_args(argv)
     args.directory.mkdir(parents=True, exist_ok=True)
     failures = 0
-    for name, scenario, overrides in cases(args.quick):
+    for name, scenario, overrides in cases(args.quick, args.form):
         if args.only not in name:
             continue
         kwargs = {k: v for k, v in overrides.items() if v is not None}
