@@ -1,13 +1,16 @@
 """This checkout against another one, side by side: the paper run of every scheme, timed.
 
-``python benchmarks/side_by_side.py OTHER [--repeats 7] [--duration 600] [--schemes abc]``
+``python benchmarks/side_by_side.py OTHER [--repeats 7] [--duration 600] [--schemes abc]
+[--scenario FILE]``
 
 ``OTHER`` is another checkout of auvdmpc with its own virtual environment (its
 ``.venv/bin/python`` is used) or a Python interpreter that imports it. Each repeat starts
 one fresh process per interpreter, alternating which one goes first, so that both see the
 same machine load; every process first runs each scheme for a few seconds (loads the
 compiled kernels from numba's cache), then times :func:`auvdmpc.simulate` of the paper
-scenario once per scheme: process CPU time (``time.process_time``, what a shared machine
+scenario (or ``--scenario FILE``, for instance the paper scenario with
+``outer.collision.form: midpoint`` against a checkout from before the robust default) once
+per scheme: process CPU time (``time.process_time``, what a shared machine
 disturbs least) and wall time. The table gives the minimum and the median over the
 repeats and the ratio this / other (BENCHMARKS.md "Side by side").
 """
@@ -26,7 +29,7 @@ _CHILD = r"""
 import json, sys, time
 import auvdmpc
 schemes, duration, warm = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
-paper = auvdmpc.builtin_scenario("paper")
+paper = auvdmpc.load_scenario(sys.argv[4]) if sys.argv[4] else auvdmpc.builtin_scenario("paper")
 for scheme in schemes:
     auvdmpc.simulate(paper, scheme=scheme, duration=warm)
 out = {"module": auvdmpc.__file__, "runs": {}}
@@ -51,10 +54,10 @@ def _interpreter(other: str) -> str:
     return str(path)
 
 
-def _one_process(python: str, schemes: str, duration: float) -> dict[str, object]:
+def _one_process(python: str, schemes: str, duration: float, scenario: str) -> dict[str, object]:
     env = dict(os.environ, PYTHONHASHSEED="0")
     done = subprocess.run(
-        [python, "-c", _CHILD, schemes, str(duration), str(_WARM_S)],
+        [python, "-c", _CHILD, schemes, str(duration), str(_WARM_S), scenario],
         capture_output=True,
         text=True,
         check=False,
@@ -82,14 +85,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--duration", type=float, default=600.0)
     parser.add_argument("--schemes", default="abc")
+    parser.add_argument("--scenario", default="", help="a scenario file (default: paper)")
     parser.add_argument("--json", type=Path, help="also write every run here")
     args = parser.parse_args(argv)
+    scenario = str(Path(args.scenario).resolve()) if args.scenario else ""
     pythons = {"other": _interpreter(args.other), "this": sys.executable}
     samples: dict[str, list[dict[str, object]]] = {"other": [], "this": []}
     for repeat in range(args.repeats):
         order = ("other", "this") if repeat % 2 == 0 else ("this", "other")
         for side in order:
-            samples[side].append(_one_process(pythons[side], args.schemes, args.duration))
+            samples[side].append(_one_process(pythons[side], args.schemes, args.duration, scenario))
         print(f"repeat {repeat + 1}/{args.repeats} done", file=sys.stderr, flush=True)
     for side in ("other", "this"):
         print(f"{side}: {samples[side][0]['module']}")
