@@ -214,20 +214,23 @@ class UncertaintyModel:
         # leads up to Np + 1 (the chord needs the next lead's radius)
         self._rho = np.empty((A + 1, horizon + 2))
         for a in range(A + 1):
+            # g of the longest chain of age a; shorter chains are its prefixes (g[m] does
+            # not depend on the length asked for): one pass per age, not per (age, lead)
+            g = reach_steps(bounds, a + horizon + 1, horizon, a, params.heading_anchor)
             for l in range(horizon + 2):
-                self._rho[a, l] = self._plan_radius(a, l)
+                self._rho[a, l] = self._plan_radius(a, l, g)
         self._rho.flags.writeable = False
         self.growth = 2.0 * bounds.speed * bounds.Ts + params.anchor
         """Largest growth of rho per period of age (the reach cap plus one re-anchoring)."""
 
-    def _plan_radius(self, a: int, l: int) -> float:
+    def _plan_radius(self, a: int, l: int, g: FloatArray) -> float:
+        """rho(a, l); ``g``: :func:`reach_steps` of age a, at least a + l samples long."""
         p = self.params
         b = self.bounds
         if a == 0:  # the sender's plan of this period is known exactly
             return 0.0
         M = a + l
-        g = reach_steps(b, M, self.horizon, a, p.heading_anchor)
-        reach = b.Ts * float(g.sum()) + a * p.anchor
+        reach = b.Ts * float(g[:M].sum()) + a * p.anchor
         if p.commitment <= 0.0:
             return reach
         # chain of a commitments (plans s+1..k): link m bounds plan s+m against s+m-1 at
