@@ -200,26 +200,29 @@ def _claim_fteso_faster(a: Metrics) -> Claim:
     )
 
 
-def _claim_fteso_accurate(a: Metrics) -> Claim:
-    rms = _observer_stat(a, "rms_e2")
-    first, *others = list(rms)
+def _claim_fteso_lowest(a: Metrics, stat: str, claim: str, unit: str, what: str) -> Claim:
+    """The FTESO (the first observer) has the lowest ``stat`` of the observers."""
+    values = _observer_stat(a, stat)
+    first, *others = list(values)
     return (
-        "The FTESO (7) estimates more accurately",
-        ", ".join(f"{k}: {_f(v, ' N')}" for k, v in rms.items())
-        + " (RMS of ||e2|| after settling)",
-        _verdict(all(rms[first] < rms[k] for k in others)),
+        claim,
+        ", ".join(f"{k}: {_f(v, unit)}" for k, v in values.items()) + f" ({what})",
+        _verdict(all(values[first] < values[k] for k in others)),
     )
+
+
+def _claim_fteso_accurate(a: Metrics) -> Claim:
+    return _claim_fteso_lowest(
+        a, "rms_e2", "The FTESO (7) estimates more accurately", " N",
+        "RMS of ||e2|| after settling",
+    )  # fmt: skip
 
 
 def _claim_fteso_calm(a: Metrics) -> Claim:
-    chat = _observer_stat(a, "chattering_per_s")
-    first, *others = list(chat)
-    return (
-        "The FTESO (7) chatters less",
-        ", ".join(f"{k}: {_f(v, ' N/s')}" for k, v in chat.items())
-        + " (total variation of tau_d_hat per second)",
-        _verdict(all(chat[first] < chat[k] for k in others)),
-    )
+    return _claim_fteso_lowest(
+        a, "chattering_per_s", "The FTESO (7) chatters less", " N/s",
+        "total variation of tau_d_hat per second",
+    )  # fmt: skip
 
 
 def _claim_settling(a: Metrics, b: Metrics) -> Claim:
