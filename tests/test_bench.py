@@ -9,7 +9,14 @@ from pathlib import Path
 import pytest
 
 from auvdmpc.cli import main
-from auvdmpc.experiments.bench import BENCH_SCHEMA, SCHEMES, BenchOptions
+from auvdmpc.config import COLLISION_FORMS, builtin_scenario
+from auvdmpc.experiments.bench import (
+    BENCH_SCHEMA,
+    SCHEMES,
+    BenchOptions,
+    grid_scenario,
+    paper_scenario,
+)
 
 
 def _positive(value: object) -> bool:
@@ -68,6 +75,7 @@ def test_quick_bench_writes_every_section(
         ({"reference_periods": 1.5}, "reference_periods"),
         ({"scaling_sizes": (4, 1)}, "scaling_sizes"),
         ({"scaling_duration": float("nan")}, "scaling_duration"),
+        ({"collision_form": "tube"}, "collision_form"),
     ],
 )
 def test_options_are_validated(changes: dict[str, object], field: str) -> None:
@@ -151,3 +159,13 @@ def test_without_cvxpy_every_other_section_runs_and_the_cvxpy_rows_say_how_to_ge
     (cvxpy,) = [t for t in result["targets"] if t["name"].startswith("cvxpy")]
     assert cvxpy["met"] is None and cvxpy["skipped"] == REFERENCE_SKIPPED
     assert any(line.strip().startswith("cvxpy") and REFERENCE_SKIPPED in line for line in lines)
+
+
+@pytest.mark.parametrize("form", COLLISION_FORMS)
+def test_collision_form_reaches_every_timed_scenario(form: str) -> None:
+    """``bench --collision-form`` times that form (the midpoint form: the loop before the
+    robust default, BENCHMARKS.md 'Side by side'); None keeps the scenario's own."""
+    assert paper_scenario("b", 10.0, form).outer.collision.form == form
+    assert grid_scenario(9, 5.0, form=form).outer.collision.form == form
+    default = builtin_scenario("paper").outer.collision.form
+    assert paper_scenario("a", 10.0).outer.collision.form == default

@@ -23,6 +23,7 @@ from typing import Any, NoReturn
 
 from auvdmpc import __version__
 from auvdmpc.config import (
+    COLLISION_FORMS,
     Scenario,
     ScenarioError,
     builtin_scenario,
@@ -435,6 +436,8 @@ def _register_bench(subparsers: argparse._SubParsersAction[_Parser]) -> None:
             opts = dataclasses.replace(opts, repeats=args.repeats)
         if args.no_cold_start:
             opts = dataclasses.replace(opts, cold_start=False)
+        if args.collision_form is not None:
+            opts = dataclasses.replace(opts, collision_form=args.collision_form)
         with _Progress(args.quiet, redraw_in_background=False) as bar:
             result = run_bench(opts, progress=bar.update)
         path = write_bench(result, Path(args.out))
@@ -457,6 +460,11 @@ def _register_bench(subparsers: argparse._SubParsersAction[_Parser]) -> None:
     parser.add_argument("--repeats", type=_positive_int, help="repeats per timing (default 3)")
     parser.add_argument(
         "--no-cold-start", action="store_true", help="skip the fresh-process timings"
+    )
+    parser.add_argument(
+        "--collision-form",
+        choices=COLLISION_FORMS,
+        help="outer.collision.form of every timed run (default: the scenario's, robust)",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(handler=bench)

@@ -30,6 +30,7 @@ from auvdmpc.config.loader import (
     with_overrides,
 )
 from auvdmpc.config.scenario import (
+    COLLISION_FORMS,
     CollisionConfig,
     DisturbanceConfig,
     Faults,
@@ -60,6 +61,7 @@ from auvdmpc.config.world import (
 )
 
 __all__ = [
+    "COLLISION_FORMS",
     "ActuationFaults",
     "CollisionConfig",
     "CommFaults",

@@ -15,7 +15,7 @@ translated to :class:`~auvdmpc.config.errors.ScenarioError` by the loader).
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import numpy as np
 from pydantic import (
@@ -331,6 +331,11 @@ def _check_horizon_settings(
         )
 
 
+CollisionForm = Literal["robust", "midpoint", "paper"]
+#: The values of ``outer.collision.form``.
+COLLISION_FORMS: tuple[str, ...] = get_args(CollisionForm)
+
+
 class CollisionConfig(Section):
     """Collision avoidance of eqs. (26)-(28) (docs/decisions.md 'Outer loop')."""
 
@@ -339,7 +344,7 @@ class CollisionConfig(Section):
     r_d: PositiveReal = Field(
         default=6.0, description="Detection radius r_d [m] (Section 4), > r_s."
     )
-    form: Literal["robust", "midpoint", "paper"] = Field(
+    form: CollisionForm = Field(
         default="robust",
         description="robust rows against the neighbour's uncertain position (docs/safety.md), "
         "the midpoint half-plane (docs/decisions.md 'Outer loop') or the paper's eq. (27).",

@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from auvdmpc.config import Scenario, builtin_scenario, with_overrides
+from auvdmpc.config import COLLISION_FORMS, Scenario, builtin_scenario, with_overrides
 from auvdmpc.experiments.bench_format import SCHEMES, format_table
 from auvdmpc.experiments.bench_instruments import (
     closed_loop_run,
@@ -106,6 +106,9 @@ class BenchOptions:
     about a minute)."""
     quick: bool = False
     """Marks a smoke-test run in the result (the figures are then not representative)."""
+    collision_form: str | None = None
+    """``outer.collision.form`` of every timed run; None keeps the paper scenario's own
+    (robust). ``"midpoint"`` times the closed loop as it was before the robust default."""
 
     def __post_init__(self) -> None:
         for name in ("duration", "scaling_duration"):
@@ -123,6 +126,11 @@ class BenchOptions:
             or any(isinstance(n, bool) or not isinstance(n, int) or n < 2 for n in sizes)
         ):
             raise ValueError(f"scaling_sizes: expected a tuple of integers >= 2, got {sizes!r}")
+        if self.collision_form is not None and self.collision_form not in COLLISION_FORMS:
+            raise ValueError(
+                f"collision_form: expected None or one of {COLLISION_FORMS}, "
+                f"got {self.collision_form!r}"
+            )
 
     @classmethod
     def quick_run(cls) -> BenchOptions:
@@ -140,12 +148,19 @@ class BenchOptions:
 
 
 # -- scenarios -----------------------------------------------------------------------------
-def paper_scenario(scheme: str, duration: float) -> Scenario:
-    """The built-in paper scenario with ``scheme`` and ``duration``."""
-    return with_overrides(builtin_scenario("paper"), {"scheme": scheme, "duration": duration})
+def _form_override(form: str | None) -> dict[str, Any]:
+    return {} if form is None else {"outer.collision.form": form}
 
 
-def grid_scenario(n_auv: int, duration: float, seed: int = 0) -> Scenario:
+def paper_scenario(scheme: str, duration: float, form: str | None = None) -> Scenario:
+    """The built-in paper scenario with ``scheme``, ``duration`` and collision ``form``."""
+    return with_overrides(
+        builtin_scenario("paper"),
+        {"scheme": scheme, "duration": duration} | _form_override(form),
+    )
+
+
+def grid_scenario(n_auv: int, duration: float, seed: int = 0, form: str | None = None) -> Scenario:
     """Scheme (a) on the paper scenario with ``n_auv`` vehicles in a grid (7.5 m spacing).
 
     The default ring graph of N, collision avoidance on, and initial poses at the slots
@@ -173,7 +188,8 @@ def grid_scenario(n_auv: int, duration: float, seed: int = 0) -> Scenario:
             "initial.kind": "explicit",
             "initial.eta": eta.tolist(),
             "outer.collision.enabled": True,
-        },
+        }
+        | _form_override(form),
     )
 
 
@@ -197,14 +213,14 @@ def _medians(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
 def scheme_section(options: BenchOptions, progress: Progress | None = None) -> dict[str, Any]:
     """Schemes (a), (b), (c) on the paper scenario, ``repeats`` times each, interleaved."""
     for scheme in SCHEMES:  # load the numba cache and warm the code paths of each scheme
-        closed_loop_run(paper_scenario(scheme, min(options.duration, 5.0)))
+        closed_loop_run(paper_scenario(scheme, min(options.duration, 5.0), options.collision_form))
     runs: dict[str, list[dict[str, Any]]] = {scheme: [] for scheme in SCHEMES}
     total = options.repeats * len(SCHEMES)
     done = 0
     for _ in range(options.repeats):
         for scheme in SCHEMES:  # interleaved, so that a change of load hits every scheme
             load = load_average()
-            row = closed_loop_run(paper_scenario(scheme, options.duration))
+            row = closed_loop_run(paper_scenario(scheme, options.duration, options.collision_form))
             runs[scheme].append(row | {"load": load})
             done += 1
             if progress is not None:
@@ -337,7 +353,7 @@ def reference_section(
     reference: dict[str, Any] = {}
     floor: dict[str, Any] = {}
     for step, scheme in enumerate(SCHEMES):
-        scenario = paper_scenario(scheme, options.duration)
+        scenario = paper_scenario(scheme, options.duration, options.collision_form)
         calls = record_controller_inputs(scenario, options.reference_periods)
         fast_runs: list[dict[str, Any]] = []
         whole_runs: list[dict[str, Any]] = []
@@ -355,12 +371,13 @@ def reference_section(
 # -- section 4: scaling --------------------------------------------------------------------
 def scaling_section(options: BenchOptions, progress: Progress | None = None) -> dict[str, Any]:
     """Grid fleets of every size in ``options.scaling_sizes``, ``repeats`` runs each."""
-    closed_loop_run(grid_scenario(options.scaling_sizes[0], 2.0))  # warm the code paths
+    form = options.collision_form
+    closed_loop_run(grid_scenario(options.scaling_sizes[0], 2.0, form=form))  # warm the paths
     rows: list[dict[str, Any]] = []
     for step, n in enumerate(options.scaling_sizes):
         load = load_average()
         runs = [
-            closed_loop_run(grid_scenario(n, options.scaling_duration))
+            closed_loop_run(grid_scenario(n, options.scaling_duration, form=form))
             for _ in range(options.repeats)
         ]
         rows.append({"n_auv": n, "load": load} | _medians(runs))
@@ -373,20 +390,24 @@ def scaling_section(options: BenchOptions, progress: Progress | None = None) -> 
 
 
 # -- section 6: cold start -----------------------------------------------------------------
-def cold_start_run(duration: float, cache_dir: str | None = None) -> dict[str, Any]:
+def cold_start_run(
+    duration: float, cache_dir: str | None = None, form: str | None = None
+) -> dict[str, Any]:
     """The paper run (scheme a) as the first thing a fresh Python process does.
 
     ``process_s`` is measured from spawning the interpreter to its exit; the child
     (:mod:`auvdmpc.experiments.bench_child`) reports its imports, the build, the run
     (numba's cache loading or compilation included) and its peak RSS. With ``cache_dir``
-    numba uses that (empty) cache, so everything compiles.
+    numba uses that (empty) cache, so everything compiles; ``form`` is the collision form
+    (None: the scenario's own).
     """
     env = dict(os.environ)
     if cache_dir is not None:
         env["NUMBA_CACHE_DIR"] = cache_dir
     start = time.perf_counter()
     proc = subprocess.run(
-        [sys.executable, "-m", "auvdmpc.experiments.bench_child", repr(float(duration))],
+        [sys.executable, "-m", "auvdmpc.experiments.bench_child", repr(float(duration))]
+        + ([] if form is None else [form]),
         capture_output=True,
         text=True,
         env=env,
@@ -402,14 +423,16 @@ def cold_start_run(duration: float, cache_dir: str | None = None) -> dict[str, A
 def cold_start_section(options: BenchOptions, progress: Progress | None = None) -> dict[str, Any]:
     """Fresh processes: with the numba cache on disk (repeated), and with an empty cache."""
     out: dict[str, Any] = {"duration_s": options.duration}
-    cold_start_run(min(options.duration, 5.0))  # make sure the on-disk cache is complete
-    warm = [cold_start_run(options.duration) for _ in range(options.repeats)]
+    form = options.collision_form
+    cold_start_run(min(options.duration, 5.0), form=form)  # the on-disk cache complete
+    warm = [cold_start_run(options.duration, form=form) for _ in range(options.repeats)]
     out["cached"] = _medians(warm) | {"load": load_average()}
     if progress is not None:
         progress("cold start", 1, 2 if options.empty_cache else 1)
     if options.empty_cache:
         with tempfile.TemporaryDirectory(prefix="auvdmpc-numba-") as cache:
-            out["empty_cache"] = cold_start_run(options.duration, cache) | {"load": load_average()}
+            empty = cold_start_run(options.duration, cache, form)
+            out["empty_cache"] = empty | {"load": load_average()}
         if progress is not None:
             progress("cold start", 2, 2)
     return out
