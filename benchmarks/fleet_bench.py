@@ -18,6 +18,7 @@ import os
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -25,7 +26,7 @@ from auvdmpc import builtin_scenario, load_scenario
 from auvdmpc.experiments.bench import grid_scenario
 from auvdmpc.experiments.runner import apply_run_options
 from auvdmpc.fleet.run import run_fleet
-from auvdmpc.fleet.world import FleetOptions, Mode
+from auvdmpc.fleet.world import FleetOptions, MissPolicy, Mode
 
 #: name -> (AUVs, speed, default simulated duration [s], example scenario or None)
 CONFIGS = {
@@ -39,7 +40,11 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 
 def measure(
-    n_auv: int, speed: float, duration: float, example: str | None = None
+    n_auv: int,
+    speed: float,
+    duration: float,
+    example: str | None = None,
+    on_miss: MissPolicy = MissPolicy.SCHEDULE,
 ) -> dict[str, object]:
     if example is not None:
         scenario = apply_run_options(load_scenario(EXAMPLES / example), duration=duration)
@@ -47,11 +52,15 @@ def measure(
         scenario = apply_run_options(builtin_scenario("paper"), duration=duration)
     else:
         scenario = grid_scenario(n_auv, duration)
+    dump = scenario.model_dump()  # the plans logged: the A1 check below reads them
+    scenario = type(scenario).model_validate({**dump, "output": {**dump["output"], "plans": True}})
     load = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
         run = run_fleet(
             scenario,
-            options=FleetOptions(mode=Mode.REALTIME, speed=speed, startup_timeout=1800),
+            options=FleetOptions(
+                mode=Mode.REALTIME, speed=speed, startup_timeout=1800, on_miss=on_miss
+            ),
             log_dir=Path(tmp),
         )
     agents = run.metrics["fleet"]["agents"]
@@ -74,8 +83,41 @@ def measure(
         "cpu_per_agent_s": pooled("cpu_time_s"),
         "cpu_share_per_agent": pooled("cpu_time_s") * speed / duration,
         "min_pair_distance_m": run.metrics["min_pair_distance_m"],
+        "time_below_rs_s": run.metrics["time_below_safe_distance_s"],
+        "scheduled_periods": sum(a["scheduled_periods"] for a in agents),
+        "tube_exceedances": run.metrics.get("tube_exceedances"),
+        "max_tube_error_m": run.metrics.get("max_tube_error_m"),
+        "commitment_breaks": run.metrics.get("commitment_breaks"),
+        **flown_error(run.dataset),
         "load_before": load,
+        "load_after": os.getloadavg(),
     }
+
+
+def flown_error(ds: Any) -> dict[str, float]:
+    """A1 as the neighbours see it, from result.nc: at every period k, ||p(k) - y(k|s)||
+    with s the last period before k whose plan the world used (the plan the others hold;
+    its logged plan is NaN in a missed period); the largest over all periods, and over the
+    periods right after a miss (k - s >= 2)."""
+    plans = ds["plan"].values  # (period, auv, Np, 5)
+    t = ds["time"].values
+    n_periods, n_auv, horizon = plans.shape[:3]
+    Ts = float(ds.attrs.get("controller_period", 0.5))
+    rows = np.searchsorted(t, np.arange(n_periods) * Ts)
+    eta = ds["eta"].values[np.minimum(rows, len(t) - 1)]
+    used = np.isfinite(plans[:, :, 0, 0])
+    worst, after_miss = 0.0, 0.0
+    for i in range(n_auv):
+        s = -1
+        for k in range(n_periods):
+            if s >= 0 and k - s - 1 < horizon:
+                err = float(np.linalg.norm(eta[k, i, :3] - plans[s, i, k - s - 1, :3]))
+                worst = max(worst, err)
+                if k - s >= 2:
+                    after_miss = max(after_miss, err)
+            if used[k, i]:
+                s = k
+    return {"flown_error_max_m": worst, "flown_error_after_miss_max_m": after_miss}
 
 
 def main() -> int:
@@ -83,11 +125,17 @@ def main() -> int:
     parser.add_argument("--only", choices=sorted(CONFIGS), action="append")
     parser.add_argument("--duration", type=float, help="override every simulated duration")
     parser.add_argument("--out", help="also write the results as JSON")
+    parser.add_argument(
+        "--on-miss",
+        choices=[m.value for m in MissPolicy],
+        default=MissPolicy.SCHEDULE.value,
+        help="force of a vehicle whose agent missed a period (docs/protocol.md)",
+    )
     args = parser.parse_args()
     results = []
     for name in args.only or DEFAULT:
         n, speed, duration, example = CONFIGS[name]
-        res = measure(n, speed, args.duration or duration, example)
+        res = measure(n, speed, args.duration or duration, example, MissPolicy(args.on_miss))
         results.append(res)
         print(json.dumps({"config": name, **res}), flush=True)
     if args.out:

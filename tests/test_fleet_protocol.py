@@ -141,7 +141,8 @@ def test_byte_records_of_another_shape_are_dropped(rows, cols):
         (lambda b: b[:-8], DropReason.TRUNCATED),
         (lambda b: b + b"\0", DropReason.GARBAGE),
         (lambda b: b"XXXX" + b[4:], DropReason.GARBAGE),
-        (lambda b: b[:4] + b"\x02\x00" + b[6:], DropReason.VERSION),
+        (lambda b: b[:4] + (p.VERSION - 1).to_bytes(2, "little") + b[6:], DropReason.VERSION),
+        (lambda b: b[:4] + (p.VERSION + 1).to_bytes(2, "little") + b[6:], DropReason.VERSION),
         (lambda b: b + bytes(p.MAX_PAYLOAD), DropReason.OVERSIZED),
     ],
 )

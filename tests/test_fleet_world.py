@@ -19,6 +19,7 @@ from auvdmpc.experiments.runner import apply_run_options, run_result, simulate
 from auvdmpc.fleet.links import AgentRecord
 from auvdmpc.fleet.node import OnBoard
 from auvdmpc.fleet.protocol import (
+    STATS_FIELDS,
     DropCounter,
     Frame,
     FrameKind,
@@ -28,7 +29,7 @@ from auvdmpc.fleet.protocol import (
     decode_frame,
     encode_frame,
 )
-from auvdmpc.fleet.world import FleetOptions, Mode, World
+from auvdmpc.fleet.world import FleetOptions, MissPolicy, Mode, World
 from auvdmpc.network import Commitment
 from auvdmpc.sim.build import build_setup
 
@@ -42,7 +43,7 @@ class LoopbackLinks:
     ``gone_from[i] = k``: agent i's liveliness token is gone from period k on.
     """
 
-    def __init__(self, scenario, silent_from=None, gone_from=None):
+    def __init__(self, scenario, silent_from=None, gone_from=None, late_in=None):
         self.n = scenario.n_auv
         self.onboard = [OnBoard(build_setup(scenario), i, ros_topics=False) for i in range(self.n)]
         self.records = [AgentRecord() for _ in range(self.n)]
@@ -50,17 +51,29 @@ class LoopbackLinks:
         self.alive = [True] * self.n
         self.silent_from = silent_from or {}
         self.gone_from = gone_from or {}
+        self.late_in = late_in or {}
+        """``late_in[i]``: periods in which agent i steps but its answer comes too late."""
+        self.outputs = {}
+        """(vehicle, period) -> every output frame the agents produced."""
+        self.inputs = {}
+        """(vehicle, period) -> every input frame the world sent."""
         self._replies = {}
 
     def send_input(self, i, payload):
         frame = decode_frame(payload, FrameKind.INPUT, i, DropCounter())
         assert frame is not None
+        self.inputs[i, frame.period] = frame
         if frame.period >= self.gone_from.get(i, 1 << 30):
             self.alive[i] = False
             return
         reply = self.onboard[i].handle(frame, 0.0)
-        if reply is not None and frame.period < self.silent_from.get(i, 1 << 30):
-            self._replies[i] = decode_frame(encode_frame(reply), FrameKind.OUTPUT, i, DropCounter())
+        if reply is None:
+            return
+        reply = decode_frame(encode_frame(reply), FrameKind.OUTPUT, i, DropCounter())
+        self.outputs[i, frame.period] = reply
+        late = frame.period in self.late_in.get(i, ())
+        if frame.period < self.silent_from.get(i, 1 << 30) and not late:
+            self._replies[i] = reply
 
     def publish_ros(self, t, meas_eta, meas_nu):
         pass
@@ -71,9 +84,9 @@ class LoopbackLinks:
         return got
 
 
-def _world(scenario, links, mode=Mode.LOCKSTEP):
+def _world(scenario, links, mode=Mode.LOCKSTEP, on_miss=MissPolicy.SCHEDULE):
     setup = build_setup(scenario)
-    opts = FleetOptions(mode=mode, speed=1e6)
+    opts = FleetOptions(mode=mode, speed=1e6, on_miss=on_miss)
     logs = World(setup, links, opts).run()
     return run_result(scenario, setup, logs, None)
 
@@ -98,7 +111,7 @@ def test_the_wire_path_reproduces_the_in_process_run(scenario, reference):
 
 def test_a_missed_deadline_holds_the_previous_force(scenario):
     links = LoopbackLinks(scenario, silent_from={1: 2})
-    run = _world(scenario, links, Mode.REALTIME)
+    run = _world(scenario, links, Mode.REALTIME, MissPolicy.HOLD)
     assert run.complete
     ds = run.dataset
     t = ds["time"].values
@@ -110,6 +123,117 @@ def test_a_missed_deadline_holds_the_previous_force(scenario):
     # its estimates stop arriving too: held, counted, never NaN
     assert links.records[1].estimates_held > 0
     assert np.isfinite(ds["tau_d_hat_all"].values).all()
+
+
+def _record(frame, rtype):
+    return next(r for r in frame.records if r.type == rtype)
+
+
+#: Agent 1 steps in periods 4 and 5, but its answers come too late (docs/protocol.md
+#: "Deadline misses"); it answers in time again from period 6.
+LATE = {1: (4, 5)}
+
+
+@pytest.fixture(scope="module")
+def late_scenario():
+    return apply_run_options(builtin_scenario("paper"), duration=5.0)
+
+
+@pytest.fixture(scope="module")
+def late_run(late_scenario):
+    links = LoopbackLinks(late_scenario, late_in=LATE)
+    run = _world(late_scenario, links, Mode.REALTIME)
+    return links, run
+
+
+def test_a_missed_period_flies_the_force_schedule_of_the_last_answer_used(late_scenario, late_run):
+    """In the periods it missed, the plant of AUV 2 gets the forces its answer of period 3
+    planned for them (its SCHEDULE: tau(4|3), tau(5|3)), not its late answers' nor the
+    held tau(3); the others are untouched."""
+    links, run = late_run
+    assert run.complete
+    assert links.records[1].deadline_misses == 2
+    assert links.records[1].scheduled_periods == 2
+    assert sum(r.deadline_misses for r in links.records) == 2
+    ds = run.dataset
+    t, tau = ds["time"].values, ds["tau"].values[:, 1]
+    Ts = late_scenario.controller_period
+    schedule = _record(links.outputs[1, 3], RecordType.SCHEDULE).data
+    n_inner = late_scenario.inner.Np
+    assert schedule.shape == (n_inner - 1, 5)
+    for row, k in enumerate(LATE[1]):
+        in_k = (t >= k * Ts - 1e-9) & (t < (k + 1) * Ts - 1e-9)
+        np.testing.assert_array_equal(tau[in_k], np.repeat(schedule[row : row + 1], in_k.sum(), 0))
+        assert not np.array_equal(
+            schedule[row], _record(links.outputs[1, k], RecordType.FORCE).data[0]
+        )
+    # the world tells the agent what it applied and whose answer it last used
+    applied = _record(links.inputs[1, 6], RecordType.APPLIED)
+    assert applied.stamp == 3
+    np.testing.assert_array_equal(applied.data[0], schedule[1])
+
+
+def test_after_missed_periods_the_agent_goes_on_from_the_plan_it_flew(late_scenario, late_run):
+    """At period 6 AUV 2 resumes from its plan of period 3 (the one its neighbours hold),
+    not from its late plan of period 5: its tube error (A1, docs/safety.md) is the
+    distance of its measured position to y(6|3), read from result.nc and the plan of
+    period 3, and within the anchor; its new plan keeps the commitment (A4) to the plan of
+    period 3, translated by that re-anchoring."""
+    links, run = late_run
+    ds = run.dataset
+    Ts = late_scenario.controller_period
+    row = int(np.searchsorted(ds["time"].values, 6 * Ts - 1e-9))
+    p6 = ds["eta"].values[row, 1, :3]
+    measured = _record(links.inputs[1, 6], RecordType.MEASUREMENT).data[0, :3]
+    plan3 = _record(links.outputs[1, 3], RecordType.PLAN).data
+    plan6 = _record(links.outputs[1, 6], RecordType.PLAN).data
+    flown = np.linalg.norm(p6 - plan3[2, :3])  # y(6|3): lead 3 of the plan of period 3
+    tube = _record(links.outputs[1, 6], RecordType.STATS).data[0, STATS_FIELDS.index("tube_error")]
+    assert tube == pytest.approx(np.linalg.norm(measured - plan3[2, :3]), rel=1e-12)
+    late5 = _record(links.outputs[1, 5], RecordType.PLAN).data
+    assert tube != pytest.approx(np.linalg.norm(measured - late5[0, :3]))
+    col = late_scenario.outer.collision
+    assert flown <= col.anchor
+    # A4: lead-l sample within w l per axis of the same sample of the plan flown (period 3)
+    setup = build_setup(late_scenario)
+    w = setup.agents[1].outer.safety.model.commitment_slope
+    shift = measured - plan3[2, :3]
+    horizon = plan3.shape[0]
+    for lead in range(1, horizon):
+        same = plan3[min(lead + 2, horizon - 1), :3] + shift  # y(6+l|3), re-anchored
+        assert np.abs(plan6[lead - 1, :3] - same).max() <= w * lead + 1e-6, lead
+
+
+def test_lockstep_answers_apply_no_schedule(scenario):
+    """In lockstep every answer is used: the APPLIED record names the previous period and
+    carries the agent's own force, so nothing resumes (the wire path stays exact)."""
+    links = LoopbackLinks(scenario)
+    _world(scenario, links)
+    for (i, k), frame in links.inputs.items():
+        if k == 0:
+            assert all(r.type != RecordType.APPLIED for r in frame.records)
+            continue
+        applied = _record(frame, RecordType.APPLIED)
+        assert applied.stamp == k - 1
+        force = _record(links.outputs[i, k - 1], RecordType.FORCE).data
+        np.testing.assert_array_equal(applied.data, force)
+    assert sum(r.scheduled_periods for r in links.records) == 0
+
+
+@pytest.mark.parametrize(("shape", "stamp"), [((1, 5), 7), ((1, 5), -2), ((2, 5), 1), ((1, 4), 1)])
+def test_a_malformed_applied_record_is_dropped_and_counted(scenario, shape, stamp):
+    """APPLIED must be 1 x 5 with a stamp -1..k-1: otherwise the record is ignored and
+    counted (``input:garbage``) and the agent still answers with a force."""
+    onboard = OnBoard(build_setup(scenario), 0, ros_topics=False)
+    links = LoopbackLinks(scenario)
+    _world(apply_run_options(scenario, duration=1.0), links)
+    frame = links.inputs[0, 1]
+    bad = Record(RecordType.APPLIED, np.zeros(shape), 0, stamp)
+    records = tuple(bad if r.type == RecordType.APPLIED else r for r in frame.records)
+    onboard.handle(links.inputs[0, 0], 0.0)
+    reply = onboard.handle(Frame(FrameKind.INPUT, 0, 1, records), 0.0)
+    assert onboard.drops.counts == {"input:garbage": 1}
+    assert any(r.type == RecordType.FORCE for r in reply.records)
 
 
 def test_a_lost_agent_makes_a_stopped_vehicle(scenario):

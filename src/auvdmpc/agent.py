@@ -34,11 +34,12 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-from auvdmpc.mpc import InnerLoop, OuterLoop, SingleLoop, SolveStats
+from auvdmpc.mpc import InnerLoop, LoopMemory, OuterLoop, SingleLoop, SolveStats
 from auvdmpc.mpc.safety import COLD_STAMP, Broadcast, SafetyAction, broadcast_rho
 from auvdmpc.network import (
     LEADER,
@@ -120,6 +121,20 @@ class AgentStep:
     broadcast_breach: float = float("nan")
     """Largest excess of the plan over the broadcast commitment's box [m] (0: kept; NaN:
     no commitment this period; docs/safety.md "Broadcast commitment")."""
+
+
+class Flight(NamedTuple):
+    """What a vehicle keeps of one period's step, to fly that plan on when its later
+    steps are not applied (a missed real-time deadline: :meth:`Agent.flight`,
+    :meth:`Agent.resume`, docs/protocol.md "Deadline misses")."""
+
+    message: Message
+    """The plan broadcast at period s = ``message.stamp``."""
+    loops: tuple[LoopMemory, ...]
+    """The loops' memories after that step: (outer, inner), or (single,)."""
+    schedule: FloatArray
+    """The planned forces tau(s+1..s+Np-1|s), (Np - 1, 5): what the plant gets in the
+    periods after s that the vehicle misses."""
 
 
 # Plain records (slots): built every vehicle and period, where a NamedTuple costs three
@@ -554,6 +569,46 @@ class Agent:
             plan_age=0,
             leader_age=NO_LEADER_PLAN,
         )
+
+    def _loops(self) -> tuple[OuterLoop | InnerLoop | SingleLoop, ...]:
+        if self._dual_loop:
+            assert self.outer is not None and self.inner is not None
+            return (self.outer, self.inner)
+        assert self.single is not None
+        return (self.single,)
+
+    def flight(self) -> Flight | None:
+        """The last step's plan, the loops' memories and the force schedule (None: the
+        vehicle is stopped or has not planned). Copies; the simulator never calls it."""
+        if self.stopped or self._own_plan is None:
+            return None
+        loops = tuple(loop.memory() for loop in self._loops())
+        forces = loops[-1].input_plan
+        if forces is None:
+            return None
+        return Flight(self._own_plan, loops, forces[1:])
+
+    def resume(self, k: int, flight: Flight, tau_applied: FloatArray) -> None:
+        """Before period k, when the steps after ``flight``'s period s were not applied:
+        the plant got ``flight.schedule`` since (``tau_applied`` in period k-1), so the
+        vehicle goes on as if it had replanned in every period since s by replaying that
+        plan (the fallback of every loop): the loops' memories, the own plan (its tube
+        error, A1, and the commitment, A4, of docs/safety.md) and the previous moves become
+        those of the plan of s shifted to period k-1."""
+        if self.stopped:
+            return
+        steps = k - 1 - flight.message.stamp
+        if steps < 0:
+            raise ValueError(f"flight: expected a plan of a period before {k - 1}, got {steps}")
+        for loop, memory in zip(self._loops(), flight.loops, strict=True):
+            loop.restore(memory, steps)
+        msg = flight.message
+        y_plan = shift_plan(msg.y_plan, steps, "hold")
+        self._own_plan = Message(msg.sender, k - 1, y_plan, msg.active, msg.position_bound)
+        velocities = flight.loops[0].input_plan
+        if self._dual_loop and velocities is not None:
+            self.v_prev = velocities[min(steps, velocities.shape[0] - 1)].copy()
+        self.tau_prev = np.array(tau_applied, dtype=float)
 
     def _horizon(self) -> int:
         """Length Np of the broadcast plans (the outer or single loop's horizon)."""

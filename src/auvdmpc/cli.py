@@ -572,8 +572,9 @@ def _fleet(args: argparse.Namespace) -> int:
             kill=tuple(args.kill),
             restart=tuple(args.restart),
             startup_timeout=args.startup_timeout,
+            on_miss=args.on_miss,
         )
-        validate_options(opts, scenario.n_auv)
+        opts = validate_options(opts, scenario.n_auv)
     except ValueError as exc:
         raise _UsageError(str(exc)) from None
     out = Path(args.out)
@@ -618,6 +619,11 @@ def _register_fleet(subparsers: argparse._SubParsersAction[_Parser]) -> None:
     mode.add_argument("--lockstep", action="store_true", help="wait for every agent (default)")
     mode.add_argument("--realtime", action="store_true", help="the world keeps the clock")
     parser.add_argument("--speed", type=float, help="real-time factor with --realtime (default 1)")
+    parser.add_argument(
+        "--on-miss", choices=["schedule", "hold"], default="schedule",
+        help="a vehicle whose agent misses a period gets the next force of its last "
+        "schedule (default) or its previous force held (docs/protocol.md)",
+    )  # fmt: skip
     _add_run_options(parser)
     parser.add_argument("--fleet", default="auvdmpc", help="fleet name (key prefix)")
     parser.add_argument(

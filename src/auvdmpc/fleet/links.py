@@ -53,6 +53,10 @@ class AgentRecord:
     """Periods without output in time while the agent was alive (previous force held)."""
     late: int = 0
     """Outputs that arrived after their period's deadline (dropped)."""
+    scheduled_periods: int = 0
+    """Missed periods flown on the force schedule of the last answer used."""
+    schedule_exhausted: int = 0
+    """Of those, periods past the schedule's end (its last force held)."""
     stopped_periods: int = 0
     """Periods the vehicle spent stopped because its agent was gone."""
     latency_in: list[float] = field(default_factory=list)
@@ -87,6 +91,8 @@ class AgentRecord:
             if periods
             else None,
             "late_outputs": self.late,
+            "scheduled_periods": self.scheduled_periods,
+            "schedule_exhausted": self.schedule_exhausted,
             "stopped_periods": self.stopped_periods,
             "estimates_held": self.estimates_held,
             "latency_in_p50_s": pct(self.latency_in, 50),

@@ -5,13 +5,17 @@ The stack is the simulator's own :class:`auvdmpc.agent.Agent` of vehicle I, buil
 an :class:`auvdmpc.observers.bank.ObserverBank` of one vehicle (the same kernels as the
 fleet's bank). Per input frame of period k (docs/protocol.md) it
 
-1. runs its observers over the plant steps of period k-1 with the force it commanded
-   then (the simulator's step 2), and keeps the estimates at the logged steps;
-2. applies the scenario's faults due at k to itself (stops, told degradations, injected
+1. runs its observers over the plant steps of period k-1 with the force the world
+   commanded then (APPLIED; the simulator's step 2), and keeps the estimates at the
+   logged steps;
+2. after periods whose answers the world did not use (missed deadlines), goes on from
+   the plan the vehicle flew meanwhile (:meth:`auvdmpc.agent.Agent.resume`);
+3. applies the scenario's faults due at k to itself (stops, told degradations, injected
    QP failures: :class:`auvdmpc.sim.faults.FaultSchedule`);
-3. steps the agent on its measurement and the plans it heard (step 3);
-4. answers with its force, plan, logs (an output frame) and publishes its force and plan
-   as ROS 2 topics (``.../wrench``, ``.../plan``).
+4. steps the agent on its measurement and the plans it heard (step 3);
+5. answers with its force, its force schedule for the periods it may miss, plan, logs
+   (an output frame) and publishes its force and plan as ROS 2 topics (``.../wrench``,
+   ``.../plan``).
 
 It exits when the world's liveliness token disappears (the world finished, or crashed:
 its TCP link closes), and gives up when no world appears within the start-up timeout.
@@ -28,7 +32,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from auvdmpc.agent import Agent, AgentStep
+from auvdmpc.agent import Agent, AgentStep, Flight
 from auvdmpc.comm.codec import SENDER_LEADER, STAMP_MODULUS, DecodeError, PlanCodec
 from auvdmpc.comm.exchange import CommExchange
 from auvdmpc.config import Scenario
@@ -66,6 +70,9 @@ FloatArray = NDArray[np.float64]
 
 #: How often the agent's loop wakes without input to check that the world is alive [s].
 POLL_S = 0.2
+#: Periods an agent keeps its steps' flights for (a miss streak longer than this, which
+#: outlasts every force schedule, resumes without them).
+FLIGHTS_KEPT = 64
 
 
 class AgentExit(NamedTuple):
@@ -98,6 +105,7 @@ class OnBoard:
         self._tau_cmd = np.zeros((1, 5))
         self._last_k: int | None = None
         self._faults_done = 0
+        self._flights: dict[int, Flight] = {}
         self._ros: tuple[bytes, bytes] | None = None
         # on a coded link the plans travel as the codec's frames (docs/protocol.md)
         ex = s.exchange
@@ -112,7 +120,10 @@ class OnBoard:
         """
         k = frame.period
         meas = _one(frame, RecordType.MEASUREMENT)
+        applied = self._applied(frame)
         records: list[Record] = []
+        if applied is not None:  # what the observers and the inner loop start from
+            self._tau_cmd[0] = applied.data[0]
         if self._last_k is None:
             if meas is None:
                 return None  # a rejoining agent starts at a frame with a measurement
@@ -133,6 +144,10 @@ class OnBoard:
             self.drops.drop("input", DropReason.GARBAGE)
             self._last_k = k
             return self._output(k, records)  # no force: the world counts a miss
+        if applied is not None and applied.stamp != k - 1:
+            flight = self._flights.get(applied.stamp)
+            if flight is not None:  # the world flew that plan's schedule since
+                self.agent.resume(k, flight, applied.data[0])
         self._begin_period(k)
         if (margin := _one(frame, RecordType.MARGIN)) is not None:
             self.agent.set_position_margin(float(margin.data[0, 0]))
@@ -141,6 +156,12 @@ class OnBoard:
         self._last_k = k
         self.periods += 1
         records += _step_records(self.index, step, latency)
+        flight = self.agent.flight()
+        if flight is not None:
+            self._flights[k] = flight
+            for old in [s for s in self._flights if s <= k - FLIGHTS_KEPT]:
+                del self._flights[old]
+            records.append(Record(RecordType.SCHEDULE, flight.schedule, self.index, k))
         if self.codec is not None:  # the frame this vehicle's modem sends
             msg = step.message
             coded = self.codec.encode(self.index, k, msg.y_plan, msg.active)
@@ -155,6 +176,17 @@ class OnBoard:
                 ),
             )  # fmt: skip
         return self._output(k, records)
+
+    def _applied(self, frame: Frame) -> Record | None:
+        """The frame's APPLIED record (None: absent, or malformed: not 1 x 5 with a stamp
+        -1..k-1, then dropped and counted)."""
+        rec = _one(frame, RecordType.APPLIED)
+        if rec is None:
+            return None
+        if rec.data.shape != (1, 5) or not -1 <= rec.stamp < frame.period:
+            self.drops.drop("input", DropReason.GARBAGE)
+            return None
+        return rec
 
     def _output(self, k: int, records: list[Record]) -> Frame:
         return Frame(FrameKind.OUTPUT, self.index, k, tuple(records), time.monotonic_ns())

@@ -41,7 +41,8 @@ FloatArray = NDArray[np.float64]
 
 #: Protocol name and version; the frame names of the ROS messages start with it.
 PROTOCOL = "auvdmpc/1"
-VERSION = 1
+#: Version of the exchange frames (2: the SCHEDULE and APPLIED records).
+VERSION = 2
 MAGIC = b"AUVD"
 #: Largest payload accepted on any key [bytes] (a 64-AUV input frame is ~60 kB).
 MAX_PAYLOAD = 1 << 20
@@ -115,6 +116,14 @@ class RecordType(IntEnum):
     """(1 + Np) x 5: the vehicle's own last broadcast as its receivers decoded it (stamp:
     its period), row 0 its box [delta_B, growth per lead, 0, 0, 0] [m], rows 1.. the plan
     (input, with a broadcast commitment: ``PlanExchange.broadcast_reference``)."""
+    SCHEDULE = 16
+    """(Np - 1) x 5: the planned forces tau(k+1..k+Np-1|k) of the step's inner (or single)
+    loop (output): what the world applies in the periods the agent then misses
+    (docs/protocol.md "Deadline misses")."""
+    APPLIED = 17
+    """1 x 5: the force the world commanded to the vehicle in period k-1 (its answer's, or
+    the schedule's after a miss), stamp the last period whose answer it used (-1: none;
+    input of periods k >= 1 and of the FINAL frame)."""
 
 
 #: Record types whose payload is bytes (``Record.raw``): 1 row of ``cols`` bytes.

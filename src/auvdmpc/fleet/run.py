@@ -87,6 +87,7 @@ def run_fleet(
         "mode": opts.mode.value,
         "speed": opts.speed,
         "deadline_fraction": opts.deadline_fraction,
+        "on_miss": opts.on_miss.value,
         "endpoint": endpoint,
         "payloads_dropped": drops,
         "agents": agents,

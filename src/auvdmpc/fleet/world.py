@@ -12,8 +12,10 @@ planning and the observers replaced by the exchange with the agents. Per period 
    plant steps of period k-1 (its observers' input) and the plans it holds;
 2. collects the output frames of period k (force, plan, solver logs, observer estimates
    of period k-1): ``lockstep`` waits for every live agent; ``realtime`` waits until the
-   period's deadline (``deadline_fraction`` of T_s / speed after the period started) and
-   holds the previous force of an agent that missed it (counted);
+   period's deadline (``deadline_fraction`` of T_s / speed after the period started); an
+   agent that missed it gets the next force of the schedule it sent with its last answer
+   used (``MissPolicy.SCHEDULE``, docs/protocol.md "Deadline misses"), or its previous
+   force held (``MissPolicy.HOLD``); counted;
 3. integrates the plant with the forces (the simulator's actuators and RK4 plant) and
    logs the period exactly as the simulator does;
 4. posts the plans into the exchange.
@@ -76,6 +78,16 @@ class Mode(StrEnum):
     """The world's clock runs at ``speed`` times real time; it never waits past a deadline."""
 
 
+class MissPolicy(StrEnum):
+    """What the plant of a vehicle gets in a period its agent did not answer in time."""
+
+    SCHEDULE = "schedule"
+    """The next force of the schedule sent with the last answer used: the vehicle flies
+    that answer's plan on, which its neighbours hold (docs/protocol.md "Deadline misses")."""
+    HOLD = "hold"
+    """The previous force, held (the behaviour before the schedule)."""
+
+
 class FleetOptions(NamedTuple):
     """How ``auvdmpc fleet`` runs (validated by :func:`validate_options`)."""
 
@@ -91,6 +103,8 @@ class FleetOptions(NamedTuple):
     """Longest wait for the agents to come up [s]."""
     answer_timeout: float = 60.0
     """Lockstep: longest wait for one agent's output before it counts as missed [s]."""
+    on_miss: MissPolicy = MissPolicy.SCHEDULE
+    """The force of a vehicle whose agent missed a period."""
 
 
 def validate_options(opts: FleetOptions, n_auv: int) -> FleetOptions:
@@ -108,6 +122,11 @@ def validate_options(opts: FleetOptions, n_auv: int) -> FleetOptions:
             f"startup_timeout, answer_timeout: expected times > 0 s, "
             f"got {opts.startup_timeout!r}, {opts.answer_timeout!r}"
         )
+    try:
+        opts = opts._replace(on_miss=MissPolicy(opts.on_miss))
+    except ValueError:
+        policies = [m.value for m in MissPolicy]
+        raise ValueError(f"on_miss: expected one of {policies}, got {opts.on_miss!r}") from None
     if not 0 < opts.deadline_fraction <= 1:
         raise ValueError(f"deadline_fraction: expected (0, 1], got {opts.deadline_fraction!r}")
     for name, events in (("kill", opts.kill), ("restart", opts.restart)):
@@ -131,6 +150,10 @@ class _Period:
     """(N, 10): the measurement the observers start from (period 0 only)."""
     margins: FloatArray | None = None
     """(N,): each vehicle's position bound for its collision rows (navigation on)."""
+    applied: FloatArray | None = None
+    """(N, 5): the forces commanded in the last period (None in period 0)."""
+    used: tuple[int, ...] = ()
+    """Per vehicle, the last period whose answer was used (-1: none)."""
 
 
 def _plan_record(msg: Message, flags: RecordFlag, frame: bytes | None) -> Record:
@@ -155,6 +178,8 @@ def input_frame(
     records: list[Record] = []
     if per.samples is not None:
         records.append(Record(RecordType.SAMPLES, per.samples[:, i], i, k - 1))
+    if per.applied is not None:
+        records.append(Record(RecordType.APPLIED, per.applied[i : i + 1], i, per.used[i]))
     if final:
         return Frame(FrameKind.INPUT, i, k, tuple(records), time.monotonic_ns(), FrameFlag.FINAL)
     if per.initial is not None:
@@ -281,6 +306,14 @@ def step_of(frame: Frame, horizon: int) -> AgentStep | None:
     )
 
 
+def _schedule_of(frame: Frame) -> FloatArray | None:
+    """An output frame's force schedule (None: absent, or not n x 5 rows)."""
+    rec = next((r for r in frame.records if r.type == RecordType.SCHEDULE), None)
+    if rec is None or rec.data.ndim != 2 or rec.data.shape[1] != 5 or not rec.data.shape[0]:
+        return None
+    return rec.data
+
+
 class _Estimates:
     """Observer estimates that arrive one period late, written into the logs."""
 
@@ -345,6 +378,10 @@ class World(ClosedLoopRun):
         for auv, t in opts.restart:
             self._restarts.setdefault(first_period_at(t, self.Ts), []).append(auv)
         self._was_alive = [True] * self.n
+        self._used = [-1] * self.n
+        """Per vehicle, the last period whose answer (or stopped step) was used."""
+        self._schedules: list[FloatArray | None] = [None] * self.n
+        """Per vehicle, the force schedule of that answer (SCHEDULE, rows k+1, k+2, ...)."""
         self._t0 = 0.0
 
     def run(self) -> ClosedLoopLogs:
@@ -371,7 +408,10 @@ class World(ClosedLoopRun):
         meas_eta, meas_nu, candidates = self.sense(k, kb)
         nav = s.navigation
         margins = None if nav is None else np.asarray(nav.position_bound(), dtype=float)
-        per = _Period(meas_eta, meas_nu, self.samples, self._initial, margins)
+        applied = None if k == 0 else self.tau.copy()
+        per = _Period(
+            meas_eta, meas_nu, self.samples, self._initial, margins, applied, tuple(self._used)
+        )
         self._initial = None
         deadline = None
         if opts.mode == Mode.REALTIME:
@@ -398,15 +438,34 @@ class World(ClosedLoopRun):
         if step is not None and frame is not None and not self._offer(frame, step):
             links.drops.drop("output", DropReason.GARBAGE)
             step = None
+        schedule = None if step is None or frame is None else _schedule_of(frame)
         if step is None and not links.alive[i]:
             step = self._stopped_step(k, i, per)
-        if step is None:  # alive but missed the deadline: the previous force stays
+        if step is None:  # alive but missed the deadline
             links.records[i].deadline_misses += 1
+            self._missed(k, i)
             return None
         if frame is not None:
             links.records[i].answered += 1
+        self._used[i] = k
+        self._schedules[i] = schedule
         self.record_step(kb, i, step)
         return step.message
+
+    def _missed(self, k: int, i: int) -> None:
+        """Vehicle i's force in a period its agent missed: the schedule's force of period k
+        (its last row past its end, counted), else the previous force stays (HOLD, no
+        schedule). Its newest plan stays the one the others hold (docs/protocol.md
+        "Deadline misses")."""
+        schedule = self._schedules[i]
+        if self.opts.on_miss != MissPolicy.SCHEDULE or schedule is None:
+            return
+        lag = k - self._used[i] - 1
+        record = self.links.records[i]
+        record.scheduled_periods += 1
+        if lag >= len(schedule):
+            record.schedule_exhausted += 1
+        self.tau[i] = schedule[min(lag, len(schedule) - 1)]
 
     def observe(self, k: int) -> None:
         """4: what the agents' observers will run on (they run on board, next period)."""
@@ -485,7 +544,9 @@ class World(ClosedLoopRun):
         live = {i for i in range(self.n) if self.links.alive[i]}
         if self.samples is None or not live:
             return
-        per = _Period(self.eta, self.nu, self.samples)
+        per = _Period(
+            self.eta, self.nu, self.samples, applied=self.tau.copy(), used=tuple(self._used)
+        )
         for i in sorted(live):
             self.links.send_input(i, encode_frame(input_frame(self.setup, k, i, per, None, True)))
         lockstep = self.opts.mode == Mode.LOCKSTEP

@@ -1,6 +1,7 @@
 """Distributed dual-loop MPC of Section 3 (Zhang et al., 2023): Laguerre functions,
 condensed predictions, the QP backends and the outer, inner and single-loop controllers."""
 
+from auvdmpc.mpc.core import LoopMemory
 from auvdmpc.mpc.inner_loop import InnerLoop, InnerResult
 from auvdmpc.mpc.laguerre import (
     laguerre_basis,
@@ -49,6 +50,7 @@ __all__ = [
     "InnerLoopSettings",
     "InnerResult",
     "LaguerreSettings",
+    "LoopMemory",
     "LoopSlot",
     "OuterLoop",
     "OuterLoopSettings",

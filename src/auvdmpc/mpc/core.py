@@ -449,6 +449,28 @@ class PlanArguments(NamedTuple):
     upper: FloatArray
 
 
+class LoopMemory(NamedTuple):
+    """What a loop keeps of one solve (:meth:`LoopCore.memory`): enough to go on as if
+    the vehicle had flown that solve's plan since, when the later solves were never
+    applied (a missed real-time deadline, docs/protocol.md "Deadline misses")."""
+
+    input_plan: FloatArray | None
+    """The input plan (v or tau, (Np, 5)), row 0 the applied move."""
+    y_plan: FloatArray | None = None
+    """The output plan y(k+1..k+Np) (outer and single loop)."""
+    from_qp: bool = False
+    """The plan came from a solved QP (not a fallback)."""
+    cold: bool = True
+    """The plan was the first (outer loop: nothing commits to it, docs/safety.md)."""
+
+
+def shifted(plan: FloatArray, steps: int) -> FloatArray:
+    """``plan`` shifted by ``steps >= 0`` samples, its last sample held (a new array)."""
+    out = np.empty_like(plan)
+    shift_and_hold(out, plan, steps)
+    return out
+
+
 class LoopCore(ControllerViews):
     """The memory and the solve path the three loops share.
 
@@ -500,6 +522,19 @@ class LoopCore(ControllerViews):
         self._last_inputs = None
         if self._blocks is not None:
             self._blocks.reset()
+
+    def memory(self) -> LoopMemory:
+        """A copy of what the loop keeps of its last solve."""
+        plan = self._prev_plan
+        return LoopMemory(None if plan is None else plan.copy())
+
+    def restore(self, memory: LoopMemory, steps: int) -> None:
+        """Go on as if the solves after ``memory``'s had replayed its plan: the memory of
+        the last solve becomes that plan shifted by ``steps`` periods (>= 0), without a warm
+        start (the decision is not that of the plan)."""
+        plan = memory.input_plan
+        self._prev_plan = None if plan is None else shifted(plan, steps)
+        self._prev_z = None
 
     def _warm_start(self) -> FloatArray | None:
         """The shifted previous decision (the candidate of Section 3.5), or None."""

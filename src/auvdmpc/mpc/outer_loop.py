@@ -39,6 +39,7 @@ from auvdmpc.mpc.core import (
     NOT_FINITE,
     WHOLE_QP,
     LoopCore,
+    LoopMemory,
     PlanArguments,
     SolveOutcome,
     check_loop_arguments,
@@ -48,6 +49,7 @@ from auvdmpc.mpc.core import (
     plans_from_decision,
     prediction_finite,
     shift_and_hold,
+    shifted,
 )
 from auvdmpc.mpc.prediction import integrator_chain_kernel
 from auvdmpc.mpc.qp import (
@@ -417,6 +419,28 @@ class OuterLoop(LoopCore):
         self._plan_from_qp = False
         if self._soft is not None:
             self._soft.reset()
+
+    def memory(self) -> LoopMemory:
+        """A copy of what the loop keeps of its last solve (its output plan too)."""
+        y_plan = self._prev_y_plan
+        return (
+            super()
+            .memory()
+            ._replace(
+                y_plan=None if y_plan is None else y_plan.copy(),
+                from_qp=self._plan_from_qp,
+                cold=self._prev_cold,
+            )
+        )
+
+    def restore(self, memory: LoopMemory, steps: int) -> None:
+        """As :meth:`LoopCore.restore`; the output plan is shifted too, so that the next
+        plan is linearised around and committed to (A4) the plan the vehicle flew."""
+        super().restore(memory, steps)
+        y_plan = memory.y_plan
+        self._prev_y_plan = None if y_plan is None else shifted(y_plan, steps)
+        self._plan_from_qp = memory.from_qp
+        self._prev_cold = memory.cold
 
     def solve(
         self,

@@ -22,10 +22,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from auvdmpc.mpc.core import (
     LoopCore,
+    LoopMemory,
     SolveOutcome,
     check_loop_arguments,
     checked_shape,
     shift_and_hold,
+    shifted,
     slack_at,
     solve_safely,
     usable,
@@ -145,6 +147,22 @@ class SingleLoop(LoopCore):
         super().reset()
         self._prev_y_plan: FloatArray | None = None
         self._plan_from_qp = False
+
+    def memory(self) -> LoopMemory:
+        """A copy of what the loop keeps of its last solve (its output plan too)."""
+        y_plan = self._prev_y_plan
+        return (
+            super()
+            .memory()
+            ._replace(y_plan=None if y_plan is None else y_plan.copy(), from_qp=self._plan_from_qp)
+        )
+
+    def restore(self, memory: LoopMemory, steps: int) -> None:
+        """As :meth:`LoopCore.restore`; the output plan is shifted too."""
+        super().restore(memory, steps)
+        y_plan = memory.y_plan
+        self._prev_y_plan = None if y_plan is None else shifted(y_plan, steps)
+        self._plan_from_qp = memory.from_qp
 
     def _targets(
         self, eta: FloatArray, y_f: FloatArray | None, neighbours: Sequence[Neighbour]
