@@ -33,6 +33,8 @@ from auvdmpc.fleet.world import FleetOptions, MissPolicy, Mode, World
 from auvdmpc.network import Commitment
 from auvdmpc.sim.build import build_setup
 
+pytestmark = pytest.mark.timeout(900)
+
 WALL_TIMES = {"qp_time", "controller_time"}
 
 
