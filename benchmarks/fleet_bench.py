@@ -24,7 +24,7 @@ import numpy as np
 
 from auvdmpc import builtin_scenario, load_scenario
 from auvdmpc.experiments.bench import grid_scenario
-from auvdmpc.experiments.runner import apply_run_options
+from auvdmpc.experiments.runner import apply_run_options, write_run
 from auvdmpc.fleet.run import run_fleet
 from auvdmpc.fleet.world import FleetOptions, MissPolicy, Mode
 
@@ -34,6 +34,7 @@ CONFIGS = {
     "4x20": (4, 20.0, 120.0, None),
     "16x1": (16, 1.0, 30.0, None),
     "acoustic4x20": (4, 20.0, 120.0, "comm/acoustic_500bps.yaml"),
+    "4x50": (4, 50.0, 120.0, None),  # stress: 8 ms to answer, many misses
 }
 DEFAULT = ("4x1", "4x20", "16x1")
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
@@ -45,6 +46,7 @@ def measure(
     duration: float,
     example: str | None = None,
     on_miss: MissPolicy = MissPolicy.SCHEDULE,
+    keep: Path | None = None,
 ) -> dict[str, object]:
     if example is not None:
         scenario = apply_run_options(load_scenario(EXAMPLES / example), duration=duration)
@@ -63,6 +65,8 @@ def measure(
             ),
             log_dir=Path(tmp),
         )
+    if keep is not None:
+        write_run(run, keep)
     agents = run.metrics["fleet"]["agents"]
     misses = sum(a["deadline_misses"] for a in agents)
     periods = sum(a["deadline_misses"] + a["periods_answered"] for a in agents)
@@ -131,11 +135,13 @@ def main() -> int:
         default=MissPolicy.SCHEDULE.value,
         help="force of a vehicle whose agent missed a period (docs/protocol.md)",
     )
+    parser.add_argument("--keep", help="also write each run's result.nc there (DIR/<config>)")
     args = parser.parse_args()
     results = []
     for name in args.only or DEFAULT:
         n, speed, duration, example = CONFIGS[name]
-        res = measure(n, speed, args.duration or duration, example, MissPolicy(args.on_miss))
+        keep = None if args.keep is None else Path(args.keep) / name
+        res = measure(n, speed, args.duration or duration, example, MissPolicy(args.on_miss), keep)
         results.append(res)
         print(json.dumps({"config": name, **res}), flush=True)
     if args.out:
