@@ -11,8 +11,9 @@ planning and the observers replaced by the exchange with the agents. Per period 
 1. measures every vehicle and sends each agent its input frame: the measurement, the
    plant steps of period k-1 (its observers' input) and the plans it holds;
 2. collects the output frames of period k (force, plan, solver logs, observer estimates
-   of period k-1): ``lockstep`` waits for every live agent; ``realtime`` waits until the
-   period's deadline (``deadline_fraction`` of T_s / speed after the period started); an
+   of period k-1): ``lockstep`` waits for every live agent; ``realtime`` (its clock starts
+   at the answers of period 0) waits until the period's deadline (``deadline_fraction`` of
+   T_s / speed after the period started); an
    agent that missed it gets the next force of the schedule it sent with its last answer
    used (``MissPolicy.SCHEDULE``, docs/protocol.md "Deadline misses"), or its previous
    force held (``MissPolicy.HOLD``); counted;
@@ -102,7 +103,8 @@ class FleetOptions(NamedTuple):
     startup_timeout: float = 300.0
     """Longest wait for the agents to come up [s]."""
     answer_timeout: float = 60.0
-    """Lockstep: longest wait for one agent's output before it counts as missed [s]."""
+    """Lockstep (and period 0 in real time): longest wait for one agent's output before it
+    counts as missed [s]."""
     on_miss: MissPolicy = MissPolicy.SCHEDULE
     """The force of a vehicle whose agent missed a period."""
 
@@ -389,9 +391,6 @@ class World(ClosedLoopRun):
         return run_closed_loop(self.setup, self)
 
     # -- the simulator's steps, as the world does them -------------------------------------
-    def start(self) -> None:
-        super().start()
-        self._t0 = time.monotonic()
 
     def reset_observers(self, meas_eta: FloatArray, meas_nu: FloatArray) -> None:
         """The observers are the agents': they start from this, sent with period 0."""
@@ -414,7 +413,9 @@ class World(ClosedLoopRun):
         )
         self._initial = None
         deadline = None
-        if opts.mode == Mode.REALTIME:
+        # real time: the clock starts at the answers of period 0 (every vehicle waits at
+        # its start for its first plan: docs/protocol.md "Deadline misses")
+        if opts.mode == Mode.REALTIME and k > 0:
             start = self._t0 + k * self.Ts / opts.speed
             if (wait := start - time.monotonic()) > 0:
                 time.sleep(wait)
@@ -423,6 +424,8 @@ class World(ClosedLoopRun):
         for i in sorted(live):
             links.send_input(i, encode_frame(input_frame(s, k, i, per, candidates)))
         replies = links.collect(k, live, deadline, opts.answer_timeout)
+        if k == 0:
+            self._t0 = time.monotonic()
         # for outside readers only: after the answers, so it never delays the agents
         links.publish_ros(k * self.Ts, meas_eta, meas_nu)
         messages = [m for i in range(self.n) if (m := self._use(k, kb, i, replies.get(i), per))]
