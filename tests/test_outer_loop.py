@@ -483,3 +483,30 @@ def test_controllers_with_equal_settings_share_constants_but_not_state() -> None
     # a different bound gives a different structure
     wider = OuterLoop(dataclasses.replace(s, u_max=(2.0, 1.0, 1.0, 0.05, 0.2)), DaqpSolver())
     assert wider.basis is not a.basis
+
+
+def test_soft_block_refill_with_hard_rows_traded_for_soft_rows_at_equal_total() -> None:
+    """The block keeps one DAQP model per total of rows; a period with fewer hard rows and
+    as many more soft ones (the commitment rows gone, more collision rows) reuses it. Its
+    slack index per soft row must then grow too: the compiled assembly does not check
+    bounds, and read past it (a segfault in a sweep run with 4 s old plans). Checked with
+    the block's own result against one assembled from scratch."""
+    s = OuterLoopSettings(collision=CollisionSettings(form="robust"))
+    ctrl = OuterLoop(s, DaqpSolver())
+    soft = ctrl._soft
+    assert soft is not None
+    n_z = ctrl.basis.n_parameters
+    rng = np.random.default_rng(3)
+    hard_rows = 6
+    hard = (rng.normal(size=(hard_rows, n_z)), -np.ones(hard_rows), np.ones(hard_rows))
+    first = soft.fill(rng.normal(size=(2, n_z)), rng.normal(size=2), hard)
+    A_ca, lower = rng.normal(size=(2 + hard_rows, n_z)), rng.normal(size=2 + hard_rows)
+    again = soft.fill(A_ca, lower, None)
+    assert again is first  # the same model: the shape did not change
+    fresh = OuterLoop(s, DaqpSolver())._soft
+    assert fresh is not None
+    reference = fresh.fill(A_ca, lower, None)
+    np.testing.assert_array_equal(again.A, reference.A)
+    np.testing.assert_array_equal(again.blower, reference.blower)
+    n = again.A.shape[1] - 1
+    assert np.all(again.A[-(2 + hard_rows) :, n] == 1.0)  # every soft row has its slack

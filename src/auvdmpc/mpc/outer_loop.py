@@ -277,14 +277,16 @@ class SoftBlock:
             bl_t = np.concatenate([bl_t, lo])
             bu_t = np.concatenate([bu_t, hi])
         n, m, r = self._n, A_t.shape[0], A_ca.shape[0]
+        # per fill, not per model: hard rows can trade places with soft ones at an equal
+        # total, and the kernel does not check bounds (it wrote past this array once)
+        if self._slack_of_row.shape[0] < r:
+            self._slack_of_row = np.zeros(r, dtype=np.int64)
         ws = self._ws
         if ws is None or ws.shape != (n + 1, m + r):
             if self._A.shape[0] < m + r:
                 self._A = np.zeros((m + r, n + 1))
                 self._upper = np.zeros(n + 1 + m + r)
                 self._lower = np.zeros(n + 1 + m + r)
-            if self._slack_of_row.shape[0] < r:
-                self._slack_of_row = np.zeros(r, dtype=np.int64)
             ws = self._ws = self._solver.workspace(
                 self._H, self._f, self._A[: m + r], self._upper[: n + 1 + m + r],
                 self._lower[: n + 1 + m + r],
