@@ -206,6 +206,24 @@ def test_after_missed_periods_the_agent_goes_on_from_the_plan_it_flew(late_scena
         assert np.abs(plan6[lead - 1, :3] - same).max() <= w * lead + 1e-6, lead
 
 
+def test_the_single_loop_flies_its_schedule_and_resumes_from_it():
+    """Scheme (c): the schedule is the single loop's force plan, and the resumed tube
+    error is the measured distance to the plan of the last answer used."""
+    sc = apply_run_options(builtin_scenario("paper"), duration=5.0, scheme="c")
+    links = LoopbackLinks(sc, late_in=LATE)
+    run = _world(sc, links, Mode.REALTIME)
+    assert run.complete and links.records[1].scheduled_periods == 2
+    schedule = _record(links.outputs[1, 3], RecordType.SCHEDULE).data
+    assert schedule.shape == (build_setup(sc).agents[1].single.settings.Np - 1, 5)
+    np.testing.assert_array_equal(
+        _record(links.inputs[1, 6], RecordType.APPLIED).data[0], schedule[1]
+    )
+    measured = _record(links.inputs[1, 6], RecordType.MEASUREMENT).data[0, :3]
+    plan3 = _record(links.outputs[1, 3], RecordType.PLAN).data
+    tube = _record(links.outputs[1, 6], RecordType.STATS).data[0, STATS_FIELDS.index("tube_error")]
+    assert tube == pytest.approx(np.linalg.norm(measured - plan3[2, :3]), rel=1e-12)
+
+
 def test_lockstep_answers_apply_no_schedule(scenario):
     """In lockstep every answer is used: the APPLIED record names the previous period and
     carries the agent's own force, so nothing resumes (the wire path stays exact)."""
