@@ -7,12 +7,13 @@ Refactors that promise unchanged results are checked with this script, not by ey
 
 The set: schemes a, b and c over the paper scenario's full duration (600 s), with and
 without collision avoidance, and every ``examples/faults/*.yaml`` (each with its own
-duration and scheme). ``--quick`` shortens the paper runs to 60 s. Wall-clock variables
-(``qp_time``, ``controller_time``) and timing attributes are left out: they differ between
-any two runs (docs/results.md, "Determinism"). The ``scenario`` attribute may gain a
-section added since the reference if that section is at its default (``same_scenario``).
-Everything else - every data variable, every
-coordinate and every other attribute - must be equal to the bit (NaNs in the same places).
+duration and scheme); ``--navigation`` adds every ``examples/navigation/*.yaml``.
+``--quick`` shortens the paper runs to 60 s. Wall-clock variables (``qp_time``,
+``controller_time``) and timing attributes are left out: they differ between any two runs
+(docs/results.md, "Determinism"). The ``scenario`` attribute may gain a section added
+since the reference if that section is at its default (``same_scenario``). Everything
+else - every data variable, every coordinate and every other attribute - must be equal to
+the bit (NaNs in the same places).
 """
 
 from __future__ import annotations
@@ -32,14 +33,16 @@ WALL_TIME_ATTRIBUTES = frozenset(
     {"wall_time", "plant_time", "observer_time", "logging_time", "auvdmpc_version"}
 )
 FAULT_DIR = Path(__file__).resolve().parent.parent / "examples" / "faults"
+NAVIGATION_DIR = FAULT_DIR.parent / "navigation"
 
 
 def cases(
-    quick: bool, form: str | None = None
+    quick: bool, form: str | None = None, navigation: bool = False
 ) -> list[tuple[str, auvdmpc.Scenario, dict[str, object]]]:
     """(name, scenario, simulate() overrides) of every compared run; ``form`` sets
     ``outer.collision.form`` of every scenario (a reference recorded before the default
-    changed to ``robust`` is compared with ``--form midpoint``)."""
+    changed to ``robust`` is compared with ``--form midpoint``); ``navigation`` adds the
+    navigation examples."""
     pin = {} if form is None else {"outer.collision.form": form}
     paper = with_overrides(auvdmpc.builtin_scenario("paper"), pin)
     duration = 60.0 if quick else None
@@ -52,6 +55,9 @@ def cases(
             )
     for path in sorted(FAULT_DIR.glob("*.yaml")):
         out.append((f"faults-{path.stem}", with_overrides(auvdmpc.load_scenario(path), pin), {}))
+    for path in sorted(NAVIGATION_DIR.glob("*.yaml")) if navigation else ():
+        scenario = with_overrides(auvdmpc.load_scenario(path), pin)
+        out.append((f"navigation-{path.stem}", scenario, {}))
     return out
 
 
@@ -98,10 +104,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--form", choices=("robust", "midpoint", "paper"), help="outer.collision.form of every run"
     )
+    parser.add_argument(
+        "--navigation", action="store_true", help="also the examples/navigation/*.yaml runs"
+    )
     args = parser.parse_args(argv)
     args.directory.mkdir(parents=True, exist_ok=True)
     failures = 0
-    for name, scenario, overrides in cases(args.quick, args.form):
+    for name, scenario, overrides in cases(args.quick, args.form, args.navigation):
         if args.only not in name:
             continue
         kwargs = {k: v for k, v in overrides.items() if v is not None}

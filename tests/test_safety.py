@@ -389,3 +389,31 @@ def test_commitment_rows_hold_for_the_translated_plan() -> None:
     assert np.allclose(hi - lo, 2 * 0.1 * lead)  # the box widens with the lead
     z[7] += 0.1 * lead[7] + 0.01
     assert not np.all(C @ z <= hi)
+
+
+def test_cached_tables_equal_the_direct_computation() -> None:
+    """The radius tables are built once per (bounds, assumptions, horizon) and shared: the
+    shared table is, bit for bit, what a pass of reach_steps just as long as each (age,
+    lead) needs gives, and so are the layer's tables and its cached search widening."""
+    from auvdmpc.mpc.safety import MAX_TABULATED_AGE, SafetyLayer, reach_steps
+
+    p = params(commitment=0.05, heading_anchor=0.02, guarantee_leads=3)
+    first = UncertaintyModel(BOUNDS, p, NP)
+    same = motion_bounds(0.5, PAPER_DU_V_MIN, PAPER_DU_V_MAX, PAPER_U_V_MIN, PAPER_U_V_MAX, 0.7)
+    assert UncertaintyModel(same, p, NP)._rho is first._rho  # equal inputs: one table
+    free = UncertaintyModel(BOUNDS, p._replace(commitment=0.0), NP)
+    assert free._rho is not first._rho
+    for model in (first, free):
+        for a in (0, 1, 2, 7, MAX_TABULATED_AGE):
+            for l in range(NP + 2):
+                g = reach_steps(BOUNDS, a + l, NP, a, p.heading_anchor)
+                assert model.plan_radius(a, l) == model._plan_radius(a, l, g)
+    layer = SafetyLayer(first, 3.0, 1e-3)
+    for table, model in ((layer._inner, first), (layer._inner_reach, layer.reach_model)):
+        for a in (0, 1, 5, MAX_TABULATED_AGE):
+            for l in range(1, NP + 1):
+                radius = p.r_s + 2.0 * p.tube + model.plan_radius(a, min(l, 3) + 1)
+                assert table[a, l - 1] == radius
+    for age, bound in ((1, 0.0), (4, 0.3), (1, 0.0)):
+        direct = layer.reach_model.row_radius(age, NP, bound) - p.r_s
+        assert layer.widening(age, bound) == direct

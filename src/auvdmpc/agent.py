@@ -335,10 +335,10 @@ class Agent:
 
     def _others_near(
         self, k: int, proximity: Sequence[Message]
-    ) -> tuple[FloatArray, NDArray[np.int64] | None, FloatArray | None, int]:
+    ) -> tuple[FloatArray, NDArray[np.int64] | None, FloatArray | None, bool, int]:
         """Positions (n_o, Np, 3) of the usable proximity plans at k+1..k+Np, their ages and
-        declared position bounds (robust rows only, else None: nothing reads them), and
-        the oldest age."""
+        declared position bounds (robust rows only, else None: nothing reads them), whether
+        one is its sender's first plan (COLD_STAMP) and the oldest age."""
         if len(proximity) > self._others.shape[0]:
             self._others = np.empty((len(proximity), *self._others.shape[1:]))
             self._ages = np.empty(len(proximity), dtype=np.int64)
@@ -346,6 +346,7 @@ class Agent:
         robust = self._robust
         n_used = 0
         oldest = 0
+        cold = False
         for msg in proximity:
             if not robust and self._expired(k, msg):
                 continue
@@ -354,11 +355,13 @@ class Agent:
             if robust:
                 self._ages[n_used] = age
                 self._bounds[n_used] = msg.position_bound
+                cold = cold or msg.stamp == COLD_STAMP
             oldest = max(oldest, age)
             n_used += 1
         if not robust:
-            return self._others[:n_used], None, None, oldest
-        return self._others[:n_used], self._ages[:n_used], self._bounds[:n_used], oldest
+            return self._others[:n_used], None, None, False, oldest
+        others = self._others[:n_used]
+        return others, self._ages[:n_used], self._bounds[:n_used], cold, oldest
 
     def _commitments(
         self,
@@ -404,7 +407,8 @@ class Agent:
         own = self._own_plan
         if own is None or own.stamp != k - 1:
             return math.nan
-        return float(np.linalg.norm(np.asarray(eta[:3]) - own.y_plan[0, :3]))
+        d = np.asarray(eta[:3]) - own.y_plan[0, :3]
+        return math.sqrt(d.dot(d))  # np.linalg.norm's arithmetic, without its checks
 
     def _own_target(self, k: int, eta: FloatArray) -> FloatArray:
         """Own previous plan shifted to k+1..k+Np and held (the pose now before any plan)."""
@@ -465,10 +469,11 @@ class Agent:
         neighbours, stale, plan_age = self._neighbour_plans(k, inbox)
         if y_f is None and not neighbours:
             y_f = self._own_target(k, eta)
-        others, ages, bounds, others_age = self._others_near(k, proximity)
+        others, ages, bounds, any_cold, others_age = self._others_near(k, proximity)
         # only the robust rows log it (BENCHMARKS.md "Side by side")
         tube_error = self._tube_error(k, eta) if self._robust else math.nan
-        cold = None if ages is None else ages == k - COLD_STAMP
+        # None: no first plan among them (the radii read it so; BENCHMARKS.md "Safety layer")
+        cold = ages == k - COLD_STAMP if any_cold and ages is not None else None
         caps, committed = self._commitments(k, proximity, commitments, broadcast)
         received = _Received(y_f, neighbours, others, ages, bounds, cold, caps, committed)
         if self._dual_loop:

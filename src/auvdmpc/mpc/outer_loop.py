@@ -663,6 +663,8 @@ class OuterLoop(LoopCore):
         """The safety action and the plans to apply (the braking plan when it is safer); a
         failed QP's fallback that breaks the commitment is :attr:`SafetyAction.UNCOMMITTED`."""
         assert self.safety is not None
+        if result.ok and not result.slack > self.safety.tolerance:
+            return _NO_ACTION, v_plan, y_plan  # the rows held (SafetyLayer.backup's first case)
         # a failed QP (the fallback plan) has rows nobody checked: as violated
         slack = result.slack if result.ok else math.inf
         choice, v_brake, y_brake = self.safety.backup(

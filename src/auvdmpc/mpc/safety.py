@@ -31,7 +31,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import NamedTuple
+from typing import NamedTuple, TypeVar
 
 import numpy as np
 from numba import njit
@@ -40,6 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 from auvdmpc.mpc.settings import CollisionSettings
 
 FloatArray = NDArray[np.float64]
+_T = TypeVar("_T")
 
 #: Ages above this are extended by the worst growth per period (not tabulated).
 MAX_TABULATED_AGE = 64
@@ -128,11 +129,11 @@ class SafetyParameters(NamedTuple):
     radius a row will need when it becomes a guarantee row with data of the same age)."""
 
 
-def _step_bounds(b: MotionBounds, m: int) -> FloatArray:
-    """|v_new(s+m) - v_old(s+m|s)| per input: both sequences start from v(s-1) and share the
-    applied first move v(s) (so m = 0 gives 0), then move by at most the increment range
-    per step inside the amplitude range."""
-    return np.minimum(m * (b.du_max - b.du_min), b.u_max - b.u_min)
+def _step_bounds(b: MotionBounds, n: int) -> FloatArray:
+    """|v_new(s+m) - v_old(s+m|s)| per input, row m = 0..n-1: both sequences start from
+    v(s-1) and share the applied first move v(s) (so m = 0 gives 0), then move by at most
+    the increment range per step inside the amplitude range."""
+    return np.minimum(np.arange(n)[:, None] * (b.du_max - b.du_min), b.u_max - b.u_min)
 
 
 def reach_steps(
@@ -154,19 +155,60 @@ def reach_steps(
     dsec = math.sin(b.pitch_max) / (c * c)
     r_max = float(max(abs(b.u_min[4]), abs(b.u_max[4])))
     g = np.empty(n)
+    steps = _step_bounds(b, min(n, plan_length))
     dth = 0.0
     dps = 0.0
     for m in range(n):
         if m >= plan_length:
             g[m] = 2.0 * V
         else:
-            D = _step_bounds(b, m)
+            D = steps[m]
             anchored = min(m, a) * heading_anchor
             rot = min(dth + dps + anchored, 2.0)
-            g[m] = min(float(np.linalg.norm(D[:3])) + rot * V, 2.0 * V)
+            d = D[:3]  # ||d|| as np.linalg.norm computes it (sqrt of the dot), without its checks
+            g[m] = min(math.sqrt(d.dot(d)) + rot * V, 2.0 * V)
             dps += b.Ts * (D[4] / c + r_max * dsec * (dth + anchored))
             dth += b.Ts * D[3]
     return g
+
+
+#: Tables already built, by their inputs: every vehicle of a fleet has the same bounds and
+#: assumptions (A2), and so has every run of a sweep, so each table is built once per
+#: process (BENCHMARKS.md "Safety layer"). Equal keys give equal tables bit for bit.
+_RHO_TABLES: dict[tuple[object, ...], FloatArray] = {}
+_GROWTH_TABLES: dict[tuple[object, ...], tuple[FloatArray, ...]] = {}
+#: Entries a table cache keeps (it is emptied when full: runs of one process share a few).
+_TABLE_CACHE_SIZE = 32
+
+
+def _bounds_key(b: MotionBounds) -> bytes:
+    """The bounds' exact bits (a dictionary key)."""
+    scalars = np.array([b.Ts, b.pitch_max])
+    return b"".join(v.tobytes() for v in (scalars, b.du_min, b.du_max, b.u_min, b.u_max))
+
+
+def _remember(cache: dict[tuple[object, ...], _T], key: tuple[object, ...], value: _T) -> _T:
+    if len(cache) >= _TABLE_CACHE_SIZE:
+        cache.clear()
+    cache[key] = value
+    return value
+
+
+def _growth_table(b: MotionBounds, horizon: int, heading_anchor: float) -> tuple[FloatArray, ...]:
+    """:func:`reach_steps` of the longest chain of every age a = 0..MAX_TABULATED_AGE
+    (a + Np + 1 samples, read-only): shorter chains are its prefixes (g[m] does not depend
+    on the length asked for), so one pass per age serves every lead. The committed and
+    the reachable model of a layer share it (the commitment does not enter g)."""
+    key = (_bounds_key(b), horizon, heading_anchor)
+    table = _GROWTH_TABLES.get(key)
+    if table is not None:
+        return table
+    rows = []
+    for a in range(MAX_TABULATED_AGE + 1):
+        g = reach_steps(b, a + horizon + 1, horizon, a, heading_anchor)
+        g.flags.writeable = False
+        rows.append(g)
+    return _remember(_GROWTH_TABLES, key, tuple(rows))
 
 
 class UncertaintyModel:
@@ -210,18 +252,23 @@ class UncertaintyModel:
         re-anchoring (<= ``heading_anchor``) moves a plan replayed from the measured pose,
         ``heading_anchor V Ts`` per sample (||J1 - J2|| <= |dpsi| + |dtheta|), so that the
         previous plan's moves, replayed, keep the box (docs/safety.md A4)."""
-        A = MAX_TABULATED_AGE
-        # leads up to Np + 1 (the chord needs the next lead's radius)
-        self._rho = np.empty((A + 1, horizon + 2))
-        for a in range(A + 1):
-            # g of the longest chain of age a; shorter chains are its prefixes (g[m] does
-            # not depend on the length asked for): one pass per age, not per (age, lead)
-            g = reach_steps(bounds, a + horizon + 1, horizon, a, params.heading_anchor)
-            for l in range(horizon + 2):
-                self._rho[a, l] = self._plan_radius(a, l, g)
-        self._rho.flags.writeable = False
+        key = (_bounds_key(bounds), params, horizon)
+        table = _RHO_TABLES.get(key)
+        if table is None:
+            table = _remember(_RHO_TABLES, key, self._radius_table())
+        self._rho = table
         self.growth = 2.0 * bounds.speed * bounds.Ts + params.anchor
         """Largest growth of rho per period of age (the reach cap plus one re-anchoring)."""
+
+    def _radius_table(self) -> FloatArray:
+        """rho(a, l) for a = 0..MAX_TABULATED_AGE, l = 0..Np + 1 (the chord needs the next
+        lead's radius), read-only."""
+        table = np.empty((MAX_TABULATED_AGE + 1, self.horizon + 2))
+        for a, g in enumerate(_growth_table(self.bounds, self.horizon, self.params.heading_anchor)):
+            for l in range(self.horizon + 2):
+                table[a, l] = self._plan_radius(a, l, g)
+        table.flags.writeable = False
+        return table
 
     def _plan_radius(self, a: int, l: int, g: FloatArray) -> float:
         """rho(a, l); ``g``: :func:`reach_steps` of age a, at least a + l samples long."""
@@ -441,6 +488,7 @@ class SafetyLayer:
         self._inner_reach = self._inner_table(self.reach_model)
         self._chord2 = model.chord * model.chord
         self._radii_cache: dict[tuple[bytes, ...], FloatArray] = {}
+        self._widening_cache: dict[tuple[int, float], float] = {}
         b = model.bounds
         self._brake_args = (b.du_min, b.du_max, b.u_min, b.u_max, b.Ts)
 
@@ -448,15 +496,9 @@ class SafetyLayer:
     def _inner_table(model: UncertaintyModel) -> FloatArray:
         """r_s + 2 eps + rho(a, min(l, G) + 1) by age 0..MAX_TABULATED_AGE and lead 1..Np."""
         p = model.params
-        table = np.array(
-            [
-                [
-                    p.r_s + 2.0 * p.tube + model.plan_radius(a, min(l, p.guarantee_leads) + 1)
-                    for l in range(1, model.horizon + 1)
-                ]
-                for a in range(MAX_TABULATED_AGE + 1)
-            ]
-        )
+        leads = np.minimum(np.arange(1, model.horizon + 1), p.guarantee_leads) + 1
+        # (r_s + 2 eps) + rho, as row_radius adds them; rho's table has every tabulated age
+        table = p.r_s + 2.0 * p.tube + model._rho[:, np.minimum(leads, model.horizon + 1)]
         table.flags.writeable = False
         return table
 
@@ -494,8 +536,16 @@ class SafetyLayer:
         """How much farther than r_d a plan of this age must be searched for rows [m]: by
         its reachable radius, which also covers a first plan (COLD_STAMP; the search does
         not see stamps), never less than the committed one."""
+        key = (age, position_bound)
+        cached = self._widening_cache.get(key)
+        if cached is not None:  # every period asks for the same few (age, bound) pairs
+            return cached
         Np = self.model.horizon
-        return self.reach_model.row_radius(age, Np, position_bound) - self.model.params.r_s
+        value = self.reach_model.row_radius(age, Np, position_bound) - self.model.params.r_s
+        if len(self._widening_cache) >= 256:
+            self._widening_cache.clear()
+        self._widening_cache[key] = value
+        return value
 
     def backup(
         self,
