@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvdmpc.mpc import InnerLoop, OuterLoop, SingleLoop, SolveStats
-from auvdmpc.mpc.safety import COLD_STAMP, Broadcast, SafetyAction, broadcast_rho
+from auvdmpc.mpc.safety import COLD_STAMP, Broadcast, SafetyAction, broadcast_rho, plans_apart
 from auvdmpc.network import (
     LEADER,
     Commitment,
@@ -154,6 +154,8 @@ class _Received:
     """Per plan in ``others``: its sender's broadcast commitment as a bound [m] (inf: none)."""
     broadcast: Broadcast | None = None
     """The broadcast commitment this vehicle keeps (docs/safety.md)."""
+    pruned: int = 0
+    """Proximity plans left out of ``others`` as too far for any row (robust rows)."""
 
 
 class Agent:
@@ -334,11 +336,17 @@ class Agent:
         return plans, tuple(stale), oldest
 
     def _others_near(
-        self, k: int, proximity: Sequence[Message]
-    ) -> tuple[FloatArray, NDArray[np.int64] | None, FloatArray | None, bool, int]:
+        self, k: int, proximity: Sequence[Message], own: FloatArray | None = None
+    ) -> tuple[FloatArray, NDArray[np.int64] | None, FloatArray | None, bool, int, int]:
         """Positions (n_o, Np, 3) of the usable proximity plans at k+1..k+Np, their ages and
         declared position bounds (robust rows only, else None: nothing reads them), whether
-        one is its sender's first plan (COLD_STAMP) and the oldest age."""
+        one is its sender's first plan (COLD_STAMP), the oldest age and how many plans were
+        left out as too far for any row.
+
+        ``own``: the plan the robust rows are linearised around (:attr:`OuterLoop.collision_plan`);
+        a plan one period old that stays beyond :meth:`SafetyLayer.reach` of it at every
+        sample the rows compare is left out (docs/safety.md "Who enters the QP"): it would
+        give no row, and its shift and radii cost more than the test."""
         if len(proximity) > self._others.shape[0]:
             self._others = np.empty((len(proximity), *self._others.shape[1:]))
             self._ages = np.empty(len(proximity), dtype=np.int64)
@@ -346,22 +354,32 @@ class Agent:
         robust = self._robust
         n_used = 0
         oldest = 0
+        pruned = 0
         cold = False
         for msg in proximity:
             if not robust and self._expired(k, msg):
                 continue
-            self._shift_into(self._others[n_used], k, msg, 1)
             age = k - msg.stamp
+            oldest = max(oldest, age)
+            if own is not None and age == 1 and self._apart(own, msg):
+                pruned += 1
+                continue
+            self._shift_into(self._others[n_used], k, msg, 1)
             if robust:
                 self._ages[n_used] = age
                 self._bounds[n_used] = msg.position_bound
                 cold = cold or msg.stamp == COLD_STAMP
-            oldest = max(oldest, age)
             n_used += 1
         if not robust:
-            return self._others[:n_used], None, None, False, oldest
+            return self._others[:n_used], None, None, False, oldest, 0
         others = self._others[:n_used]
-        return others, self._ages[:n_used], self._bounds[:n_used], cold, oldest
+        return others, self._ages[:n_used], self._bounds[:n_used], cold, oldest, pruned
+
+    def _apart(self, own: FloatArray, msg: Message) -> bool:
+        """Whether no row can come of ``msg`` (one period old) against ``own``."""
+        assert self.outer is not None and self.outer.safety is not None
+        reach = self.outer.safety.reach(1, msg.position_bound + self._position_margin)
+        return bool(plans_apart(own, msg.y_plan, reach))
 
     def _commitments(
         self,
@@ -401,6 +419,14 @@ class Agent:
                 )
             caps.append(rho)
         return np.array(caps), committed
+
+    def _prunes_against(self, commitments: Sequence[Commitment | None] | None) -> FloatArray | None:
+        """The plan far proximity plans are tested against (:meth:`_others_near`), or None:
+        no test (not the dual loop's robust rows, senders' promises, or no plan yet)."""
+        if not (self._robust and self._dual_loop) or commitments is not None:
+            return None
+        assert self.outer is not None
+        return self.outer.collision_plan
 
     def _tube_error(self, k: int, eta: FloatArray) -> float:
         """||p(k) - y(k|k-1)|| of the own plan of the previous period (NaN: none)."""
@@ -469,13 +495,17 @@ class Agent:
         neighbours, stale, plan_age = self._neighbour_plans(k, inbox)
         if y_f is None and not neighbours:
             y_f = self._own_target(k, eta)
-        others, ages, bounds, any_cold, others_age = self._others_near(k, proximity)
+        # the dual loop's robust rows leave out plans too far for any row, unless senders'
+        # promises come with them (their caps follow the proximity list)
+        own = self._prunes_against(commitments)
+        near = self._others_near(k, proximity, own)
+        others, ages, bounds, any_cold, others_age, pruned = near
         # only the robust rows log it (BENCHMARKS.md "Side by side")
         tube_error = self._tube_error(k, eta) if self._robust else math.nan
         # None: no first plan among them (the radii read it so; BENCHMARKS.md "Safety layer")
         cold = ages == k - COLD_STAMP if any_cold and ages is not None else None
         caps, committed = self._commitments(k, proximity, commitments, broadcast)
-        received = _Received(y_f, neighbours, others, ages, bounds, cold, caps, committed)
+        received = _Received(y_f, neighbours, others, ages, bounds, cold, caps, committed, pruned)
         if self._dual_loop:
             plan = self._solve_dual(eta, nu, received)
             self.v_prev = plan.v_cmd.copy()
@@ -520,6 +550,7 @@ class Agent:
         out = self.outer.solve(
             eta, self.v_prev, got.y_f, got.neighbours, got.others, ages=got.ages,
             position_bounds=got.bounds, cold=got.cold, caps=got.caps, broadcast=got.broadcast,
+            pruned=got.pruned,
         )  # fmt: skip
         n_inner = self.inner.settings.Np
         # docs/decisions.md "Outer loop": nu(k+l|k) tracks v(k+l-1|k).

@@ -431,6 +431,7 @@ class OuterLoop(LoopCore):
         cold: NDArray[np.bool_] | None = None,
         caps: FloatArray | None = None,
         broadcast: Broadcast | None = None,
+        pruned: int = 0,
     ) -> OuterResult:
         """Solve the outer QP (32) at time k and return the move (33) and the plan.
 
@@ -456,6 +457,11 @@ class OuterLoop(LoopCore):
             as a bound [m] (inf: none; "Broadcast commitment").
         broadcast : Broadcast, optional
             Robust form: the broadcast commitment this vehicle keeps (hard rows).
+        pruned : int
+            Robust form: proximity plans the caller left out of ``others`` because none of
+            their samples can give a row (:meth:`~auvdmpc.mpc.safety.SafetyLayer.reach`,
+            :func:`~auvdmpc.mpc.safety.plans_apart`); the backup answers for them as for
+            the plans in ``others``.
 
         Returns
         -------
@@ -493,6 +499,8 @@ class OuterLoop(LoopCore):
         radii = None
         if self.safety is not None and others_arr.shape[0]:
             n_ca, radii = self._robust_rows(others_arr, ages, position_bounds, cold, caps)
+        elif self.safety is not None and pruned:  # plans heard, none near: no rows, a backup
+            radii = np.empty((0, Np))
         A_ca = self._ca_A[:n_ca]
         lower = self._ca_lower[:n_ca]
         broadcast = broadcast if self.safety is not None else None
@@ -513,6 +521,12 @@ class OuterLoop(LoopCore):
             self._prev_z = None  # the decision no longer describes the plan applied
         breach = math.nan if broadcast is None else broadcast_breach(y_plan, broadcast)
         return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, A_ca.shape[0], action, breach)
+
+    @property
+    def collision_plan(self) -> FloatArray | None:
+        """The plan the next solve's robust rows are linearised around, before its shift by
+        one period (the previous plan; None: the free response, before the first plan)."""
+        return self._prev_y_plan
 
     def _linearisation(self) -> tuple[FloatArray, int]:
         """The plan the prediction is linearised around and how it is used: the previous

@@ -322,6 +322,31 @@ class UncertaintyModel:
         return np.array([self.row_radius(a, l, position_bound) for l in range(1, n + 1)])
 
 
+#: Slack [m] of :meth:`SafetyLayer.reach` over the largest row radius plus the lookahead:
+#: far above the rounding of either, so a plan left out by it never had a row.
+REACH_MARGIN = 1e-6
+
+
+@njit(cache=True)
+def plans_apart(own: FloatArray, other: FloatArray, reach: float) -> bool:
+    """Whether two plans of the same stamp stay farther than ``reach`` apart (positions)
+    at every sample the rows of a plan one period old compare: both shifted by one and
+    held, lead l compares sample min(l + 1, n - 1) of each (docs/safety.md "Who enters
+    the QP"). False for plans of different shapes or with non-finite positions."""
+    n = own.shape[0]
+    if other.shape[0] != n or own.shape[1] < 3 or other.shape[1] < 3:
+        return False
+    r2 = reach * reach
+    for m in range(min(1, n - 1), n):
+        d2 = 0.0
+        for c in range(3):
+            d = own[m, c] - other[m, c]
+            d2 += d * d
+        if not d2 > r2:  # NaN: not apart
+            return False
+    return True
+
+
 @njit(cache=True)
 def robust_rows_kernel(
     own: FloatArray,
@@ -546,6 +571,14 @@ class SafetyLayer:
             self._widening_cache.clear()
         self._widening_cache[key] = value
         return value
+
+    def reach(self, age: int, position_bound: float = 0.0) -> float:
+        """Distance [m] from the receiver's plan beyond which no sample of a plan of this
+        age and declared bound gives a row: the largest R(a, l) (the reachable radius,
+        never below the committed or capped one, at its widest lead) plus the lookahead
+        and :data:`REACH_MARGIN` (docs/safety.md "Who enters the QP")."""
+        r_s = self.model.params.r_s
+        return self.widening(age, position_bound) + r_s + self.lookahead + REACH_MARGIN
 
     def backup(
         self,
