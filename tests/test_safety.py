@@ -417,3 +417,50 @@ def test_cached_tables_equal_the_direct_computation() -> None:
     for age, bound in ((1, 0.0), (4, 0.3), (1, 0.0)):
         direct = layer.reach_model.row_radius(age, NP, bound) - p.r_s
         assert layer.widening(age, bound) == direct
+
+
+def test_plans_apart_leaves_out_only_plans_without_rows() -> None:
+    """A plan one period old that plans_apart leaves out at SafetyLayer.reach gives no row
+    and no clearance sample (robust_rows on both plans shifted, as the outer loop builds
+    them), whatever its declared bound and whether it is a first plan; the reach is the
+    largest radius plus the lookahead (tight, so the test leaves out what it can)."""
+    from auvdmpc.mpc.core import shift_and_hold
+    from auvdmpc.mpc.safety import REACH_MARGIN, SafetyLayer, plans_apart, robust_rows
+
+    layer = SafetyLayer(UncertaintyModel(BOUNDS, params(commitment=0.05), NP), 3.0, 1e-3)
+    rng = np.random.default_rng(11)
+    n_z = 4
+    gamma = rng.normal(size=(NP, 5, n_z))
+    free = rng.normal(size=(NP, 5))
+    A = np.empty((NP, n_z))
+    lower = np.empty(NP)
+    left_out = kept = 0
+    for _ in range(600):
+        prev = np.cumsum(rng.normal(size=(NP, 5)) * 0.5, axis=0)
+        direction = rng.normal(size=3)
+        shift = direction / np.linalg.norm(direction) * rng.uniform(4.0, 16.0)
+        msg = prev + np.hstack([shift, [0.0, 0.0]]) + rng.normal(size=(NP, 5)) * 0.3
+        bound = float(rng.choice([0.0, 0.4]))
+        cold = np.array([rng.random() < 0.3])
+        own = np.empty((NP, 3))
+        shift_and_hold(own, prev, 1)
+        other = np.empty((1, NP, 3))
+        shift_and_hold(other[0], msg, 1)
+        ages, bounds = np.array([1]), np.array([bound])
+        n, radii = robust_rows(layer, own, other, ages, bounds, free, gamma, A, lower, cold=cold)
+        if plans_apart(prev, msg, layer.reach(1, bound)):
+            left_out += 1
+            assert n == 0
+            assert clearance(own, other, radii, layer.lookahead) == math.inf
+        else:
+            kept += 1
+        if cold[0]:  # the first plan's (reachable) radius is the largest
+            widest = float(radii.max()) + layer.lookahead + REACH_MARGIN
+            assert layer.reach(1, bound) == pytest.approx(widest, abs=1e-9)
+    assert left_out > 100 and kept > 100
+    # other shapes and non-finite positions are never left out
+    assert not plans_apart(np.zeros((NP, 5)), np.full((NP - 1, 5), 1e3), 1.0)
+    far = np.full((NP, 5), 1e3)
+    far[3, 0] = np.nan
+    assert not plans_apart(np.zeros((NP, 5)), far, 1.0)
+    assert plans_apart(np.zeros((NP, 5)), np.full((NP, 5), 1e3), 1.0)

@@ -131,3 +131,31 @@ def test_crowded_fleet_keeps_r_s(tmp_path: Path) -> None:
         tube = ds["tube_error"].values
         anchor = float(ds.attrs["safety_anchor"])
     assert np.nanmax(tube) <= anchor  # A1 held: every declared plan was flown
+
+
+def test_left_out_plans_change_nothing(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Proximity plans left out as too far for any row (Agent._others_near, plans_apart)
+    leave every logged array of a robust run as it is without the test, and the test
+    does leave plans out on the paper scenario (it is not vacuous)."""
+    from auvdmpc.agent import Agent
+    from auvdmpc.mpc.safety import plans_apart
+
+    scenario = with_overrides(builtin_scenario("paper"), {"duration": 60.0})
+    calls = {"apart": 0, "tested": 0}
+
+    def counted(own: np.ndarray, other: np.ndarray, reach: float) -> bool:
+        calls["tested"] += 1
+        apart = bool(plans_apart(own, other, reach))
+        calls["apart"] += apart
+        return apart
+
+    monkeypatch.setattr("auvdmpc.agent.plans_apart", counted)
+    pruned = simulate(scenario, scheme="a").dataset
+    monkeypatch.setattr(Agent, "_prunes_against", lambda self, commitments: None)
+    full = simulate(scenario, scheme="a").dataset
+    assert calls["apart"] > 100 and calls["tested"] > calls["apart"]
+    for name in full.data_vars:
+        if name in ("qp_time", "controller_time"):  # wall clock
+            continue
+        a, b = pruned[name].values, full[name].values
+        assert a.dtype == b.dtype and a.tobytes() == b.tobytes(), name
