@@ -22,6 +22,7 @@ CASES = [
     ("profile_closed_loop.py", ["--duration", "5"], "OuterLoop.solve"),
     ("replay_plant_observers.py", ["--duration", "5", "--repeats", "1"], "observer bank, replayed"),
     ("proximity_bench.py", [], "N=4:"),
+    ("safety_speed.py", ["--duration", "5", "--repeats", "1", "--schemes", "a"], "| (a) robust |"),
     # against this same interpreter: only that both sides run and the table comes out
     (
         "side_by_side.py",

@@ -352,6 +352,7 @@ class Agent:
             self._ages = np.empty(len(proximity), dtype=np.int64)
             self._bounds = np.empty(len(proximity))
         robust = self._robust
+        layer = None if own is None or self.outer is None else self.outer.safety
         n_used = 0
         oldest = 0
         pruned = 0
@@ -361,9 +362,12 @@ class Agent:
                 continue
             age = k - msg.stamp
             oldest = max(oldest, age)
-            if own is not None and age == 1 and self._apart(own, msg):
-                pruned += 1
-                continue
+            if layer is not None and age == 1:
+                assert own is not None
+                reach = layer.reach(1, msg.position_bound + self._position_margin)
+                if plans_apart(own, msg.y_plan, reach):
+                    pruned += 1
+                    continue
             self._shift_into(self._others[n_used], k, msg, 1)
             if robust:
                 self._ages[n_used] = age
@@ -374,12 +378,6 @@ class Agent:
             return self._others[:n_used], None, None, False, oldest, 0
         others = self._others[:n_used]
         return others, self._ages[:n_used], self._bounds[:n_used], cold, oldest, pruned
-
-    def _apart(self, own: FloatArray, msg: Message) -> bool:
-        """Whether no row can come of ``msg`` (one period old) against ``own``."""
-        assert self.outer is not None and self.outer.safety is not None
-        reach = self.outer.safety.reach(1, msg.position_bound + self._position_margin)
-        return bool(plans_apart(own, msg.y_plan, reach))
 
     def _commitments(
         self,

@@ -512,6 +512,7 @@ class SafetyLayer:
         self._inner = self._inner_table(model)
         self._inner_reach = self._inner_table(self.reach_model)
         self._chord2 = model.chord * model.chord
+        self._widest: list[float] = self._inner_reach[:, -1].tolist()
         self._radii_cache: dict[tuple[bytes, ...], FloatArray] = {}
         self._widening_cache: dict[tuple[int, float], float] = {}
         b = model.bounds
@@ -577,8 +578,12 @@ class SafetyLayer:
         age and declared bound gives a row: the largest R(a, l) (the reachable radius,
         never below the committed or capped one, at its widest lead) plus the lookahead
         and :data:`REACH_MARGIN` (docs/safety.md "Who enters the QP")."""
-        r_s = self.model.params.r_s
-        return self.widening(age, position_bound) + r_s + self.lookahead + REACH_MARGIN
+        top = MAX_TABULATED_AGE
+        # the widest radius exactly as radii_into computes it: the first plan's (reachable)
+        # table at its last lead (rho grows with the lead), plus the bound
+        inner = self._widest[min(age, top)] + max(age - top, 0) * self.model.growth
+        inner += position_bound
+        return math.sqrt(inner * inner + self._chord2) + self.lookahead + REACH_MARGIN
 
     def backup(
         self,
