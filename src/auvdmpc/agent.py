@@ -39,7 +39,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvdmpc.mpc import InnerLoop, OuterLoop, SingleLoop, SolveStats
-from auvdmpc.mpc.safety import COLD_STAMP, Broadcast, SafetyAction, broadcast_rho, plans_apart
+from auvdmpc.mpc.safety import (
+    COLD_STAMP,
+    Broadcast,
+    SafetyAction,
+    anchor_error,
+    broadcast_rho,
+    plans_apart,
+)
 from auvdmpc.network import (
     LEADER,
     Commitment,
@@ -431,8 +438,7 @@ class Agent:
         own = self._own_plan
         if own is None or own.stamp != k - 1:
             return math.nan
-        d = np.asarray(eta[:3]) - own.y_plan[0, :3]
-        return math.sqrt(d.dot(d))  # np.linalg.norm's arithmetic, without its checks
+        return float(anchor_error(eta, own.y_plan))
 
     def _own_target(self, k: int, eta: FloatArray) -> FloatArray:
         """Own previous plan shifted to k+1..k+Np and held (the pose now before any plan)."""
