@@ -464,3 +464,18 @@ def test_plans_apart_leaves_out_only_plans_without_rows() -> None:
     far[3, 0] = np.nan
     assert not plans_apart(np.zeros((NP, 5)), far, 1.0)
     assert plans_apart(np.zeros((NP, 5)), np.full((NP, 5), 1e3), 1.0)
+
+
+def test_anchor_error_is_the_distance_to_the_previous_plan() -> None:
+    """The compiled tube check is ||eta[:3] - plan[0, :3]|| (against numpy's norm), on a
+    row of a fleet's state array (a view, as the closed loop passes it) or a strided one."""
+    from auvdmpc.mpc.safety import anchor_error
+
+    rng = np.random.default_rng(5)
+    fleet = rng.normal(size=(4, 5)) * 30.0
+    for i in range(4):
+        plan = rng.normal(size=(NP, 5)) * 30.0
+        expected = float(np.linalg.norm(fleet[i, :3] - plan[0, :3]))
+        assert anchor_error(fleet[i], plan) == pytest.approx(expected, rel=1e-15)
+        strided = np.asfortranarray(fleet)[i]
+        assert anchor_error(strided, plan) == anchor_error(fleet[i].copy(), plan)
