@@ -722,9 +722,9 @@ def robust_rows(
 @njit(cache=True)
 def anchor_error(eta: FloatArray, plan: FloatArray) -> float:
     """||eta[:3] - plan[0, :3]||: how far the vehicle is from its previous plan's y(k|k-1)
-    (the tube check of A1, result.nc ``tube_error``). Compiled: in the closed loop the numpy
-    expression (a subtraction and a BLAS dot) cost 9 us per vehicle and period, the
-    compiled one well under one (BENCHMARKS.md "Safety layer"); the same sum of squares."""
+    (the tube check of A1, result.nc ``tube_error``). Compiled: inside the closed loop the
+    numpy expression (a subtraction and a BLAS dot) cost 9-12 us per vehicle and period,
+    this about 1 (BENCHMARKS.md "Safety layer"); the same sum of squares, bit for bit."""
     d0 = eta[0] - plan[0, 0]
     d1 = eta[1] - plan[0, 1]
     d2 = eta[2] - plan[0, 2]
