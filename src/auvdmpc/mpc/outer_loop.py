@@ -458,10 +458,8 @@ class OuterLoop(LoopCore):
         broadcast : Broadcast, optional
             Robust form: the broadcast commitment this vehicle keeps (hard rows).
         pruned : int
-            Robust form: proximity plans the caller left out of ``others`` because none of
-            their samples can give a row (:meth:`~auvdmpc.mpc.safety.SafetyLayer.reach`,
-            :func:`~auvdmpc.mpc.safety.plans_apart`); the backup answers for them as for
-            the plans in ``others``.
+            Robust form: plans left out of ``others`` as too far for any row
+            (:func:`~auvdmpc.mpc.safety.plans_apart`); the backup answers for them.
 
         Returns
         -------
@@ -497,10 +495,8 @@ class OuterLoop(LoopCore):
         if outcome == NOT_FINITE:
             raise ValueError("eta, v_prev, y_f, neighbours: expected finite values")
         radii = None
-        if self.safety is not None and others_arr.shape[0]:
+        if self.safety is not None and (others_arr.shape[0] or pruned):
             n_ca, radii = self._robust_rows(others_arr, ages, position_bounds, cold, caps)
-        elif self.safety is not None and pruned:  # plans heard, none near: no rows, a backup
-            radii = np.empty((0, Np))
         A_ca = self._ca_A[:n_ca]
         lower = self._ca_lower[:n_ca]
         broadcast = broadcast if self.safety is not None else None
@@ -626,6 +622,8 @@ class OuterLoop(LoopCore):
         """The robust rows (docs/safety.md) into the collision buffers, and their radii."""
         assert self.safety is not None
         Np = self._Np
+        if others.shape[0] == 0:  # every plan heard was left out (solve's pruned): no row
+            return 0, np.empty((0, Np))
         if self._prev_y_plan is not None:
             own = np.empty((Np, 3))
             shift_and_hold(own, self._prev_y_plan, 1)
