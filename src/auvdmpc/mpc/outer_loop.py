@@ -457,6 +457,7 @@ class OuterLoop(LoopCore):
         cold: NDArray[np.bool_] | None = None,
         caps: FloatArray | None = None,
         broadcast: Broadcast | None = None,
+        pruned: int = 0,
     ) -> OuterResult:
         """Solve the outer QP (32) at time k and return the move (33) and the plan.
 
@@ -482,6 +483,9 @@ class OuterLoop(LoopCore):
             as a bound [m] (inf: none; "Broadcast commitment").
         broadcast : Broadcast, optional
             Robust form: the broadcast commitment this vehicle keeps (hard rows).
+        pruned : int
+            Robust form: plans left out of ``others`` as too far for any row
+            (:func:`~auvdmpc.mpc.safety.plans_apart`); the backup answers for them.
 
         Returns
         -------
@@ -517,7 +521,7 @@ class OuterLoop(LoopCore):
         if outcome == NOT_FINITE:
             raise ValueError("eta, v_prev, y_f, neighbours: expected finite values")
         radii = None
-        if self.safety is not None and others_arr.shape[0]:
+        if self.safety is not None and (others_arr.shape[0] or pruned):
             n_ca, radii = self._robust_rows(others_arr, ages, position_bounds, cold, caps)
         A_ca = self._ca_A[:n_ca]
         lower = self._ca_lower[:n_ca]
@@ -539,6 +543,12 @@ class OuterLoop(LoopCore):
             self._prev_z = None  # the decision no longer describes the plan applied
         breach = math.nan if broadcast is None else broadcast_breach(y_plan, broadcast)
         return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, A_ca.shape[0], action, breach)
+
+    @property
+    def collision_plan(self) -> FloatArray | None:
+        """The plan the next solve's robust rows are linearised around, before its shift by
+        one period (the previous plan; None: the free response, before the first plan)."""
+        return self._prev_y_plan
 
     def _linearisation(self) -> tuple[FloatArray, int]:
         """The plan the prediction is linearised around and how it is used: the previous
@@ -638,6 +648,8 @@ class OuterLoop(LoopCore):
         """The robust rows (docs/safety.md) into the collision buffers, and their radii."""
         assert self.safety is not None
         Np = self._Np
+        if others.shape[0] == 0:  # every plan heard was left out (solve's pruned): no row
+            return 0, np.empty((0, Np))
         if self._prev_y_plan is not None:
             own = np.empty((Np, 3))
             shift_and_hold(own, self._prev_y_plan, 1)
@@ -689,6 +701,8 @@ class OuterLoop(LoopCore):
         """The safety action and the plans to apply (the braking plan when it is safer); a
         failed QP's fallback that breaks the commitment is :attr:`SafetyAction.UNCOMMITTED`."""
         assert self.safety is not None
+        if result.ok and not result.slack > self.safety.tolerance:
+            return _NO_ACTION, v_plan, y_plan  # the rows held (SafetyLayer.backup's first case)
         # a failed QP (the fallback plan) has rows nobody checked: as violated
         slack = result.slack if result.ok else math.inf
         choice, v_brake, y_brake = self.safety.backup(
