@@ -42,10 +42,13 @@ from auvdmpc.mpc import InnerLoop, OuterLoop, SingleLoop, SolveStats
 from auvdmpc.mpc.safety import COLD_STAMP, Broadcast, SafetyAction, broadcast_rho
 from auvdmpc.network import (
     LEADER,
+    BroadcastBox,
     Commitment,
     Extrapolation,
     Message,
+    MissionTrack,
     shift_plan,
+    shift_plan_along,
     shift_plan_into,
 )
 from auvdmpc.observers import DisturbanceObserver
@@ -87,10 +90,17 @@ class AgentConfig:
     stale_extrapolation: Extrapolation = "linear"
     """How a stale plan (a neighbour's older than one period, the leader's older than this
     period) is continued past its last sample; fresh plans follow docs/decisions.md
-    "Communication" (hold the last sample)."""
+    "Communication" (hold the last sample); ``"mission"`` needs :attr:`mission`."""
+    mission: MissionTrack | None = None
+    """The mission loaded before the dive, for the ``"mission"`` extrapolation
+    (docs/communication.md "Extrapolation along the mission")."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "scheme", Scheme.parse(self.scheme))
+        if self.stale_extrapolation == "mission" and self.mission is None:
+            raise ValueError(
+                "stale_extrapolation: 'mission' expected a mission (AgentConfig.mission), got none"
+            )
 
 
 @dataclass
@@ -297,6 +307,13 @@ class Agent:
         """A received plan at period k: fresh ones held past the end, stale ones extrapolated."""
         age = k - msg.stamp
         how: Extrapolation = "hold" if age <= fresh_age else self.config.stale_extrapolation
+        return self._continued(out, msg, age, how)
+
+    def _continued(self, out: FloatArray, msg: Message, age: int, how: Extrapolation) -> FloatArray:
+        """``msg``'s plan shifted by ``age`` into ``out``, continued past its end by ``how``."""
+        if how == "mission":
+            assert self.config.mission is not None  # AgentConfig checks it
+            return shift_plan_along(out, msg.y_plan, msg.stamp, age, self.config.mission)
         return shift_plan_into(out, msg.y_plan, age, how)
 
     @staticmethod
@@ -365,7 +382,7 @@ class Agent:
         k: int,
         proximity: Sequence[Message],
         commitments: Sequence[Commitment | None] | None,
-        broadcast: tuple[Message, float, float] | None,
+        broadcast: BroadcastBox | None,
     ) -> tuple[FloatArray | None, Broadcast | None]:
         """The caps of the proximity plans used (docs/safety.md "Broadcast commitment";
         None: no commitment known) and the broadcast commitment to keep (dual loop only)."""
@@ -374,12 +391,13 @@ class Agent:
             return None, None
         committed = None
         if broadcast is not None:
-            msg, delta, growth = broadcast
-            ref = shift_plan_into(
-                np.empty((msg.y_plan.shape[0], 3)), msg.y_plan, k - msg.stamp,
+            msg = broadcast.message
+            ref = self._continued(
+                np.empty((msg.y_plan.shape[0], 3)), msg, k - msg.stamp,
                 self.config.stale_extrapolation,
             )  # fmt: skip
-            committed = Broadcast(ref, delta, growth)
+            b = broadcast
+            committed = Broadcast(ref, b.delta, b.growth, b.hold, b.reserve, b.flat)
         if commitments is None or not any(c is not None for c in commitments):
             return None, committed
         caps = []
@@ -394,7 +412,7 @@ class Agent:
                 if len(self._rho_cache) >= 256:
                     self._rho_cache.clear()
                 rho = self._rho_cache[c] = broadcast_rho(
-                    safety.model, c.width, c.links, c.delta, c.growth, c.in_box
+                    safety.model, c.width, c.links, c.delta, c.growth, c.in_box, c.flat
                 )
             caps.append(rho)
         return np.array(caps), committed
@@ -421,7 +439,7 @@ class Agent:
         inbox: Sequence[Message | None],
         proximity: Sequence[Message],
         commitments: Sequence[Commitment | None] | None = None,
-        broadcast: tuple[Message, float, float] | None = None,
+        broadcast: BroadcastBox | None = None,
     ) -> AgentStep:
         """One controller period (Figure 2).
 

@@ -26,6 +26,7 @@ every receiver holds the sender's newest broadcast (no per-link state, no random
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -37,6 +38,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from auvdmpc.mpc.core import shift_and_hold
+from auvdmpc.mpc.safety import BROADCAST_FIRST_LEAD
 
 FloatArray = NDArray[np.float64]
 
@@ -49,8 +51,9 @@ IntArray = NDArray[np.int64]
 #: ``Message.sender`` of the virtual leader's reference broadcast.
 LEADER = -1
 
-#: How a plan is continued past its last sample when it is shifted (see :func:`shift_plan`).
-Extrapolation = Literal["hold", "linear"]
+#: How a plan is continued past its last sample when it is shifted (see :func:`shift_plan`;
+#: ``"mission"``: along the mission, :func:`shift_plan_along`).
+Extrapolation = Literal["hold", "linear", "mission"]
 
 #: Period index used for "never" (a link that never goes down).
 NEVER = np.iinfo(np.int64).max
@@ -85,6 +88,19 @@ class Message:
     position_bound: float = 0.0
 
 
+class MissionTrack(NamedTuple):
+    """What every vehicle holds before the dive (docs/communication.md "Extrapolation along
+    the mission"): the virtual leader's reference at every period and how fast a continued
+    plan blends its velocity into the mission's."""
+
+    grid: FloatArray
+    """eta_r(p T_s), p = 0, 1, ... (rows, 5 columns, psi unwrapped); read-only."""
+    blend: float
+    """m per period per period: how much the continued plan's displacement per period
+    relative to the mission's shrinks every period (an acceleration the fleet's bounds
+    allow in any direction, so a vehicle can fly the continuation)."""
+
+
 class Commitment(NamedTuple):
     """What a receiver knows of a sender's promise about the plan it holds from it
     (docs/safety.md "Broadcast commitment"): the sender's current plan is within
@@ -103,6 +119,27 @@ class Commitment(NamedTuple):
     in_box: bool = True
     """Whether the current plan keeps the box (False: an event trigger's current plan may
     be a new, unconstrained broadcast)."""
+    flat: int = BROADCAST_FIRST_LEAD
+    """Leads up to which the funnel of a broadcast is ``delta`` wide (then ``growth`` more
+    per lead; :func:`auvdmpc.mpc.safety.broadcast_widths`)."""
+
+
+class BroadcastBox(NamedTuple):
+    """The broadcast commitment a vehicle keeps (docs/safety.md "Broadcast commitment"):
+    its last broadcast as its receivers decode it and the box around it."""
+
+    message: Message
+    """The vehicle's last broadcast, decoded (its stamp: the period of the plan)."""
+    delta: float
+    """m: delta_B, the box half-width per axis at the first leads."""
+    growth: float
+    """m: how much wider the box is per lead after them (at the broadcast)."""
+    hold: int = 0
+    """Periods until the plan that will be broadcast next (0: this period's)."""
+    reserve: float = 0.0
+    """m: the vehicle's QP keeps the box this much narrower (re-anchoring reserve)."""
+    flat: int = BROADCAST_FIRST_LEAD
+    """Leads up to which the funnel is ``delta`` wide (the leads a broadcast is in flight)."""
 
 
 def shift_plan(y_plan: FloatArray, steps: int, extrapolation: Extrapolation = "hold") -> FloatArray:
@@ -135,7 +172,10 @@ def shift_plan_into(
     if steps < 0:
         raise ValueError(f"steps: expected >= 0, got {steps}")
     if extrapolation not in ("hold", "linear"):
-        raise ValueError(f"extrapolation: expected 'hold' or 'linear', got {extrapolation!r}")
+        raise ValueError(
+            f"extrapolation: expected 'hold' or 'linear' (a 'mission' continuation needs "
+            f"the mission: shift_plan_along), got {extrapolation!r}"
+        )
     n, cols = out.shape
     if y_plan.shape[0] != n or y_plan.shape[1] < cols:
         raise ValueError(
@@ -149,6 +189,93 @@ def shift_plan_into(
         past = np.arange(keep, n) + steps - n + 1
         out[keep:] += past[:, None] * (src[-1] - src[-2])
     return out
+
+
+#: Share of the smallest velocity increment of (u, v, w) (eq. (25)) a mission continuation
+#: blends with per period: the rest is left for the mission's own turning and the
+#: attitude, so the continuation stays within what a vehicle can fly.
+MISSION_BLEND_SHARE = 0.5
+
+
+def mission_track(
+    grid: FloatArray, du_min: FloatArray, du_max: FloatArray, Ts: float
+) -> MissionTrack:
+    """The :class:`MissionTrack` of a fleet: ``grid`` eta_r(p T_s) (copied, read-only) and the
+    blend :data:`MISSION_BLEND_SHARE` x the smallest |increment bound| of u, v, w times T_s."""
+    lo = np.abs(np.asarray(du_min, dtype=float)[:3])
+    hi = np.abs(np.asarray(du_max, dtype=float)[:3])
+    step = float(np.minimum(lo, hi).min())
+    if not (math.isfinite(step) and step > 0 and Ts > 0):
+        raise ValueError(
+            f"du_min, du_max, Ts: expected increment bounds around 0 and Ts > 0, got "
+            f"{list(du_min)}, {list(du_max)}, {Ts!r}"
+        )
+    table = np.array(grid, dtype=float)
+    if table.ndim != 2 or table.shape[1] < 3 or table.shape[0] < 2:
+        raise ValueError(f"grid: expected (periods >= 2, 5) values, got shape {table.shape}")
+    table.flags.writeable = False
+    return MissionTrack(table, MISSION_BLEND_SHARE * step * Ts)
+
+
+def shift_plan_along(
+    out: FloatArray, y_plan: FloatArray, stamp: int, steps: int, track: MissionTrack
+) -> FloatArray:
+    """:func:`shift_plan_into` with the plan continued along the mission past its end.
+
+    The plan of period ``stamp`` ends at period e = stamp + Np with the sample y(e). Past
+    it, sample e + m is ``y(e) + eta_r(e + m) - eta_r(e)`` (the vehicle keeps its place
+    relative to the mission: in formation, its slot) plus, in position, the plan's last
+    displacement per period relative to the mission's, ``d = y(e) - y(e-1) - (eta_r(e) -
+    eta_r(e-1))``, shrunk linearly by ``track.blend`` per period until it is 0 and summed.
+    So the continuation's velocity goes from the plan's to the mission's at a bounded
+    acceleration, and the continuations of two plans part by a bounded distance
+    (docs/communication.md "Extrapolation along the mission"). Returns ``out``.
+    """
+    if steps < 0:
+        raise ValueError(f"steps: expected >= 0, got {steps}")
+    n, cols = out.shape
+    if y_plan.shape[0] != n or y_plan.shape[1] < cols:
+        raise ValueError(
+            f"y_plan: expected {n} rows and at least {cols} columns, got {y_plan.shape}"
+        )
+    continue_along(out, y_plan, stamp, steps, track.grid, track.blend)
+    return out
+
+
+@njit(cache=True)
+def continue_along(
+    out: FloatArray, y_plan: FloatArray, stamp: int, steps: int, grid: FloatArray, blend: float
+) -> None:
+    """The kernel of :func:`shift_plan_along` (into ``out``, its first columns)."""
+    n, cols = out.shape
+    last = n - 1
+    top = grid.shape[0] - 1
+    end = min(max(stamp + n, 0), top)
+    before = min(max(stamp + n - 1, 0), top)
+    d = np.zeros(3)
+    if n >= 2:
+        for c in range(3):
+            d[c] = (y_plan[last, c] - y_plan[last - 1, c]) - (grid[end, c] - grid[before, c])
+    size = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    offset = np.zeros(3)
+    done = 0
+    for m in range(n):
+        src = m + steps
+        if src <= last:
+            for c in range(cols):
+                out[m, c] = y_plan[src, c]
+            continue
+        past = src - last
+        while done < past:  # the continued displacement of period e + done
+            done += 1
+            share = max(0.0, 1.0 - done * blend / size) if size > 0.0 else 0.0
+            for c in range(3):
+                offset[c] += share * d[c]
+        p = min(stamp + n + past, top)
+        for c in range(cols):
+            out[m, c] = y_plan[last, c] + grid[p, c] - grid[end, c]
+            if c < 3:
+                out[m, c] += offset[c]
 
 
 @dataclass(frozen=True)
@@ -449,10 +576,10 @@ class PlanExchange:
         None: no promise (today's exchange: every plan is broadcast)."""
         return None
 
-    def broadcast_reference(self, j: int) -> tuple[Message, float, float] | None:
-        """AUV j's last broadcast as its receivers decode it and the box (delta_B, growth
-        per lead) [m] it keeps its plans in around it (docs/safety.md "Broadcast
-        commitment"); None: no broadcast commitment (today's exchange)."""
+    def broadcast_reference(self, j: int, k: int) -> BroadcastBox | None:
+        """AUV j's last broadcast as its receivers decode it and the box it keeps its plan
+        of period k in around it (docs/safety.md "Broadcast commitment"); None: no
+        broadcast commitment (today's exchange)."""
         return None
 
     def neighbours(self, i: int) -> NDArray[np.intp]:

@@ -44,7 +44,16 @@ from auvdmpc.comm.codec import (
     unwrap_stamp,
 )
 from auvdmpc.comm.trigger import EventTrigger, TriggerSettings
-from auvdmpc.network import LEADER, Commitment, Message, PlanExchange
+from auvdmpc.mpc.safety import BROADCAST_FIRST_LEAD
+from auvdmpc.network import (
+    LEADER,
+    BroadcastBox,
+    Commitment,
+    Message,
+    MissionTrack,
+    PlanExchange,
+    continue_along,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -81,9 +90,12 @@ class CommSettings:
     (docs/safety.md "Broadcast commitment")."""
     commitment_growth: float = 0.1
     """m: the box is this much wider per lead after the first two (a funnel)."""
+    commitment_reserve: float = 0.0
+    """m: every vehicle's QP keeps the box this much narrower, so its previous plan replayed
+    from a pose re-anchored by up to this keeps the box itself (docs/safety.md)."""
 
     def __post_init__(self) -> None:
-        for name in ("commitment", "commitment_growth"):
+        for name in ("commitment", "commitment_growth", "commitment_reserve"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name}: expected a finite value >= 0 (m), got {value!r}")
@@ -125,6 +137,9 @@ class CommExchange(PlanExchange):
     widening
         As :class:`~auvdmpc.network.PlanExchange`'s: the proximity search around each held
         plan is widened by ``widening(age, position_bound)`` (docs/safety.md).
+    mission
+        The receivers continue stale plans along this mission (the agents'
+        ``"mission"`` extrapolation); None: by the trigger's rule (hold or linear).
     """
 
     def __init__(
@@ -135,8 +150,10 @@ class CommExchange(PlanExchange):
         period: float,
         horizon: int,
         widening: Callable[[int, float], float] | None = None,
+        mission: MissionTrack | None = None,
     ) -> None:
         super().__init__(n_auv, adjacency, widening=widening)
+        self._mission = mission
         self.settings = settings
         self.period = period
         self.acoustic = settings.kind == ChannelKind.ACOUSTIC
@@ -177,10 +194,25 @@ class CommExchange(PlanExchange):
         self._now = 0
         # a broadcast commitment needs a schedule every receiver knows (TDMA)
         self._committed_mac = self.channel is not None and settings.acoustic.mac == Mac.TDMA
+        self.flat = BROADCAST_FIRST_LEAD + self._in_flight_periods()
+        """Leads up to which a broadcast's box is delta_B wide: the receivers' link of a
+        broadcast in flight then costs sqrt(3) delta_B, whatever the growth
+        (docs/safety.md "Broadcast commitment")."""
         self._links: dict[tuple[int, int, int], tuple[int, ...]] = {}
         self._sent_frames: dict[bytes, DecodedPlan] = {}
         self._counters: dict[int, PeriodCounters] = {}
         self.frames_sent = 0
+
+    def _in_flight_periods(self) -> int:
+        """Largest age [periods] of a broadcast its receivers may not hold yet, for ranges up
+        to the TDMA guard's ``max_range``: sent at most a period after its stamp's period
+        ends, on the wire for one packet time plus the propagation, held from the next
+        period (0 without an acoustic channel)."""
+        if self.channel is None:
+            return 0
+        a = self.settings.acoustic
+        wire = a.packet_time(a.max_payload) + a.max_range / a.sound_speed
+        return 1 + math.ceil(wire / self.period)
 
     # -- inputs ----------------------------------------------------------------------------
     def observe(self, positions: FloatArray) -> None:
@@ -404,16 +436,23 @@ class CommExchange(PlanExchange):
         """m within which AUV i knows the positions of the plan it holds from j."""
         return float(self._bound[i, self.n_auv if j == LEADER else j])
 
-    def broadcast_reference(self, j: int) -> tuple[Message, float, float] | None:
-        """AUV j's last frame as decoded, delta_B and the growth per lead, on an acoustic
-        TDMA link with a broadcast commitment (docs/safety.md "Broadcast commitment")."""
-        delta = self.settings.commitment
-        if delta <= 0.0 or not self._committed_mac:
+    def broadcast_reference(self, j: int, k: int) -> BroadcastBox | None:
+        """AUV j's last frame as decoded and the box of its plan of period k, on an acoustic
+        TDMA link with a broadcast commitment (docs/safety.md "Broadcast commitment"): the
+        hold is the number of periods until the plan j sends next (from its slots)."""
+        s = self.settings
+        if s.commitment <= 0.0 or not self._committed_mac:
             return None
         ref = self._triggers[j].reference
         if ref is None:
             return None
-        return Message(j, ref[0], ref[1]), delta, self.settings.commitment_growth
+        assert self.channel is not None
+        cycle = math.ceil(self.channel.cycle / self.period) + 1
+        stamps = self.channel.slot_stamps(j, k, k + cycle, self.period) or [k]
+        return BroadcastBox(
+            Message(j, ref[0], ref[1]), s.commitment, s.commitment_growth, stamps[0] - k,
+            s.commitment_reserve, self.flat,
+        )  # fmt: skip
 
     def commitment(self, i: int, j: int, k: int) -> Commitment | None:
         """What AUV i knows at period k of j's promise about the plan it holds from j.
@@ -441,7 +480,8 @@ class CommExchange(PlanExchange):
             assert self.channel is not None
             stamps = self.channel.slot_stamps(j, held.stamp + 1, k, self.period) or []
             links = self._links[key] = tuple(k - s for s in stamps)
-        return Commitment(math.sqrt(3.0) * delta, links, delta, self.settings.commitment_growth)
+        growth = self.settings.commitment_growth
+        return Commitment(math.sqrt(3.0) * delta, links, delta, growth, flat=self.flat)
 
     def proximity_candidates(self, radius: float, k: int | None = None) -> list[NDArray[np.intp]]:
         """For every AUV i, the AUVs j whose plan as i holds it comes within ``radius`` plus
@@ -465,9 +505,17 @@ class CommExchange(PlanExchange):
                     if key not in seen:
                         seen[key] = self._widening(*key)
                     bound[i, j] += seen[key]
+        held, stamps = self._held_pos, self._held_stamp
+        if self._mission is not None:  # continued as the agents continue them, then compared
+            held = np.empty_like(held)
+            _continue_held(
+                self._held_pos, self._has, self._held_stamp, self._now, self._mission.grid,
+                self._mission.blend, held,
+            )  # fmt: skip
+            stamps = np.full_like(stamps, self._now)
         _held_close(
-            self._own_pos, self._has_own, self._held_pos, self._has, self._now,
-            self._held_stamp, bound, radius, self._linear, self._starts, self._others,
+            self._own_pos, self._has_own, held, self._has, self._now, stamps, bound, radius,
+            self._linear and self._mission is None, self._starts, self._others,
         )  # fmt: skip
         found = self._others[: self._starts[n]].copy()
         return [found[self._starts[i] : self._starts[i + 1]] for i in range(n)]
@@ -511,6 +559,28 @@ def _held_close(
                     count += 1
                     break
     starts[n] = count
+
+
+@njit(cache=True)
+def _continue_held(
+    held: FloatArray, has: NDArray[np.bool_], stamps: NDArray[np.int64], now: int,
+    grid: FloatArray, blend: float, out: FloatArray,
+) -> None:  # fmt: skip
+    """Every held plan shifted to period ``now`` into ``out``: held while at most one period
+    old, then continued along the mission (:func:`auvdmpc.network.shift_plan_along`)."""
+    n, _, horizon, _ = held.shape
+    last = horizon - 1
+    for i in range(n):
+        for j in range(n):
+            if not has[i, j]:
+                continue
+            age = max(now - stamps[i, j], 0)
+            if age > 1:
+                continue_along(out[i, j], held[i, j], stamps[i, j], age, grid, blend)
+                continue
+            for m in range(horizon):
+                for c in range(3):
+                    out[i, j, m, c] = held[i, j, min(m + age, last), c]
 
 
 __all__ = [

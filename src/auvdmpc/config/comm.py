@@ -111,6 +111,12 @@ class CommConfig(Section):
         default=0.1,
         description="How much wider the commitment's box is per lead after the second [m].",
     )
+    commitment_reserve: NonNegativeReal = Field(
+        default=0.0,
+        description="Every vehicle's QP keeps the commitment's box this much narrower [m], "
+        "so that its previous plan replayed from the measured pose still keeps it "
+        "(docs/safety.md 'Broadcast commitment'); below commitment.",
+    )
 
     @model_validator(mode="after")
     def _check(self) -> CommConfig:
@@ -162,7 +168,20 @@ class CommConfig(Section):
                 f"{col.commitment:g}; allowed: form robust and outer.collision.commitment 0 "
                 "(the broadcast commitment replaces it, docs/safety.md)",
             )
+        if self.commitment_reserve > 0 and not self.commitment_reserve < self.commitment:
+            raise InvalidField(
+                "comm.commitment_reserve",
+                f"{self.commitment_reserve:g} with comm.commitment {self.commitment:g}; "
+                "allowed: below the commitment (the QP keeps the box narrowed by it)",
+            )
         f = scenario.faults.comm
+        if self.trigger.threshold > 0 and f.stale_extrapolation == "mission":
+            raise InvalidField(
+                "faults.comm.stale_extrapolation",
+                f"'mission' with comm.trigger.threshold {self.trigger.threshold:g}; allowed: "
+                "hold or linear with an event trigger (it compares the receivers' copy as "
+                "they continue it), or threshold 0",
+            )
         if f.loss_probability > 0 or f.delay_periods > 0 or f.link_down:
             raise InvalidField(
                 "faults.comm",
@@ -220,6 +239,7 @@ class CommConfig(Section):
             surface_position=a.surface_position,
             commitment=self.commitment,
             commitment_growth=self.commitment_growth,
+            commitment_reserve=self.commitment_reserve,
         )
 
 

@@ -52,11 +52,13 @@ class CommFaults(Section):
     link_down: tuple[LinkDownFault, ...] = Field(
         default=(), description="Links that stop: [{from, to, at}, ...]."
     )
-    stale_extrapolation: Literal["hold", "linear"] = Field(
+    stale_extrapolation: Literal["hold", "linear", "mission"] = Field(
         default="linear",
         description="How a receiver continues a stale plan (a neighbour's older than one "
-        "period, the leader's older than the current one) past its last sample: hold it, or "
-        "continue its last increment; fresh plans always hold (docs/decisions.md 'Communication').",
+        "period, the leader's older than the current one) past its last sample: hold it, "
+        "continue its last increment, or move it along the mission (docs/communication.md "
+        "'Extrapolation along the mission'); fresh plans always hold (docs/decisions.md "
+        "'Communication').",
     )
 
 

@@ -56,7 +56,7 @@ from auvdmpc.fleet.protocol import (
 )
 from auvdmpc.fleet.session import open_session
 from auvdmpc.mpc import SolveStats
-from auvdmpc.network import LEADER, Commitment, Message
+from auvdmpc.network import LEADER, BroadcastBox, Commitment, Message
 from auvdmpc.observers.bank import ObserverBank
 from auvdmpc.sim.build import build_setup
 from auvdmpc.sim.closed_loop import ClosedLoopSetup
@@ -238,7 +238,7 @@ class Heard(NamedTuple):
     """The proximity plans (NEAR records), in the frame's order."""
     commitments: list[Commitment | None]
     """Per proximity plan, its sender's broadcast commitment (COMMITMENTS, LINKS)."""
-    broadcast: tuple[Message, float, float] | None
+    broadcast: BroadcastBox | None
     """The vehicle's own last broadcast and its box (BROADCAST)."""
 
 
@@ -269,8 +269,11 @@ def _commitments(frame: Frame, near: list[Message]) -> list[Commitment | None] |
         n = f["links"]
         if f["in_box"] not in (0.0, 1.0) or not _whole(np.array([n]), 0, len(ages)):
             return None
+        if not _whole(np.array([f["flat"]]), 1, STAMP_MODULUS):
+            return None
         mine, ages = tuple(ages[: int(n)]), ages[int(n) :]
-        out.append(Commitment(f["width"], mine, f["delta"], f["growth"], f["in_box"] == 1.0))
+        c = Commitment(f["width"], mine, f["delta"], f["growth"], f["in_box"] == 1.0)
+        out.append(c._replace(flat=int(f["flat"])))
     return None if ages else out
 
 
@@ -279,18 +282,20 @@ def _whole(values: FloatArray, low: int, high: int) -> bool:
     return bool(((values == np.round(values)) & (values >= low) & (values <= high)).all())
 
 
-def _broadcast(frame: Frame) -> tuple[Message, float, float] | None:
+def _broadcast(frame: Frame) -> BroadcastBox | None:
     """The BROADCAST record as ``Agent.step`` takes it (None: absent)."""
     rec = _one(frame, RecordType.BROADCAST)
     if rec is None:
         return None
-    delta, growth = float(rec.data[0, 0]), float(rec.data[0, 1])
-    return Message(frame.vehicle, rec.stamp, rec.data[1:]), delta, growth
+    delta, growth, hold, reserve, flat = (float(x) for x in rec.data[0, :5])
+    msg = Message(frame.vehicle, rec.stamp, rec.data[1:])
+    return BroadcastBox(msg, delta, growth, int(hold), reserve, int(flat))
 
 
 def _valid_broadcast(frame: Frame, horizon: int) -> bool:
     """Whether a BROADCAST record, if any, is the agent's own plan of Np samples of a
-    period 0..k with a box delta_B, growth >= 0 (the rest of its row 0 zero)."""
+    period 0..k with a box delta_B, growth, a whole hold and a reserve >= 0 and whole flat
+    leads 1..Np."""
     rec = _one(frame, RecordType.BROADCAST)
     if rec is None:
         return True
@@ -299,8 +304,9 @@ def _valid_broadcast(frame: Frame, horizon: int) -> bool:
         rec.data.shape == (1 + horizon, 5)
         and rec.sender == frame.vehicle
         and 0 <= rec.stamp <= frame.period
-        and bool((box[:2] >= 0.0).all())
-        and not box[2:].any()
+        and bool((box[:4] >= 0.0).all())
+        and _whole(box[2:3], 0, STAMP_MODULUS)
+        and _whole(box[4:5], 1, horizon)
     )
 
 

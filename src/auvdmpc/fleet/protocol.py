@@ -113,8 +113,9 @@ class RecordType(IntEnum):
     order (input; absent: no row has a link)."""
     BROADCAST = 15
     """(1 + Np) x 5: the vehicle's own last broadcast as its receivers decoded it (stamp:
-    its period), row 0 its box [delta_B, growth per lead, 0, 0, 0] [m], rows 1.. the plan
-    (input, with a broadcast commitment: ``PlanExchange.broadcast_reference``)."""
+    its period), row 0 its box [delta_B [m], growth per lead [m], hold [periods], reserve
+    [m], flat leads] (``auvdmpc.network.BroadcastBox``), rows 1.. the plan (input, with a broadcast
+    commitment: ``PlanExchange.broadcast_reference``)."""
 
 
 #: Record types whose payload is bytes (``Record.raw``): 1 row of ``cols`` bytes.
@@ -164,7 +165,7 @@ STATS_FIELDS = (
 #: Columns of the COMMITMENTS record: the sender of the plan it belongs to, whether a
 #: commitment is known (1) or not (0: every other column 0), ``Commitment``'s width, delta,
 #: growth and in_box (0/1), and how many of the LINKS rows are its links.
-COMMITMENT_FIELDS = ("sender", "known", "width", "delta", "growth", "in_box", "links")
+COMMITMENT_FIELDS = ("sender", "known", "width", "delta", "growth", "in_box", "links", "flat")
 
 #: ``tube_error`` on the wire when there is none (NaN never crosses: non-finite frames are
 #: dropped); decoded back to NaN.

@@ -208,8 +208,8 @@ def _commitment_records(
         if links:
             records.append(Record(RecordType.LINKS, np.array(links, float)[:, None], i, k))
     if reference is not None:
-        msg, delta, growth = reference
-        box = np.array([[delta, growth, 0.0, 0.0, 0.0]])
+        r, msg = reference, reference.message
+        box = np.array([[r.delta, r.growth, float(r.hold), r.reserve, float(r.flat)]])
         data = np.concatenate([box, msg.y_plan])
         records.append(Record(RecordType.BROADCAST, data, i, msg.stamp))
     return records
@@ -220,7 +220,7 @@ def _commitment_row(sender: int, c: Commitment | None) -> list[float]:
     got: dict[str, float] = {"sender": sender}
     if c is not None:
         got |= {"known": 1.0, "width": c.width, "delta": c.delta, "growth": c.growth}
-        got |= {"in_box": float(c.in_box), "links": len(c.links)}
+        got |= {"in_box": float(c.in_box), "links": len(c.links), "flat": c.flat}
     return [float(got.get(name, 0.0)) for name in COMMITMENT_FIELDS]
 
 

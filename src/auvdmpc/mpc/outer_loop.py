@@ -59,6 +59,7 @@ from auvdmpc.mpc.qp import (
     weighted_gram,
 )
 from auvdmpc.mpc.safety import (
+    BROADCAST_FIRST_LEAD,
     Broadcast,
     SafetyAction,
     SafetyLayer,
@@ -74,11 +75,6 @@ from auvdmpc.mpc.soft import SoftAssembly, SoftRows, assemble_soft, soft_problem
 from auvdmpc.mpc.terms import Neighbour, TrackingTerms, _collision_kernel, stack_others
 
 FloatArray = NDArray[np.float64]
-
-
-#: A broadcast box that cannot be kept is tried once more, widened by this fraction of the
-#: excess of the plan solved without it (docs/safety.md "Broadcast commitment").
-BREACH_WIDENING = 0.5
 
 
 class PlanUse(IntFlag):
@@ -374,6 +370,11 @@ class OuterLoop(LoopCore):
         if col.robust:
             self.safety = safety_layer(s.Ts, s.du_min, s.du_max, s.u_min, s.u_max, Np, col)
         self._commitment = 0.0 if self.safety is None else self.safety.model.commitment_slope
+        # how far back into a broadcast box a plan is asked to move per lead after lead 2:
+        # the smallest velocity increment of (u, v, w) (eq. (25)) over one period
+        du = np.minimum(np.abs(np.array(s.du_min[:3])), np.abs(np.array(s.du_max[:3])))
+        self._recovery = float(du.min()) * s.Ts
+        self._recovery_steps = np.maximum(np.arange(1, Np + 1) - BROADCAST_FIRST_LEAD, 0)
         # Collision rows of the last solve (capacity grows with the number of others).
         self._ca_A = np.empty((0, n_z))
         self._ca_lower = np.empty(0)
@@ -503,7 +504,7 @@ class OuterLoop(LoopCore):
         action = _NO_ACTION
         if radii is not None:
             action, v_plan, y_plan = self._backup(
-                result, eta, v_prev, v_plan, y_plan, others_arr, radii
+                result, eta, v_prev, v_plan, y_plan, others_arr, radii, broadcast
             )
         stats = self._conclude(result, v_plan)
         self._plan_from_qp = result.ok
@@ -544,8 +545,9 @@ class OuterLoop(LoopCore):
         # (a failed relaxed QP is not solved again: the rows can only make it harder)
         if broadcast is None and self._commitment <= 0.0:
             return result, v_plan, y_plan  # no commitment rows (the default): one solve
-        excess = 0.0 if broadcast is None else broadcast_breach(y_plan, broadcast)
-        if not result.ok or (excess <= 0.0 and self._keeps_commitment(eta, y_plan)):
+        # the QP's plan must keep the box narrowed by the reserve (docs/safety.md)
+        short = 0.0 if broadcast is None else broadcast_breach(y_plan, broadcast, reserved=True)
+        if not result.ok or (short <= 0.0 and self._keeps_commitment(eta, y_plan)):
             return result, v_plan, y_plan
         relaxed = (result, v_plan, y_plan)
         hard = self._commitment_rows(eta, broadcast)
@@ -554,15 +556,57 @@ class OuterLoop(LoopCore):
         result = self._solve_qp(blocks, v_prev, A_ca, lower, hard)
         if result.ok or broadcast is None:
             return result, *self._plans(result, eta, v_prev)
-        # the broadcast box cannot be kept (docs/safety.md "Broadcast commitment"): keep it
-        # widened by part of the relaxed plan's excess, else that plan itself (the breach
-        # is logged); never the braking fallback of a failed QP, which would leave the box
-        # further behind every period
-        widened = broadcast._replace(delta=broadcast.delta + BREACH_WIDENING * excess)
-        result = self._solve_qp(blocks, v_prev, A_ca, lower, self._commitment_rows(eta, widened))
-        if result.ok:
-            return result, *self._plans(result, eta, v_prev)
-        return relaxed
+        return self._least_breach(blocks, eta, v_prev, A_ca, lower, broadcast, result)
+
+    def _least_breach(
+        self,
+        blocks: bool,
+        eta: FloatArray,
+        v_prev: FloatArray,
+        A_ca: FloatArray,
+        lower: FloatArray,
+        broadcast: Broadcast,
+        failed: SolveOutcome,
+    ) -> tuple[SolveOutcome, FloatArray, FloatArray]:
+        """No QP plan keeps the broadcast box narrowed by the reserve (docs/safety.md
+        "Broadcast commitment"). In this order: the previous plan replayed from the measured
+        pose (the fallback, declared as flown), which keeps the box while the re-anchoring
+        stays within the reserve; a QP plan within the box; one within the box widened by
+        the replay's excess less the recovery per lead after lead 2 (back into the box as
+        fast as the increments allow); one widened by it at every lead (never further out
+        than the replay); else the replay. Never the plan solved without the box, nor
+        braking out of it: receivers count on the box (A5)."""
+        v_replay, y_replay = self._plans(failed, eta, v_prev)
+        excess = broadcast_breach(y_replay, broadcast)
+        if excess <= 0.0:
+            return failed, v_replay, y_replay
+        box = broadcast._replace(reserve=0.0)
+        for widening, after in ((0.0, None), (excess, self._recovery_steps), (excess, None)):
+            result = self._box_qp(blocks, eta, v_prev, A_ca, lower, box, widening, after)
+            if result is not None:
+                return result, *self._plans(result, eta, v_prev)
+        return failed, v_replay, y_replay
+
+    def _box_qp(
+        self,
+        blocks: bool,
+        eta: FloatArray,
+        v_prev: FloatArray,
+        A_ca: FloatArray,
+        lower: FloatArray,
+        broadcast: Broadcast,
+        widening: float,
+        after: NDArray[np.int64] | None = None,
+    ) -> SolveOutcome | None:
+        """The QP with the broadcast box widened by ``widening`` [m], less the recovery per
+        lead times ``after`` (per lead) when given; None when it has no solution."""
+        extra = np.full(self._Np, widening)
+        if after is not None:
+            extra = np.maximum(widening - self._recovery * after, 0.0)
+        result = self._solve_qp(
+            blocks, v_prev, A_ca, lower, self._commitment_rows(eta, broadcast, extra)
+        )
+        return result if result.ok else None
 
     def _plans(
         self, result: SolveOutcome, eta: FloatArray, v_prev: FloatArray
@@ -624,7 +668,7 @@ class OuterLoop(LoopCore):
         )  # fmt: skip
 
     def _commitment_rows(
-        self, eta: FloatArray, broadcast: Broadcast | None = None
+        self, eta: FloatArray, broadcast: Broadcast | None = None, extra: FloatArray | None = None
     ) -> tuple[FloatArray, FloatArray, FloatArray] | None:
         """The commitment A4 (docs/safety.md) against the previous plan and the broadcast
         commitment against the last broadcast, stacked, or None (neither)."""
@@ -634,7 +678,7 @@ class OuterLoop(LoopCore):
         if previous is not None:
             parts.append(commitment_rows(gamma, self._free, previous, eta, self._commitment))
         if broadcast is not None:
-            parts.append(broadcast_rows(gamma, self._free, broadcast))
+            parts.append(broadcast_rows(gamma, self._free, broadcast, extra))
         if not parts:
             return None
         if len(parts) == 1:
@@ -659,14 +703,16 @@ class OuterLoop(LoopCore):
         y_plan: FloatArray,
         others: FloatArray,
         radii: FloatArray,
+        broadcast: Broadcast | None = None,
     ) -> tuple[SafetyAction, FloatArray, FloatArray]:
-        """The safety action and the plans to apply (the braking plan when it is safer); a
-        failed QP's fallback that breaks the commitment is :attr:`SafetyAction.UNCOMMITTED`."""
+        """The safety action and the plans to apply (the braking plan when it is safer and
+        keeps every commitment, A4 and the broadcast box A5); a failed QP's fallback that
+        breaks the commitment is :attr:`SafetyAction.UNCOMMITTED`."""
         assert self.safety is not None
         # a failed QP (the fallback plan) has rows nobody checked: as violated
         slack = result.slack if result.ok else math.inf
         choice, v_brake, y_brake = self.safety.backup(
-            slack, eta, v_prev, y_plan, others, radii, self._committed_to()
+            slack, eta, v_prev, y_plan, others, radii, self._committed_to(), broadcast
         )
         if v_brake is not None and y_brake is not None:
             return choice.action, v_brake, y_brake

@@ -506,12 +506,14 @@ class SafetyLayer:
         others: FloatArray,
         radii: FloatArray,
         previous: FloatArray | None = None,
+        box: Broadcast | None = None,
     ) -> tuple[BackupChoice, FloatArray | None, FloatArray | None]:
         """The period's safety action and, for :attr:`SafetyAction.BRAKE`, the braking
         velocity and output plans (None otherwise). ``v_prev`` None: no velocity plan
         (scheme c), best effort only. ``previous``: the own previous plan; under a
         commitment (A4) the braking plan is a candidate only when it keeps the commitment to
-        it, as every plan the neighbours' radii count on must (docs/safety.md)."""
+        it, as every plan the neighbours' radii count on must (docs/safety.md); ``box``:
+        likewise the broadcast commitment (A5), when the vehicle keeps one."""
         if not slack > self.tolerance:
             return BackupChoice(SafetyAction.NONE, math.nan, math.nan), None, None
         if v_prev is None:
@@ -527,7 +529,7 @@ class SafetyLayer:
         slope = self.model.commitment_slope
         committed = (
             slope <= 0.0 or previous is None or commitment_kept(y_plan, previous, eta, slope)
-        )
+        ) and (box is None or broadcast_breach(y_plan, box) <= 0.0)
         choice = choose_backup(
             slack, self.tolerance, qp_plan, y_plan if committed else None, others, radii,
             self.lookahead,
@@ -654,12 +656,13 @@ def commitment_kept(
 BROADCAST_FIRST_LEAD = 2
 
 
-def broadcast_widths(delta: float, growth: float, n: int) -> FloatArray:
-    """W(l), l = 1..n: the box half-width per axis at lead l, ``delta`` up to
-    :data:`BROADCAST_FIRST_LEAD` and ``growth`` more per lead after it (a funnel: the same
-    sample's box narrows by ``growth`` every period as it comes closer)."""
+def broadcast_widths(
+    delta: float, growth: float, n: int, flat: int = BROADCAST_FIRST_LEAD
+) -> FloatArray:
+    """W(l), l = 1..n: the box half-width per axis at lead l of a plan when it is broadcast,
+    ``delta`` up to lead ``flat`` and ``growth`` more per lead after it (a funnel)."""
     leads = np.arange(1, n + 1)
-    return delta + growth * np.maximum(leads - BROADCAST_FIRST_LEAD, 0)
+    return delta + growth * np.maximum(leads - flat, 0)
 
 
 class Broadcast(NamedTuple):
@@ -672,6 +675,27 @@ class Broadcast(NamedTuple):
     """delta_B: half-width per axis of the box at the first leads [m]."""
     growth: float
     """g: how much wider the box is per lead after them [m]."""
+    hold: int = 0
+    """Periods until the plan that will be broadcast next (0: this period's): the box of
+    lead l is ``W(max(l - hold, 2))``, the width that sample has when that plan is sent, so
+    every sample keeps one box from period to period until then (:func:`box_widths`)."""
+    reserve: float = 0.0
+    """m: the QP keeps the box this much narrower (:func:`broadcast_rows`), so that the
+    previous plan replayed from a pose re-anchored by up to ``reserve`` still keeps it."""
+    flat: int = BROADCAST_FIRST_LEAD
+    """Leads up to which the funnel is ``delta`` wide (:func:`broadcast_widths`)."""
+
+
+def box_widths(commitment: Broadcast, n: int) -> FloatArray:
+    """The half-widths per axis at leads 1..n of the box ``commitment`` is kept in (A5):
+    ``W(max(l - hold, BROADCAST_FIRST_LEAD))`` of :func:`broadcast_widths`. A sample's box
+    is the same every period until the next broadcast (the hold shrinks as the lead
+    does), so the previous plan, shifted, keeps it up to its re-anchoring: the box is
+    recursively feasible, unlike a funnel that narrows every period (docs/safety.md
+    "Broadcast commitment")."""
+    W = broadcast_widths(commitment.delta, commitment.growth, n, commitment.flat)
+    leads = np.maximum(np.arange(1, n + 1) - max(commitment.hold, 0), BROADCAST_FIRST_LEAD)
+    return W[np.minimum(leads, n) - 1]
 
 
 def broadcast_rho(
@@ -681,6 +705,7 @@ def broadcast_rho(
     delta: float,
     growth: float,
     in_box: bool = True,
+    flat: int = BROADCAST_FIRST_LEAD,
 ) -> float:
     """rho_B: how far the sender's current plan may be from the held broadcast at the leads
     of the guarantee rows (<= G + 1), whatever its age (docs/safety.md "Broadcast commitment").
@@ -698,7 +723,7 @@ def broadcast_rho(
     """
     lead = model.params.guarantee_leads + 1
     Np = model.horizon
-    W = broadcast_widths(delta, growth, Np)
+    W = broadcast_widths(delta, growth, Np, flat)
     past = 2.0 * model.chord  # 2 V Ts per sample past a link's end
     links = sum(
         math.sqrt(3.0) * float(W[min(a + lead, Np) - 1]) + past * max(0, a + lead - Np)
@@ -734,33 +759,39 @@ def capped_radii(
 
 
 def broadcast_rows(
-    gamma: FloatArray, free: FloatArray, commitment: Broadcast
+    gamma: FloatArray, free: FloatArray, commitment: Broadcast, extra: FloatArray | None = None
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """The broadcast commitment as hard rows ``lower <= C z <= upper`` (docs/safety.md).
 
     The new plan's position at lead l = :data:`BROADCAST_FIRST_LEAD`..Np,
-    ``free[l-1] + gamma[l-1] z``, stays within W(l) (:func:`broadcast_widths`) per axis of
-    the reference's sample l. Rows are ordered by sample, then x, y, z.
+    ``free[l-1] + gamma[l-1] z``, stays within the box width (:func:`box_widths`) less the
+    reserve (plus ``extra[l-1]`` [m], when given: a recovery into a box that was left) per
+    axis of the reference's sample l. Rows are ordered by sample, then x, y, z.
     """
     Np, _, n_z = gamma.shape
     first = BROADCAST_FIRST_LEAD - 1
     C = gamma[first:, :3, :].reshape(3 * (Np - first), n_z)
     target = (commitment.reference[first:, :3] - free[first:, :3]).ravel()
-    width = np.repeat(broadcast_widths(commitment.delta, commitment.growth, Np)[first:], 3)
+    kept = np.maximum(box_widths(commitment, Np)[first:] - commitment.reserve, 0.0)
+    if extra is not None:
+        kept = kept + extra[first:]
+    width = np.repeat(kept, 3)
     return np.ascontiguousarray(C), target - width, target + width
 
 
 @njit(cache=True)
-def _breach(y_plan: FloatArray, reference: FloatArray, delta: float, growth: float) -> float:
+def _breach(y_plan: FloatArray, reference: FloatArray, widths: FloatArray) -> float:
     worst = 0.0
     for l in range(BROADCAST_FIRST_LEAD - 1, y_plan.shape[0]):
-        width = delta + growth * (l + 1 - BROADCAST_FIRST_LEAD)
         for c in range(3):
-            worst = max(worst, abs(y_plan[l, c] - reference[l, c]) - width)
+            worst = max(worst, abs(y_plan[l, c] - reference[l, c]) - widths[l])
     return worst
 
 
-def broadcast_breach(y_plan: FloatArray, commitment: Broadcast) -> float:
-    """Largest excess [m] of ``y_plan`` over the broadcast commitment's box (0: kept)."""
-    c = commitment
-    return float(_breach(y_plan, c.reference, c.delta, c.growth))
+def broadcast_breach(y_plan: FloatArray, commitment: Broadcast, reserved: bool = False) -> float:
+    """Largest excess [m] of ``y_plan`` over the broadcast commitment's box (0: kept; the
+    box :func:`box_widths`, narrowed by the reserve when ``reserved``: the QP's box)."""
+    widths = box_widths(commitment, y_plan.shape[0])
+    if reserved:
+        widths = widths - commitment.reserve
+    return float(_breach(y_plan, commitment.reference, widths))

@@ -43,7 +43,7 @@ from auvdmpc.mpc import (
     TerminalSettings,
     make_solver,
 )
-from auvdmpc.network import NEVER, LinkFaults, PlanExchange
+from auvdmpc.network import NEVER, LinkFaults, MissionTrack, PlanExchange, mission_track
 from auvdmpc.observers import DisturbanceObserver, make_observer
 from auvdmpc.scheme import Scheme
 from auvdmpc.sim.closed_loop import ClosedLoopSetup, LogSink
@@ -374,9 +374,11 @@ class _Controllers(NamedTuple):
     observer_names: list[str]
 
 
-def _agents(scenario: Scenario, ctl: _Controllers, solvers: _Solvers) -> list[Agent]:
-    """One agent per AUV: its place in the formation and the graph, its observers and its
-    dual loop (or single loop, scheme c)."""
+def _agents(
+    scenario: Scenario, ctl: _Controllers, solvers: _Solvers, mission: MissionTrack
+) -> list[Agent]:
+    """One agent per AUV: its place in the formation and the graph, its observers, its
+    dual loop (or single loop, scheme c) and the mission it holds before the dive."""
     offsets = scenario.formation.slots()
     rel = relative_offsets(offsets)
     graph = scenario.topology.graph()
@@ -392,6 +394,7 @@ def _agents(scenario: Scenario, ctl: _Controllers, solvers: _Solvers) -> list[Ag
             hears_leader=bool(graph.hears_leader[i]),
             scheme=ctl.scheme,
             stale_extrapolation=scenario.faults.comm.stale_extrapolation,
+            mission=mission,
         )
         observers = [_make_observer(scenario, k, ctl.nominal) for k in ctl.observer_names]
         if not ctl.scheme.dual_loop:
@@ -474,17 +477,24 @@ def _initial_state(scenario: Scenario, seeds: Seeds) -> tuple[FloatArray, FloatA
 
 
 def _exchange(
-    scenario: Scenario, seeds: Seeds, horizon: int, widening: Callable[[int, float], float] | None
+    scenario: Scenario,
+    seeds: Seeds,
+    horizon: int,
+    widening: Callable[[int, float], float] | None,
+    mission: MissionTrack,
 ) -> PlanExchange:
     """Today's exchange, or the link of the ``comm`` section (docs/communication.md);
-    ``widening``: the proximity search's (docs/safety.md "Who enters the QP")."""
+    ``widening``: the proximity search's (docs/safety.md "Who enters the QP"); ``mission``:
+    the receivers' continuation of stale plans when they continue them along it."""
     adjacency = scenario.topology.graph().adjacency
     if scenario.comm.is_default:
         return PlanExchange(scenario.n_auv, adjacency, link_faults(scenario, seeds), widening)
-    settings = scenario.comm.settings(scenario.seed, scenario.faults.comm.stale_extrapolation)
+    how = scenario.faults.comm.stale_extrapolation
+    settings = scenario.comm.settings(scenario.seed, how)
     return CommExchange(
-        scenario.n_auv, adjacency, settings, scenario.controller_period, horizon, widening
-    )
+        scenario.n_auv, adjacency, settings, scenario.controller_period, horizon, widening,
+        mission if how == "mission" else None,
+    )  # fmt: skip
 
 
 def build_setup(
@@ -519,12 +529,14 @@ def build_setup(
     names = observer_names(scenario, chosen)
     ctl = _Controllers(chosen, outer_s, inner_s, nominal, names)
     solvers = _Solvers(scenario)
-    agents = _agents(scenario, ctl, solvers)
-    schedule = _fault_schedule(scenario, ctl, solvers)
     horizon = outer_s.Np
     Ts = scenario.controller_period
     reference = scenario.reference.reference()
     leader_grid = reference.evaluate(np.arange(scenario.n_periods + horizon + 1) * Ts)[0]
+    o = scenario.outer
+    mission = mission_track(leader_grid, np.array(o.du_min), np.array(o.du_max), Ts)
+    agents = _agents(scenario, ctl, solvers, mission)
+    schedule = _fault_schedule(scenario, ctl, solvers)
 
     def reference_at(t: FloatArray) -> FloatArray:
         return reference.evaluate(t)[0]
@@ -545,7 +557,7 @@ def build_setup(
     return ClosedLoopSetup(
         agents=agents,
         plant=plant,
-        exchange=_exchange(scenario, seeds, horizon, widening),
+        exchange=_exchange(scenario, seeds, horizon, widening, mission),
         leader_grid=leader_grid,
         reference_at=reference_at,
         offsets=scenario.formation.slots(),

@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from auvdmpc.agent import Agent, AgentStep
 from auvdmpc.comm.exchange import COUNTER_ARRAYS, CommExchange
 from auvdmpc.log_codes import LoopSlot, QpStatus
-from auvdmpc.network import LEADER, Commitment, Message, PlanExchange
+from auvdmpc.network import LEADER, BroadcastBox, Commitment, Message, PlanExchange
 from auvdmpc.observers.bank import ObserverBank
 from auvdmpc.sim.faults import FaultSchedule, Sensors
 from auvdmpc.sim.navigation import PERIOD_ARRAYS as NAV_PERIOD_ARRAYS
@@ -345,7 +345,7 @@ _NO_PROMISES: tuple[None, None] = (None, None)
 
 def promises(
     setup: ClosedLoopSetup, k: int, i: int, near: Sequence[Message]
-) -> tuple[list[Commitment | None] | None, tuple[Message, float, float] | None]:
+) -> tuple[list[Commitment | None] | None, BroadcastBox | None]:
     """``Agent.step``'s ``commitments`` and ``broadcast`` of vehicle i at period k: per
     proximity plan in ``near`` its sender's promise, and the vehicle's own last broadcast
     with its box (docs/safety.md "Broadcast commitment"). They exist only on a comm link
@@ -353,7 +353,7 @@ def promises(
     ex = setup.exchange
     if not setup.safety or not isinstance(ex, CommExchange):
         return _NO_PROMISES
-    return [ex.commitment(i, m.sender, k) for m in near], ex.broadcast_reference(i)
+    return [ex.commitment(i, m.sender, k) for m in near], ex.broadcast_reference(i, k)
 
 
 class _Grid(NamedTuple):
