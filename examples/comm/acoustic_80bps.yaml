@@ -16,6 +16,8 @@ faults:
     stale_extrapolation: mission   # past its end a plan moves along the mission
 comm:
   channel: acoustic
-  commitment: 0.5       # every vehicle keeps its plan within 0.5 m of its last broadcast
+  commitment: 0.75          # every vehicle keeps its plan within 0.75 m of its last broadcast
+  commitment_growth: 0.3    # ... and 0.3 m more per lead after the leads a frame is in flight
+  commitment_reserve: 0.25  # its QP keeps 0.25 m of it for the re-anchoring (the fallback's)
   acoustic:
     bit_rate: 80.0

@@ -12,7 +12,12 @@ grid:
   outer.collision.form: [robust]
   outer.collision.commitment: [0.0]
   faults.comm.stale_extrapolation: [mission]
-  comm: [{channel: acoustic, commitment: 0.5, acoustic: {bit_rate: 1000.0}}]
+  comm:
+    - channel: acoustic
+      commitment: 0.75
+      commitment_growth: 0.3
+      commitment_reserve: 0.25
+      acoustic: {bit_rate: 1000.0}
 random:
   count: 50
   seed: 1515
