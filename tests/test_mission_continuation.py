@@ -12,20 +12,17 @@ import math
 import numpy as np
 import pytest
 
+import auvdmpc
 from auvdmpc.comm.channel import AcousticSettings, ChannelKind
 from auvdmpc.comm.exchange import CommExchange, CommSettings
 from auvdmpc.config import ScenarioError, scenario_from_mapping
 from auvdmpc.mpc.safety import (
     Broadcast,
-    SafetyAction,
-    SafetyLayer,
-    SafetyParameters,
-    UncertaintyModel,
-    brake_plan,
+    box_widths,
     broadcast_breach,
-    motion_bounds,
+    broadcast_widths,
 )
-from auvdmpc.mpc.settings import PAPER_DU_V_MAX, PAPER_DU_V_MIN, PAPER_U_V_MAX, PAPER_U_V_MIN
+from auvdmpc.mpc.settings import PAPER_DU_V_MAX, PAPER_DU_V_MIN
 from auvdmpc.network import (
     MISSION_BLEND_SHARE,
     Message,
@@ -149,26 +146,111 @@ def test_proximity_search_compares_the_agents_continuation() -> None:
         assert (1 in got[0].tolist()) is found
 
 
-def test_braking_that_leaves_the_box_is_not_applied() -> None:
-    """The braking backup is applied only when it keeps the broadcast box (A5): the
-    receivers' radius of this vehicle rests on it (docs/safety.md)."""
-    bounds = motion_bounds(TS, PAPER_DU_V_MIN, PAPER_DU_V_MAX, PAPER_U_V_MIN, PAPER_U_V_MAX, 0.5)
-    params = SafetyParameters(3.0, 0.35, 0.35, 0.04, 0.0, 1)
-    layer = SafetyLayer(UncertaintyModel(bounds, params, NP), 3.0, 1e-3)
-    eta = np.zeros(5)
-    v_prev = np.array([1.5, 0.0, 0.0, 0.0, 0.0])
-    qp = np.zeros((NP, 5))
-    qp[:, 0] = 0.75 * np.arange(1, NP + 1)
-    others = np.zeros((1, NP, 3))
-    others[0, :, 0] = 12.0
-    radii = layer.radii_into(np.empty((1, NP)), np.array([1]), np.zeros(1))
-    moving = Broadcast(qp[:, :3].copy(), 0.5, 0.1)  # promised: on at full speed
-    choice, v, _ = layer.backup(0.5, eta, v_prev, qp, others, radii, None, moving)
-    assert choice.action is SafetyAction.BEST_EFFORT and v is None
-    v_b, y_b = np.empty((NP, 5)), np.empty((NP, 5))
-    b = bounds
-    brake_plan(eta, v_prev, b.du_min, b.du_max, b.u_min, b.u_max, b.Ts, v_b, y_b)
-    stopping = Broadcast(y_b[:, :3].copy(), 0.5, 0.1)  # promised: braking
-    assert broadcast_breach(y_b, stopping) == 0.0
-    choice, v, _ = layer.backup(0.5, eta, v_prev, qp, others, radii, None, stopping)
-    assert choice.action is SafetyAction.BRAKE and v is not None
+def test_a_sample_keeps_one_box_until_the_next_broadcast() -> None:
+    """With ``hold`` periods to the next broadcast, lead l's width is the funnel's at lead
+    l - hold (at least lead 2): the same sample has the same box next period (one lead
+    nearer, one period less to wait), so the previous plan shifted keeps it; at the
+    broadcast (hold 0) the box is the funnel, flat up to ``flat``."""
+    ref = np.zeros((NP, 3))
+    funnel = broadcast_widths(0.75, 0.3, NP, 12)
+    assert (funnel[:12] == 0.75).all() and funnel[-1] == pytest.approx(0.75 + 0.3 * 8)
+    for hold in range(1, 40):
+        now = box_widths(Broadcast(ref, 0.75, 0.3, hold, 0.0, 12), NP)
+        later = box_widths(Broadcast(ref, 0.75, 0.3, hold - 1, 0.0, 12), NP)
+        np.testing.assert_array_equal(later[1:-1], now[2:])  # lead l + 1 now -> l later
+        assert (now <= funnel + 1e-12).all()
+    np.testing.assert_array_equal(box_widths(Broadcast(ref, 0.75, 0.3, 0, 0.0, 12), NP), funnel)
+    rng = np.random.default_rng(4)
+    for hold in (3, 17, 33):
+        box = Broadcast(ref, 0.75, 0.3, hold, 0.25, 12)
+        W = box_widths(box, NP)
+        plan = rng.uniform(-1.0, 1.0, size=(NP, 3)) * (W - box.reserve)[:, None]
+        assert broadcast_breach(plan, box, reserved=True) == 0.0
+        shifted = np.vstack([plan[1:], plan[-1:]])  # the same samples one period later
+        nxt = box._replace(hold=hold - 1)
+        assert broadcast_breach(shifted[:-1], nxt._replace(reference=ref[:-1])) == 0.0
+        # re-anchored by less than the reserve, it still keeps the box itself (A5)
+        assert broadcast_breach(shifted[:-1] + 0.24, nxt._replace(reference=ref[:-1])) == 0.0
+
+
+def test_the_exchange_gives_the_hold_from_the_slots_and_no_box_for_a_first_plan() -> None:
+    settings = CommSettings(
+        kind=ChannelKind.ACOUSTIC,
+        acoustic=AcousticSettings(bit_rate=80.0),
+        commitment=0.75,
+        commitment_growth=0.3,
+        commitment_reserve=0.25,
+    )
+    ex = CommExchange(4, np.zeros((4, 4)), settings, TS, NP)
+    # a 32-byte frame and 64 header bits at 80 bit/s: 4 s, plus 150 m at 1500 m/s; sent up
+    # to a period after its own, held the period after its reception: 10 periods in flight
+    assert ex.flat == 2 + 1 + math.ceil((4.0 + 0.1) / TS)
+    ex._triggers[1].sent(0, np.zeros((NP, 5)))  # a first plan (stamp 0) sent
+    assert ex.broadcast_reference(1, 3) is None
+    assert ex.commitment(0, 1, 3) is None
+    ex._triggers[1].sent(7, np.zeros((NP, 5)))
+    for k in (8, 20, 40, 41, 42):
+        got = ex.broadcast_reference(1, k)
+        assert got is not None and got.message.stamp == 7 and got.flat == ex.flat
+        assert (got.delta, got.growth, got.reserve) == (0.75, 0.3, 0.25)
+        # the next plan AUV 2 sends: the first stamp >= k with a slot of it in window s + 1
+        nxt = next(
+            s for s in range(k, k + 80) for _, n in ex.channel.slots((s + 1) * TS, (s + 2) * TS)
+            if n == 1
+        )  # fmt: skip
+        assert got.hold == nxt - k
+
+
+def test_a_mission_extrapolation_needs_the_mission() -> None:
+    from auvdmpc.agent import AgentConfig
+
+    with pytest.raises(ValueError, match="stale_extrapolation"):
+        AgentConfig(0, np.zeros(5), (), (), np.zeros((0, 5)), True, "a", "mission")
+
+
+def test_the_reserve_is_below_the_box() -> None:
+    comm = {"channel": "acoustic", "commitment": 0.5, "commitment_reserve": 0.5}
+    outer = {"collision": {"form": "robust", "commitment": 0.0}}
+    with pytest.raises(ScenarioError, match=r"comm\.commitment_reserve"):
+        scenario_from_mapping({"name": "x", "comm": comm, "outer": outer})
+
+
+def _closest(ds) -> float:
+    """The closest pair over a run, from the logged eta of result.nc (not a metric)."""
+    pos = ds["eta"].values[..., :3]
+    n = pos.shape[1]
+    return min(
+        float(np.linalg.norm(pos[:, i] - pos[:, j], axis=1).min())
+        for i in range(n)
+        for j in range(i + 1, n)
+    )
+
+
+@pytest.mark.parametrize(
+    ("example", "seed", "duration"),
+    [
+        # the hardest draws of examples/sweeps/comm_500bps.yaml and comm_80bps.yaml: a pair
+        # on a collision course in the start-up, both vehicles' rows infeasible; with
+        # braking bound to the box they came to 2.70 m and 2.62 m (docs/safety.md)
+        ("acoustic_500bps", 5172012999564375, 14.0),
+        ("acoustic_80bps", 1101909712572119, 24.0),
+    ],
+)
+def test_the_hardest_draws_keep_r_s(example: str, seed: int, duration: float, tmp_path) -> None:
+    from pathlib import Path
+
+    from auvdmpc.config import load_scenario
+    from auvdmpc.experiments.runner import write_run
+    from auvdmpc.results import load_result
+
+    root = Path(__file__).resolve().parents[1]
+    scenario = load_scenario(root / "examples" / "comm" / f"{example}.yaml")
+    run = auvdmpc.simulate(scenario, seed=seed, duration=duration)
+    write_run(run, tmp_path)
+    ds, _ = load_result(tmp_path)
+    assert _closest(ds) >= ds.attrs["r_s"]
+    breach = ds["broadcast_breach"].values
+    kept = breach[np.isfinite(breach)]
+    assert kept.size and run.metrics["broadcast_breaches"] == int((kept > 1e-3).sum())
+    if example == "acoustic_80bps":
+        assert ds["plan_age"].values.max() > NP  # plans older than their horizon were used

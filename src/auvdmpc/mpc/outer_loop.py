@@ -504,7 +504,7 @@ class OuterLoop(LoopCore):
         action = _NO_ACTION
         if radii is not None:
             action, v_plan, y_plan = self._backup(
-                result, eta, v_prev, v_plan, y_plan, others_arr, radii, broadcast
+                result, eta, v_prev, v_plan, y_plan, others_arr, radii
             )
         stats = self._conclude(result, v_plan)
         self._plan_from_qp = result.ok
@@ -703,16 +703,15 @@ class OuterLoop(LoopCore):
         y_plan: FloatArray,
         others: FloatArray,
         radii: FloatArray,
-        broadcast: Broadcast | None = None,
     ) -> tuple[SafetyAction, FloatArray, FloatArray]:
         """The safety action and the plans to apply (the braking plan when it is safer and
-        keeps every commitment, A4 and the broadcast box A5); a failed QP's fallback that
-        breaks the commitment is :attr:`SafetyAction.UNCOMMITTED`."""
+        keeps the commitment A4); a failed QP's fallback that breaks the commitment is
+        :attr:`SafetyAction.UNCOMMITTED`."""
         assert self.safety is not None
         # a failed QP (the fallback plan) has rows nobody checked: as violated
         slack = result.slack if result.ok else math.inf
         choice, v_brake, y_brake = self.safety.backup(
-            slack, eta, v_prev, y_plan, others, radii, self._committed_to(), broadcast
+            slack, eta, v_prev, y_plan, others, radii, self._committed_to()
         )
         if v_brake is not None and y_brake is not None:
             return choice.action, v_brake, y_brake

@@ -506,14 +506,14 @@ class SafetyLayer:
         others: FloatArray,
         radii: FloatArray,
         previous: FloatArray | None = None,
-        box: Broadcast | None = None,
     ) -> tuple[BackupChoice, FloatArray | None, FloatArray | None]:
         """The period's safety action and, for :attr:`SafetyAction.BRAKE`, the braking
         velocity and output plans (None otherwise). ``v_prev`` None: no velocity plan
         (scheme c), best effort only. ``previous``: the own previous plan; under a
         commitment (A4) the braking plan is a candidate only when it keeps the commitment to
-        it, as every plan the neighbours' radii count on must (docs/safety.md); ``box``:
-        likewise the broadcast commitment (A5), when the vehicle keeps one."""
+        it, as every plan the neighbours' radii count on must (docs/safety.md). A broadcast
+        box does not bind braking (docs/safety.md "Broadcast commitment": two vehicles
+        that both keep their boxes cannot leave a collision course)."""
         if not slack > self.tolerance:
             return BackupChoice(SafetyAction.NONE, math.nan, math.nan), None, None
         if v_prev is None:
@@ -529,7 +529,7 @@ class SafetyLayer:
         slope = self.model.commitment_slope
         committed = (
             slope <= 0.0 or previous is None or commitment_kept(y_plan, previous, eta, slope)
-        ) and (box is None or broadcast_breach(y_plan, box) <= 0.0)
+        )
         choice = choose_backup(
             slack, self.tolerance, qp_plan, y_plan if committed else None, others, radii,
             self.lookahead,
