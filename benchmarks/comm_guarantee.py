@@ -8,7 +8,8 @@ metrics.json.
 Prints one line per run (``--runs``) and a summary: runs below r_s, the closest pair, how
 many settled (every vehicle below 0.5 m from some time to the end) and by when, the
 largest formation error after ``--after`` seconds, the steady RMS error (second half),
-broadcast-box breaches (vehicle-periods above 1 mm), the oldest plan used.
+broadcast-box breaches (vehicle-periods above 1 mm), the oldest plan used, the fleet's
+busiest period on the wire.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ def run_row(path: Path, after: float) -> dict[str, float]:
     late = t >= after
     half = t >= t[-1] / 2
     breach = ds["broadcast_breach"].values if "broadcast_breach" in ds else np.zeros(1)
+    period = float(ds.attrs["controller_period"])
     kept = breach[np.isfinite(breach)]
     return {
         "closest": float(dist.min()),
@@ -50,6 +52,10 @@ def run_row(path: Path, after: float) -> dict[str, float]:
         "breaches": float((kept > BREACH_TOLERANCE).sum()),
         "max_breach": float(kept.max()) if kept.size else 0.0,
         "oldest": float(ds["plan_age"].values.max()) if "plan_age" in ds else math.nan,
+        # the fleet's bits on the wire per second, busiest period (from bytes_sent)
+        "busiest": float(8.0 * ds["bytes_sent"].values.sum(axis=1).max() / period)
+        if "bytes_sent" in ds
+        else math.nan,
         "end": float(t[-1]),
     }
 
@@ -95,6 +101,7 @@ def main(argv: list[str] | None = None) -> int:
         f" (runs with any: {(v['breaches'] > 0).sum()}), largest {v['max_breach'].max():.2f} m;"
         f" oldest plan {np.nanmax(v['oldest']):.0f} periods"
     )
+    print(f"busiest period, fleet: {np.nanmax(v['busiest']):.0f} bit/s")
     return 0
 
 

@@ -263,11 +263,11 @@ def _commitment_frame(horizon, commitments=None, links=None, broadcast=None, k=2
 
 #: A valid COMMITMENTS and LINKS pair for _commitment_frame: vehicle 2's promise with two
 #: links, vehicle 3's unknown.
-GOOD_COMMITMENTS = [[2, 1, 0.9, 0.5, 0.1, 1, 2], [3, 0, 0, 0, 0, 0, 0]]
+GOOD_COMMITMENTS = [[2, 1, 0.9, 0.5, 0.1, 1, 2, 2], [3, 0, 0, 0, 0, 0, 0, 0]]
 GOOD_LINKS = [[0], [2]]
 
 
-def _broadcast(horizon, stamp=1, box=(0.5, 0.1, 0, 0, 0), sender=0):
+def _broadcast(horizon, stamp=1, box=(0.5, 0.1, 3, 0.2, 4), sender=0):
     """A BROADCAST record: vehicle ``sender``'s plan of period ``stamp`` (all ones)."""
     return Record(RecordType.BROADCAST, np.vstack([box, np.ones((horizon, 5))]), sender, stamp)
 
@@ -291,9 +291,11 @@ def test_valid_commitments_are_handed_to_the_agent(scenario):
     reply = onboard.handle(frame, 0.0)
     assert any(r.type == RecordType.FORCE for r in reply.records)
     assert not onboard.drops.counts
-    ((commitments, (reference, delta, growth)),) = got
-    assert commitments == [Commitment(0.9, (0, 2), 0.5, 0.1, True), None]
-    assert (reference.sender, reference.stamp, delta, growth) == (0, 1, 0.5, 0.1)
+    ((commitments, box),) = got
+    assert commitments == [Commitment(0.9, (0, 2), 0.5, 0.1, True, 2), None]
+    reference = box.message
+    assert (reference.sender, reference.stamp, box.delta, box.growth) == (0, 1, 0.5, 0.1)
+    assert (box.hold, box.reserve, box.flat) == (3, 0.2, 4)
     np.testing.assert_array_equal(reference.y_plan, np.ones((H, 5)))
 
 
@@ -314,7 +316,9 @@ def test_valid_commitments_are_handed_to_the_agent(scenario):
         "broadcast_of_another_vehicle",
         "broadcast_from_the_future",
         "broadcast_negative_delta",
-        "broadcast_box_padding",
+        "broadcast_fractional_hold",
+        "broadcast_no_flat_lead",
+        "fractional_flat",
     ],
 )
 def test_commitments_that_do_not_match_the_plans_are_refused(scenario, how):
@@ -344,13 +348,16 @@ def test_commitments_that_do_not_match_the_plans_are_refused(scenario, how):
         links = [[0], [3]]
     elif how == "links_without_commitments":
         rows = None
+    elif how == "fractional_flat":
+        rows[0][7] = 2.5
     elif how.startswith("broadcast"):
         bcast = {
             "broadcast_of_another_length": _broadcast(H)._replace(data=np.ones((H, 5))),
             "broadcast_of_another_vehicle": _broadcast(H, sender=1),
             "broadcast_from_the_future": _broadcast(H, stamp=3),
-            "broadcast_negative_delta": _broadcast(H, box=(-0.5, 0.1, 0, 0, 0)),
-            "broadcast_box_padding": _broadcast(H, box=(0.5, 0.1, 1, 0, 0)),
+            "broadcast_negative_delta": _broadcast(H, box=(-0.5, 0.1, 0, 0, 2)),
+            "broadcast_fractional_hold": _broadcast(H, box=(0.5, 0.1, 1.5, 0, 2)),
+            "broadcast_no_flat_lead": _broadcast(H, box=(0.5, 0.1, 1, 0, 0)),
         }[how]
     frame = _commitment_frame(H, rows, links, bcast)
     onboard, answered = _answer(scenario, frame)
@@ -364,7 +371,7 @@ _VALUES = st.sampled_from([-1.0, 0.0, 0.5, 1.0, 2.0, 3.0])
 
 @settings(max_examples=60, deadline=None)
 @given(
-    rows=st.lists(st.lists(_VALUES, min_size=7, max_size=7), min_size=1, max_size=3),
+    rows=st.lists(st.lists(_VALUES, min_size=8, max_size=8), min_size=1, max_size=3),
     links=st.none() | st.lists(st.lists(_VALUES, min_size=1, max_size=1), max_size=4),
 )
 def test_fuzz_commitments_are_stepped_or_refused_never_raise(scenario, rows, links):
