@@ -40,7 +40,10 @@ INVALID_CASES: dict[str, tuple[str | None, str]] = {
         "topology.exchanges_per_step",
         "2 exchanges per period are not implemented; allowed: 1",
     ),
-    "fault_bad_extrapolation.yaml": ("faults.comm.stale_extrapolation", "'hold' or 'linear'"),
+    "fault_bad_extrapolation.yaml": (
+        "faults.comm.stale_extrapolation",
+        "'hold', 'linear' or 'mission'",
+    ),
     "fault_degrade_dof.yaml": ("faults.actuation.degrade[0].dof", "less than or equal to 4"),
     "fault_degrade_fraction.yaml": (
         "faults.actuation.degrade[0].fraction",
