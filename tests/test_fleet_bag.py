@@ -112,3 +112,9 @@ def test_logged_plans_become_paths_with_every_pose_of_result_nc(tmp_path):
     per_sample = round(Ts / float(ds["time"].values[1] - ds["time"].values[0]))
     next_pose = eta[3 * per_sample :: per_sample][: len(period) - 3, :, :2]
     assert np.abs(plan[2:-1, :, 0, :2] - next_pose).max() < 0.5
+
+
+def test_a_run_without_logged_plans_says_where_the_plan_topics_went(run_dir, tmp_path, capsys):
+    assert main(["export-bag", str(run_dir), str(tmp_path / "x.mcap")]) == 0
+    out = capsys.readouterr().out
+    assert "13 topics" in out and "output.plans: true" in out

@@ -658,6 +658,8 @@ def _export_bag(args: argparse.Namespace) -> int:
         raise _UsageError(str(exc)) from None
     if not args.quiet:
         print(f"{summary.path}: {summary.messages} messages on {len(summary.topics)} topics")
+        if not any(topic.endswith("/plan") for topic in summary.topics):
+            print("no /auv<i>/plan topics: the run did not log its plans (output.plans: true)")
     return EXIT_OK
 
 
