@@ -59,6 +59,23 @@ def test_delayed_plans_keep_r_s(tmp_path: Path, scheme: str) -> None:
     assert d >= 3.0, f"scheme {scheme}, delay 8 periods: pair at {d:.3f} m"
 
 
+#: Draw 58 of examples/sweeps/safety_loss.yaml (half the messages lost in bursts of 10):
+#: both vehicles of a pair have infeasible rows at once in the start-up (docs/safety.md
+#: "What is guaranteed"), scheme (b) comes to 1.92 m at t = 5.9 s.
+BURST_SEED = 6334424952580551
+
+
+def test_bursts_of_lost_plans_still_break_r_s_with_a1_to_a4_held(tmp_path: Path) -> None:
+    """The known counterexample of docs/safety.md, pinned: the assumptions hold and r_s
+    does not (both vehicles' rows infeasible at once). When a rule makes this draw keep
+    r_s, this test fails and the docs' statement must change with it."""
+    faults = {"faults.comm.loss_probability": 0.5, "faults.comm.burst_length": 10}
+    d, m = _run(tmp_path, "b", {"seed": BURST_SEED, "duration": 10.0, **faults})
+    assert m["commitment_breaks"] == 0 and m["tube_exceedances"] == 0  # A1, A4 held
+    assert m["qp_fallbacks"] == 0
+    assert 1.5 < d < 3.0, f"bursts of losses: pair at {d:.3f} m"
+
+
 @pytest.mark.parametrize(
     "overrides",
     [{"seed": HARD_SEED}, {"faults.comm.delay_periods": 8}],
