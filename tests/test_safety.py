@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -319,18 +320,24 @@ def test_layer_radii_match_model() -> None:
     assert np.all(got[0] > out[0])
 
 
-def test_layer_backup_brakes_when_safer() -> None:
-    from auvdmpc.mpc.safety import SafetyLayer
-
-    layer = SafetyLayer(UncertaintyModel(BOUNDS, params(), NP), 3.0, 1e-3)
+def _head_on(layer: Any) -> tuple[np.ndarray, ...]:
+    """At rest at the origin, heading at a neighbour 12 m ahead at full speed, with a QP
+    plan that goes on towards it: (eta, v_prev, qp plan, others, radii of age 1)."""
     eta = np.zeros(5)
-    # heading at the neighbour at full speed; the QP plan goes on towards it
     v_prev = np.array([1.5, 0.0, 0.0, 0.0, 0.0])
     qp = np.zeros((NP, 5))
     qp[:, 0] = 0.75 * np.arange(1, NP + 1)
     others = np.zeros((1, NP, 3))
     others[0, :, 0] = 12.0
     radii = layer.radii_into(np.empty((1, NP)), np.array([1]), np.zeros(1))
+    return eta, v_prev, qp, others, radii
+
+
+def test_layer_backup_brakes_when_safer() -> None:
+    from auvdmpc.mpc.safety import SafetyLayer
+
+    layer = SafetyLayer(UncertaintyModel(BOUNDS, params(), NP), 3.0, 1e-3)
+    eta, v_prev, qp, others, radii = _head_on(layer)
     choice, v, y = layer.backup(0.5, eta, v_prev, qp, others, radii)
     assert choice.action is SafetyAction.BRAKE and v is not None and y is not None
     assert choice.brake_clearance > choice.qp_clearance
@@ -348,13 +355,7 @@ def test_layer_brakes_only_within_the_commitment() -> None:
     model = UncertaintyModel(BOUNDS, params(commitment=0.05), NP)
     layer = SafetyLayer(model, 3.0, 1e-3)
     b = model.bounds
-    eta = np.zeros(5)
-    v_prev = np.array([1.5, 0.0, 0.0, 0.0, 0.0])
-    qp = np.zeros((NP, 5))
-    qp[:, 0] = 0.75 * np.arange(1, NP + 1)
-    others = np.zeros((1, NP, 3))
-    others[0, :, 0] = 12.0
-    radii = layer.radii_into(np.empty((1, NP)), np.array([1]), np.zeros(1))
+    eta, v_prev, qp, others, radii = _head_on(layer)
     # previous plan: on at full speed (braking leaves its box); re-anchored at eta
     moving = np.zeros((NP, 5))
     moving[:, 0] = 0.75 * np.arange(0, NP)

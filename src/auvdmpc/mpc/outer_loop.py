@@ -304,6 +304,17 @@ class SoftBlock:
         return ws
 
 
+class PeriodQp(NamedTuple):
+    """What every QP solve of one period shares: whether the kernel filled the blocks, the
+    pose and previous command it was predicted from, and its collision rows."""
+
+    blocks: bool
+    eta: FloatArray
+    v_prev: FloatArray
+    A_ca: FloatArray
+    lower: FloatArray
+
+
 class OuterPredictionData(NamedTuple):
     """The fixed trailing arguments of :func:`_outer_prediction` (named as its parameters,
     checked by a test): the loop's settings and work arrays, bound once."""
@@ -528,9 +539,8 @@ class OuterLoop(LoopCore):
         lower = self._ca_lower[:n_ca]
         broadcast = broadcast if self.safety is not None else None
         # commitment rows rarely bind: solved without them first (_solve_committed)
-        result, v_plan, y_plan = self._solve_committed(
-            outcome == BLOCKS_FILLED, eta, v_prev, A_ca, lower, broadcast
-        )
+        qp = PeriodQp(outcome == BLOCKS_FILLED, eta, v_prev, A_ca, lower)
+        result, v_plan, y_plan = self._solve_committed(qp, broadcast)
         action = _NO_ACTION
         if radii is not None:
             action, v_plan, y_plan = self._backup(
@@ -563,20 +573,15 @@ class OuterLoop(LoopCore):
         return previous, JACOBIAN_ALONG_PLAN | SHIFTED_PLAN if along else SHIFTED_PLAN
 
     def _solve_committed(
-        self,
-        blocks: bool,
-        eta: FloatArray,
-        v_prev: FloatArray,
-        A_ca: FloatArray,
-        lower: FloatArray,
-        broadcast: Broadcast | None = None,
+        self, qp: PeriodQp, broadcast: Broadcast | None = None
     ) -> tuple[SolveOutcome, FloatArray, FloatArray]:
         """The QP without the commitment rows, again with them (A4 and the broadcast
         commitment) if its plan breaks either; the outcome and its velocity and output plans.
 
         The rows rarely bind: a solution that meets them is the optimum with them too (a
         convex QP)."""
-        result = self._solve_qp(blocks, v_prev, A_ca, lower, None)
+        eta, v_prev = qp.eta, qp.v_prev
+        result = self._solve_qp(qp, None)
         v_plan, y_plan = self._plans(result, eta, v_prev)
         # (a failed relaxed QP is not solved again: the rows can only make it harder)
         if broadcast is None and self._commitment <= 0.0:
@@ -589,20 +594,13 @@ class OuterLoop(LoopCore):
         hard = self._commitment_rows(eta, broadcast)
         if hard is None:
             return relaxed
-        result = self._solve_qp(blocks, v_prev, A_ca, lower, hard)
+        result = self._solve_qp(qp, hard)
         if result.ok or broadcast is None:
             return result, *self._plans(result, eta, v_prev)
-        return self._least_breach(blocks, eta, v_prev, A_ca, lower, broadcast, result)
+        return self._least_breach(qp, broadcast, result)
 
     def _least_breach(
-        self,
-        blocks: bool,
-        eta: FloatArray,
-        v_prev: FloatArray,
-        A_ca: FloatArray,
-        lower: FloatArray,
-        broadcast: Broadcast,
-        failed: SolveOutcome,
+        self, qp: PeriodQp, broadcast: Broadcast, failed: SolveOutcome
     ) -> tuple[SolveOutcome, FloatArray, FloatArray]:
         """No QP plan keeps the broadcast box narrowed by the reserve (docs/safety.md
         "Broadcast commitment"). In this order: the previous plan replayed from the measured
@@ -612,24 +610,20 @@ class OuterLoop(LoopCore):
         fast as the increments allow); one widened by it at every lead (never further out
         than the replay); else the replay. Never the plan solved without the box, nor
         braking out of it: receivers count on the box (A5)."""
-        v_replay, y_replay = self._plans(failed, eta, v_prev)
+        v_replay, y_replay = self._plans(failed, qp.eta, qp.v_prev)
         excess = broadcast_breach(y_replay, broadcast)
         if excess <= 0.0:
             return failed, v_replay, y_replay
         box = broadcast._replace(reserve=0.0)
         for widening, after in ((0.0, None), (excess, self._recovery_steps), (excess, None)):
-            result = self._box_qp(blocks, eta, v_prev, A_ca, lower, box, widening, after)
+            result = self._box_qp(qp, box, widening, after)
             if result is not None:
-                return result, *self._plans(result, eta, v_prev)
+                return result, *self._plans(result, qp.eta, qp.v_prev)
         return failed, v_replay, y_replay
 
     def _box_qp(
         self,
-        blocks: bool,
-        eta: FloatArray,
-        v_prev: FloatArray,
-        A_ca: FloatArray,
-        lower: FloatArray,
+        qp: PeriodQp,
         broadcast: Broadcast,
         widening: float,
         after: NDArray[np.int64] | None = None,
@@ -639,9 +633,7 @@ class OuterLoop(LoopCore):
         extra = np.full(self._Np, widening)
         if after is not None:
             extra = np.maximum(widening - self._recovery * after, 0.0)
-        result = self._solve_qp(
-            blocks, v_prev, A_ca, lower, self._commitment_rows(eta, broadcast, extra)
-        )
+        result = self._solve_qp(qp, self._commitment_rows(qp.eta, broadcast, extra))
         return result if result.ok else None
 
     def _plans(
@@ -664,17 +656,13 @@ class OuterLoop(LoopCore):
         return bool(commitment_kept(y_plan, previous, eta, self._commitment))
 
     def _solve_qp(
-        self,
-        blocks: bool,
-        v_prev: FloatArray,
-        A_ca: FloatArray,
-        lower: FloatArray,
-        hard: tuple[FloatArray, FloatArray, FloatArray] | None,
+        self, qp: PeriodQp, hard: tuple[FloatArray, FloatArray, FloatArray] | None
     ) -> SolveOutcome:
         """The QP of this period, by blocks (the kernel filled them) or whole."""
+        _, _, v_prev, A_ca, lower = qp
         self._last_problem = None
         self._last_inputs = (v_prev, A_ca, lower, hard)
-        if blocks:
+        if qp.blocks:
             soft = self._soft
             if soft is not None and (A_ca.shape[0] or hard is not None):
                 return self._solve_blocks(soft.fill(A_ca, lower, hard))
