@@ -411,7 +411,7 @@ class Agent:
             if robust:
                 self._ages[n_used] = age
                 self._bounds[n_used] = msg.position_bound
-                cold = cold or msg.stamp == COLD_STAMP
+                cold = cold or msg.stamp <= COLD_STAMP  # a first plan or a launch pose
             n_used += 1
         if not robust:
             return self._others[:n_used], None, None, False, oldest, 0
@@ -540,7 +540,7 @@ class Agent:
         # only the robust rows log it (BENCHMARKS.md "Side by side")
         tube_error = self._tube_error(k, eta) if self._robust else math.nan
         # None: no first plan among them (the radii read it so; BENCHMARKS.md "Safety layer")
-        cold = ages == k - COLD_STAMP if any_cold and ages is not None else None
+        cold = ages >= k - COLD_STAMP if any_cold and ages is not None else None
         caps, committed = self._commitments(k, proximity, commitments, broadcast)
         received = _Received(y_f, neighbours, others, ages, bounds, cold, caps, committed, pruned)
         if self._dual_loop:

@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from auvdmpc.mpc.core import shift_and_hold
-from auvdmpc.mpc.safety import BROADCAST_FIRST_LEAD
+from auvdmpc.mpc.safety import BROADCAST_FIRST_LEAD, START_STAMP
 
 FloatArray = NDArray[np.float64]
 
@@ -493,8 +493,26 @@ class PlanExchange:
         if not messages:
             return
         stamp = max(m.stamp for m in messages)
+        if stamp <= START_STAMP:
+            self._know_at_launch(messages)
+            return
         self._transit.append(_Transit(stamp + 1 + self._delay, list(messages)))
         self._deliver_due(stamp + 1)
+
+    def _know_at_launch(self, messages: list[Message]) -> None:
+        """The launch poses (stamp :data:`START_STAMP`): every vehicle holds every other's
+        from period 0, whatever the link's delay and losses (they are loaded before the
+        dive, like the mission; docs/safety.md "Cold start"), and they count as neither
+        delivered nor lost."""
+        for msg in messages:
+            j = msg.sender
+            self._latest[j] = msg
+            self._spans[j] = _bounding_sphere(msg.y_plan, self._centres[j])
+            self._has_plan[j] = True
+            self._keep_positions(j, msg)
+            if self._faulty:
+                self._held[:, j] = msg
+                self._held[j, j] = None
 
     def post_leader(self, message: Message) -> None:
         """Broadcast the virtual leader's plan of this period (readable now, plus delay)."""

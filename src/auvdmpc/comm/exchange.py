@@ -44,7 +44,7 @@ from auvdmpc.comm.codec import (
     unwrap_stamp,
 )
 from auvdmpc.comm.trigger import EventTrigger, TriggerSettings
-from auvdmpc.mpc.safety import BROADCAST_FIRST_LEAD, COLD_STAMP
+from auvdmpc.mpc.safety import BROADCAST_FIRST_LEAD, COLD_STAMP, START_STAMP
 from auvdmpc.network import (
     LEADER,
     BroadcastBox,
@@ -263,7 +263,7 @@ class CommExchange(PlanExchange):
             self._has_own[m.sender] = True
         self._now = stamp + 1
         self._links.clear()
-        if stamp < 0:  # the poses before the first solve: known at launch
+        if stamp <= START_STAMP:  # the poses before the first solve: known at launch
             for m in messages:
                 self._hold_everywhere(m, 0.0)
             return

@@ -50,6 +50,11 @@ MAX_TABULATED_AGE = 64
 #: receivers give it the reachable radius (docs/safety.md "Cold start").
 COLD_STAMP = 0
 
+#: The stamp of every vehicle's launch pose, "broadcast" before the first solve: known to
+#: every vehicle before the dive (never lost or delayed), nobody committed to it, so
+#: receivers give it the reachable radius like a first plan (docs/safety.md "Cold start").
+START_STAMP = -1
+
 
 class SafetyAction(IntEnum):
     """What the safety layer did in one period (result.nc ``safety_backup``)."""

@@ -35,12 +35,14 @@ from numpy.typing import NDArray
 from auvdmpc.agent import Agent, AgentStep
 from auvdmpc.comm.exchange import COUNTER_ARRAYS, CommExchange
 from auvdmpc.log_codes import LoopSlot, QpStatus
+from auvdmpc.mpc.safety import START_STAMP
 from auvdmpc.network import LEADER, BroadcastBox, Commitment, Message, PlanExchange
 from auvdmpc.observers.bank import ObserverBank
 from auvdmpc.sim.faults import FaultSchedule, Sensors
 from auvdmpc.sim.navigation import PERIOD_ARRAYS as NAV_PERIOD_ARRAYS
 from auvdmpc.sim.navigation import NavigationLoop
 from auvdmpc.sim.stop import StopReason
+from auvdmpc.vehicle.model import kinematics_matrix
 
 FloatArray = NDArray[np.float64]
 
@@ -68,12 +70,21 @@ PERIOD_ARRAYS = (
 #: Solve statistics logged per AUV and period: one per :class:`LoopSlot` (the ``loop`` dimension).
 N_SLOTS = len(LoopSlot)
 
-#: Stamp of the poses every vehicle "broadcasts" before the run: a plan of period -1, read
-#: at period 0 as the usual one-period-old neighbour plan.
-START_STAMP = -1
-
 #: |theta| at which a run stops: J of eq. (3) is near-singular at pi/2.
 MAX_PITCH = math.radians(80.0)
+
+
+def launch_plan(eta: FloatArray, nu: FloatArray, Ts: float, horizon: int) -> FloatArray:
+    """The plan of stamp :data:`START_STAMP` every vehicle knows of every other before the
+    dive: y(l - 1), l = 1..Np, of the outer model (19) from the launch pose ``eta`` with
+    the launch velocity ``nu`` held (the pose held, at rest). It is the plan the
+    reachable radius of a first plan is measured from (the vehicle's moves start from
+    ``nu``; docs/safety.md "Cold start")."""
+    plan = np.repeat(np.asarray(eta, dtype=float)[None, :5], horizon, axis=0)
+    if np.any(nu[:5]):
+        for m in range(1, horizon):
+            plan[m] = plan[m - 1] + Ts * (kinematics_matrix(plan[m - 1]) @ nu[:5])
+    return plan
 
 
 class SimulationAborted(RuntimeError):
@@ -418,10 +429,10 @@ class _Run:
         else:
             meas_eta, meas_nu = (eta, nu) if sensors is None else sensors.measure(0, eta, nu)
         self.reset_observers(meas_eta, meas_nu)
-        H = setup.horizon
+        H, Ts = setup.horizon, setup.controller_period
         setup.exchange.post(
             [
-                Message(sender=i, stamp=START_STAMP, y_plan=np.repeat(eta[i : i + 1], H, axis=0))
+                Message(i, START_STAMP, launch_plan(eta[i], nu[i], Ts, H))
                 for i in range(len(setup.agents))
             ]
         )
