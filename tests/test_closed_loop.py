@@ -192,3 +192,18 @@ def test_cli_run_with_a_missing_solver_exits_2(tmp_path: Path, capsys) -> None:
     assert code == 2
     assert "solver.backend" in err and "nonexistent" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_launch_plan_holds_the_pose_at_rest_and_integrates_a_launch_velocity() -> None:
+    """The launch pose every vehicle knows (stamp -1): held at rest, bit for bit; with a
+    launch surge of 1 m/s at theta = psi = 0 it advances V Ts per sample along x, and a
+    yaw rate turns it by r Ts per sample (outer model (19))."""
+    from auvdmpc.sim.closed_loop import launch_plan
+
+    eta = np.array([1.0, 2.0, -3.0, 0.0, 0.0])
+    np.testing.assert_array_equal(launch_plan(eta, np.zeros(5), 0.5, 4), np.tile(eta, (4, 1)))
+    plan = launch_plan(eta, np.array([1.0, 0.0, 0.0, 0.0, 0.0]), 0.5, 4)
+    np.testing.assert_allclose(plan[:, 0], 1.0 + 0.5 * np.arange(4), atol=1e-12)
+    np.testing.assert_allclose(plan[:, 1:], np.tile(eta[1:], (4, 1)), atol=1e-12)
+    turning = launch_plan(eta, np.array([0.0, 0.0, 0.0, 0.0, 0.2]), 0.5, 4)
+    np.testing.assert_allclose(turning[:, 4], 0.1 * np.arange(4), atol=1e-12)

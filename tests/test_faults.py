@@ -24,6 +24,7 @@ from auvdmpc.cli import main
 from auvdmpc.config import load_scenario, parse_scenario
 from auvdmpc.experiments.runner import simulate
 from auvdmpc.metrics.run import pair_distances
+from auvdmpc.mpc.safety import START_STAMP
 from auvdmpc.network import LEADER, NEVER, LinkFaults, Message, PlanExchange, shift_plan
 from auvdmpc.sim.build import Seeds, sensors
 from auvdmpc.sim.faults import Actuators, Degradation, first_period_at
@@ -132,6 +133,32 @@ def test_delay_shifts_every_arrival_by_whole_periods() -> None:
         ex.post_leader(Message(LEADER, k, _plan(k)))
         msg = ex.received(0, LEADER)
         assert (msg is None) if k < d else (msg is not None and msg.stamp == k - d)
+
+
+def test_launch_poses_reach_every_receiver_whatever_the_link() -> None:
+    """The launch poses (stamp START_STAMP) are loaded before the dive: held by every
+    receiver from period 0 on a link that loses everything, delays by 4 periods or is
+    down from the start, and never counted as delivered or lost (docs/safety.md "Cold
+    start"); the first real plan still obeys the link."""
+    down = np.full((3, 4), 0)
+    for faults in (
+        LinkFaults(loss_probability=1.0, seed=1),
+        LinkFaults(loss_probability=0.5, burst_length=10, seed=2),
+        LinkFaults(delay_periods=4, seed=0),
+        LinkFaults(down_from=down),
+    ):
+        ex = PlanExchange(3, np.ones((3, 3)) - np.eye(3), faults)
+        ex.post([Message(j, START_STAMP, _plan(j)) for j in range(3)])
+        for i in range(3):
+            assert ex.received(i, i) is None
+            for j in set(range(3)) - {i}:
+                held = ex.received(i, j)
+                assert held is not None and held.stamp == START_STAMP
+                np.testing.assert_array_equal(held.y_plan, _plan(j))
+        assert ex.messages_lost == 0 and ex.messages_delivered == 0
+        ex.post([Message(j, 0, _plan(10 + j)) for j in range(3)])
+        if faults.loss_probability == 1.0 or faults.delay_periods or faults.down_from is not None:
+            assert ex.received(0, 1).stamp == START_STAMP  # type: ignore[union-attr]
 
 
 def test_link_down_stops_only_that_link() -> None:

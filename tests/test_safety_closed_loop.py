@@ -65,15 +65,83 @@ def test_delayed_plans_keep_r_s(tmp_path: Path, scheme: str) -> None:
 BURST_SEED = 6334424952580551
 
 
-def test_bursts_of_lost_plans_still_break_r_s_with_a1_to_a4_held(tmp_path: Path) -> None:
-    """The known counterexample of docs/safety.md, pinned: the assumptions hold and r_s
-    does not (both vehicles' rows infeasible at once). When a rule makes this draw keep
-    r_s, this test fails and the docs' statement must change with it."""
+def test_bursts_of_lost_plans_keep_r_s(tmp_path: Path) -> None:
+    """A counterexample of an earlier revision (docs/safety.md "Launch poses"): a burst
+    lost AUV 1's launch pose and every plan of its first 5 s at AUV 4, which then kept no
+    row against it and the pair came to 1.92 m. With the launch poses known to all, the
+    pair keeps r_s (distances from result.nc) and A1 holds."""
     faults = {"faults.comm.loss_probability": 0.5, "faults.comm.burst_length": 10}
     d, m = _run(tmp_path, "b", {"seed": BURST_SEED, "duration": 10.0, **faults})
-    assert m["commitment_breaks"] == 0 and m["tube_exceedances"] == 0  # A1, A4 held
-    assert m["qp_fallbacks"] == 0
-    assert 1.5 < d < 3.0, f"bursts of losses: pair at {d:.3f} m"
+    assert m["tube_exceedances"] == 0 and m["qp_fallbacks"] == 0  # A1 held
+    assert d >= 3.0, f"bursts of losses: pair at {d:.3f} m"
+
+
+#: A draw of the independent-loss sweep (examples/sweeps/safety_loss.yaml, 50 % lost, draw
+#: 14 of scheme (b)) where both vehicles of a pair are infeasible at once.
+BOTH_INFEASIBLE_SEED = 5579157372453379
+
+
+def test_vehicles_infeasible_at_once_brake_out_of_their_boxes(tmp_path: Path) -> None:
+    """AUVs 1 and 4 (plans 1-6 periods old) both have infeasible rows from t = 7.5 s on,
+    closing at 3 m/s. Keeping their commitment boxes (the rule of the revision before)
+    they came to 2.78 m at t = 11.3 s with A1 and A4 held; braking out of the box when it
+    is safer (docs/safety.md "When the rows cannot hold") keeps r_s, and the breach of A4
+    is logged in result.nc (distances and actions read from it)."""
+    faults = {"faults.comm.loss_probability": 0.5, "faults.comm.burst_length": 1}
+    scenario = with_overrides(
+        builtin_scenario("paper"), {"seed": BOTH_INFEASIBLE_SEED, "duration": 14.0, **faults}
+    )
+    run = simulate(scenario, scheme="b")
+    out = write_run(run, tmp_path / "b")
+    assert run.metrics["tube_exceedances"] == 0 and run.metrics["qp_fallbacks"] == 0
+    with xr.open_dataset(out / "result.nc") as ds:
+        pair = ds["eta"].values[:, [0, 3], :3]
+        actions = ds["safety_backup"].values[:, [0, 3]]
+    distance = np.linalg.norm(pair[:, 0] - pair[:, 1], axis=1)
+    assert distance.min() >= 3.0, f"pair at {distance.min():.3f} m"
+    assert (actions == SafetyAction.BRAKE_UNCOMMITTED).any()
+    # the metric counts every vehicle's breaches of A4, the pair's among them
+    pair_breaks = np.isin(actions, [SafetyAction.UNCOMMITTED, SafetyAction.BRAKE_UNCOMMITTED])
+    assert run.metrics["commitment_breaks"] >= int(pair_breaks.sum()) >= 1
+
+
+def test_launch_poses_and_first_plans_get_the_reachable_radius(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Nobody commits to a launch pose (stamp -1) or to a first plan (stamp 0): the rows
+    against them use the reachable radius (``cold``), later plans the committed one. With
+    every plan delayed by 2 periods, period k holds launch poses (age k + 1) up to k = 2,
+    first plans at k = 3 and committed plans of age 3 from k = 4."""
+    from auvdmpc.agent import Agent
+    from auvdmpc.mpc.safety import SafetyLayer
+    from auvdmpc.sim.build import build_setup
+    from auvdmpc.sim.closed_loop import run_closed_loop
+
+    period: list[int] = []
+    seen: list[tuple[int, np.ndarray, np.ndarray | None]] = []
+    step, radii_into = Agent.step, SafetyLayer.radii_into
+
+    def step_spy(self, k, *args, **kwargs):  # type: ignore[no-untyped-def]
+        period.append(k)
+        return step(self, k, *args, **kwargs)
+
+    def radii_spy(self, out, ages, position_bounds, cold=None):  # type: ignore[no-untyped-def]
+        seen.append((period[-1], ages.copy(), None if cold is None else cold.copy()))
+        return radii_into(self, out, ages, position_bounds, cold)
+
+    monkeypatch.setattr(Agent, "step", step_spy)
+    monkeypatch.setattr(SafetyLayer, "radii_into", radii_spy)
+    scenario = with_overrides(
+        builtin_scenario("paper"),
+        {"seed": HARD_SEED, "duration": 4.0, "faults.comm.delay_periods": 2},
+    )
+    run_closed_loop(build_setup(scenario, scheme="a"))
+    assert {k for k, _, _ in seen} >= {0, 1, 2, 3, 4, 5}
+    for k, ages, cold in seen:
+        np.testing.assert_array_equal(ages, min(k + 1, 3))
+        expected_cold = k <= 3
+        assert (cold is not None and bool(cold.all())) == expected_cold, (k, cold)
+        assert expected_cold or cold is None or not cold.any()
 
 
 @pytest.mark.parametrize(
@@ -92,8 +160,9 @@ def test_midpoint_form_breaks_r_s_here(tmp_path: Path, overrides: dict[str, obje
 def test_consecutive_plans_keep_the_commitment() -> None:
     """A4 in closed loop: every broadcast plan keeps its lead-l sample within
     (delta + heading_anchor V Ts) l per axis of the previous broadcast plan translated by the
-    re-anchoring (braking too: it is applied only when it keeps it, docs/safety.md), from
-    the second plan on, read from the plans the agents broadcast."""
+    re-anchoring, from the second plan on, read from the plans the agents broadcast, except
+    the periods logged as breaches of A4 (UNCOMMITTED, BRAKE_UNCOMMITTED), which do leave
+    the box: the log is honest both ways."""
     from auvdmpc.sim.build import build_setup
     from auvdmpc.sim.closed_loop import run_closed_loop
 
@@ -124,9 +193,11 @@ def test_consecutive_plans_keep_the_commitment() -> None:
     for per_auv in plans:
         # the first plan is cold: nothing commits to it (docs/safety.md "Cold start")
         for (_, old, _), (eta, new, action) in itertools.pairwise(per_auv[1:]):
-            assert action != SafetyAction.UNCOMMITTED
-            moved = new[:-1] - old[1:] - (eta - old[0])
-            assert np.all(np.abs(moved) <= slope * lead + 1e-6)
+            excess = np.abs(new[:-1] - old[1:] - (eta - old[0])) - slope * lead
+            if action in (SafetyAction.UNCOMMITTED, SafetyAction.BRAKE_UNCOMMITTED):
+                assert excess.max() > -1e-6
+            else:
+                assert excess.max() <= 1e-6
             checked += 1
     assert checked > 100
 

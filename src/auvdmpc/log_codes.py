@@ -28,3 +28,23 @@ class LoopSlot(IntEnum):
     """The outer loop, or the single loop of scheme (c)."""
     INNER = 1
     """The inner loop."""
+
+
+class SafetyAction(IntEnum):
+    """What the safety layer did in one period (result.nc ``safety_backup``)."""
+
+    NONE = 0
+    """The robust rows held (slack within tolerance)."""
+    BEST_EFFORT = 1
+    """They could not all hold; the QP's plan (it minimises the largest violation) was kept
+    because it was at least as safe as braking."""
+    BRAKE = 2
+    """They could not all hold and the braking plan was safer: it was applied."""
+    UNCOMMITTED = 3
+    """The QP failed and the fallback plan (the previous plan's moves replayed) breaks the
+    commitment A4: the neighbours' committed radii do not cover this period (a breach of
+    A4, counted as such)."""
+    BRAKE_UNCOMMITTED = 4
+    """As :attr:`BRAKE`, and the braking plan leaves the commitment box (A4): applied, as
+    the safer of the two, and counted as a breach of A4 (docs/safety.md "When the rows
+    cannot hold")."""

@@ -8,7 +8,7 @@ import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
 
-from auvdmpc.log_codes import QpStatus
+from auvdmpc.log_codes import QpStatus, SafetyAction
 from auvdmpc.metrics.comm import comm_metrics
 from auvdmpc.metrics.navigation import navigation_metrics
 from auvdmpc.metrics.observer import (
@@ -149,14 +149,19 @@ def compute_metrics(
 #: m: a plan further out of its broadcast box than this counts as a breach (solver tolerance).
 BREACH_TOLERANCE = 1e-3
 
+#: Safety actions that applied the braking plan, and those that broke the commitment (A4).
+_BRAKING = (int(SafetyAction.BRAKE), int(SafetyAction.BRAKE_UNCOMMITTED))
+_BREAKING_A4 = (int(SafetyAction.UNCOMMITTED), int(SafetyAction.BRAKE_UNCOMMITTED))
+
 
 def safety_metrics(ds: xr.Dataset) -> dict[str, Any]:
     """The safety layer's counts (docs/safety.md), or {} when the run has no safety layer.
 
     ``safety_backup_periods``: (period, vehicle) pairs in which the robust rows could not
-    all hold (action 1, 2 or 3); ``safety_brake_periods``: those that applied the braking
-    plan; ``commitment_breaks``: those whose fallback plan broke the commitment (action 3,
-    a breach of assumption A4); ``max_tube_error_m``: the largest ||p(k) - y(k|k-1)||;
+    all hold (any action but NONE); ``safety_brake_periods``: those that applied the
+    braking plan (BRAKE, BRAKE_UNCOMMITTED); ``commitment_breaks``: those whose plan broke
+    the commitment (UNCOMMITTED: a failed QP's fallback, BRAKE_UNCOMMITTED: braking out of
+    the box; breaches of assumption A4); ``max_tube_error_m``: the largest ||p(k) - y(k|k-1)||;
     ``tube_exceedances``: the pairs in which it exceeded the assumed ``anchor`` (attribute
     ``safety_anchor``); with a broadcast commitment, ``broadcast_breaches``: the pairs whose
     plan left its box (by more than 1 mm), ``max_broadcast_breach_m``: by how much at most.
@@ -168,9 +173,9 @@ def safety_metrics(ds: xr.Dataset) -> dict[str, Any]:
     anchor = float(ds.attrs.get("safety_anchor", np.nan))
     finite = tube[np.isfinite(tube)]
     return {
-        "safety_backup_periods": int((action > 0).sum()),
-        "safety_brake_periods": int((action == 2).sum()),
-        "commitment_breaks": int((action == 3).sum()),
+        "safety_backup_periods": int((action != SafetyAction.NONE).sum()),
+        "safety_brake_periods": int(np.isin(action, _BRAKING).sum()),
+        "commitment_breaks": int(np.isin(action, _BREAKING_A4).sum()),
         "max_tube_error_m": float(finite.max()) if finite.size else 0.0,
         "tube_exceedances": int((finite > anchor).sum()) if np.isfinite(anchor) else 0,
     } | _breach_metrics(ds)

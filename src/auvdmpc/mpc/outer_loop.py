@@ -98,7 +98,8 @@ JACOBIAN_ALONG_PLAN = int(PlanUse.JACOBIAN)
 # The safety actions every solve reads, bound once: an enum member costs an attribute
 # lookup through its class (BENCHMARKS.md "Side by side").
 _NO_ACTION = SafetyAction.NONE
-_BRAKE = SafetyAction.BRAKE
+#: The actions that apply the braking plan (its decision no longer describes the plan).
+_BRAKING = (SafetyAction.BRAKE, SafetyAction.BRAKE_UNCOMMITTED)
 
 
 @njit(cache=True)
@@ -550,7 +551,7 @@ class OuterLoop(LoopCore):
         self._plan_from_qp = result.ok
         self._prev_cold = self._prev_y_plan is None
         self._prev_y_plan = y_plan
-        if action is _BRAKE:
+        if action in _BRAKING:
             self._prev_z = None  # the decision no longer describes the plan applied
         breach = math.nan if broadcast is None else broadcast_breach(y_plan, broadcast)
         return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, A_ca.shape[0], action, breach)
@@ -730,9 +731,9 @@ class OuterLoop(LoopCore):
         others: FloatArray,
         radii: FloatArray,
     ) -> tuple[SafetyAction, FloatArray, FloatArray]:
-        """The safety action and the plans to apply (the braking plan when it is safer and
-        keeps the commitment A4); a failed QP's fallback that breaks the commitment is
-        :attr:`SafetyAction.UNCOMMITTED`."""
+        """The safety action and the plans to apply (the braking plan when it is safer,
+        :attr:`SafetyAction.BRAKE_UNCOMMITTED` when it leaves the commitment box A4); a
+        failed QP's fallback that breaks the commitment is :attr:`SafetyAction.UNCOMMITTED`."""
         assert self.safety is not None
         if result.ok and not result.slack > self.safety.tolerance:
             return _NO_ACTION, v_plan, y_plan  # the rows held (SafetyLayer.backup's first case)

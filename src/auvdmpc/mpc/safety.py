@@ -29,14 +29,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
-from enum import IntEnum
+from dataclasses import dataclass, replace
 from typing import NamedTuple, TypeVar
 
 import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from auvdmpc.log_codes import SafetyAction
 from auvdmpc.mpc.settings import CollisionSettings
 
 FloatArray = NDArray[np.float64]
@@ -54,22 +54,6 @@ COLD_STAMP = 0
 #: every vehicle before the dive (never lost or delayed), nobody committed to it, so
 #: receivers give it the reachable radius like a first plan (docs/safety.md "Cold start").
 START_STAMP = -1
-
-
-class SafetyAction(IntEnum):
-    """What the safety layer did in one period (result.nc ``safety_backup``)."""
-
-    NONE = 0
-    """The robust rows held (slack within tolerance)."""
-    BEST_EFFORT = 1
-    """They could not all hold; the QP's plan (it minimises the largest violation) was kept
-    because it was at least as safe as braking."""
-    BRAKE = 2
-    """They could not all hold and the braking plan was safer: it was applied."""
-    UNCOMMITTED = 3
-    """The QP failed and the fallback plan (the previous plan's moves replayed) breaks the
-    commitment A4: the neighbours' committed radii do not cover this period (a breach of
-    A4, counted as such)."""
 
 
 class MotionBounds(NamedTuple):
@@ -603,10 +587,11 @@ class SafetyLayer:
         """The period's safety action and, for :attr:`SafetyAction.BRAKE`, the braking
         velocity and output plans (None otherwise). ``v_prev`` None: no velocity plan
         (scheme c), best effort only. ``previous``: the own previous plan; under a
-        commitment (A4) the braking plan is a candidate only when it keeps the commitment to
-        it, as every plan the neighbours' radii count on must (docs/safety.md). A broadcast
-        box does not bind braking (docs/safety.md "Broadcast commitment": two vehicles
-        that both keep their boxes cannot leave a collision course)."""
+        commitment (A4) braking that leaves its box is still applied when it is safer, as
+        :attr:`SafetyAction.BRAKE_UNCOMMITTED` (a breach of A4, counted): two vehicles
+        whose rows fail at once and both keep their boxes cannot leave a collision course
+        (docs/safety.md "When the rows cannot hold"; the broadcast box likewise,
+        "Broadcast commitment")."""
         if not slack > self.tolerance:
             return BackupChoice(SafetyAction.NONE, math.nan, math.nan), None, None
         if v_prev is None:
@@ -619,17 +604,16 @@ class SafetyLayer:
         v_plan = np.empty((Np, 5))
         y_plan = np.empty((Np, 5))
         brake_plan(eta, v_prev, *self._brake_args, v_plan, y_plan)
-        slope = self.model.commitment_slope
-        committed = (
-            slope <= 0.0 or previous is None or commitment_kept(y_plan, previous, eta, slope)
-        )
         choice = choose_backup(
-            slack, self.tolerance, qp_plan, y_plan if committed else None, others, radii,
-            self.lookahead,
-        )  # fmt: skip
-        if choice.action is SafetyAction.BRAKE:
-            return choice, v_plan, y_plan
-        return choice, None, None
+            slack, self.tolerance, qp_plan, y_plan, others, radii, self.lookahead
+        )
+        if choice.action is not SafetyAction.BRAKE:
+            return choice, None, None
+        slope = self.model.commitment_slope
+        if slope > 0.0 and previous is not None:
+            if not commitment_kept(y_plan, previous, eta, slope):
+                choice = replace(choice, action=SafetyAction.BRAKE_UNCOMMITTED)
+        return choice, v_plan, y_plan
 
 
 def commitment_rows(
