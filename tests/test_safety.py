@@ -347,26 +347,31 @@ def test_layer_backup_brakes_when_safer() -> None:
     assert choice.action is SafetyAction.NONE
 
 
-def test_layer_brakes_only_within_the_commitment() -> None:
-    """Under a commitment (A4) the braking plan is applied only when it keeps it: the
-    neighbours' radii count on it (docs/safety.md)."""
-    from auvdmpc.mpc.safety import SafetyLayer, brake_plan
+def test_layer_brakes_out_of_the_commitment_and_says_so() -> None:
+    """Under a commitment (A4) the safer braking plan is applied either way; where it
+    leaves the box it is logged as a breach (BRAKE_UNCOMMITTED), where it keeps it as
+    BRAKE (docs/safety.md "When the rows cannot hold")."""
+    from auvdmpc.mpc.safety import SafetyLayer, brake_plan, commitment_kept
 
     model = UncertaintyModel(BOUNDS, params(commitment=0.05), NP)
     layer = SafetyLayer(model, 3.0, 1e-3)
     b = model.bounds
     eta, v_prev, qp, others, radii = _head_on(layer)
+    slope = model.commitment_slope
     # previous plan: on at full speed (braking leaves its box); re-anchored at eta
     moving = np.zeros((NP, 5))
     moving[:, 0] = 0.75 * np.arange(0, NP)
-    choice, v, _ = layer.backup(0.5, eta, v_prev, qp, others, radii, moving)
-    assert choice.action is SafetyAction.BEST_EFFORT and v is None
+    choice, v, y = layer.backup(0.5, eta, v_prev, qp, others, radii, moving)
+    assert choice.action is SafetyAction.BRAKE_UNCOMMITTED and v is not None and y is not None
+    assert choice.brake_clearance > choice.qp_clearance
+    assert not commitment_kept(y, moving, eta, slope)
     # previous plan: the braking plan itself, one period earlier (braking keeps its box)
     v_b, y_b = np.empty((NP, 5)), np.empty((NP, 5))
     brake_plan(eta, v_prev, b.du_min, b.du_max, b.u_min, b.u_max, b.Ts, v_b, y_b)
     braking = np.vstack([eta, y_b[:-1]])
-    choice, v, _ = layer.backup(0.5, eta, v_prev, qp, others, radii, braking)
-    assert choice.action is SafetyAction.BRAKE and v is not None
+    choice, v, y = layer.backup(0.5, eta, v_prev, qp, others, radii, braking)
+    assert choice.action is SafetyAction.BRAKE and v is not None and y is not None
+    assert commitment_kept(y, braking, eta, slope)
 
 
 def test_commitment_rows_hold_for_the_translated_plan() -> None:
