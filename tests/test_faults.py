@@ -136,29 +136,34 @@ def test_delay_shifts_every_arrival_by_whole_periods() -> None:
 
 
 def test_launch_poses_reach_every_receiver_whatever_the_link() -> None:
-    """The launch poses (stamp START_STAMP) are loaded before the dive: held by every
-    receiver from period 0 on a link that loses everything, delays by 4 periods or is
-    down from the start, and never counted as delivered or lost (docs/safety.md "Cold
-    start"); the first real plan still obeys the link."""
+    """The launch poses (stamp START_STAMP) are loaded before the dive: collision
+    avoidance reads them (``proximity_plan``) at every receiver from period 0 on a link
+    that loses everything, delays by 4 periods or is down from the start, and the
+    proximity search sees them; the mailboxes (the formation's neighbour plans) get
+    them over the link as before, and the first real plan still obeys the link
+    (docs/safety.md "Launch poses")."""
     down = np.full((3, 4), 0)
     for faults in (
         LinkFaults(loss_probability=1.0, seed=1),
-        LinkFaults(loss_probability=0.5, burst_length=10, seed=2),
         LinkFaults(delay_periods=4, seed=0),
         LinkFaults(down_from=down),
     ):
-        ex = PlanExchange(3, np.ones((3, 3)) - np.eye(3), faults)
+        ex = PlanExchange(3, np.ones((3, 3)) - np.eye(3), faults, launch_known=True)
         ex.post([Message(j, START_STAMP, _plan(j)) for j in range(3)])
         for i in range(3):
-            assert ex.received(i, i) is None
             for j in set(range(3)) - {i}:
-                held = ex.received(i, j)
+                assert ex.received(i, j) is None  # the link lost or delays it
+                held = ex.proximity_plan(i, j)
                 assert held is not None and held.stamp == START_STAMP
                 np.testing.assert_array_equal(held.y_plan, _plan(j))
-        assert ex.messages_lost == 0 and ex.messages_delivered == 0
+        assert [len(c) for c in ex.proximity_candidates(100.0)] == [2, 2, 2]
         ex.post([Message(j, 0, _plan(10 + j)) for j in range(3)])
-        if faults.loss_probability == 1.0 or faults.delay_periods or faults.down_from is not None:
-            assert ex.received(0, 1).stamp == START_STAMP  # type: ignore[union-attr]
+        assert ex.proximity_plan(0, 1).stamp == START_STAMP  # type: ignore[union-attr]
+    # without launch_known (not the robust rows) collision avoidance reads the link only,
+    # although the search (who is within range) finds the senders
+    ex = PlanExchange(3, np.ones((3, 3)) - np.eye(3), LinkFaults(loss_probability=1.0, seed=1))
+    ex.post([Message(j, START_STAMP, _plan(j)) for j in range(3)])
+    assert ex.proximity_plan(0, 1) is None
 
 
 def test_link_down_stops_only_that_link() -> None:

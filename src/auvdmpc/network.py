@@ -420,6 +420,11 @@ class PlanExchange:
         ``widening(age, position_bound)`` [m]: how much farther than the search radius a
         plan of that age must be looked for (the robust rows' radius beyond r_s,
         docs/safety.md "Who enters the QP"); None: no widening.
+    launch_known
+        Whether every vehicle knows every other's launch pose (the plan of stamp
+        :data:`~auvdmpc.mpc.safety.START_STAMP`) for collision avoidance whatever the link
+        does to it (:meth:`proximity_plan`; docs/safety.md "Launch poses"). The mailboxes
+        (:meth:`received`, the formation's neighbour plans) still get it over the link.
 
     Notes
     -----
@@ -436,6 +441,7 @@ class PlanExchange:
         adjacency: FloatArray,
         faults: LinkFaults | None = None,
         widening: Callable[[int, float], float] | None = None,
+        launch_known: bool = False,
     ) -> None:
         adjacency = np.asarray(adjacency, dtype=float)
         if adjacency.shape != (n_auv, n_auv):
@@ -457,6 +463,10 @@ class PlanExchange:
         self._widened = np.zeros(n_auv)
         self._leader: Message | None = None
         self._transit: deque[_Transit] = deque()
+        self.launch_known = launch_known
+        """Whether the launch poses (stamp :data:`START_STAMP`) are known to every vehicle
+        for collision avoidance (:meth:`proximity_plan`; the robust rows)."""
+        self._launch: list[Message | None] = [None] * n_auv
         self.messages_lost = 0
         """Link deliveries lost so far (receiver-sender pairs, the leader's included)."""
         self.messages_delivered = 0
@@ -493,26 +503,12 @@ class PlanExchange:
         if not messages:
             return
         stamp = max(m.stamp for m in messages)
-        if stamp <= START_STAMP:
-            self._know_at_launch(messages)
-            return
+        if stamp <= START_STAMP and self.launch_known:
+            for msg in messages:  # the proximity search sees them from period 0
+                self._launch[msg.sender] = msg
+                self._keep_latest(msg)
         self._transit.append(_Transit(stamp + 1 + self._delay, list(messages)))
         self._deliver_due(stamp + 1)
-
-    def _know_at_launch(self, messages: list[Message]) -> None:
-        """The launch poses (stamp :data:`START_STAMP`): every vehicle holds every other's
-        from period 0, whatever the link's delay and losses (they are loaded before the
-        dive, like the mission; docs/safety.md "Cold start"), and they count as neither
-        delivered nor lost."""
-        for msg in messages:
-            j = msg.sender
-            self._latest[j] = msg
-            self._spans[j] = _bounding_sphere(msg.y_plan, self._centres[j])
-            self._has_plan[j] = True
-            self._keep_positions(j, msg)
-            if self._faulty:
-                self._held[:, j] = msg
-                self._held[j, j] = None
 
     def post_leader(self, message: Message) -> None:
         """Broadcast the virtual leader's plan of this period (readable now, plus delay)."""
@@ -534,13 +530,17 @@ class PlanExchange:
                 if msg.sender == LEADER:
                     self._leader = msg
                 else:
-                    j = msg.sender
-                    self._latest[j] = msg
-                    self._spans[j] = _bounding_sphere(msg.y_plan, self._centres[j])
-                    self._has_plan[j] = True
-                    self._keep_positions(j, msg)
+                    self._keep_latest(msg)
             if self._faulty:
                 self._deliver_links(item.due, item.messages)
+
+    def _keep_latest(self, msg: Message) -> None:
+        """``msg`` is its sender's newest arrived broadcast (what the proximity search reads)."""
+        j = msg.sender
+        self._latest[j] = msg
+        self._spans[j] = _bounding_sphere(msg.y_plan, self._centres[j])
+        self._has_plan[j] = True
+        self._keep_positions(j, msg)
 
     def _keep_positions(self, j: int, msg: Message) -> None:
         length = msg.y_plan.shape[0]
@@ -587,6 +587,15 @@ class PlanExchange:
         if not self._faulty:
             return self._leader if j == LEADER else self._latest[j]
         held: Message | None = self._held[i, self.n_auv if j == LEADER else j]
+        return held
+
+    def proximity_plan(self, i: int, j: int) -> Message | None:
+        """The plan of AUV j that AUV i's collision avoidance uses: the newest it holds,
+        else (with :attr:`launch_known`) j's launch pose, which every vehicle knows before
+        the dive, whatever the link did to it (docs/safety.md "Launch poses"); None: none."""
+        held = self.received(i, j)
+        if held is None and self.launch_known:
+            return self._launch[j]
         return held
 
     def commitment(self, i: int, j: int, k: int) -> Commitment | None:

@@ -208,10 +208,14 @@ def input_frame(
     near_heard: list[Message] = []
     for j in order:
         msg = ex.received(i, j)
+        flags = plans[j]
+        if msg is None and flags & RecordFlag.NEAR:
+            msg = ex.proximity_plan(i, j)  # a launch pose: collision avoidance only
+            flags = RecordFlag.NEAR
         if msg is not None:
-            records.append(_plan_record(msg, plans[j], _held_frame(ex, i, j)))
+            records.append(_plan_record(msg, flags, _held_frame(ex, i, j)))
             heard.append(msg)
-            if plans[j] & RecordFlag.NEAR:
+            if flags & RecordFlag.NEAR:
                 near_heard.append(msg)
     if any(m.position_bound != 0.0 for m in heard):
         bounds = np.array([[m.position_bound for m in heard]])

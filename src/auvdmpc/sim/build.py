@@ -488,7 +488,9 @@ def _exchange(
     the receivers' continuation of stale plans when they continue them along it."""
     adjacency = scenario.topology.graph().adjacency
     if scenario.comm.is_default:
-        return PlanExchange(scenario.n_auv, adjacency, link_faults(scenario, seeds), widening)
+        faults = link_faults(scenario, seeds)
+        # the robust rows read the launch poses whatever the link did (docs/safety.md)
+        return PlanExchange(scenario.n_auv, adjacency, faults, widening, widening is not None)
     how = scenario.faults.comm.stale_extrapolation
     settings = scenario.comm.settings(scenario.seed, how)
     return CommExchange(

@@ -508,7 +508,9 @@ class _Run:
         for i, agent in enumerate(setup.agents):
             leader = exchange.received(i, LEADER) if agent.config.hears_leader else None
             inbox = [exchange.received(i, j) for j in agent.config.neighbours]
-            near = [m for j in candidates[i] if (m := exchange.received(i, int(j))) is not None]
+            near = [
+                m for j in candidates[i] if (m := exchange.proximity_plan(i, int(j))) is not None
+            ]
             promised = promises(setup, k, i, near)
             step = agent.step(k, meas_eta[i], meas_nu[i], leader, inbox, near, *promised)
             self.record_step(kb, i, step)
