@@ -1,8 +1,9 @@
 """The integer codes result.nc logs, named: what the controllers write and the metrics and
 plots read (docs/results.md).
 
-Layer 0 (no numba, no solver): :mod:`auvdmpc.mpc.qp` re-exports them for the controllers,
-the metrics decode result files with them without importing a controller.
+Layer 0 (no numba, no solver): :mod:`auvdmpc.mpc.qp` re-exports the solve codes and
+:mod:`auvdmpc.mpc.safety` the safety actions for the controllers; the metrics decode
+result files with them without importing a controller.
 """
 
 from __future__ import annotations
