@@ -666,3 +666,26 @@ def test_an_output_is_in_time_by_when_it_arrived_not_when_it_is_read():
     got = links.collect(7, {0, 1}, deadline, 60.0)
     assert sorted(got) == [0]
     assert [r.late for r in links.records] == [0, 1]
+
+
+@pytest.mark.parametrize("action", [0.0, 4.0, 5.0, -1.0, 1.5, float("nan"), 1e300])
+def test_an_output_reports_only_a_safety_action_result_nc_can_log(action: float) -> None:
+    """A STATS record's safety action must be one of SafetyAction's codes (braking out of
+    the box, 4, included): anything else makes the output malformed (the world flies the
+    period as a missed one, counted), never a crash (int(nan)) or a garbage code in
+    result.nc."""
+    from auvdmpc.fleet.world import step_of
+
+    horizon = 20
+    row = np.zeros((1, len(STATS_FIELDS)))
+    row[0, STATS_FIELDS.index("safety_action")] = action
+    records = (
+        Record(RecordType.FORCE, np.zeros((1, 5)), 2, 7),
+        Record(RecordType.PLAN, np.zeros((horizon, 5)), 2, 7),
+        Record(RecordType.STATS, row, 2, 7),
+    )
+    step = step_of(Frame(FrameKind.OUTPUT, 2, 7, records), horizon)
+    if action in (0.0, 4.0):
+        assert step is not None and step.safety_action == int(action)
+    else:
+        assert step is None

@@ -56,6 +56,7 @@ from auvdmpc.fleet.protocol import (
     RecordType,
     encode_frame,
 )
+from auvdmpc.log_codes import SafetyAction
 from auvdmpc.mpc import SolveStats
 from auvdmpc.network import LEADER, Commitment, Message, PlanExchange
 from auvdmpc.sim.closed_loop import (
@@ -268,6 +269,10 @@ def _solve_stats(row: FloatArray, at: int) -> SolveStats | None:
     )
 
 
+#: The safety actions an output frame may report (as the floats of its STATS record).
+_SAFETY_ACTIONS = frozenset(float(a) for a in SafetyAction)
+
+
 def step_of(frame: Frame, horizon: int) -> AgentStep | None:
     """The AgentStep an output frame reports (None for a malformed one)."""
     rec = {r.type: r for r in frame.records}
@@ -284,6 +289,8 @@ def step_of(frame: Frame, horizon: int) -> AgentStep | None:
         return None
     row = stats.data[0]
     f = {name: float(row[n]) for n, name in enumerate(STATS_FIELDS)}
+    if f["safety_action"] not in _SAFETY_ACTIONS:
+        return None  # not a code result.nc can log (NaN, a fraction, out of range)
     vel = rec.get(RecordType.VELOCITY)
     stale = rec.get(RecordType.STALE)
     return AgentStep(
