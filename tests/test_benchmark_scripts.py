@@ -23,6 +23,11 @@ CASES = [
     ("replay_plant_observers.py", ["--duration", "5", "--repeats", "1"], "observer bank, replayed"),
     ("proximity_bench.py", [], "N=4:"),
     ("safety_speed.py", ["--duration", "5", "--repeats", "1", "--schemes", "a"], "| (a) robust |"),
+    (
+        "unseen_cases.py",
+        ["--grid-draws", "0", "--paper-draws", "1", "--duration", "2"],
+        "| paper, 4 periods late",
+    ),
     # against this same interpreter: only that both sides run and the table comes out
     (
         "side_by_side.py",
