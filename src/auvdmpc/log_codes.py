@@ -49,3 +49,9 @@ class SafetyAction(IntEnum):
     """As :attr:`BRAKE`, and the braking plan leaves the commitment box (A4): applied, as
     the safer of the two, and counted as a breach of A4 (docs/safety.md "When the rows
     cannot hold")."""
+
+
+#: The safety actions that apply the braking plan (``safety_brake_periods``).
+BRAKING_ACTIONS = (SafetyAction.BRAKE, SafetyAction.BRAKE_UNCOMMITTED)
+#: The safety actions whose plan breaks the commitment A4 (``commitment_breaks``).
+A4_BREACHES = (SafetyAction.UNCOMMITTED, SafetyAction.BRAKE_UNCOMMITTED)

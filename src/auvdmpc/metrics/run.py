@@ -8,7 +8,7 @@ import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
 
-from auvdmpc.log_codes import QpStatus, SafetyAction
+from auvdmpc.log_codes import A4_BREACHES, BRAKING_ACTIONS, QpStatus, SafetyAction
 from auvdmpc.metrics.comm import comm_metrics
 from auvdmpc.metrics.navigation import navigation_metrics
 from auvdmpc.metrics.observer import (
@@ -149,10 +149,6 @@ def compute_metrics(
 #: m: a plan further out of its broadcast box than this counts as a breach (solver tolerance).
 BREACH_TOLERANCE = 1e-3
 
-#: Safety actions that applied the braking plan, and those that broke the commitment (A4).
-_BRAKING = (int(SafetyAction.BRAKE), int(SafetyAction.BRAKE_UNCOMMITTED))
-_BREAKING_A4 = (int(SafetyAction.UNCOMMITTED), int(SafetyAction.BRAKE_UNCOMMITTED))
-
 
 def safety_metrics(ds: xr.Dataset) -> dict[str, Any]:
     """The safety layer's counts (docs/safety.md), or {} when the run has no safety layer.
@@ -174,8 +170,8 @@ def safety_metrics(ds: xr.Dataset) -> dict[str, Any]:
     finite = tube[np.isfinite(tube)]
     return {
         "safety_backup_periods": int((action != SafetyAction.NONE).sum()),
-        "safety_brake_periods": int(np.isin(action, _BRAKING).sum()),
-        "commitment_breaks": int(np.isin(action, _BREAKING_A4).sum()),
+        "safety_brake_periods": int(np.isin(action, BRAKING_ACTIONS).sum()),
+        "commitment_breaks": int(np.isin(action, A4_BREACHES).sum()),
         "max_tube_error_m": float(finite.max()) if finite.size else 0.0,
         "tube_exceedances": int((finite > anchor).sum()) if np.isfinite(anchor) else 0,
     } | _breach_metrics(ds)

@@ -32,6 +32,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from auvdmpc.log_codes import BRAKING_ACTIONS
 from auvdmpc.mpc.blocks import BlockLayout, fill_blocks
 from auvdmpc.mpc.core import (
     BLOCKS_FILLED,
@@ -98,8 +99,6 @@ JACOBIAN_ALONG_PLAN = int(PlanUse.JACOBIAN)
 # The safety actions every solve reads, bound once: an enum member costs an attribute
 # lookup through its class (BENCHMARKS.md "Side by side").
 _NO_ACTION = SafetyAction.NONE
-#: The actions that apply the braking plan (its decision no longer describes the plan).
-_BRAKING = (SafetyAction.BRAKE, SafetyAction.BRAKE_UNCOMMITTED)
 
 
 @njit(cache=True)
@@ -551,7 +550,7 @@ class OuterLoop(LoopCore):
         self._plan_from_qp = result.ok
         self._prev_cold = self._prev_y_plan is None
         self._prev_y_plan = y_plan
-        if action in _BRAKING:
+        if action in BRAKING_ACTIONS:
             self._prev_z = None  # the decision no longer describes the plan applied
         breach = math.nan if broadcast is None else broadcast_breach(y_plan, broadcast)
         return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, A_ca.shape[0], action, breach)
