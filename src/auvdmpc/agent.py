@@ -41,12 +41,12 @@ from numpy.typing import NDArray
 
 from auvdmpc.mpc import InnerLoop, LoopMemory, OuterLoop, SingleLoop, SolveStats
 from auvdmpc.mpc.safety import (
-    COLD_STAMP,
     Broadcast,
     SafetyAction,
     anchor_error,
     broadcast_rho,
     plans_apart,
+    uncommitted,
 )
 from auvdmpc.network import (
     LEADER,
@@ -379,7 +379,7 @@ class Agent:
     ) -> tuple[FloatArray, NDArray[np.int64] | None, FloatArray | None, bool, int, int]:
         """Positions (n_o, Np, 3) of the usable proximity plans at k+1..k+Np, their ages and
         declared position bounds (robust rows only, else None: nothing reads them), whether
-        one is its sender's first plan (COLD_STAMP), the oldest age and how many plans were
+        one is uncommitted (a first plan or a launch pose), the oldest age and how many plans were
         left out as too far for any row.
 
         ``own``: the plan the robust rows are linearised around (:attr:`OuterLoop.collision_plan`);
@@ -411,7 +411,7 @@ class Agent:
             if robust:
                 self._ages[n_used] = age
                 self._bounds[n_used] = msg.position_bound
-                cold = cold or msg.stamp <= COLD_STAMP  # a first plan or a launch pose
+                cold = cold or uncommitted(msg.stamp)
             n_used += 1
         if not robust:
             return self._others[:n_used], None, None, False, oldest, 0
@@ -540,7 +540,7 @@ class Agent:
         # only the robust rows log it (BENCHMARKS.md "Side by side")
         tube_error = self._tube_error(k, eta) if self._robust else math.nan
         # None: no first plan among them (the radii read it so; BENCHMARKS.md "Safety layer")
-        cold = ages >= k - COLD_STAMP if any_cold and ages is not None else None
+        cold = uncommitted(k - ages) if any_cold and ages is not None else None
         caps, committed = self._commitments(k, proximity, commitments, broadcast)
         received = _Received(y_f, neighbours, others, ages, bounds, cold, caps, committed, pruned)
         if self._dual_loop:

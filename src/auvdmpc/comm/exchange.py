@@ -44,7 +44,7 @@ from auvdmpc.comm.codec import (
     unwrap_stamp,
 )
 from auvdmpc.comm.trigger import EventTrigger, TriggerSettings
-from auvdmpc.mpc.safety import BROADCAST_FIRST_LEAD, COLD_STAMP, START_STAMP
+from auvdmpc.mpc.safety import BROADCAST_FIRST_LEAD, START_STAMP, uncommitted
 from auvdmpc.network import (
     LEADER,
     BroadcastBox,
@@ -444,7 +444,7 @@ class CommExchange(PlanExchange):
         if s.commitment <= 0.0 or not self._committed_mac:
             return None
         ref = self._triggers[j].reference
-        if ref is None or ref[0] <= COLD_STAMP:
+        if ref is None or uncommitted(ref[0]):
             return None  # a first plan is made blind: nobody is committed to it (docs/safety.md)
         assert self.channel is not None
         cycle = math.ceil(self.channel.cycle / self.period) + 1
@@ -472,7 +472,7 @@ class CommExchange(PlanExchange):
                 return None
             return Commitment(float(self._bound[i, j]), (), 0.0, 0.0, in_box=False)
         delta = self.settings.commitment
-        if delta <= 0.0 or not self._committed_mac or held.stamp <= COLD_STAMP:
+        if delta <= 0.0 or not self._committed_mac or uncommitted(held.stamp):
             return None  # nobody is committed to a first plan ("Cold start")
         key = (j, held.stamp, k)
         links = self._links.get(key)

@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import NamedTuple, TypeVar
+from typing import NamedTuple, TypeVar, overload
 
 import numpy as np
 from numba import njit
@@ -54,6 +54,17 @@ COLD_STAMP = 0
 #: every vehicle before the dive (never lost or delayed), nobody committed to it, so
 #: receivers give it the reachable radius like a first plan (docs/safety.md "Cold start").
 START_STAMP = -1
+
+
+@overload
+def uncommitted(stamp: int) -> bool: ...
+@overload
+def uncommitted(stamp: NDArray[np.int64]) -> NDArray[np.bool_]: ...
+def uncommitted(stamp: int | NDArray[np.int64]) -> bool | NDArray[np.bool_]:
+    """Whether nobody committed to the plan of this stamp (or of each stamp): a first plan
+    (:data:`COLD_STAMP`) or a launch pose (:data:`START_STAMP`); its receivers give it the
+    reachable radius (docs/safety.md "Cold start", "Launch poses")."""
+    return stamp <= COLD_STAMP
 
 
 class MotionBounds(NamedTuple):
