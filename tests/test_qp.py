@@ -13,7 +13,7 @@ from auvdmpc.mpc.qp import (
     make_solver,
     quadratic_cost,
 )
-from auvdmpc.mpc.soft import SoftRows, soft_problem
+from auvdmpc.mpc.soft import SoftRows, grouped_rows, soft_problem
 
 RNG = np.random.default_rng(7)
 
@@ -137,6 +137,37 @@ def test_soft_rows_are_exact_when_feasible_and_relaxed_when_not() -> None:
     x2 = DaqpSolver().solve(soft2).x
     assert x2 is not None
     assert x2[n] == pytest.approx(100.0, abs=1e-6)
+
+
+def test_a_slack_per_block_keeps_the_rows_that_can_hold() -> None:
+    """min |z|^2 in the box |z| <= 1 with the soft rows z0 >= 100 (beyond the box: a
+    neighbour's sphere the vehicle cannot leave) and z1 >= 0.5. Sharing one slack s, the
+    first row sets s = 99 and the second row costs nothing while 0.5 - z1 <= 99: z1 = 0,
+    the row that could hold is dropped. A slack per block (the robust rows' one per
+    neighbour, grouped_rows) keeps it: z1 = 0.5, its slack 0, the other's 99."""
+    H, f = np.eye(2), np.zeros(2)
+    lb, ub = -np.ones(2), np.ones(2)
+    A, bl, bu = np.zeros((0, 2)), np.zeros(0), np.zeros(0)
+    rows, lower = np.eye(2), np.array([100.0, 0.5])
+    shared, _ = soft_problem(H, f, lb, ub, A, bl, bu, (SoftRows(rows, lower, 10.0, 1e-6),))
+    x = DaqpSolver().solve(shared).x
+    assert x is not None
+    np.testing.assert_allclose(x, [1.0, 0.0, 99.0], atol=1e-6)
+    blocks = grouped_rows(rows, lower, np.array([0, 1]), 10.0, 1e-6)
+    assert len(blocks) == 2
+    apart, index = soft_problem(H, f, lb, ub, A, bl, bu, blocks)
+    assert index == (2, 3)
+    x = DaqpSolver().solve(apart).x
+    assert x is not None
+    np.testing.assert_allclose(x, [1.0, 0.5, 99.0, 0.0], atol=1e-6)
+
+
+def test_grouped_rows_split_at_every_new_slack() -> None:
+    A, lower = np.arange(10.0).reshape(5, 2), np.arange(5.0)
+    blocks = grouped_rows(A, lower, np.array([0, 0, 1, 2, 2]), 3.0, 0.5)
+    assert [b.A.shape[0] for b in blocks] == [2, 1, 2]
+    np.testing.assert_array_equal(np.concatenate([b.lower for b in blocks]), lower)
+    assert all(b.penalty == 3.0 and b.weight == 0.5 for b in blocks)
 
 
 def test_empty_soft_blocks_add_no_variable() -> None:

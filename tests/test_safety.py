@@ -210,8 +210,19 @@ def test_robust_row_implies_true_distance() -> None:
     radii = np.full((1, NP), 4.0)
     A = np.empty((NP, n_z))
     lower = np.empty(NP)
-    count = robust_rows_kernel(own, others, radii, 100.0, free5, gamma, A, lower)
+    slack_of_row = np.empty(NP, dtype=np.int64)
+    count = robust_rows_kernel(own, others, radii, 100.0, free5, gamma, A, lower, slack_of_row)
     assert count == NP
+    assert (slack_of_row == 0).all()  # one neighbour: one slack
+    # three neighbours, the middle one too far for any row: slacks 0 and 1, in order
+    three = np.stack([others[0], others[0] + 1e3, others[0]])
+    slack_of_row = np.empty(3 * NP, dtype=np.int64)
+    A3, lower3 = np.empty((3 * NP, n_z)), np.empty(3 * NP)
+    count = robust_rows_kernel(
+        own, three, np.full((3, NP), 4.0), 100.0, free5, gamma, A3, lower3, slack_of_row
+    )
+    assert count == 2 * NP
+    np.testing.assert_array_equal(slack_of_row[:count], np.repeat([0, 1], NP))
     checked = 0
     for _ in range(3000):
         z = rng.normal(size=n_z) * 3

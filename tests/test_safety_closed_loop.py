@@ -221,6 +221,35 @@ def test_crowded_fleet_keeps_r_s(tmp_path: Path) -> None:
     assert np.nanmax(tube) <= anchor  # A1 held: every declared plan was flown
 
 
+#: A fresh draw of benchmarks/unseen_cases.py: 16 vehicles, half the messages lost in bursts
+#: of 10 (docs/safety.md "When the rows cannot hold").
+GRID_BURST_SEED = 876061536002765
+
+
+def test_dense_grid_under_bursts_of_loss_keeps_r_s(tmp_path: Path) -> None:
+    """Plans 6-21 periods old, every vehicle's rows infeasible against the stalest, widest
+    spheres. With one slack for all rows the QP paid for those and its rows against the
+    fresh neighbours cost nothing: AUVs 9 and 12 closed at 1.2 m/s to 2.31 m at t = 30.6
+    s. A slack per neighbour keeps every row that can hold; distances from result.nc."""
+    scenario = with_overrides(
+        load_scenario(Path(__file__).parents[1] / "examples" / "grid16_lemniscate.yaml"),
+        {
+            "seed": GRID_BURST_SEED,
+            "duration": 32.0,
+            "outer.collision.form": "robust",
+            "faults.comm.loss_probability": 0.5,
+            "faults.comm.burst_length": 10,
+        },
+    )
+    run = simulate(scenario, scheme="a")
+    out = write_run(run, tmp_path / "grid16")
+    assert run.metrics["tube_exceedances"] == 0  # A1 held
+    assert _min_distance(out) >= 3.0
+    with xr.open_dataset(out / "result.nc") as ds:
+        slack = ds["slack"].values
+    assert np.nanmax(slack) > 10.0  # the regime: rows far from holding
+
+
 def test_left_out_plans_change_nothing(monkeypatch: pytest.MonkeyPatch) -> None:
     """Proximity plans left out as too far for any row (Agent._others_near, plans_apart)
     leave every logged array of a robust run as it is without the test, and the test

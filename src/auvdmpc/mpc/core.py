@@ -249,10 +249,11 @@ def solve_decision(
     problem: QpProblem,
     shifted: FloatArray | None,
     n_z: int,
-    slack_index: int,
+    slack_index: tuple[int, ...],
 ) -> SolveOutcome:
     """Solve a whole controller QP warm-started from ``shifted`` and unpack it: the first
-    ``n_z`` variables and the slack at ``slack_index``. Never raises (:func:`solve_safely`).
+    ``n_z`` variables and the largest of the slacks at ``slack_index``
+    (:func:`~auvdmpc.mpc.soft.soft_problem`'s). Never raises (:func:`solve_safely`).
     """
     solution = solve_safely(solver, problem, warm_vector(problem, shifted, n_z))
     x = solution.x
@@ -261,7 +262,7 @@ def solve_decision(
     slack = 0.0
     if ok and x is not None:
         z = x[:n_z].copy()
-        slack = slack_at(x, slack_index)
+        slack = max((slack_at(x, index) for index in slack_index), default=0.0)
     return SolveOutcome(
         ok,
         solution.status,
@@ -545,7 +546,7 @@ class LoopCore(ControllerViews):
         problem, slack_index = self._full_problem(*inputs)
         self._last_problem = problem
         n_z = self._basis.n_parameters
-        return solve_decision(self._solver, problem, self._warm_start(), n_z, slack_index[0])
+        return solve_decision(self._solver, problem, self._warm_start(), n_z, slack_index)
 
     def _solve_blocks(self, soft: DaqpWorkspace | None = None) -> SolveOutcome:
         """Solve the translation and rotation blocks; ``soft`` replaces the translation
@@ -555,9 +556,9 @@ class LoopCore(ControllerViews):
         z = np.empty(self._n_z)
         ok, status, iterations, solve_time, active, first = blocks.solve(z, self._warm_start, soft)
         slack = 0.0
-        if ok and first is not None:
+        if ok and first is not None:  # the largest of its slacks (one per neighbour, robust)
             assert self._layout is not None
-            slack = max(float(first[self._layout.cols[0].size]), 0.0)
+            slack = max(float(first[self._layout.cols[0].size :].max()), 0.0)
         return SolveOutcome(ok, status, iterations, solve_time, active, z, slack)
 
     def _clip(self, move: FloatArray, previous: FloatArray) -> None:

@@ -74,7 +74,13 @@ from auvdmpc.mpc.safety import (
     safety_layer,
 )
 from auvdmpc.mpc.settings import CollisionSettings, OuterLoopSettings
-from auvdmpc.mpc.soft import SoftAssembly, SoftRows, assemble_soft, soft_problem
+from auvdmpc.mpc.soft import (
+    SoftAssembly,
+    SoftRows,
+    assemble_soft,
+    grouped_rows,
+    soft_problem,
+)
 from auvdmpc.mpc.terms import Neighbour, TrackingTerms, _collision_kernel, stack_others
 
 FloatArray = NDArray[np.float64]
@@ -226,12 +232,12 @@ def _outer_prediction(
 
 
 class SoftBlock:
-    """The translation block with the collision rows and their slack (26)-(28).
+    """The translation block with the collision rows and their slacks (26)-(28).
 
     Same construction as :func:`auvdmpc.mpc.soft.soft_problem` on the block
-    (:func:`~auvdmpc.mpc.soft.assemble_soft`): the slack is the last variable, the soft rows
-    follow the bound rows. The arrays are views of buffers sized for the most rows seen;
-    a new DAQP model is set up only when the number of collision rows changes.
+    (:func:`~auvdmpc.mpc.soft.assemble_soft`): the slacks are the last variables, the soft
+    rows follow the bound rows. A new DAQP model is set up only when the number of
+    collision rows or slacks changes.
     """
 
     def __init__(self, layout: BlockLayout, solver: DaqpSolver, col: CollisionSettings) -> None:
@@ -241,14 +247,9 @@ class SoftBlock:
         n = f_t.shape[0]
         self._n = n
         self._block = (H_t, f_t, lower_t[:n], upper_t[:n], A_t, lower_t[n:], upper_t[n:])
-        self._penalty = np.array([col.penalty])
-        self._slack_weight = np.array([col.slack_weight])
-        self._H = np.zeros((n + 1, n + 1))
-        self._f = np.zeros(n + 1)
-        self._A = np.zeros((0, n + 1))
-        self._upper = np.zeros(0)
-        self._lower = np.zeros(0)
-        self._slack_of_row = np.zeros(0, dtype=np.int64)
+        self._col = col
+        self._one_slack = np.zeros(0, dtype=np.int64)
+        self.n_slacks = 1
         self.reset()
 
     def reset(self) -> None:
@@ -261,12 +262,14 @@ class SoftBlock:
         A_ca: FloatArray,
         lower: FloatArray,
         hard: tuple[FloatArray, FloatArray, FloatArray] | None = None,
+        slack_of_row: NDArray[np.int64] | None = None,
     ) -> DaqpWorkspace:
         """Write the block with the rows ``A_ca z + s >= lower`` into the DAQP model.
 
         ``hard`` = (C, lo, hi): extra hard rows ``lo <= C z <= hi`` of the whole decision
         (the commitment of docs/safety.md, positions only: translation columns), after the
-        bound rows.
+        bound rows. ``slack_of_row`` (r,): the slack of every row (0, 1, ...; the robust
+        rows' one per neighbour); None: one slack for all (eqs. (26)-(28)).
         """
         H_t, f_t, lb_t, ub_t, A_t, bl_t, bu_t = self._block
         if hard is not None:
@@ -275,30 +278,30 @@ class SoftBlock:
             bl_t = np.concatenate([bl_t, lo])
             bu_t = np.concatenate([bu_t, hi])
         n, m, r = self._n, A_t.shape[0], A_ca.shape[0]
-        # per fill, not per model: hard rows can trade places with soft ones at an equal
-        # total, and the kernel does not check bounds (it wrote past this array once)
-        if self._slack_of_row.shape[0] < r:
-            self._slack_of_row = np.zeros(r, dtype=np.int64)
+        if slack_of_row is None:
+            # per fill, not per model: hard rows can trade places with soft ones at an
+            # equal total, and the kernel does not check bounds (it wrote past this once)
+            if self._one_slack.shape[0] < r:
+                self._one_slack = np.zeros(r, dtype=np.int64)
+            slack_of_row = self._one_slack[:r]
+        k = int(slack_of_row[r - 1]) + 1 if r else 1
+        self.n_slacks = k
         ws = self._ws
-        if ws is None or ws.shape != (n + 1, m + r):
-            if self._A.shape[0] < m + r:
-                self._A = np.zeros((m + r, n + 1))
-                self._upper = np.zeros(n + 1 + m + r)
-                self._lower = np.zeros(n + 1 + m + r)
+        if ws is None or ws.shape != (n + k, m + r):
             ws = self._ws = self._solver.workspace(
-                self._H, self._f, self._A[: m + r], self._upper[: n + 1 + m + r],
-                self._lower[: n + 1 + m + r],
+                np.zeros((n + k, n + k)), np.zeros(n + k), np.zeros((m + r, n + k)),
+                np.zeros(n + k + m + r), np.zeros(n + k + m + r),
             )  # fmt: skip
             self._out = (
-                ws.H, ws.f, ws.blower[: n + 1], ws.bupper[: n + 1], ws.A, ws.blower[n + 1 :],
-                ws.bupper[n + 1 :],
+                ws.H, ws.f, ws.blower[: n + k], ws.bupper[: n + k], ws.A,
+                ws.blower[n + k :], ws.bupper[n + k :],
+                np.full(k, self._col.penalty), np.full(k, self._col.slack_weight),
             )  # fmt: skip
-        H, f, lb, ub, A, bl, bu = self._out
+        H, f, lb, ub, A, bl, bu, penalty, weight = self._out
         assemble_soft(
             *SoftAssembly(
-                H_t, f_t, lb_t, ub_t, A_t, bl_t, bu_t, A_ca, self._cols, lower,
-                self._slack_of_row[:r], self._penalty, self._slack_weight, H, f, lb, ub, A,
-                bl, bu,
+                H_t, f_t, lb_t, ub_t, A_t, bl_t, bu_t, A_ca, self._cols, lower, slack_of_row,
+                penalty, weight, H, f, lb, ub, A, bl, bu,
             )
         )  # fmt: skip
         return ws
@@ -313,6 +316,7 @@ class PeriodQp(NamedTuple):
     v_prev: FloatArray
     A_ca: FloatArray
     lower: FloatArray
+    slack_of_row: NDArray[np.int64] | None
 
 
 class OuterPredictionData(NamedTuple):
@@ -393,6 +397,7 @@ class OuterLoop(LoopCore):
         # Collision rows of the last solve (capacity grows with the number of others).
         self._ca_A = np.empty((0, n_z))
         self._ca_lower = np.empty(0)
+        self._ca_slack = np.empty(0, dtype=np.int64)
         # What solve() reads every period, bound once.
         self._Np = Np
         self._jacobian_along_plan = s.jacobian == "plan"
@@ -526,6 +531,7 @@ class OuterLoop(LoopCore):
         if self._ca_A.shape[0] < capacity:
             self._ca_A = np.empty((capacity, self._n_z))
             self._ca_lower = np.empty(capacity)
+            self._ca_slack = np.empty(capacity, dtype=np.int64)
         outcome, n_ca = _outer_prediction(
             eta, v_prev, weighted, weight, previous, plan_use, others_arr, self._ca_A,
             self._ca_lower, *self._prediction_data,
@@ -533,13 +539,15 @@ class OuterLoop(LoopCore):
         if outcome == NOT_FINITE:
             raise ValueError("eta, v_prev, y_f, neighbours: expected finite values")
         radii = None
+        slack_of_row = None
         if self.safety is not None and (others_arr.shape[0] or pruned):
             n_ca, radii = self._robust_rows(others_arr, ages, position_bounds, cold, caps)
+            slack_of_row = self._ca_slack[:n_ca]
         A_ca = self._ca_A[:n_ca]
         lower = self._ca_lower[:n_ca]
         broadcast = broadcast if self.safety is not None else None
         # commitment rows rarely bind: solved without them first (_solve_committed)
-        qp = PeriodQp(outcome == BLOCKS_FILLED, eta, v_prev, A_ca, lower)
+        qp = PeriodQp(outcome == BLOCKS_FILLED, eta, v_prev, A_ca, lower, slack_of_row)
         result, v_plan, y_plan = self._solve_committed(qp, broadcast)
         action = _NO_ACTION
         if radii is not None:
@@ -659,15 +667,15 @@ class OuterLoop(LoopCore):
         self, qp: PeriodQp, hard: tuple[FloatArray, FloatArray, FloatArray] | None
     ) -> SolveOutcome:
         """The QP of this period, by blocks (the kernel filled them) or whole."""
-        _, _, v_prev, A_ca, lower = qp
+        _, _, v_prev, A_ca, lower, slack_of_row = qp
         self._last_problem = None
-        self._last_inputs = (v_prev, A_ca, lower, hard)
+        self._last_inputs = (v_prev, A_ca, lower, hard, slack_of_row)
         if qp.blocks:
             soft = self._soft
             if soft is not None and (A_ca.shape[0] or hard is not None):
-                return self._solve_blocks(soft.fill(A_ca, lower, hard))
+                return self._solve_blocks(soft.fill(A_ca, lower, hard, slack_of_row))
             return self._solve_blocks()
-        return self._solve_whole(v_prev, A_ca, lower, hard)
+        return self._solve_whole(v_prev, A_ca, lower, hard, slack_of_row)
 
     def _robust_rows(
         self,
@@ -690,7 +698,7 @@ class OuterLoop(LoopCore):
         gamma = self._gamma2.reshape(Np, 5, -1)
         return robust_rows(
             self.safety, own, others, ages, position_bounds, self._free, gamma, self._ca_A,
-            self._ca_lower, self._position_margin, cold, caps,
+            self._ca_lower, self._position_margin, cold, caps, self._ca_slack,
         )  # fmt: skip
 
     def _commitment_rows(
@@ -747,11 +755,17 @@ class OuterLoop(LoopCore):
             return SafetyAction.UNCOMMITTED, v_plan, y_plan
         return choice.action, v_plan, y_plan
 
-    def _soft_rows(self, A_ca: FloatArray, lower: FloatArray) -> SoftRows:
+    def _soft_rows(
+        self, A_ca: FloatArray, lower: FloatArray, slack_of_row: NDArray[np.int64] | None
+    ) -> tuple[SoftRows, ...]:
+        """The collision rows as soft blocks: one (eqs. (26)-(28)), or one per neighbour
+        (``slack_of_row``, the robust rows)."""
         col = self.settings.collision
         if A_ca.shape[0] == 0:
-            return self._no_rows
-        return SoftRows(A_ca, lower, col.penalty, col.slack_weight)
+            return (self._no_rows,)
+        if slack_of_row is None:
+            return (SoftRows(A_ca, lower, col.penalty, col.slack_weight),)
+        return grouped_rows(A_ca, lower, slack_of_row, col.penalty, col.slack_weight)
 
     def _full_problem(
         self,
@@ -759,9 +773,11 @@ class OuterLoop(LoopCore):
         A_ca: FloatArray,
         lower: FloatArray,
         hard: tuple[FloatArray, FloatArray, FloatArray] | None = None,
+        slack_of_row: NDArray[np.int64] | None = None,
     ) -> tuple[QpProblem, tuple[int, ...]]:
-        """The whole QP (32) of the current buffers, with the collision slack if any and the
-        commitment rows ``hard`` (docs/safety.md) after the bound rows."""
+        """The whole QP (32) of the current buffers, with the collision slacks if any
+        (:meth:`_soft_rows`) and the commitment rows ``hard`` (docs/safety.md) after the
+        bound rows."""
         n_z = self._basis.n_parameters
         H = np.empty((n_z, n_z))
         f = np.empty(n_z)
@@ -780,7 +796,7 @@ class OuterLoop(LoopCore):
             A,
             bl,
             bu,
-            (self._soft_rows(A_ca, lower),),
+            self._soft_rows(A_ca, lower, slack_of_row),
         )
 
     def _fallback_plan(self, eta: FloatArray, v_prev: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -357,6 +357,7 @@ def robust_rows_kernel(
     gamma: FloatArray,
     A: FloatArray,
     lower: FloatArray,
+    slack_of_row: NDArray[np.int64],
 ) -> int:
     """Robust rows ``A z >= lower`` into ``A``, ``lower``; returns their number.
 
@@ -364,11 +365,15 @@ def robust_rows_kernel(
     ``n = unit(own[l] - others[o, l])``, imposed where the nominal distance is below
     ``radii[o, l] + lookahead`` (``lookahead = r_d - r_s``: rows appear as early as the
     nominal rows of eqs. (26)-(28) do). Coincident nominal positions take n = x.
+    ``slack_of_row`` receives, for every row, the index of its plan among the plans with
+    rows (0, 1, ...): one slack per neighbour (docs/safety.md "When the rows cannot hold").
     """
     n_o, Np, _ = others.shape
     n_z = gamma.shape[2]
     count = 0
+    group = 0
     for o in range(n_o):
+        first = count
         for l in range(Np):
             d0 = own[l, 0] - others[o, l, 0]
             d1 = own[l, 1] - others[o, l, 1]
@@ -388,7 +393,9 @@ def robust_rows_kernel(
                 + n1 * (others[o, l, 1] - free[l, 1])
                 + n2 * (others[o, l, 2] - free[l, 2])
             )
+            slack_of_row[count] = group
             count += 1
+        group += count > first
     return count
 
 
@@ -689,6 +696,7 @@ def robust_rows(
     own_margin: float = 0.0,
     cold: NDArray[np.bool_] | None = None,
     caps: FloatArray | None = None,
+    slack_of_row: NDArray[np.int64] | None = None,
 ) -> tuple[int, FloatArray]:
     """The robust rows of one solve into ``A``, ``lower`` (capacity n_o Np) and the radii.
 
@@ -697,6 +705,8 @@ def robust_rows(
     margins"); it adds to every sender's bound, as the two uncertainties add up. ``cold``
     (n_o,) bool, optional: plans that are their sender's first (the reachable radius).
     ``caps`` (n_o,) [m]: a second bound on each sender's plan (:func:`capped_radii`).
+    ``slack_of_row`` (capacity n_o Np), optional: receives each row's slack, one per
+    plan with rows (:func:`robust_rows_kernel`).
     Returns the number of rows and the radii (n_o, Np) (for the backup's clearance).
     """
     n_o, Np = others.shape[0], others.shape[1]
@@ -717,7 +727,11 @@ def robust_rows(
         radii = capped_radii(layer, ages, position_bounds, caps + own_margin, cold)
     else:
         radii = layer.radii_into(np.empty((n_o, Np)), ages, position_bounds, cold)
-    count = robust_rows_kernel(own, others, radii, layer.lookahead, free, gamma, A, lower)
+    if slack_of_row is None:
+        slack_of_row = np.empty(n_o * Np, dtype=np.int64)
+    count = robust_rows_kernel(
+        own, others, radii, layer.lookahead, free, gamma, A, lower, slack_of_row
+    )
     return count, radii
 
 

@@ -42,7 +42,7 @@ from auvdmpc.mpc.prediction import (
 from auvdmpc.mpc.qp import QPSolver, SolveStats, weighted_gram
 from auvdmpc.mpc.safety import SafetyAction, SafetyLayer, robust_rows, safety_layer
 from auvdmpc.mpc.settings import SingleLoopSettings
-from auvdmpc.mpc.soft import SoftRows, soft_problem
+from auvdmpc.mpc.soft import SoftRows, grouped_rows, soft_problem
 from auvdmpc.mpc.terms import Neighbour, TrackingTerms, collision_rows, stack_others
 from auvdmpc.vehicle.model import coriolis_form_code, kinematics_matrix
 from auvdmpc.vehicle.parameters import VehicleParameters
@@ -234,7 +234,7 @@ class SingleLoop(LoopCore):
         nu_free = np.einsum("lrc,c->lr", self._vel_phi[1:], x0[5:])
         velocity_rows = self._velocity_rows(nu_gamma, nu_free)
         collision, radii = self._collision(others_arr, free, gamma_eta, ages, position_bounds)
-        result, v_slack = self._solve_qp(H, f, tau_prev, (collision, velocity_rows))
+        result, v_slack = self._solve_qp(H, f, tau_prev, (*collision, velocity_rows))
 
         # Plans: from the decision, or the fallback (shifted previous plan).
         if result.ok:
@@ -252,17 +252,17 @@ class SingleLoop(LoopCore):
         if self.safety is not None and radii is not None:
             slack = result.slack if result.ok else math.inf
             action = self.safety.backup(slack, eta, None, y_plan, others_arr, radii)[0].action
+        n_ca = sum(block.A.shape[0] for block in collision)
         return SingleResult(
-            tau_plan[0].copy(), y_plan, tau_plan, stats, nu_plan, v_slack, collision.A.shape[0],
-            action,
+            tau_plan[0].copy(), y_plan, tau_plan, stats, nu_plan, v_slack, n_ca, action
         )  # fmt: skip
 
     def _solve_qp(
         self, H: FloatArray, f: FloatArray, tau_prev: FloatArray, soft: tuple[SoftRows, ...]
     ) -> tuple[SolveOutcome, float]:
-        """The whole QP with the bounds (38)-(39) and the soft rows (collision, velocity),
-        solved by the backend. Returns the outcome (its slack: the collision slack) and the
-        velocity slack."""
+        """The whole QP with the bounds (38)-(39) and the soft rows (the collision blocks,
+        then the velocity rows), solved by the backend. Returns the outcome (its slack: the
+        largest collision slack) and the velocity slack."""
         n_z = self._n_z
         bl, bu = self._bounds.row_bounds(tau_prev)
         b = self._bounds
@@ -280,9 +280,9 @@ class SingleLoop(LoopCore):
             solution.solve_time,
             solution.active_set_size,
             z,
-            slack_at(x, slack_index[0]) if ok and x is not None else 0.0,
+            max(slack_at(x, i) for i in slack_index[:-1]) if ok and x is not None else 0.0,
         )
-        return outcome, slack_at(x, slack_index[1]) if ok and x is not None else 0.0
+        return outcome, slack_at(x, slack_index[-1]) if ok and x is not None else 0.0
 
     def _velocity_prediction(self, nu: FloatArray) -> FloatArray:
         """Model (34) at the current nu and its prediction; returns Gamma (Np + 1, 5, n_z)
@@ -366,13 +366,14 @@ class SingleLoop(LoopCore):
         gamma_eta: FloatArray,
         ages: NDArray[np.int64] | None,
         position_bounds: FloatArray | None,
-    ) -> tuple[SoftRows, FloatArray | None]:
-        """Collision rows (26)-(28), or the robust rows (docs/safety.md) and their radii,
-        around the previous plan shifted (or the free response before the first plan),
-        exactly as in the outer loop."""
+    ) -> tuple[tuple[SoftRows, ...], FloatArray | None]:
+        """Collision rows (26)-(28) as one soft block, or the robust rows (docs/safety.md),
+        one block per neighbour, and their radii, around the previous plan shifted (or the
+        free response before the first plan), exactly as in the outer loop."""
         s = self.settings
-        if not (s.collision.enabled and others.shape[0]):
-            return self._no_rows, None
+        col = s.collision
+        if not (col.enabled and others.shape[0]):
+            return (self._no_rows,), None
         if self._prev_y_plan is not None:
             own = np.empty((s.Np, 3))
             shift_and_hold(own, self._prev_y_plan, 1)
@@ -383,16 +384,19 @@ class SingleLoop(LoopCore):
             n_z = gamma_eta.shape[2]
             A_ca = np.empty((others.shape[0] * s.Np, n_z))
             lower = np.empty(others.shape[0] * s.Np)
+            slack_of_row = np.empty(others.shape[0] * s.Np, dtype=np.int64)
             n_ca, radii = robust_rows(
                 self.safety, own, others, ages, position_bounds, free, gamma_eta, A_ca, lower,
-                self._position_margin,
+                self._position_margin, slack_of_row=slack_of_row,
             )  # fmt: skip
-            A_ca, lower = A_ca[:n_ca], lower[:n_ca]
-        else:
-            A_ca, lower = collision_rows(
-                own, others, free, gamma_eta, s.collision, self._position_margin
+            if n_ca == 0:
+                return (self._no_rows,), radii
+            rows = grouped_rows(
+                A_ca[:n_ca], lower[:n_ca], slack_of_row[:n_ca], col.penalty, col.slack_weight
             )
-        return SoftRows(A_ca, lower, s.collision.penalty, s.collision.slack_weight), radii
+            return rows, radii
+        A_ca, lower = collision_rows(own, others, free, gamma_eta, col, self._position_margin)
+        return (SoftRows(A_ca, lower, col.penalty, col.slack_weight),), radii
 
     def _fallback_plan(
         self, eta: FloatArray, nu: FloatArray, tau_prev: FloatArray, nominal: FloatArray

@@ -8,6 +8,7 @@ non-empty :class:`SoftRows` block (:func:`soft_problem`, :func:`assemble_soft`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import pairwise
 from typing import NamedTuple
 
 import numpy as np
@@ -177,3 +178,19 @@ def soft_problem(
     )  # fmt: skip
     assemble_soft(*arguments)
     return out, tuple(index)
+
+
+def grouped_rows(
+    A: FloatArray,
+    lower: FloatArray,
+    slack_of_row: NDArray[np.int64],
+    penalty: float,
+    weight: float,
+) -> tuple[SoftRows, ...]:
+    """Rows ``A z + s_g >= lower`` as one :class:`SoftRows` block per slack g, rows of a
+    slack consecutive (``slack_of_row`` non-decreasing, as the robust rows write it: one
+    slack per neighbour, docs/safety.md "When the rows cannot hold")."""
+    bounds = [*np.flatnonzero(np.diff(slack_of_row, prepend=-1)).tolist(), lower.shape[0]]
+    return tuple(
+        SoftRows(A[start:end], lower[start:end], penalty, weight) for start, end in pairwise(bounds)
+    )
