@@ -16,6 +16,8 @@ from typing import Any
 import numpy as np
 import pytest
 
+from auvdmpc.config import builtin_scenario, with_overrides
+from auvdmpc.config.errors import ScenarioError
 from auvdmpc.mpc.safety import (
     SafetyAction,
     SafetyParameters,
@@ -26,7 +28,14 @@ from auvdmpc.mpc.safety import (
     motion_bounds,
     robust_rows_kernel,
 )
-from auvdmpc.mpc.settings import PAPER_DU_V_MAX, PAPER_DU_V_MIN, PAPER_U_V_MAX, PAPER_U_V_MIN
+from auvdmpc.mpc.settings import (
+    PAPER_DU_V_MAX,
+    PAPER_DU_V_MIN,
+    PAPER_U_V_MAX,
+    PAPER_U_V_MIN,
+    CollisionSettings,
+    SingleLoopSettings,
+)
 
 NP = 20
 BOUNDS = motion_bounds(0.5, PAPER_DU_V_MIN, PAPER_DU_V_MAX, PAPER_U_V_MIN, PAPER_U_V_MAX, 0.7)
@@ -496,3 +505,20 @@ def test_anchor_error_is_the_distance_to_the_previous_plan() -> None:
         assert anchor_error(fleet[i], plan) == pytest.approx(expected, rel=1e-15)
         strided = np.asfortranarray(fleet)[i]
         assert anchor_error(strided, plan) == anchor_error(fleet[i].copy(), plan)
+
+
+def test_velocity_tube_tightens_only_the_robust_single_loop_rows() -> None:
+    """Scheme (c)'s velocity rows (24): tightened on u, v, w by the tube in the robust form,
+    the paper's bounds in the others; a tube that leaves no velocity is refused by name, in
+    the settings and in a scenario."""
+    robust = SingleLoopSettings(collision=CollisionSettings(velocity_tube=0.25))
+    lo, hi = robust.velocity_rows_bounds
+    tube = np.array([0.25, 0.25, 0.25, 0.0, 0.0])
+    np.testing.assert_allclose(hi, np.subtract(PAPER_U_V_MAX, tube))
+    np.testing.assert_allclose(lo, np.add(PAPER_U_V_MIN, tube))
+    midpoint = SingleLoopSettings(collision=CollisionSettings(form="midpoint"))
+    np.testing.assert_array_equal(midpoint.velocity_rows_bounds[1], PAPER_U_V_MAX)
+    with pytest.raises(ValueError, match=r"collision\.velocity_tube"):
+        SingleLoopSettings(collision=CollisionSettings(velocity_tube=1.0))
+    with pytest.raises(ScenarioError, match=r"outer\.collision\.velocity_tube"):
+        with_overrides(builtin_scenario("paper"), {"outer.collision.velocity_tube": 1.0})

@@ -51,6 +51,29 @@ def test_hard_fresh_start_keeps_r_s(tmp_path: Path, scheme: str) -> None:
         assert m["max_velocity_violation"] <= 1e-6
 
 
+def _velocity_excess(path: Path, scenario_fields: dict[str, object]) -> float:
+    """Largest excess of the realised (u, v, w) in result.nc over the bounds (24)."""
+    outer = with_overrides(builtin_scenario("paper"), scenario_fields).outer
+    with xr.open_dataset(path / "result.nc") as ds:
+        nu = ds["nu"].values[..., :3]
+    lo, hi = np.array(outer.u_min[:3]), np.array(outer.u_max[:3])
+    return float(np.max(np.maximum(nu - hi, lo - nu)))
+
+
+@pytest.mark.parametrize(("tube", "kept"), [(0.2, True), (0.0, False)])
+def test_scheme_c_velocity_tube_keeps_the_realised_velocity_bound(
+    tmp_path: Path, tube: float, kept: bool
+) -> None:
+    """Scheme (c) bounds its predicted velocities, which miss the realised ones by up to
+    0.19 m/s in a period: without the tube its vehicles exceeded (24) by 0.17 m/s here;
+    the rows tightened by it keep the realised velocity within 0.05 m/s (the dual loop's
+    largest excess over 2000 fresh starts; docs/safety.md "Scheme (c)")."""
+    fields = {"seed": HARD_SEED, "duration": 30.0, "outer.collision.velocity_tube": tube}
+    _run(tmp_path, "c", fields)
+    excess = _velocity_excess(tmp_path / "c", fields)
+    assert (excess <= 0.05) is kept, f"velocity tube {tube}: excess {excess:.3f} m/s"
+
+
 @pytest.mark.parametrize("scheme", ["a", "b"])
 def test_delayed_plans_keep_r_s(tmp_path: Path, scheme: str) -> None:
     # the paper scenario's seed: with the midpoint rows a pair comes within 1.74 m (a)

@@ -376,6 +376,11 @@ class CollisionConfig(Section):
     backup_tolerance: NonNegativeReal = Field(
         default=1.0e-3, description="Robust form: slack [m] above which the backup decides."
     )
+    velocity_tube: NonNegativeReal = Field(
+        default=0.2,
+        description="Robust form, scheme (c): margin [m/s] of the velocity bounds on u, v, w "
+        "(its one-period velocity prediction error).",
+    )
 
     @model_validator(mode="after")
     def _robust(self) -> CollisionConfig:
@@ -440,6 +445,13 @@ class OuterConfig(Section):
         _check_horizon_settings(self.Np, self.Nc, self.laguerre, self.constraint_samples)
         check_bounds("du_min", self.du_min, "du_max", self.du_max, NU_COMPONENTS)
         check_bounds("u_min", self.u_min, "u_max", self.u_max, NU_COMPONENTS)
+        width = min(hi - lo for lo, hi in zip(self.u_min[:3], self.u_max[:3], strict=True))
+        if self.collision.form == "robust" and 2 * self.collision.velocity_tube >= width:
+            raise InvalidField(
+                "collision.velocity_tube",
+                f"{self.collision.velocity_tube:g} leaves no velocity on u, v or w "
+                f"(u_max - u_min down to {width:g}); allowed: < {width / 2:g}",
+            )
         return self
 
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
+from numpy.typing import NDArray
 
 Vec5 = tuple[float, float, float, float, float]
 JacobianMode = Literal["plan", "frozen"]
@@ -219,6 +220,10 @@ class CollisionSettings:
     """Robust form: G, the leads whose rows carry the full radius R(a, l)."""
     backup_tolerance: float = 1.0e-3
     """Robust form: slack [m] above which the rows did not hold and the backup decides."""
+    velocity_tube: float = 0.2
+    """Robust form, scheme (c): the single loop's velocity rows (24) on u, v, w are
+    tightened by it [m/s], its largest one-period velocity prediction error, so that the
+    realised velocity keeps (24) (A2; docs/safety.md "Scheme (c)")."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool | np.bool_):
@@ -241,7 +246,14 @@ class CollisionSettings:
         object.__setattr__(
             self, "slack_weight", _positive_float("collision.slack_weight", self.slack_weight)
         )
-        for name in ("tube", "anchor", "heading_anchor", "commitment", "backup_tolerance"):
+        for name in (
+            "tube",
+            "anchor",
+            "heading_anchor",
+            "commitment",
+            "backup_tolerance",
+            "velocity_tube",
+        ):
             value = _positive_float(f"collision.{name}", getattr(self, name), allow_zero=True)
             object.__setattr__(self, name, value)
         if self.anchor > self.tube:
@@ -507,6 +519,21 @@ class SingleLoopSettings:
             raise ValueError(f"jacobian: expected 'plan' or 'frozen', got {self.jacobian!r}")
         if not isinstance(self.collision, CollisionSettings):
             raise ValueError(f"collision: expected a CollisionSettings, got {self.collision!r}")
+        lo, hi = self.velocity_rows_bounds
+        if np.any(lo >= hi):
+            raise ValueError(
+                f"collision.velocity_tube: expected less than half of u_max - u_min on u, v, w "
+                f"({self.u_min[:3]} to {self.u_max[:3]}), got {self.collision.velocity_tube}"
+            )
+
+    @property
+    def velocity_rows_bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The bounds of the velocity rows (24): (u_min, u_max), tightened on u, v, w by
+        ``collision.velocity_tube`` in the robust form (docs/safety.md "Scheme (c)")."""
+        tube = np.zeros(5)
+        if self.collision.form == "robust":
+            tube[:3] = self.collision.velocity_tube
+        return np.array(self.u_min) + tube, np.array(self.u_max) - tube
 
     @classmethod
     def from_loops(

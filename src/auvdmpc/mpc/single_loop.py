@@ -103,8 +103,7 @@ class SingleLoop(LoopCore):
         self._set_up_core(s, solver, (s.tau_min, s.tau_max), split=False)
         Np = s.Np
         self._terms = TrackingTerms(Np, np.array(s.Q_f), np.array(s.Q_n))
-        self._u_min = np.array(s.u_min)
-        self._u_max = np.array(s.u_max)
+        self._u_min, self._u_max = s.velocity_rows_bounds
         samples = (
             np.arange(Np)
             if s.constraint_sample_indices is None

@@ -156,6 +156,7 @@ def controller_settings(
         pitch_max=col.pitch_max,
         guarantee_leads=col.guarantee_leads,
         backup_tolerance=col.backup_tolerance,
+        velocity_tube=col.velocity_tube,
     )
     if not scheme.dual_loop:
         single = SingleLoopSettings(
