@@ -15,16 +15,18 @@ import pytest
 import auvdmpc
 from auvdmpc.comm.channel import AcousticChannel, AcousticSettings
 from auvdmpc.config import ScenarioError, scenario_from_mapping
-from auvdmpc.mpc.safety import (
+from auvdmpc.mpc.broadcast import (
     BROADCAST_FIRST_LEAD,
     Broadcast,
-    SafetyLayer,
-    SafetyParameters,
-    UncertaintyModel,
     broadcast_breach,
     broadcast_rho,
     broadcast_rows,
     broadcast_widths,
+)
+from auvdmpc.mpc.safety import (
+    SafetyLayer,
+    SafetyParameters,
+    UncertaintyModel,
     capped_radii,
     motion_bounds,
 )

@@ -16,12 +16,7 @@ import auvdmpc
 from auvdmpc.comm.channel import AcousticSettings, ChannelKind
 from auvdmpc.comm.exchange import CommExchange, CommSettings
 from auvdmpc.config import ScenarioError, scenario_from_mapping
-from auvdmpc.mpc.safety import (
-    Broadcast,
-    box_widths,
-    broadcast_breach,
-    broadcast_widths,
-)
+from auvdmpc.mpc.broadcast import Broadcast, box_widths, broadcast_breach, broadcast_widths
 from auvdmpc.mpc.settings import PAPER_DU_V_MAX, PAPER_DU_V_MIN
 from auvdmpc.network import (
     MISSION_BLEND_SHARE,

@@ -40,14 +40,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auvdmpc.mpc import InnerLoop, LoopMemory, OuterLoop, SingleLoop, SolveStats
-from auvdmpc.mpc.safety import (
-    Broadcast,
-    SafetyAction,
-    anchor_error,
-    broadcast_rho,
-    plans_apart,
-    uncommitted,
-)
+from auvdmpc.mpc.broadcast import Broadcast, broadcast_rho
+from auvdmpc.mpc.safety import SafetyAction, anchor_error, plans_apart, uncommitted
 from auvdmpc.network import (
     LEADER,
     BroadcastBox,

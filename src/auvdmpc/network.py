@@ -37,8 +37,9 @@ from numba import njit
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from auvdmpc.mpc.broadcast import BROADCAST_FIRST_LEAD
 from auvdmpc.mpc.core import shift_and_hold
-from auvdmpc.mpc.safety import BROADCAST_FIRST_LEAD, START_STAMP
+from auvdmpc.mpc.safety import START_STAMP
 
 FloatArray = NDArray[np.float64]
 
@@ -105,7 +106,7 @@ class Commitment(NamedTuple):
     """What a receiver knows of a sender's promise about the plan it holds from it
     (docs/safety.md "Broadcast commitment"): the sender's current plan is within
     ``width`` plus one link per entry of ``links`` of the held plan, shifted by the
-    receivers' rule, whatever the held plan's age (:func:`auvdmpc.mpc.safety.broadcast_rho`)."""
+    receivers' rule, whatever the held plan's age (:func:`auvdmpc.mpc.broadcast.broadcast_rho`)."""
 
     width: float
     """m (norm): the sender's current plan against its last broadcast at the first leads."""
@@ -121,7 +122,7 @@ class Commitment(NamedTuple):
     be a new, unconstrained broadcast)."""
     flat: int = BROADCAST_FIRST_LEAD
     """Leads up to which the funnel of a broadcast is ``delta`` wide (then ``growth`` more
-    per lead; :func:`auvdmpc.mpc.safety.broadcast_widths`)."""
+    per lead; :func:`auvdmpc.mpc.broadcast.broadcast_widths`)."""
 
 
 class BroadcastBox(NamedTuple):

@@ -44,7 +44,8 @@ from auvdmpc.comm.codec import (
     unwrap_stamp,
 )
 from auvdmpc.comm.trigger import EventTrigger, TriggerSettings
-from auvdmpc.mpc.safety import BROADCAST_FIRST_LEAD, START_STAMP, uncommitted
+from auvdmpc.mpc.broadcast import BROADCAST_FIRST_LEAD
+from auvdmpc.mpc.safety import START_STAMP, uncommitted
 from auvdmpc.network import (
     LEADER,
     BroadcastBox,
@@ -462,7 +463,7 @@ class CommExchange(PlanExchange):
         slot's included). Ideal channel with an event trigger (lossless): j's plans since
         the held one were not sent, so each is within the threshold of it (plus the
         frame's bound); the current one may be new (the ``rho(1, .)`` of
-        :func:`auvdmpc.mpc.safety.broadcast_rho`). Else None.
+        :func:`auvdmpc.mpc.broadcast.broadcast_rho`). Else None.
         """
         held = self._inbox[i][j]
         if held is None or held.stamp < 0 or not held.active:

@@ -34,6 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from auvdmpc.log_codes import BRAKING_ACTIONS
 from auvdmpc.mpc.blocks import BlockLayout, fill_blocks
+from auvdmpc.mpc.broadcast import BROADCAST_FIRST_LEAD, Broadcast, broadcast_breach, broadcast_rows
 from auvdmpc.mpc.core import (
     BLOCKS_FILLED,
     FLOAT64,
@@ -62,12 +63,8 @@ from auvdmpc.mpc.qp import (
     weighted_gram,
 )
 from auvdmpc.mpc.safety import (
-    BROADCAST_FIRST_LEAD,
-    Broadcast,
     SafetyAction,
     SafetyLayer,
-    broadcast_breach,
-    broadcast_rows,
     commitment_kept,
     commitment_rows,
     robust_rows,
@@ -527,11 +524,7 @@ class OuterLoop(LoopCore):
             else stack_others(others, Np)
         )
         previous, plan_use = self._linearisation()
-        capacity = others_arr.shape[0] * Np if self._collision_on else 0
-        if self._ca_A.shape[0] < capacity:
-            self._ca_A = np.empty((capacity, self._n_z))
-            self._ca_lower = np.empty(capacity)
-            self._ca_slack = np.empty(capacity, dtype=np.int64)
+        self._reserve_collision_rows(others_arr.shape[0] * Np if self._collision_on else 0)
         outcome, n_ca = _outer_prediction(
             eta, v_prev, weighted, weight, previous, plan_use, others_arr, self._ca_A,
             self._ca_lower, *self._prediction_data,
@@ -562,6 +555,13 @@ class OuterLoop(LoopCore):
             self._prev_z = None  # the decision no longer describes the plan applied
         breach = math.nan if broadcast is None else broadcast_breach(y_plan, broadcast)
         return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, A_ca.shape[0], action, breach)
+
+    def _reserve_collision_rows(self, capacity: int) -> None:
+        """Grow the buffers of the collision rows (26)-(28) to ``capacity`` rows."""
+        if self._ca_A.shape[0] < capacity:
+            self._ca_A = np.empty((capacity, self._n_z))
+            self._ca_lower = np.empty(capacity)
+            self._ca_slack = np.empty(capacity, dtype=np.int64)
 
     @property
     def collision_plan(self) -> FloatArray | None:

@@ -103,13 +103,15 @@ class SingleLoop(LoopCore):
         self._set_up_core(s, solver, (s.tau_min, s.tau_max), split=False)
         Np = s.Np
         self._terms = TrackingTerms(Np, np.array(s.Q_f), np.array(s.Q_n))
-        self._u_min, self._u_max = s.velocity_rows_bounds
         samples = (
             np.arange(Np)
             if s.constraint_sample_indices is None
             else np.array(s.constraint_sample_indices)
         )
         self._velocity_samples = samples
+        lo, hi = s.velocity_rows_bounds
+        # the bounds of the rows at the constraint samples (the tube grows with the lead)
+        self._u_min, self._u_max = lo[samples], hi[samples]
         n_z = self._n_z
         self._zero5 = np.zeros(5)
         self._B = np.zeros((10, 5))

@@ -157,6 +157,9 @@ def controller_settings(
         guarantee_leads=col.guarantee_leads,
         backup_tolerance=col.backup_tolerance,
         velocity_tube=col.velocity_tube,
+        velocity_tube_growth=col.velocity_tube_growth,
+        velocity_tube_max=col.velocity_tube_max,
+        rate_tube=col.rate_tube,
     )
     if not scheme.dual_loop:
         single = SingleLoopSettings(
