@@ -13,7 +13,7 @@ from auvdmpc.mpc.qp import (
     make_solver,
     quadratic_cost,
 )
-from auvdmpc.mpc.soft import SoftRows, grouped_rows, soft_problem
+from auvdmpc.mpc.soft import SoftRows, grouped_rows, soft_problem, with_worst_slack
 
 RNG = np.random.default_rng(7)
 
@@ -160,6 +160,33 @@ def test_a_slack_per_block_keeps_the_rows_that_can_hold() -> None:
     x = DaqpSolver().solve(apart).x
     assert x is not None
     np.testing.assert_allclose(x, [1.0, 0.5, 99.0, 0.0], atol=1e-6)
+
+
+def test_the_shared_slack_keeps_the_largest_violation_least() -> None:
+    """Two neighbours on either side, z0 >= 1 and -z0 >= 1 (both cannot hold), and a
+    tracking term pulling z0 to 5. With a slack per neighbour only, every z0 in [-1, 1]
+    costs the same violation, 2: the tracking term picks z0 = 1 and gives the second
+    neighbour up (violation 2, the first 0). With the shared slack as well
+    (with_worst_slack), the largest violation is charged too: z0 = 0, each violated by 1;
+    the rows that can hold still do (z1 >= 0.5, its slack 0)."""
+    H, f = 1e-3 * np.eye(2), np.array([-5e-3, 0.0])
+    lb, ub = -10 * np.ones(2), 10 * np.ones(2)
+    A, bl, bu = np.zeros((0, 2)), np.zeros(0), np.zeros(0)
+    rows = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0]])
+    lower, group = np.array([1.0, 1.0, 0.5]), np.array([0, 1, 2])
+    each, _ = soft_problem(H, f, lb, ub, A, bl, bu, grouped_rows(rows, lower, group, 10.0, 1e-6))
+    x = DaqpSolver().solve(each).x
+    assert x is not None
+    np.testing.assert_allclose(x[:2], [1.0, 0.5], atol=1e-6)
+    np.testing.assert_allclose(x[2:], [0.0, 2.0, 0.0], atol=1e-6)
+    both = with_worst_slack(rows, lower, group)
+    np.testing.assert_array_equal(both[2], [0, 1, 2, 3, 3, 3])
+    worst, index = soft_problem(H, f, lb, ub, A, bl, bu, grouped_rows(*both, 10.0, 1e-6))
+    assert index == (2, 3, 4, 5)
+    x = DaqpSolver().solve(worst).x
+    assert x is not None
+    np.testing.assert_allclose(x[:2], [0.0, 0.5], atol=1e-6)
+    np.testing.assert_allclose(x[2:], [1.0, 1.0, 0.0, 1.0], atol=1e-6)
 
 
 def test_grouped_rows_split_at_every_new_slack() -> None:

@@ -77,6 +77,7 @@ from auvdmpc.mpc.soft import (
     assemble_soft,
     grouped_rows,
     soft_problem,
+    with_worst_slack,
 )
 from auvdmpc.mpc.terms import Neighbour, TrackingTerms, _collision_kernel, stack_others
 
@@ -538,6 +539,8 @@ class OuterLoop(LoopCore):
             slack_of_row = self._ca_slack[:n_ca]
         A_ca = self._ca_A[:n_ca]
         lower = self._ca_lower[:n_ca]
+        if slack_of_row is not None and n_ca:
+            A_ca, lower, slack_of_row = with_worst_slack(A_ca, lower, slack_of_row)
         broadcast = broadcast if self.safety is not None else None
         # commitment rows rarely bind: solved without them first (_solve_committed)
         qp = PeriodQp(outcome == BLOCKS_FILLED, eta, v_prev, A_ca, lower, slack_of_row)
@@ -554,7 +557,7 @@ class OuterLoop(LoopCore):
         if action in BRAKING_ACTIONS:
             self._prev_z = None  # the decision no longer describes the plan applied
         breach = math.nan if broadcast is None else broadcast_breach(y_plan, broadcast)
-        return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, A_ca.shape[0], action, breach)
+        return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, n_ca, action, breach)
 
     def _reserve_collision_rows(self, capacity: int) -> None:
         """Grow the buffers of the collision rows (26)-(28) to ``capacity`` rows."""
@@ -758,8 +761,9 @@ class OuterLoop(LoopCore):
     def _soft_rows(
         self, A_ca: FloatArray, lower: FloatArray, slack_of_row: NDArray[np.int64] | None
     ) -> tuple[SoftRows, ...]:
-        """The collision rows as soft blocks: one (eqs. (26)-(28)), or one per neighbour
-        (``slack_of_row``, the robust rows)."""
+        """The collision rows as soft blocks: one (eqs. (26)-(28)), or one per slack of
+        ``slack_of_row`` (the robust rows: one per neighbour and one of them all,
+        :func:`~auvdmpc.mpc.soft.with_worst_slack`)."""
         col = self.settings.collision
         if A_ca.shape[0] == 0:
             return (self._no_rows,)

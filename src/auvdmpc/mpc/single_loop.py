@@ -42,7 +42,7 @@ from auvdmpc.mpc.prediction import (
 from auvdmpc.mpc.qp import QPSolver, SolveStats, weighted_gram
 from auvdmpc.mpc.safety import SafetyAction, SafetyLayer, robust_rows, safety_layer
 from auvdmpc.mpc.settings import SingleLoopSettings
-from auvdmpc.mpc.soft import SoftRows, grouped_rows, soft_problem
+from auvdmpc.mpc.soft import SoftRows, grouped_rows, soft_problem, with_worst_slack
 from auvdmpc.mpc.terms import Neighbour, TrackingTerms, collision_rows, stack_others
 from auvdmpc.vehicle.model import coriolis_form_code, kinematics_matrix
 from auvdmpc.vehicle.parameters import VehicleParameters
@@ -234,7 +234,7 @@ class SingleLoop(LoopCore):
         nu_gamma = vel_gamma[1:]
         nu_free = np.einsum("lrc,c->lr", self._vel_phi[1:], x0[5:])
         velocity_rows = self._velocity_rows(nu_gamma, nu_free)
-        collision, radii = self._collision(others_arr, free, gamma_eta, ages, position_bounds)
+        collision, radii, n_ca = self._collision(others_arr, free, gamma_eta, ages, position_bounds)
         result, v_slack = self._solve_qp(H, f, tau_prev, (*collision, velocity_rows))
 
         # Plans: from the decision, or the fallback (shifted previous plan).
@@ -253,7 +253,6 @@ class SingleLoop(LoopCore):
         if self.safety is not None and radii is not None:
             slack = result.slack if result.ok else math.inf
             action = self.safety.backup(slack, eta, None, y_plan, others_arr, radii)[0].action
-        n_ca = sum(block.A.shape[0] for block in collision)
         return SingleResult(
             tau_plan[0].copy(), y_plan, tau_plan, stats, nu_plan, v_slack, n_ca, action
         )  # fmt: skip
@@ -367,14 +366,15 @@ class SingleLoop(LoopCore):
         gamma_eta: FloatArray,
         ages: NDArray[np.int64] | None,
         position_bounds: FloatArray | None,
-    ) -> tuple[tuple[SoftRows, ...], FloatArray | None]:
+    ) -> tuple[tuple[SoftRows, ...], FloatArray | None, int]:
         """Collision rows (26)-(28) as one soft block, or the robust rows (docs/safety.md),
-        one block per neighbour, and their radii, around the previous plan shifted (or the
-        free response before the first plan), exactly as in the outer loop."""
+        one block per neighbour and one of them all (:func:`with_worst_slack`); their radii
+        and their number; around the previous plan shifted (or the free response before the
+        first plan), exactly as in the outer loop."""
         s = self.settings
         col = s.collision
         if not (col.enabled and others.shape[0]):
-            return (self._no_rows,), None
+            return (self._no_rows,), None, 0
         if self._prev_y_plan is not None:
             own = np.empty((s.Np, 3))
             shift_and_hold(own, self._prev_y_plan, 1)
@@ -391,13 +391,11 @@ class SingleLoop(LoopCore):
                 self._position_margin, slack_of_row=slack_of_row,
             )  # fmt: skip
             if n_ca == 0:
-                return (self._no_rows,), radii
-            rows = grouped_rows(
-                A_ca[:n_ca], lower[:n_ca], slack_of_row[:n_ca], col.penalty, col.slack_weight
-            )
-            return rows, radii
+                return (self._no_rows,), radii, 0
+            both = with_worst_slack(A_ca[:n_ca], lower[:n_ca], slack_of_row[:n_ca])
+            return grouped_rows(*both, col.penalty, col.slack_weight), radii, n_ca
         A_ca, lower = collision_rows(own, others, free, gamma_eta, col, self._position_margin)
-        return (SoftRows(A_ca, lower, col.penalty, col.slack_weight),), radii
+        return (SoftRows(A_ca, lower, col.penalty, col.slack_weight),), radii, lower.shape[0]
 
     def _fallback_plan(
         self, eta: FloatArray, nu: FloatArray, tau_prev: FloatArray, nominal: FloatArray

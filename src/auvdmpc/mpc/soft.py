@@ -180,6 +180,24 @@ def soft_problem(
     return out, tuple(index)
 
 
+def with_worst_slack(
+    A: FloatArray, lower: FloatArray, slack_of_row: NDArray[np.int64]
+) -> tuple[FloatArray, FloatArray, NDArray[np.int64]]:
+    """Rows with a slack per neighbour (``slack_of_row``, non-decreasing, at least one row)
+    written twice: with their own slacks, then all with one more slack shared by every
+    row. Each row then holds up to either slack, so the shared one is the largest
+    violation and the exact penalty charges it as well as each neighbour's: the vehicle
+    can neither keep clear of one neighbour at no cost while another's rows fail (one
+    slack for all rows) nor give one neighbour up to keep clear of two others (one per
+    neighbour only; docs/safety.md "When the rows cannot hold")."""
+    shared = int(slack_of_row[-1]) + 1
+    return (
+        np.vstack([A, A]),
+        np.concatenate([lower, lower]),
+        np.concatenate([slack_of_row, np.full(lower.shape[0], shared, dtype=np.int64)]),
+    )
+
+
 def grouped_rows(
     A: FloatArray,
     lower: FloatArray,
