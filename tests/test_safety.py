@@ -11,12 +11,13 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
-from auvdmpc.config import builtin_scenario, with_overrides
+from auvdmpc.config import builtin_scenario, load_scenario, with_overrides
 from auvdmpc.config.errors import ScenarioError
 from auvdmpc.mpc.safety import (
     SafetyAction,
@@ -508,27 +509,28 @@ def test_anchor_error_is_the_distance_to_the_previous_plan() -> None:
 
 
 def test_velocity_tube_tightens_only_the_robust_single_loop_rows() -> None:
-    """Scheme (c)'s velocity rows (24): tightened in the robust form on u, v, w by the tube
-    at lead 1, growing per lead up to its largest value, and on q, r by a share of their
-    half-width; the paper's bounds in the other forms; a tube that leaves no velocity, or
-    one that shrinks, is refused by name, in the settings and in a scenario."""
+    """Scheme (c)'s velocity rows (24): tightened in the robust form on u, v, w by a
+    share of each bound's half-width at lead 1, growing per lead up to its largest value,
+    and on q, r by a share; the paper's bounds in the other forms; a share of 1 or more,
+    or one that shrinks, is refused by name, in the settings and in a scenario."""
     collision = CollisionSettings(
         velocity_tube=0.25, velocity_tube_growth=0.05, velocity_tube_max=0.4, rate_tube=0.2
     )
     robust = SingleLoopSettings(collision=collision)
     lo, hi = robust.velocity_rows_bounds
     assert lo.shape == hi.shape == (robust.Np, 5)
-    # lead l = 1..Np: 0.25 + 0.05 (l - 1), at most 0.4 (from lead 4 on)
-    uvw = np.minimum(0.25 + 0.05 * np.arange(robust.Np), 0.4)
-    np.testing.assert_allclose(uvw[:5], [0.25, 0.30, 0.35, 0.40, 0.40])
-    half = (np.array(PAPER_U_V_MAX) - np.array(PAPER_U_V_MIN)) / 2
-    tube = np.column_stack([uvw, uvw, uvw, np.full((robust.Np, 2), 0.2 * half[3:])])
+    # lead l = 1..Np: a share 0.25 + 0.05 (l - 1), at most 0.4 (from lead 4 on)
+    share = np.minimum(0.25 + 0.05 * np.arange(robust.Np), 0.4)
+    np.testing.assert_allclose(share[:5], [0.25, 0.30, 0.35, 0.40, 0.40])
+    half = (np.array(PAPER_U_V_MAX) - np.array(PAPER_U_V_MIN)) / 2  # 1.5, 1, 1, 0.05, 0.2
+    tube = np.column_stack([share, share, share, np.full((robust.Np, 2), 0.2)]) * half
+    np.testing.assert_allclose(hi[0], [1.5 - 0.375, 0.75, 0.75, 0.04, 0.16])
     np.testing.assert_allclose(hi, np.subtract(PAPER_U_V_MAX, tube))
     np.testing.assert_allclose(lo, np.add(PAPER_U_V_MIN, tube))
     midpoint = SingleLoopSettings(collision=CollisionSettings(form="midpoint"))
     np.testing.assert_array_equal(midpoint.velocity_rows_bounds[1][-1], PAPER_U_V_MAX)
     with pytest.raises(ValueError, match=r"collision\.velocity_tube_max"):
-        SingleLoopSettings(collision=CollisionSettings(velocity_tube_max=1.0))
+        CollisionSettings(velocity_tube_max=1.0)
     with pytest.raises(ValueError, match=r"collision\.velocity_tube_max"):
         CollisionSettings(velocity_tube=0.3, velocity_tube_max=0.2)
     with pytest.raises(ValueError, match=r"collision\.rate_tube"):
@@ -537,3 +539,7 @@ def test_velocity_tube_tightens_only_the_robust_single_loop_rows() -> None:
     for field, value in (("velocity_tube_max", 1.0), ("velocity_tube", 0.7), ("rate_tube", 1)):
         with pytest.raises(ScenarioError, match=rf"outer\.collision\.{field}"):
             with_overrides(paper, {f"outer.collision.{field}": value})
+    # the shares fit any vehicle's bounds: REMUS 100's sway and heave of +-0.3 m/s
+    remus = load_scenario(Path(__file__).parents[1] / "examples" / "remus100.yaml").outer
+    narrow = SingleLoopSettings(u_min=remus.u_min, u_max=remus.u_max)
+    np.testing.assert_allclose(narrow.velocity_rows_bounds[1][-1], [0.8, 0.12, 0.12, 0.09, 0.18])

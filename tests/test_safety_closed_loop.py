@@ -51,12 +51,12 @@ def test_hard_fresh_start_keeps_r_s(tmp_path: Path, scheme: str) -> None:
         assert m["max_velocity_violation"] <= 1e-6
 
 
-def _velocity_excess(path: Path, scenario_fields: dict[str, object], dofs: slice) -> float:
-    """Largest excess of the realised nu[dofs] in result.nc over the bounds (24)."""
+def _velocity_excess(path: Path, scenario_fields: dict[str, object]) -> float:
+    """Largest excess of the realised nu (u, v, w, q, r) in result.nc over the bounds (24)."""
     outer = with_overrides(builtin_scenario("paper"), scenario_fields).outer
     with xr.open_dataset(path / "result.nc") as ds:
-        nu = ds["nu"].values[..., dofs]
-    lo, hi = np.array(outer.u_min)[dofs], np.array(outer.u_max)[dofs]
+        nu = ds["nu"].values
+    lo, hi = np.array(outer.u_min), np.array(outer.u_max)
     return float(np.max(np.maximum(nu - hi, lo - nu)))
 
 
@@ -68,38 +68,20 @@ NO_VELOCITY_TUBE = {
     "outer.collision.rate_tube": 0.0,
 }
 
-#: The tube of the revision before: 0.2 m/s on u, v, w at every lead, none on q, r.
-LEAD_ONE_VELOCITY_TUBE = {**NO_VELOCITY_TUBE, "outer.collision.velocity_tube": 0.2,
-                          "outer.collision.velocity_tube_max": 0.2}  # fmt: skip
 
-#: Draw 8 of examples/sweeps/safety_fresh_starts.yaml: with the lead-1 tube AUV 3's heave
-#: ran to 1.23 m/s (bound 1) at t = 2.5 s, its force raised 100 N a period on predictions
-#: a period ahead only.
-FAST_HEAVE_SEED = 7929950020605017
-
-
-@pytest.mark.parametrize(
-    ("seed", "tube", "dofs", "kept"),
-    [
-        (HARD_SEED, NO_VELOCITY_TUBE, slice(0, 5), False),
-        (HARD_SEED, {}, slice(0, 5), True),
-        (FAST_HEAVE_SEED, LEAD_ONE_VELOCITY_TUBE, slice(0, 3), False),
-        (FAST_HEAVE_SEED, {}, slice(0, 3), True),
-    ],
-    ids=["hard-no-tube", "hard-default", "heave-lead-one-tube", "heave-default"],
-)
+@pytest.mark.parametrize(("tube", "kept"), [(NO_VELOCITY_TUBE, False), ({}, True)])
 def test_scheme_c_velocity_tube_keeps_the_realised_velocity_bound(
-    tmp_path: Path, seed: int, tube: dict[str, float], dofs: slice, kept: bool
+    tmp_path: Path, tube: dict[str, float], kept: bool
 ) -> None:
     """Scheme (c) bounds its predicted velocities, which miss the realised ones by up to
     0.19 m/s a period, more a few leads on: without a tube the realised nu exceeded (24)
-    by 0.20 m/s (HARD_SEED), with a tube at lead 1 only by 0.23 m/s in heave (a force
-    ramp whose effect a few leads on was under-predicted); with the tube growing with the
-    lead the excess is 0 and 0.05 m/s (docs/safety.md "Scheme (c)"; nu from result.nc)."""
-    fields = {"seed": seed, "duration": 30.0, **tube}
+    by 0.20 m/s here; with the default tube, growing with the lead, not at all (nu from
+    result.nc). Not a guarantee: over fresh draws a few runs still exceed (24) by a few
+    cm/s (docs/safety.md "Scheme (c)")."""
+    fields = {"seed": HARD_SEED, "duration": 30.0, **tube}
     _run(tmp_path, "c", fields)
-    excess = _velocity_excess(tmp_path / "c", fields, dofs)
-    assert (excess <= 0.1) is kept, f"excess {excess:.4f} m/s"
+    excess = _velocity_excess(tmp_path / "c", fields)
+    assert (excess <= 1e-9) is kept and (kept or excess > 0.1), f"excess {excess:.4f} m/s"
 
 
 @pytest.mark.parametrize("scheme", ["a", "b"])

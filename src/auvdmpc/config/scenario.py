@@ -378,16 +378,16 @@ class CollisionConfig(Section):
     )
     velocity_tube: NonNegativeReal = Field(
         default=0.2,
-        description="Robust form, scheme (c): margin [m/s] of the velocity bounds on u, v, w "
-        "at lead 1 (its one-period velocity prediction error).",
+        description="Robust form, scheme (c): margin of the velocity bounds on u, v, w at "
+        "lead 1, a share of each bound's half-width (its one-period prediction error).",
     )
     velocity_tube_growth: NonNegativeReal = Field(
         default=0.1,
-        description="Robust form, scheme (c): growth [m/s] of that margin per lead.",
+        description="Robust form, scheme (c): growth of that share per lead.",
     )
     velocity_tube_max: NonNegativeReal = Field(
         default=0.6,
-        description="Robust form, scheme (c): the margin's largest value [m/s], >= velocity_tube.",
+        description="Robust form, scheme (c): the share's largest value, >= velocity_tube, < 1.",
     )
     rate_tube: NonNegativeReal = Field(
         default=0.1,
@@ -410,8 +410,11 @@ class CollisionConfig(Section):
                 f"{self.velocity_tube_max:g} is smaller than velocity_tube = "
                 f"{self.velocity_tube:g}; allowed: >= velocity_tube",
             )
-        if self.rate_tube >= 1.0:
-            raise InvalidField("rate_tube", f"{self.rate_tube:g}; allowed: 0 <= rate_tube < 1")
+        for name in ("velocity_tube_max", "rate_tube"):
+            if getattr(self, name) >= 1.0:
+                raise InvalidField(
+                    name, f"{getattr(self, name):g}; allowed: a share of the half-width, < 1"
+                )
         return self
 
     @model_validator(mode="after")
@@ -422,17 +425,6 @@ class CollisionConfig(Section):
                 "r_d", f"{self.r_d:g} is not larger than r_s = {self.r_s:g}; allowed: r_d > r_s"
             )
         return self
-
-
-def _check_velocity_tube(collision: CollisionConfig, u_min: Vec5, u_max: Vec5) -> None:
-    """Scheme (c)'s widest velocity tube leaves velocity on u, v and w (robust form)."""
-    width = min(hi - lo for lo, hi in zip(u_min[:3], u_max[:3], strict=True))
-    if collision.form == "robust" and 2 * collision.velocity_tube_max >= width:
-        raise InvalidField(
-            "collision.velocity_tube_max",
-            f"{collision.velocity_tube_max:g} leaves no velocity on u, v or w "
-            f"(u_max - u_min down to {width:g}); allowed: < {width / 2:g}",
-        )
 
 
 class OuterConfig(Section):
@@ -477,7 +469,6 @@ class OuterConfig(Section):
         _check_horizon_settings(self.Np, self.Nc, self.laguerre, self.constraint_samples)
         check_bounds("du_min", self.du_min, "du_max", self.du_max, NU_COMPONENTS)
         check_bounds("u_min", self.u_min, "u_max", self.u_max, NU_COMPONENTS)
-        _check_velocity_tube(self.collision, self.u_min, self.u_max)
         return self
 
 

@@ -222,16 +222,17 @@ class CollisionSettings:
     """Robust form: slack [m] above which the rows did not hold and the backup decides."""
     velocity_tube: float = 0.2
     """Robust form, scheme (c): the single loop's velocity rows (24) on u, v, w at lead 1
-    are tightened by it [m/s], its largest one-period velocity prediction error, so that
-    the realised velocity keeps (24) (A2; docs/safety.md "Scheme (c)")."""
+    are tightened by this share of each bound's half-width (u_max - u_min) / 2, its
+    one-period velocity prediction error, so that the realised velocity keeps (24) (A2;
+    docs/safety.md "Scheme (c)")."""
     velocity_tube_growth: float = 0.1
-    """Robust form, scheme (c): the tube on u, v, w grows by this much per lead [m/s],
-    the prediction error a lead further on (docs/safety.md "Scheme (c)")."""
+    """Robust form, scheme (c): the tube's share grows by this much per lead, the
+    prediction error a lead further on (docs/safety.md "Scheme (c)")."""
     velocity_tube_max: float = 0.6
-    """Robust form, scheme (c): the tube on u, v, w stops growing here [m/s]."""
+    """Robust form, scheme (c): the share the tube on u, v, w stops growing at (< 1)."""
     rate_tube: float = 0.1
-    """Robust form, scheme (c): the rows on q, r are tightened by this share of their
-    bounds' half-width, at every lead."""
+    """Robust form, scheme (c): the rows on q, r are tightened by this share (< 1) of
+    their half-width, at every lead."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool | np.bool_):
@@ -272,11 +273,12 @@ class CollisionSettings:
                 f"collision.velocity_tube_max: expected >= velocity_tube = {self.velocity_tube}, "
                 f"got {self.velocity_tube_max}"
             )
-        if self.rate_tube >= 1.0:
-            raise ValueError(
-                f"collision.rate_tube: expected a share < 1 of the rate bounds, "
-                f"got {self.rate_tube}"
-            )
+        for name in ("velocity_tube_max", "rate_tube"):
+            if getattr(self, name) >= 1.0:
+                raise ValueError(
+                    f"collision.{name}: expected a share < 1 of the bounds' half-width, "
+                    f"got {getattr(self, name)}"
+                )
         if self.anchor > self.tube:
             raise ValueError(
                 f"collision.anchor: expected anchor <= tube = {self.tube}, got {self.anchor}"
@@ -540,29 +542,23 @@ class SingleLoopSettings:
             raise ValueError(f"jacobian: expected 'plan' or 'frozen', got {self.jacobian!r}")
         if not isinstance(self.collision, CollisionSettings):
             raise ValueError(f"collision: expected a CollisionSettings, got {self.collision!r}")
-        lo, hi = self.velocity_rows_bounds
-        if np.any(lo >= hi):
-            raise ValueError(
-                f"collision.velocity_tube_max: expected less than half of u_max - u_min on "
-                f"u, v, w ({self.u_min[:3]} to {self.u_max[:3]}), "
-                f"got {self.collision.velocity_tube_max}"
-            )
 
     @property
     def velocity_rows_bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The bounds of the velocity rows (24) at leads 1..Np, (Np, 5) each: (u_min,
-        u_max), in the robust form tightened on u, v, w by ``collision.velocity_tube`` at
-        lead 1, growing by ``velocity_tube_growth`` per lead up to ``velocity_tube_max``,
-        and on q, r by ``rate_tube`` of their half-width (docs/safety.md "Scheme (c)")."""
+        u_max), in the robust form tightened on u, v, w by the share ``collision.
+        velocity_tube`` of each half-width at lead 1, growing by ``velocity_tube_growth``
+        per lead up to ``velocity_tube_max``, and on q, r by the share ``rate_tube``
+        (docs/safety.md "Scheme (c)")."""
         col = self.collision
-        tube = np.zeros((self.Np, 5))
+        share = np.zeros((self.Np, 5))
         if col.form == "robust":
             lead = np.arange(self.Np, dtype=float)
-            tube[:, :3] = np.minimum(
+            share[:, :3] = np.minimum(
                 col.velocity_tube + col.velocity_tube_growth * lead, col.velocity_tube_max
             )[:, None]
-            half_width = (np.array(self.u_max) - np.array(self.u_min)) / 2.0
-            tube[:, 3:] = col.rate_tube * half_width[3:]
+            share[:, 3:] = col.rate_tube
+        tube = share * (np.array(self.u_max) - np.array(self.u_min)) / 2.0
         return np.array(self.u_min) + tube, np.array(self.u_max) - tube
 
     @classmethod
