@@ -103,13 +103,20 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scheme", choices=("a", "b", "c"), default="a")
     parser.add_argument("--duration", type=float, default=600.0)
+    parser.add_argument(
+        "--collision-form",
+        choices=("robust", "midpoint", "paper"),
+        help="outer.collision.form (default: the scenario's; leave out for a tree without it)",
+    )
     args = parser.parse_args()
+    form = {} if args.collision_form is None else {"outer.collision.form": args.collision_form}
     totals: Totals = {}
     instrument(totals)
     paper = builtin_scenario("paper")
-    run_closed_loop(build_setup(with_overrides(paper, {"scheme": args.scheme, "duration": 5.0})))
+    warm = {"scheme": args.scheme, "duration": 5.0} | form
+    run_closed_loop(build_setup(with_overrides(paper, warm)))
     totals.clear()
-    scenario = with_overrides(paper, {"scheme": args.scheme, "duration": args.duration})
+    scenario = with_overrides(paper, {"scheme": args.scheme, "duration": args.duration} | form)
     logs = run_closed_loop(build_setup(scenario))
     print(
         f"scheme ({args.scheme}), {args.duration:g} s: wall {logs.wall_time:.3f} s, "

@@ -25,8 +25,8 @@ CASES = [
     ("safety_speed.py", ["--duration", "5", "--repeats", "1", "--schemes", "a"], "| (a) robust |"),
     (
         "unseen_cases.py",
-        ["--draws", "1", "--duration", "2", "--cases", "paper-late"],
-        "| paper-late (b) |",
+        ["--draws", "1", "--duration", "2", "--cases", "paper-late", "remus"],
+        "| remus (a) |",
     ),
     # against this same interpreter: only that both sides run and the table comes out
     (
