@@ -24,6 +24,7 @@ from auvdmpc.mpc.broadcast import (
     broadcast_widths,
 )
 from auvdmpc.mpc.safety import (
+    MAX_TABULATED_AGE,
     SafetyLayer,
     SafetyParameters,
     UncertaintyModel,
@@ -45,6 +46,10 @@ def test_widths_are_a_funnel() -> None:
     W = broadcast_widths(0.5, 0.1, NP)
     assert W[0] == W[1] == 0.5  # leads 1, 2
     assert W[2] == pytest.approx(0.6) and W[-1] == pytest.approx(0.5 + 0.1 * 18)
+    # computed once and shared by every caller: read-only, so none can change another's
+    assert broadcast_widths(0.5, 0.1, NP) is W
+    with pytest.raises(ValueError, match="read-only"):
+        W[0] = 1.0
 
 
 def test_rows_encode_the_box() -> None:
@@ -134,6 +139,16 @@ def test_capped_radii_take_the_smaller_bound() -> None:
     assert got[1] == pytest.approx(np.full(NP, expected))
     assert got[2] == pytest.approx(np.full(NP, expected))
     assert (got <= plain + 1e-12).all()
+
+
+def test_capped_radii_without_a_cap_are_the_layers_radii_bit_for_bit() -> None:
+    # first plans (the reachable radius) and ages past the table (widened per period)
+    layer = SafetyLayer(MODEL, 1.0, 1e-3)
+    ages = np.array([0, 1, 7, MAX_TABULATED_AGE, MAX_TABULATED_AGE + 13], dtype=np.int64)
+    bounds = np.array([0.0, 0.3, 0.05, 0.1, 2.0])
+    cold = np.array([True, False, True, False, True])
+    plain = layer.radii_into(np.empty((5, NP)), ages, bounds, cold)
+    assert np.array_equal(capped_radii(layer, ages, bounds, np.full(5, np.inf), cold), plain)
 
 
 def test_slot_stamps_match_the_channel_schedule() -> None:

@@ -12,6 +12,7 @@ Layer 1: numpy, numba and the safety layer's radii only (docs/architecture.md).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, NamedTuple
@@ -30,13 +31,25 @@ FloatArray = NDArray[np.float64]
 BROADCAST_FIRST_LEAD = 2
 
 
+#: Distinct box shapes kept by :func:`broadcast_widths` and :func:`box_widths`: a fleet
+#: has one (delta, growth, flat) and at most a TDMA cycle of holds.
+_WIDTH_CACHE_SIZE = 1024
+
+
+@functools.lru_cache(maxsize=_WIDTH_CACHE_SIZE)
 def broadcast_widths(
     delta: float, growth: float, n: int, flat: int = BROADCAST_FIRST_LEAD
 ) -> FloatArray:
     """W(l), l = 1..n: the box half-width per axis at lead l of a plan when it is broadcast,
-    ``delta`` up to lead ``flat`` and ``growth`` more per lead after it (a funnel)."""
+    ``delta`` up to lead ``flat`` and ``growth`` more per lead after it (a funnel).
+
+    Read-only and shared: every vehicle and period asks for the same few shapes, and
+    computing them again took about 6 % of an acoustic example's loop (BENCHMARKS.md
+    "Acoustic link: the box widths computed once")."""
     leads = np.arange(1, n + 1)
-    return delta + growth * np.maximum(leads - flat, 0)
+    widths = delta + growth * np.maximum(leads - flat, 0)
+    widths.flags.writeable = False
+    return widths
 
 
 class Broadcast(NamedTuple):
@@ -66,10 +79,17 @@ def box_widths(commitment: Broadcast, n: int) -> FloatArray:
     is the same every period until the next broadcast (the hold shrinks as the lead
     does), so the previous plan, shifted, keeps it up to its re-anchoring: the box is
     recursively feasible, unlike a funnel that narrows every period (docs/safety.md
-    "Broadcast commitment")."""
-    W = broadcast_widths(commitment.delta, commitment.growth, n, commitment.flat)
-    leads = np.maximum(np.arange(1, n + 1) - max(commitment.hold, 0), BROADCAST_FIRST_LEAD)
-    return W[np.minimum(leads, n) - 1]
+    "Broadcast commitment"). Read-only and shared, as :func:`broadcast_widths`."""
+    return _box_widths(commitment.delta, commitment.growth, commitment.flat, commitment.hold, n)
+
+
+@functools.lru_cache(maxsize=_WIDTH_CACHE_SIZE)
+def _box_widths(delta: float, growth: float, flat: int, hold: int, n: int) -> FloatArray:
+    W = broadcast_widths(delta, growth, n, flat)
+    leads = np.maximum(np.arange(1, n + 1) - max(hold, 0), BROADCAST_FIRST_LEAD)
+    widths = W[np.minimum(leads, n) - 1]
+    widths.flags.writeable = False
+    return widths
 
 
 def broadcast_rho(

@@ -777,15 +777,44 @@ def capped_radii(
 
     ``caps[o]`` [m] is a second valid bound on the sender's plan (its broadcast commitment,
     :func:`broadcast_rho`, its declared bound included); inf: none. Returns (n_o, Np).
+    Compiled (:func:`_capped_radii_kernel`): every vehicle of an acoustic link asks for
+    them in every period (BENCHMARKS.md "Acoustic link: the box widths computed once").
     """
+    if cold is None:
+        cold = np.zeros(ages.shape[0], dtype=np.bool_)
     p = layer.model.params
-    base = p.r_s + 2.0 * p.tube
-    top = MAX_TABULATED_AGE
-    extra = np.maximum(ages - top, 0) * layer.model.growth + position_bounds
-    at = np.minimum(ages, top)
-    table = layer._inner[at]
-    if cold is not None and cold.any():
-        table = np.where(cold[:, None], layer._inner_reach[at], table)
-    rho = table - base + extra[:, None]
-    inner = base + np.minimum(rho, caps[:, None])
-    return np.sqrt(inner * inner + layer._chord2)
+    return _capped_radii_kernel(
+        layer._inner, layer._inner_reach, ages, position_bounds, caps, cold,
+        MAX_TABULATED_AGE, layer.model.growth, p.r_s + 2.0 * p.tube, layer._chord2,
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _capped_radii_kernel(
+    inner: FloatArray,
+    inner_reach: FloatArray,
+    ages: NDArray[np.int64],
+    position_bounds: FloatArray,
+    caps: FloatArray,
+    cold: NDArray[np.bool_],
+    top: int,
+    growth: float,
+    base: float,
+    chord2: float,
+) -> FloatArray:
+    """:func:`capped_radii`: the inner radius ``inner[a]`` (``inner_reach[a]`` for a cold
+    plan) of an age ``a <= top``, widened by ``growth`` per period beyond it and by the
+    declared bound, its rho part (over ``base``) capped, then the chord; the operations in
+    the order of the numpy expression it replaced, bit for bit."""
+    n_o, Np = ages.shape[0], inner.shape[1]
+    out = np.empty((n_o, Np))
+    for o in range(n_o):
+        age = ages[o]
+        at = min(age, top)
+        extra = max(age - top, 0) * growth + position_bounds[o]
+        table = inner_reach if cold[o] else inner
+        for l in range(Np):
+            rho = table[at, l] - base + extra
+            radius = base + min(rho, caps[o])
+            out[o, l] = math.sqrt(radius * radius + chord2)
+    return out
