@@ -123,7 +123,14 @@ CASES = (
     Case(
         "paper-1000bps-aloha",
         "paper",
-        {**ACOUSTIC, "comm.acoustic.bit_rate": 1000.0, "comm.acoustic.mac": "aloha"},
+        {
+            **ACOUSTIC,
+            "comm.acoustic.bit_rate": 1000.0,
+            "comm.acoustic.mac": "aloha",
+            # no slot schedule: no broadcast commitment (docs/safety.md)
+            "comm.commitment": 0.0,
+            "comm.commitment_reserve": 0.0,
+        },
         "a",
         150.0,
     ),

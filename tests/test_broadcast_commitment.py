@@ -176,6 +176,22 @@ def test_commitment_needs_the_robust_form_without_a4() -> None:
         )
 
 
+@pytest.mark.parametrize(
+    ("comm", "named"),
+    [
+        ({"channel": "ideal", "commitment": 0.5}, "ideal channel"),
+        ({"channel": "acoustic", "commitment": 0.5, "acoustic": {"mac": "aloha"}}, "'aloha'"),
+    ],
+)
+def test_commitment_needs_a_slot_schedule(comm: dict[str, object], named: str) -> None:
+    # without TDMA slots the commitment would be silently unused: refused, naming why
+    robust = {"collision": {"form": "robust", "commitment": 0.0}}
+    with pytest.raises(ScenarioError, match=rf"comm\.commitment.*{named}.*TDMA"):
+        scenario_from_mapping({"name": "x", "comm": comm, "outer": robust})
+    tdma = {"channel": "acoustic", "commitment": 0.5}
+    assert scenario_from_mapping({"name": "x", "comm": tdma, "outer": robust}).comm.commitment
+
+
 def test_closed_loop_at_80_bps_keeps_r_s_and_the_box() -> None:
     scenario = scenario_from_mapping(
         {

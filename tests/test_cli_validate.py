@@ -31,6 +31,7 @@ INVALID_CASES: dict[str, tuple[str | None, str]] = {
     "bounds_exclude_zero.yaml": ("outer.u_min", "u_min[0] (u) = 0.5"),
     "circle_too_tight.yaml": ("formation.spacing", "AUVs 11 and 12 are 1.55 m apart"),
     "comments_only.yaml": (None, "empty"),
+    "commitment_without_tdma.yaml": ("comm.commitment", "only on an acoustic TDMA channel"),
     "control_character.yaml": (None, "invalid YAML at line 2: unacceptable character #x0001"),
     "crowded_initial_box.yaml": ("initial.min_separation", "200 AUVs"),
     "diamond_five.yaml": ("formation.n_auv", "exactly 4"),

@@ -141,12 +141,22 @@ class CommConfig(Section):
         ------
         InvalidField
             For a slot order that is not a permutation of the nodes, a packet too small for
-            a frame, or link faults (``faults.comm``) next to a link (they model the ideal
-            exchange's losses; the acoustic channel has its own).
+            a frame, a broadcast commitment without TDMA slots, or link faults
+            (``faults.comm``) next to a link (they model the ideal exchange's losses; the
+            acoustic channel has its own).
         """
+        a = self.acoustic
+        if self.commitment > 0 and (self.channel != "acoustic" or a.mac != "tdma"):
+            # receivers bound what a sender broadcast since the plan they hold by its slots
+            link = "the ideal channel" if self.channel != "acoustic" else f"mac {a.mac!r}"
+            raise InvalidField(
+                "comm.commitment",
+                f"{self.commitment:g} with {link}; allowed: > 0 only on an acoustic TDMA "
+                "channel (receivers count the broadcasts they may have missed from its slot "
+                "schedule, docs/safety.md 'Broadcast commitment'), else 0",
+            )
         if self.is_default:
             return
-        a = self.acoustic
         n_nodes = scenario.n_auv + (1 if a.surface_node else 0)
         if a.order is not None and sorted(a.order) != list(range(1, n_nodes + 1)):
             raise InvalidField(
