@@ -6,7 +6,12 @@ the caches and once timed, and prints the time per call and in total. This is ho
 optimisations of BENCHMARKS.md were chosen; py-spy (``py-spy record --native``) gives
 the same picture inside the compiled kernels.
 
-Run: ``python benchmarks/profile_closed_loop.py [--scheme a] [--duration 600]``.
+Run: ``python benchmarks/profile_closed_loop.py [--scheme a] [--duration 600] [--repeats 5]``.
+
+With ``--repeats R`` the same deterministic run is made R times and the last column is the
+mean over the calls of each call's fastest time over the R runs: what a shared machine's
+load disturbs least (a spike slows a few calls of one run, not the same call in every
+run), the figure to compare two source trees by.
 """
 
 from __future__ import annotations
@@ -16,6 +21,8 @@ import importlib
 import time
 from collections.abc import Callable
 from typing import Any
+
+import numpy as np
 
 import auvdmpc.agent as agent_module
 import auvdmpc.mpc.inner_loop as inner_module
@@ -27,7 +34,8 @@ from auvdmpc.config import builtin_scenario, with_overrides
 from auvdmpc.sim.build import build_setup
 from auvdmpc.sim.closed_loop import run_closed_loop
 
-Totals = dict[str, list[float]]
+#: key -> [wall s, cpu s, calls, wall s of every call]
+Totals = dict[str, list[Any]]
 
 
 def _terms_module() -> Any:
@@ -55,10 +63,12 @@ def _timed(function: Callable[..., Any], key: str, totals: Totals) -> Callable[.
         try:
             return function(*args, **kwargs)
         finally:
-            entry = totals.setdefault(key, [0.0, 0.0, 0.0])
-            entry[0] += time.perf_counter() - wall
+            entry = totals.setdefault(key, [0.0, 0.0, 0.0, []])
+            took = time.perf_counter() - wall
+            entry[0] += took
             entry[1] += time.thread_time() - cpu
             entry[2] += 1
+            entry[3].append(took)
 
     return wrapper
 
@@ -108,25 +118,36 @@ def main() -> None:
         choices=("robust", "midpoint", "paper"),
         help="outer.collision.form (default: the scenario's; leave out for a tree without it)",
     )
+    parser.add_argument("--repeats", type=int, default=1, help="identical runs (>= 1)")
     args = parser.parse_args()
+    if args.repeats < 1:
+        parser.error(f"--repeats: expected >= 1, got {args.repeats}")
     form = {} if args.collision_form is None else {"outer.collision.form": args.collision_form}
     totals: Totals = {}
     instrument(totals)
     paper = builtin_scenario("paper")
     warm = {"scheme": args.scheme, "duration": 5.0} | form
     run_closed_loop(build_setup(with_overrides(paper, warm)))
-    totals.clear()
     scenario = with_overrides(paper, {"scheme": args.scheme, "duration": args.duration} | form)
-    logs = run_closed_loop(build_setup(scenario))
+    fastest: dict[str, Any] = {}
+    for _ in range(args.repeats):
+        totals.clear()
+        logs = run_closed_loop(build_setup(scenario))
+        for key, entry in totals.items():
+            took = np.array(entry[3])
+            fastest[key] = np.minimum(fastest[key], took) if key in fastest else took
     print(
         f"scheme ({args.scheme}), {args.duration:g} s: wall {logs.wall_time:.3f} s, "
         f"controllers {logs.controller_time:.3f} s, plant {logs.plant_time:.3f} s, "
         f"observers {logs.observer_time:.3f} s, logging {logs.logging_time:.3f} s"
     )
-    print(f"{'function':44s} {'calls':>7} {'us/call':>8} {'cpu us':>7} {'total s':>8}")
-    for key, (wall, cpu, calls) in sorted(totals.items(), key=lambda item: -item[1][0]):
+    print(
+        f"{'function':44s} {'calls':>7} {'us/call':>8} {'cpu us':>7} {'total s':>8} {'min us':>7}"
+    )
+    for key, (wall, cpu, calls, _) in sorted(totals.items(), key=lambda item: -item[1][0]):
         print(
-            f"{key:44s} {calls:7.0f} {wall / calls * 1e6:8.1f} {cpu / calls * 1e6:7.1f} {wall:8.3f}"
+            f"{key:44s} {calls:7.0f} {wall / calls * 1e6:8.1f} {cpu / calls * 1e6:7.1f} "
+            f"{wall:8.3f} {fastest[key].mean() * 1e6:7.2f}"
         )
 
 
