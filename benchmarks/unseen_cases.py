@@ -6,13 +6,15 @@ grids of examples/grid16_lemniscate.yaml with half the messages lost in bursts o
 circle of 8, a line of 6 and a wedge of 5 in the same start box with delays and losses,
 the paper scenario with plans 4 periods late and 30 % lost in bursts of 5; and acoustic
 links the shipped examples do not hold (200 and 5000 bit/s TDMA, 20 % of the packets lost,
-random access, a circle of 8 at 1000 bit/s), vehicles that control what their navigation
-filter estimates (examples/navigation/usbl_dvl.yaml, also with late plans), a safety
+random access, a circle of 8 at 1000 bit/s, schemes (b) and (c) over slow links, loss
+rising with range, bit errors, a surface node, a line of 6), vehicles that control what
+their navigation filter estimates (examples/navigation/usbl_dvl.yaml, also with late
+plans and over 500 bit/s), a safety
 distance of 4 m, REMUS 100 (examples/remus100.yaml) and scheme (c) under three times the
 disturbance. Seeds come from one seeded generator (one stream per case), 60 s each unless
 a case says otherwise (the acoustic ones 100-150 s). Prints the closest pair of every run
-(from the logged positions), the breaches of A1 and A4 and the final formation error,
-then one line per case.
+(from the logged positions), the breaches of A1 and A4, the final formation error and how
+far the realised velocity went over (24), then one line per case.
 
     python benchmarks/unseen_cases.py [--draws 10] [--cases grid16-bursts paper-late ...]
 """
@@ -152,6 +154,44 @@ CASES = (
     Case("paper-rs4", "paper", {"outer.collision.r_s": 4.0, "outer.collision.r_d": 8.0}, "b"),
     Case("remus", "remus", {}, "a", 120.0),
     Case("paper-disturbance3-c", "paper", {"disturbance.paper_gain": 3.0}, "c"),
+    # appended, not inserted: every case keeps its stream of SEED (spawn order)
+    Case("paper-500bps-c", "paper", {**ACOUSTIC, "comm.acoustic.bit_rate": 500.0}, "c", 150.0),
+    Case("paper-80bps-b", "paper", {**ACOUSTIC, "comm.acoustic.bit_rate": 80.0}, "b", 200.0),
+    Case(
+        "paper-500bps-range-loss",
+        "paper",
+        {**ACOUSTIC, "comm.acoustic.bit_rate": 500.0, "comm.acoustic.loss_range": [5.0, 30.0]},
+        "a",
+        150.0,
+    ),
+    Case(
+        "paper-500bps-bit-errors",
+        "paper",
+        {**ACOUSTIC, "comm.acoustic.bit_rate": 500.0, "comm.acoustic.bit_error_rate": 1e-3},
+        "b",
+        150.0,
+    ),
+    Case(
+        "paper-500bps-surface",
+        "paper",
+        {**ACOUSTIC, "comm.acoustic.bit_rate": 500.0, "comm.acoustic.surface_node": True},
+        "a",
+        150.0,
+    ),
+    Case(
+        "line6-500bps",
+        "grid",
+        {
+            **ACOUSTIC,
+            "comm.acoustic.bit_rate": 500.0,
+            "formation.kind": "line",
+            "formation.n_auv": 6,
+            "formation.spacing": 8.0,
+        },
+        "a",
+        150.0,
+    ),
+    Case("nav-usbl-500bps", "nav", {**ACOUSTIC, "comm.acoustic.bit_rate": 500.0}, "a", 150.0),
 )
 
 
@@ -172,9 +212,9 @@ def main() -> int:
     streams = np.random.default_rng(SEED).spawn(len(CASES))
     print(
         "| case (scheme) | seed | closest pair [m] | tube exceedances | commitment breaks "
-        "| final formation error [m] |"
+        "| final formation error [m] | realised velocity over (24) [m/s] |"
     )
-    print("|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|")
     totals = []
     for case, rng in zip(CASES, streams, strict=True):
         if case.name not in args.cases:
@@ -193,7 +233,8 @@ def main() -> int:
             print(
                 f"| {case.name} ({case.scheme}) | {int(seed)} | {m['min_pair_distance_m']:.2f} | "
                 f"{m['tube_exceedances']} | {m['commitment_breaks']} "
-                f"| {m['final_formation_error_m']:.3f} |",
+                f"| {m['final_formation_error_m']:.3f} "
+                f"| {m['max_realised_velocity_excess']:.3f} |",
                 flush=True,
             )
         if closest:
