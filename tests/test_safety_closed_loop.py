@@ -84,6 +84,26 @@ def test_scheme_c_velocity_tube_keeps_the_realised_velocity_bound(
     assert (excess <= 1e-9) is kept and (kept or excess > 0.1), f"excess {excess:.4f} m/s"
 
 
+#: Fresh starts of examples/sweeps/safety_fresh_starts.yaml, scheme (c). Draws 1292 and 192:
+#: velocity rows farther ahead that could not hold relaxed the first lead's through their
+#: one shared slack, the realised nu went 0.138 and 0.136 m/s over (24) within 5 s. Draws
+#: 1516 and 1430, with that fixed and the tube growing by 0.1 a lead: a period's error left
+#: the first lead's rows infeasible the period after, 0.049 and 0.031 m/s over (24).
+FAR_ROWS_SEEDS = (4012986218840477, 62056099843116, 5327147088242531, 957384938842518)
+
+
+@pytest.mark.parametrize("seed", FAR_ROWS_SEEDS)
+def test_scheme_c_first_lead_keeps_the_realised_velocity_bound(tmp_path: Path, seed: int) -> None:
+    """With a slack of their own the first lead's velocity rows hold whenever they can;
+    with the tube growing by at least its first share a lead they stay feasible from period
+    to period, and that share covers one period's prediction error: nu (from result.nc)
+    keeps (24) (docs/safety.md "Scheme (c)")."""
+    fields = {"seed": seed, "duration": 10.0}
+    _run(tmp_path, "c", fields)
+    excess = _velocity_excess(tmp_path / "c", fields)
+    assert excess <= 1e-9, f"excess {excess:.4f} m/s"
+
+
 @pytest.mark.parametrize("scheme", ["a", "b"])
 def test_delayed_plans_keep_r_s(tmp_path: Path, scheme: str) -> None:
     # the paper scenario's seed: with the midpoint rows a pair comes within 1.74 m (a)

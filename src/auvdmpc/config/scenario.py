@@ -382,8 +382,9 @@ class CollisionConfig(Section):
         "lead 1, a share of each bound's half-width (its one-period prediction error).",
     )
     velocity_tube_growth: NonNegativeReal = Field(
-        default=0.1,
-        description="Robust form, scheme (c): growth of that share per lead.",
+        default=0.2,
+        description="Robust form, scheme (c): growth of that share per lead (at least "
+        "velocity_tube keeps the first lead's rows feasible from period to period).",
     )
     velocity_tube_max: NonNegativeReal = Field(
         default=0.6,

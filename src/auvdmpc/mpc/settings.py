@@ -225,9 +225,11 @@ class CollisionSettings:
     are tightened by this share of each bound's half-width (u_max - u_min) / 2, its
     one-period velocity prediction error, so that the realised velocity keeps (24) (A2;
     docs/safety.md "Scheme (c)")."""
-    velocity_tube_growth: float = 0.1
+    velocity_tube_growth: float = 0.2
     """Robust form, scheme (c): the tube's share grows by this much per lead, the
-    prediction error a lead further on (docs/safety.md "Scheme (c)")."""
+    prediction error a lead further on; at least ``velocity_tube``, so that the first
+    lead's rows stay feasible from period to period (a period's error, carried one period
+    on, shrinks by the damping: docs/safety.md "Scheme (c)")."""
     velocity_tube_max: float = 0.6
     """Robust form, scheme (c): the share the tube on u, v, w stops growing at (< 1)."""
     rate_tube: float = 0.1

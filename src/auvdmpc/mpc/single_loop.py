@@ -52,6 +52,12 @@ FloatArray = NDArray[np.float64]
 #: Bound once: an enum member costs an attribute lookup through its class.
 _NO_ACTION = SafetyAction.NONE
 
+#: Robust form: the constraint samples whose velocity rows (24) get a slack each; the
+#: rows after them share one. The next period's velocity depends on the first, and the
+#: first stays feasible from period to period when the second held (docs/safety.md
+#: "Scheme (c)"); rows farther ahead that cannot hold relax neither.
+SEPARATE_VELOCITY_LEADS = 2
+
 
 @dataclass(slots=True, eq=False)
 class SingleResult:
@@ -112,6 +118,9 @@ class SingleLoop(LoopCore):
         lo, hi = s.velocity_rows_bounds
         # the bounds of the rows at the constraint samples (the tube grows with the lead)
         self._u_min, self._u_max = lo[samples], hi[samples]
+        # robust form: the first samples' rows get a slack each (docs/safety.md "Scheme (c)")
+        separate = SEPARATE_VELOCITY_LEADS if s.collision.robust else 0
+        self._separate_velocity_leads = min(separate, samples.shape[0] - 1)
         n_z = self._n_z
         self._zero5 = np.zeros(5)
         self._B = np.zeros((10, 5))
@@ -235,7 +244,7 @@ class SingleLoop(LoopCore):
         nu_free = np.einsum("lrc,c->lr", self._vel_phi[1:], x0[5:])
         velocity_rows = self._velocity_rows(nu_gamma, nu_free)
         collision, radii, n_ca = self._collision(others_arr, free, gamma_eta, ages, position_bounds)
-        result, v_slack = self._solve_qp(H, f, tau_prev, (*collision, velocity_rows))
+        result, v_slack = self._solve_qp(H, f, tau_prev, collision, velocity_rows)
 
         # Plans: from the decision, or the fallback (shifted previous plan).
         if result.ok:
@@ -258,14 +267,20 @@ class SingleLoop(LoopCore):
         )  # fmt: skip
 
     def _solve_qp(
-        self, H: FloatArray, f: FloatArray, tau_prev: FloatArray, soft: tuple[SoftRows, ...]
+        self,
+        H: FloatArray,
+        f: FloatArray,
+        tau_prev: FloatArray,
+        collision: tuple[SoftRows, ...],
+        velocity: tuple[SoftRows, ...],
     ) -> tuple[SolveOutcome, float]:
         """The whole QP with the bounds (38)-(39) and the soft rows (the collision blocks,
-        then the velocity rows), solved by the backend. Returns the outcome (its slack: the
-        largest collision slack) and the velocity slack."""
+        then the velocity blocks), solved by the backend. Returns the outcome (its slack:
+        the largest collision slack) and the largest velocity slack."""
         n_z = self._n_z
         bl, bu = self._bounds.row_bounds(tau_prev)
         b = self._bounds
+        soft = (*collision, *velocity)
         problem, slack_index = soft_problem(H, f, b.z_lower, b.z_upper, b.A, bl, bu, soft)
         self._last_problem = problem
         warm = warm_vector(problem, self._warm_start(), n_z)
@@ -280,9 +295,13 @@ class SingleLoop(LoopCore):
             solution.solve_time,
             solution.active_set_size,
             z,
-            max(slack_at(x, i) for i in slack_index[:-1]) if ok and x is not None else 0.0,
+            max(slack_at(x, i) for i in slack_index[: len(collision)])
+            if ok and x is not None
+            else 0.0,
         )
-        return outcome, slack_at(x, slack_index[-1]) if ok and x is not None else 0.0
+        if not ok or x is None:
+            return outcome, 0.0
+        return outcome, max(slack_at(x, i) for i in slack_index[len(collision) :])
 
     def _velocity_prediction(self, nu: FloatArray) -> FloatArray:
         """Model (34) at the current nu and its prediction; returns Gamma (Np + 1, 5, n_z)
@@ -346,15 +365,26 @@ class SingleLoop(LoopCore):
             raise ValueError("eta, nu, tau_prev, y_f, neighbours: expected finite values")
         return H, f
 
-    def _velocity_rows(self, nu_gamma: FloatArray, nu_free: FloatArray) -> SoftRows:
-        """The soft velocity bounds (24) at the constraint samples (one shared slack)."""
-        s = self.settings
+    def _velocity_rows(self, nu_gamma: FloatArray, nu_free: FloatArray) -> tuple[SoftRows, ...]:
+        """The soft velocity bounds (24) at the constraint samples: one block with one
+        shared slack; in the robust form the rows of the first
+        :data:`SEPARATE_VELOCITY_LEADS` samples get a slack each (docs/safety.md "Scheme
+        (c)"), so that rows farther ahead that cannot hold do not relax them."""
         n_z = self._n_z
-        g_v = nu_gamma[self._velocity_samples].reshape(-1, n_z)
+        g_v = nu_gamma[self._velocity_samples]
         f_v = nu_free[self._velocity_samples]
+        lo, hi = self._u_min - f_v, f_v - self._u_max
+        first = self._separate_velocity_leads
+        own = tuple(self._velocity_block(g_v[l], lo[l], hi[l]) for l in range(first))
+        rest = self._velocity_block(g_v[first:].reshape(-1, n_z), lo[first:], hi[first:])
+        return (*own, rest)
+
+    def _velocity_block(self, gamma: FloatArray, lo: FloatArray, hi: FloatArray) -> SoftRows:
+        """``lo <= gamma z`` and ``gamma z <= -hi`` as one soft block (one slack)."""
+        s = self.settings
         return SoftRows(
-            np.vstack([g_v, -g_v]),
-            np.concatenate([(self._u_min - f_v).ravel(), (f_v - self._u_max).ravel()]),
+            np.vstack([gamma, -gamma]),
+            np.concatenate([lo.ravel(), hi.ravel()]),
             s.velocity_penalty,
             s.velocity_slack_weight,
         )
