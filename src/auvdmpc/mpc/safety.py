@@ -551,18 +551,29 @@ class SafetyLayer:
             return out[:n_o]
         if n_o and int(ages.min()) < 0:
             raise ValueError(f"ages: expected values >= 0, got {ages.tolist()}")
-        top = MAX_TABULATED_AGE
-        extra = np.maximum(ages - top, 0) * self.model.growth + position_bounds
-        at = np.minimum(ages, top)
-        table = self._inner[at]
-        if cold is not None and cold.any():
-            table = np.where(cold[:, None], self._inner_reach[at], table)
-        inner = table + extra[:, None]
-        radii = np.sqrt(inner * inner + self._chord2, out=out[:n_o])
+        radii = self._radii(out[:n_o], ages, position_bounds, cold)
         if len(self._radii_cache) >= 64:
             self._radii_cache.clear()
         self._radii_cache[key] = radii.copy()
         return radii
+
+    def _radii(
+        self,
+        out: FloatArray,
+        ages: NDArray[np.int64],
+        position_bounds: FloatArray,
+        cold: NDArray[np.bool_] | None,
+        caps: FloatArray | None = None,
+    ) -> FloatArray:
+        """:func:`_radii_kernel` over this layer's tables into ``out`` (n_o, Np); ``caps``
+        None: uncapped (:meth:`radii_into`), else :func:`capped_radii`'s caps."""
+        p = self.model.params
+        return _radii_kernel(
+            self._inner, self._inner_reach, ages, position_bounds,
+            np.zeros(ages.shape[0], dtype=np.bool_) if cold is None else cold,
+            MAX_TABULATED_AGE, self.model.growth, p.r_s + 2.0 * p.tube, self._chord2,
+            _NO_CAPS if caps is None else caps, caps is not None, out,
+        )  # fmt: skip
 
     def widening(self, age: int, position_bound: float = 0.0) -> float:
         """How much farther than r_d a plan of this age must be searched for rows [m]: by
@@ -777,44 +788,49 @@ def capped_radii(
 
     ``caps[o]`` [m] is a second valid bound on the sender's plan (its broadcast commitment,
     :func:`broadcast_rho`, its declared bound included); inf: none. Returns (n_o, Np).
-    Compiled (:func:`_capped_radii_kernel`): every vehicle of an acoustic link asks for
-    them in every period (BENCHMARKS.md "Acoustic link: the box widths computed once").
+    Compiled (:func:`_radii_kernel`): every vehicle of an acoustic link asks for them in
+    every period (BENCHMARKS.md "Acoustic link: the box widths computed once").
     """
-    if cold is None:
-        cold = np.zeros(ages.shape[0], dtype=np.bool_)
-    p = layer.model.params
-    return _capped_radii_kernel(
-        layer._inner, layer._inner_reach, ages, position_bounds, caps, cold,
-        MAX_TABULATED_AGE, layer.model.growth, p.r_s + 2.0 * p.tube, layer._chord2,
-    )  # fmt: skip
+    return layer._radii(
+        np.empty((ages.shape[0], layer.model.horizon)), ages, position_bounds, cold, caps
+    )
+
+
+#: The caps of an uncapped :func:`_radii_kernel` call (never read).
+_NO_CAPS = np.empty(0)
 
 
 @njit(cache=True)
-def _capped_radii_kernel(
+def _radii_kernel(
     inner: FloatArray,
     inner_reach: FloatArray,
     ages: NDArray[np.int64],
     position_bounds: FloatArray,
-    caps: FloatArray,
     cold: NDArray[np.bool_],
     top: int,
     growth: float,
     base: float,
     chord2: float,
+    caps: FloatArray,
+    capped: bool,
+    out: FloatArray,
 ) -> FloatArray:
-    """:func:`capped_radii`: the inner radius ``inner[a]`` (``inner_reach[a]`` for a cold
+    """R(a_o, l) into ``out`` (n_o, Np), the one rule of :meth:`SafetyLayer.radii_into`
+    and :func:`capped_radii`: the inner radius ``inner[a]`` (``inner_reach[a]`` for a cold
     plan) of an age ``a <= top``, widened by ``growth`` per period beyond it and by the
-    declared bound, its rho part (over ``base``) capped, then the chord; the operations in
-    the order of the numpy expression it replaced, bit for bit."""
+    declared bound; with ``capped`` its rho part (over ``base``) at most ``caps[o]``; then
+    the chord. The operations in the order of the numpy expressions it replaced, bit for
+    bit."""
     n_o, Np = ages.shape[0], inner.shape[1]
-    out = np.empty((n_o, Np))
     for o in range(n_o):
         age = ages[o]
         at = min(age, top)
         extra = max(age - top, 0) * growth + position_bounds[o]
         table = inner_reach if cold[o] else inner
         for l in range(Np):
-            rho = table[at, l] - base + extra
-            radius = base + min(rho, caps[o])
+            if capped:
+                radius = base + min(table[at, l] - base + extra, caps[o])
+            else:
+                radius = table[at, l] + extra
             out[o, l] = math.sqrt(radius * radius + chord2)
     return out
