@@ -44,7 +44,7 @@ def broadcast_widths(
     ``delta`` up to lead ``flat`` and ``growth`` more per lead after it (a funnel).
 
     Read-only and shared: every vehicle and period asks for the same few shapes, and
-    computing them again took about 6 % of an acoustic example's loop (BENCHMARKS.md
+    computing them again took about 5 % of an acoustic example's loop (BENCHMARKS.md
     "Acoustic link: the box widths computed once")."""
     leads = np.arange(1, n + 1)
     widths = delta + growth * np.maximum(leads - flat, 0)
