@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import daqp
 import numpy as np
 import pytest
 
 from auvdmpc.mpc.qp import (
+    RELAXED_PRIMAL_TOLERANCE,
+    RELAXED_STATUS,
     CvxpyReference,
     DaqpSolver,
     QpProblem,
     QpsolversSolver,
+    daqp_status,
     make_solver,
     quadratic_cost,
 )
@@ -240,3 +244,71 @@ def test_make_solver() -> None:
         make_solver("qpsolvers:nonexistent")
     with pytest.raises(ValueError, match="max_iterations"):
         make_solver("daqp", max_iterations=0)
+
+
+_DAQP_MODEL = daqp.Model
+
+
+class _StopsAtTightTolerance:
+    """A ``daqp.Model`` that stops with ``flag`` at any ``primal_tol`` below DAQP's own
+    1e-6, as DAQP does on some of scheme (c)'s degenerate QPs at 1e-9 (cycling, or the
+    undocumented flag 4), and is the real model otherwise."""
+
+    flag = -2
+
+    def __init__(self) -> None:
+        self._real = _DAQP_MODEL()
+        self.settings: dict[str, float] = {}
+
+    def setup(self, *args: object, **kwargs: object) -> tuple[int, float]:
+        self._real.settings = self.settings
+        return self._real.setup(*args, **kwargs)
+
+    def update(self, **kwargs: object) -> int:
+        return self._real.update(**kwargs)
+
+    def solve(self) -> tuple[np.ndarray, float, int, dict]:
+        x, fval, flag, info = self._real.solve()
+        if self.settings["primal_tol"] < RELAXED_PRIMAL_TOLERANCE:
+            return x, fval, self.flag, info
+        return x, fval, flag, info
+
+
+@pytest.mark.parametrize("flag", [-2, -4, 4])
+def test_a_stopped_solve_is_answered_at_the_relaxed_tolerance(
+    monkeypatch: pytest.MonkeyPatch, flag: int
+) -> None:
+    problem = _random_problem(seed=3)
+    expected = DaqpSolver().solve(problem)
+    monkeypatch.setattr(_StopsAtTightTolerance, "flag", flag)
+    monkeypatch.setattr(daqp, "Model", _StopsAtTightTolerance)
+    solver = DaqpSolver(tolerance=1e-9)
+    result = solver.solve(problem)
+    assert result.success and result.status == RELAXED_STATUS
+    assert result.x is not None and expected.x is not None
+    np.testing.assert_allclose(result.x, expected.x, atol=1e-6)
+    assert _feasibility(problem, result.x) < RELAXED_PRIMAL_TOLERANCE
+    assert solver._workspace is not None and solver._workspace.relaxed_solves == 1
+    # the relaxed model is not kept: the next solve sets up again at 1e-9
+    setups = solver.setups
+    assert solver.solve(problem).status == RELAXED_STATUS and solver.setups == setups + 2
+
+
+@pytest.mark.parametrize(("flag", "tolerance"), [(-1, 1e-9), (-3, 1e-9), (-2, 1e-6)])
+def test_no_second_solve_for_a_verdict_on_the_problem_or_at_daqps_tolerance(
+    monkeypatch: pytest.MonkeyPatch, flag: int, tolerance: float
+) -> None:
+    """Infeasible and unbounded are properties of the problem, and at DAQP's own
+    tolerance there is nothing to relax: those stops are failures (the loops fall back)."""
+    monkeypatch.setattr(_StopsAtTightTolerance, "flag", flag)
+    monkeypatch.setattr(_StopsAtTightTolerance, "solve", _always_stops)
+    monkeypatch.setattr(daqp, "Model", _StopsAtTightTolerance)
+    solver = DaqpSolver(tolerance=tolerance)
+    result = solver.solve(_random_problem(seed=3))
+    assert not result.success and result.status == daqp_status(flag)
+    assert solver._workspace is not None and solver._workspace.relaxed_solves == 0
+
+
+def _always_stops(self: _StopsAtTightTolerance) -> tuple[np.ndarray, float, int, dict]:
+    x, fval, _, info = self._real.solve()
+    return x, fval, self.flag, info

@@ -17,6 +17,7 @@ import xarray as xr
 
 from auvdmpc.config import builtin_scenario, load_scenario, with_overrides
 from auvdmpc.experiments.runner import simulate, write_run
+from auvdmpc.log_codes import QpStatus
 from auvdmpc.mpc.safety import SafetyAction
 
 #: A fresh start from the Section 4 ranges (draw 19 of examples/sweeps/safety_fresh_starts.yaml)
@@ -101,6 +102,28 @@ def test_scheme_c_first_lead_keeps_the_realised_velocity_bound(tmp_path: Path, s
     fields = {"seed": seed, "duration": 10.0}
     _run(tmp_path, "c", fields)
     excess = _velocity_excess(tmp_path / "c", fields)
+    assert excess <= 1e-9, f"excess {excess:.4f} m/s"
+
+
+#: Fresh starts of examples/sweeps/safety_fresh_starts.yaml, scheme (c) (draws 616, 1011,
+#: 1328, 1678): DAQP stopped on the single loop's QP at the solver tolerance 1e-9
+#: (cycling, or exit flag 4) in their first 10 s and the loop fell back to the previous
+#: plan's forces, unchecked; over 120 s their nu went up to 1.9 mm/s over (24).
+STOPPED_QP_SEEDS = (1172216118506989, 5218799419958240, 1805365637222336, 7254839048743262)
+
+
+@pytest.mark.parametrize("seed", STOPPED_QP_SEEDS)
+def test_scheme_c_answers_a_stopped_qp_and_keeps_the_velocity_bound(
+    tmp_path: Path, seed: int
+) -> None:
+    """A QP on which DAQP stops is solved again at DAQP's own tolerance (docs/decisions.md
+    "QP solver"): no fallback, and nu (from result.nc) keeps (24)."""
+    fields = {"seed": seed, "duration": 10.0}
+    _run(tmp_path, "c", fields)
+    excess = _velocity_excess(tmp_path / "c", fields)
+    with xr.open_dataset(tmp_path / "c" / "result.nc") as ds:
+        status = ds["qp_status"].values
+    assert not (status == QpStatus.FALLBACK).any(), "a QP fell back"
     assert excess <= 1e-9, f"excess {excess:.4f} m/s"
 
 

@@ -20,6 +20,10 @@ class QpStatus(IntEnum):
     """The applied move came from a fallback (:attr:`auvdmpc.mpc.qp.SolveStats.fallback`)."""
     SOLVED = 1
     """The applied move came from the QP."""
+    RELAXED = 2
+    """The applied move came from the QP, solved a second time at DAQP's own primal
+    tolerance after the first solve stopped without an answer
+    (:data:`auvdmpc.mpc.qp.RELAXED_PRIMAL_TOLERANCE`)."""
 
 
 class LoopSlot(IntEnum):

@@ -122,6 +122,7 @@ def compute_metrics(
         "logging_time_s": float(attrs.get("logging_time", np.nan)),
         "qp_solves": int(ran.sum()),
         "qp_fallbacks": int((status == QpStatus.FALLBACK).sum()),
+        "qp_relaxed_solves": int((status == QpStatus.RELAXED).sum()),
         "qp_time_mean_s": float(qp_time.mean()) if qp_time.size else float("nan"),
         "qp_time_median_s": float(np.median(qp_time)) if qp_time.size else float("nan"),
         "qp_time_p99_s": float(np.percentile(qp_time, 99)) if qp_time.size else float("nan"),

@@ -37,7 +37,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from auvdmpc.mpc.prediction import IncrementConstraints
-from auvdmpc.mpc.qp import DaqpSolver, DaqpWorkspace
+from auvdmpc.mpc.qp import RELAXED_OPTIMAL, DaqpSolver, DaqpWorkspace, daqp_status
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -579,6 +579,7 @@ class BlockSolver:
         iterations = 0
         active = 0
         first_solution = None
+        status = "optimal"
         for g in range(self._n_blocks):
             if self._solved[g]:
                 continue
@@ -599,4 +600,6 @@ class BlockSolver:
             z[cols] = x[: cols.size]
             if ws is first:
                 first_solution = x
-        return True, "optimal", iterations, solve_time, active, first_solution
+            if flag == RELAXED_OPTIMAL:  # reported as the whole QP's status
+                status = daqp_status(flag)
+        return True, status, iterations, solve_time, active, first_solution

@@ -47,6 +47,22 @@ from auvdmpc.log_codes import QpStatus as QpStatus
 
 FloatArray = NDArray[np.float64]
 
+#: DAQP's own default ``primal_tol``. A QP on which DAQP stops without an answer at a
+#: tighter tolerance, for a reason other than the problem's (cycling, the iteration
+#: limit, a flag it does not document), is solved once more at this one
+#: (docs/decisions.md "QP solver").
+RELAXED_PRIMAL_TOLERANCE = 1.0e-6
+
+#: Exit flag reported by :class:`DaqpWorkspace` (not DAQP's) for an optimum found at
+#: :data:`RELAXED_PRIMAL_TOLERANCE` after a stop at the set tolerance.
+RELAXED_OPTIMAL = 101
+
+#: The status string of a :data:`RELAXED_OPTIMAL` answer (:class:`SolveStats`).
+RELAXED_STATUS = "optimal_relaxed"
+
+#: DAQP exit flags after which a second solve at another tolerance is tried.
+_RETRIED_FLAGS = frozenset({-2, -4})
+
 #: DAQP exit flags (daqp constants.h) and the status strings reported for them.
 _DAQP_STATUS = {
     2: "soft_optimal",
@@ -59,6 +75,7 @@ _DAQP_STATUS = {
     -6: "overdetermined_initial",
     -7: "time_limit",
     -8: "unsupported",
+    RELAXED_OPTIMAL: RELAXED_STATUS,
 }
 
 
@@ -307,6 +324,8 @@ class DaqpWorkspace:
         self.setups = 0
         #: The message of the last exception DAQP raised (exit flag DAQP_RAISED).
         self.last_error = ""
+        #: Number of solves answered at :data:`RELAXED_PRIMAL_TOLERANCE` (:meth:`solve`).
+        self.relaxed_solves = 0
 
     def status(self, exitflag: int, iterations: int) -> str:
         """The status string of a :meth:`solve` that returned ``exitflag`` and
@@ -349,18 +368,49 @@ class DaqpWorkspace:
         x : ndarray or None
             The solution, None unless DAQP reports optimal with a finite point.
         exitflag : int
-            DAQP's exit flag (see :func:`daqp_status`); :data:`DAQP_RAISED` when DAQP
-            raised (message in ``last_error``); the setup's flag when setup failed.
+            DAQP's exit flag (see :func:`daqp_status`); :data:`RELAXED_OPTIMAL` when the
+            answer came from the second solve at :data:`RELAXED_PRIMAL_TOLERANCE` (the
+            first stopped: cycling, iteration limit, a flag DAQP does not document; the
+            iterations and time are those of both); :data:`DAQP_RAISED` when DAQP raised
+            (message in ``last_error``); the setup's flag when setup failed.
         iterations : int
         solve_time : float
             DAQP's own ``solve_time`` [s].
         active : int
             Number of active constraints.
         """
+        result = self._attempt(self._settings, warm_start, rows_changed)
+        exitflag = result[1]
+        if self._retries(exitflag):
+            # a stop of the method, not a property of the problem: once more, from a new
+            # model at DAQP's own tolerance (docs/decisions.md "QP solver")
+            relaxed = {**self._settings, "primal_tol": RELAXED_PRIMAL_TOLERANCE}
+            x, _, iterations, solve_time, active = self._attempt(relaxed, warm_start, True)
+            self._model = None  # the next solve sets up again at the set tolerance
+            iterations += max(result[2], 0)
+            solve_time += result[3]
+            if x is None:
+                return None, exitflag, iterations, solve_time, active
+            self.relaxed_solves += 1
+            return x, RELAXED_OPTIMAL, iterations, solve_time, active
+        return result
+
+    def _retries(self, exitflag: int) -> bool:
+        """Whether a stop with ``exitflag`` is solved again at the relaxed tolerance: DAQP
+        cycled, ran out of iterations or returned a flag it does not document, at a
+        tolerance tighter than :data:`RELAXED_PRIMAL_TOLERANCE`."""
+        if self._settings.get("primal_tol", RELAXED_PRIMAL_TOLERANCE) >= RELAXED_PRIMAL_TOLERANCE:
+            return False
+        return exitflag in _RETRIED_FLAGS or (exitflag != 1 and exitflag not in _DAQP_STATUS)
+
+    def _attempt(
+        self, settings: dict[str, Any], warm_start: FloatArray | None, rows_changed: bool
+    ) -> tuple[FloatArray | None, int, int, float, int]:
+        """One solve (see :meth:`solve`): the model refreshed, or set up with ``settings``."""
         try:
             if self._model is None:
                 model = daqp.Model()
-                model.settings = self._settings
+                model.settings = settings
                 if warm_start is not None:
                     flag = model.setup(
                         self.H, self.f, self.A, self.bupper, self.blower, self._sense,
