@@ -51,6 +51,7 @@ def _dataset(n_t: int = 101, dt: float = 0.1) -> dict:
         "stale_neighbours": np.zeros((n_p, n), dtype=np.int16),
     }
     arrays["qp_status"][3, 1, 0] = 0
+    arrays["qp_status"][5, 0, 1] = arrays["qp_status"][6, 0, 1] = 2  # solved at 1e-6
     attrs = {
         "scheme": "a",
         "r_s": 3.0,
@@ -87,6 +88,7 @@ def test_metrics_have_the_known_values() -> None:
     assert np.isclose(m["max_formation_error_m"], 0.1)
     assert m["qp_solves"] == 40
     assert m["qp_fallbacks"] == 1
+    assert m["qp_relaxed_solves"] == 2
     assert np.isclose(m["controller_time_s"], 2e-3)
     assert m["observers"]["fteso"]["rms_e2"] == 0.0
 

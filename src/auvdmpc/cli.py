@@ -215,6 +215,7 @@ def _run(args: argparse.Namespace) -> int:
             f"{out}: {m['duration_s']:g} s simulated in {m['wall_time_s']:.2f} s; RMS formation "
             f"error {m['rms_formation_error_m']:.4f} m, min pair distance "
             f"{m['min_pair_distance_m']:.2f} m, QP fallbacks {m['qp_fallbacks']}"
+            + (f", relaxed QP solves {n}" if (n := m.get("qp_relaxed_solves", 0)) else "")
         )
         if (link := comm_summary(m)) is not None:
             print(link)
