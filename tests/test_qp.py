@@ -288,7 +288,7 @@ def test_a_stopped_solve_is_answered_at_the_relaxed_tolerance(
     assert result.x is not None and expected.x is not None
     np.testing.assert_allclose(result.x, expected.x, atol=1e-6)
     assert _feasibility(problem, result.x) < RELAXED_PRIMAL_TOLERANCE
-    assert solver._workspace is not None and solver._workspace.relaxed_solves == 1
+    assert solver.relaxed_solves == 1
     # the relaxed model is not kept: the next solve sets up again at 1e-9
     setups = solver.setups
     assert solver.solve(problem).status == RELAXED_STATUS and solver.setups == setups + 2
@@ -306,7 +306,7 @@ def test_no_second_solve_for_a_verdict_on_the_problem_or_at_daqps_tolerance(
     solver = DaqpSolver(tolerance=tolerance)
     result = solver.solve(_random_problem(seed=3))
     assert not result.success and result.status == daqp_status(flag)
-    assert solver._workspace is not None and solver._workspace.relaxed_solves == 0
+    assert solver.relaxed_solves == 0
 
 
 def _always_stops(self: _StopsAtTightTolerance) -> tuple[np.ndarray, float, int, dict]:

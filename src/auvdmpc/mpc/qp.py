@@ -379,21 +379,21 @@ class DaqpWorkspace:
         active : int
             Number of active constraints.
         """
-        result = self._attempt(self._settings, warm_start, rows_changed)
-        exitflag = result[1]
-        if self._retries(exitflag):
-            # a stop of the method, not a property of the problem: once more, from a new
-            # model at DAQP's own tolerance (docs/decisions.md "QP solver")
-            relaxed = {**self._settings, "primal_tol": RELAXED_PRIMAL_TOLERANCE}
-            x, _, iterations, solve_time, active = self._attempt(relaxed, warm_start, True)
-            self._model = None  # the next solve sets up again at the set tolerance
-            iterations += max(result[2], 0)
-            solve_time += result[3]
-            if x is None:
-                return None, exitflag, iterations, solve_time, active
-            self.relaxed_solves += 1
-            return x, RELAXED_OPTIMAL, iterations, solve_time, active
-        return result
+        attempt = self._attempt(self._settings, warm_start, rows_changed)
+        x, exitflag, iterations, solve_time, active = attempt
+        if not self._retries(exitflag):
+            return attempt
+        # a stop of the method, not a verdict on the problem: once more, from a new model
+        # at DAQP's own tolerance (docs/decisions.md "QP solver")
+        relaxed = {**self._settings, "primal_tol": RELAXED_PRIMAL_TOLERANCE}
+        x, _, more_iterations, more_time, active = self._attempt(relaxed, warm_start, True)
+        self._model = None  # the next solve sets up again at the set tolerance
+        iterations = max(iterations, 0) + max(more_iterations, 0)
+        solve_time += more_time
+        if x is None:
+            return None, exitflag, iterations, solve_time, active
+        self.relaxed_solves += 1
+        return x, RELAXED_OPTIMAL, iterations, solve_time, active
 
     def _retries(self, exitflag: int) -> bool:
         """Whether a stop with ``exitflag`` is solved again at the relaxed tolerance: DAQP
@@ -488,6 +488,7 @@ class DaqpSolver:
         self._settings = {"iter_limit": int(max_iterations), "primal_tol": float(tolerance)}
         self._workspace: DaqpWorkspace | None = None
         self._setups_before = 0
+        self._relaxed_before = 0
 
     @property
     def settings(self) -> dict[str, Any]:
@@ -499,6 +500,13 @@ class DaqpSolver:
         """Number of full setups performed (dimension changes, or recovery after failure)."""
         current = 0 if self._workspace is None else self._workspace.setups
         return self._setups_before + current
+
+    @property
+    def relaxed_solves(self) -> int:
+        """Number of solves answered at :data:`RELAXED_PRIMAL_TOLERANCE` (see
+        :meth:`DaqpWorkspace.solve`)."""
+        current = 0 if self._workspace is None else self._workspace.relaxed_solves
+        return self._relaxed_before + current
 
     def workspace(
         self,
@@ -519,6 +527,7 @@ class DaqpSolver:
         if ws is None or ws.shape != (n, m):
             if ws is not None:
                 self._setups_before += ws.setups
+                self._relaxed_before += ws.relaxed_solves
             ws = self._workspace = allocate_workspace(n, m, self._settings)
         try:
             ws.H[...] = problem.H
