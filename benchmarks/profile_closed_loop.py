@@ -11,7 +11,9 @@ Run: ``python benchmarks/profile_closed_loop.py [--scheme a] [--duration 600] [-
 With ``--repeats R`` the same deterministic run is made R times and the last column is the
 mean over the calls of each call's fastest time over the R runs: what a shared machine's
 load disturbs least (a spike slows a few calls of one run, not the same call in every
-run), the figure to compare two source trees by.
+run), the figure to compare two source trees by. With ``--only Agent.step OuterLoop.solve
+...`` only those are timed (names as printed): each wrapper's own cost then stays out of
+the others' figures.
 """
 
 from __future__ import annotations
@@ -73,8 +75,9 @@ def _timed(function: Callable[..., Any], key: str, totals: Totals) -> Callable[.
     return wrapper
 
 
-def instrument(totals: Totals) -> None:
-    """Replace the functions and methods worth timing by timed wrappers.
+def instrument(totals: Totals, only: set[str] | None = None) -> set[str]:
+    """Replace the functions and methods worth timing by timed wrappers (those named in
+    ``only`` when given); returns the names of all that this tree has.
 
     Names a source tree does not have are skipped, so the script also profiles older
     revisions (``PYTHONPATH=<exported src> python benchmarks/profile_closed_loop.py``).
@@ -89,9 +92,14 @@ def instrument(totals: Totals) -> None:
         (outer_module, "combine_terms"),
         (_terms_module(), "combine_terms"),
     )
+    known: set[str] = set()
     for module, name in kernels:
-        if hasattr(module, name):
-            setattr(module, name, _timed(getattr(module, name), f"{name} (kernel)", totals))
+        key = f"{name} (kernel)"
+        if not hasattr(module, name):
+            continue
+        known.add(key)
+        if only is None or key in only:
+            setattr(module, name, _timed(getattr(module, name), key, totals))
     methods = (
         (agent_module.Agent, "step"),
         (agent_module.Agent, "observe"),
@@ -105,8 +113,13 @@ def instrument(totals: Totals) -> None:
         (getattr(bank_module, "ObserverBank", None), "run"),
     )
     for cls, name in methods:
-        if cls is not None and hasattr(cls, name):
-            setattr(cls, name, _timed(getattr(cls, name), f"{cls.__name__}.{name}", totals))
+        if cls is None or not hasattr(cls, name):
+            continue
+        key = f"{cls.__name__}.{name}"
+        known.add(key)
+        if only is None or key in only:
+            setattr(cls, name, _timed(getattr(cls, name), key, totals))
+    return known
 
 
 def main() -> None:
@@ -119,12 +132,17 @@ def main() -> None:
         help="outer.collision.form (default: the scenario's; leave out for a tree without it)",
     )
     parser.add_argument("--repeats", type=int, default=1, help="identical runs (>= 1)")
+    parser.add_argument(
+        "--only", nargs="+", metavar="NAME", help="time only these (e.g. Agent.step)"
+    )
     args = parser.parse_args()
     if args.repeats < 1:
         parser.error(f"--repeats: expected >= 1, got {args.repeats}")
     form = {} if args.collision_form is None else {"outer.collision.form": args.collision_form}
     totals: Totals = {}
-    instrument(totals)
+    known = instrument(totals, None if args.only is None else set(args.only))
+    if unknown := set(args.only or ()) - known:
+        parser.error(f"--only: expected names among {sorted(known)}, got {sorted(unknown)}")
     paper = builtin_scenario("paper")
     warm = {"scheme": args.scheme, "duration": 5.0} | form
     run_closed_loop(build_setup(with_overrides(paper, warm)))

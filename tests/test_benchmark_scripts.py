@@ -20,6 +20,7 @@ BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
 CASES = [
     ("plant_bench.py", ["--seconds", "0.02"], "fleet steps/s"),
     ("profile_closed_loop.py", ["--duration", "5"], "OuterLoop.solve"),
+    ("profile_closed_loop.py", ["--duration", "5", "--only", "InnerLoop.solve"], "InnerLoop"),
     ("replay_plant_observers.py", ["--duration", "5", "--repeats", "1"], "observer bank, replayed"),
     ("proximity_bench.py", [], "N=4:"),
     ("safety_speed.py", ["--duration", "5", "--repeats", "1", "--schemes", "a"], "| (a) robust |"),
