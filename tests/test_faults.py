@@ -29,6 +29,7 @@ from auvdmpc.network import LEADER, NEVER, LinkFaults, Message, PlanExchange, sh
 from auvdmpc.sim.build import Seeds, sensors
 from auvdmpc.sim.faults import Actuators, Degradation, first_period_at
 from auvdmpc.sim.plant import Plant
+from auvdmpc.sim.stop import StopReason
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = REPO / "examples" / "faults"
@@ -540,6 +541,28 @@ def test_ctrl_c_during_run_writes_the_partial_result(tmp_path: Path) -> None:
         assert 20 <= ds.sizes["period"] < 7200
         assert np.isfinite(ds["eta"].values).all()
     assert not list(out.glob(".*.tmp"))
+
+
+def test_ctrl_c_swallowed_by_a_callback_still_stops_the_run() -> None:
+    """numba's compiler runs callbacks in which Python drops a KeyboardInterrupt (a kernel
+    compiled for the first time mid-run, in a fresh clone): the run still stops, at the
+    next period, as Ctrl-C (docs/decisions.md "Ctrl-C")."""
+    periods = []
+
+    def progress(done: int, total: int) -> None:
+        periods.append(done)
+        if done == 5:
+            try:  # what the callback does to the KeyboardInterrupt of the handler
+                os.kill(os.getpid(), signal.SIGINT)
+                for _ in range(1000):  # the handler runs between bytecodes
+                    pass
+            except KeyboardInterrupt:
+                pass
+
+    run = simulate(parse_scenario(TWO_AUV), progress=progress)
+    assert run.stop_reason is StopReason.CTRL_C
+    assert run.dataset.attrs["reason"] == "interrupted (Ctrl-C)"
+    assert periods[-1] == 5 and run.dataset.sizes["period"] == 5
 
 
 def test_ctrl_c_during_reproduce_keeps_finished_runs(tmp_path: Path) -> None:

@@ -27,14 +27,11 @@ from __future__ import annotations
 
 import json
 import math
-import signal
 import threading
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
 from concurrent.futures import Future, ProcessPoolExecutor
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from types import FrameType
 from typing import Any, NamedTuple
 
 import xarray as xr
@@ -53,6 +50,7 @@ from auvdmpc.report import (
     write_report,
 )
 from auvdmpc.results import load_result, write_json
+from auvdmpc.sim.stop import interrupt_flag
 
 #: Simulated time of the warm-up before a Table 2 run is timed [s]: it compiles (or loads
 #: from numba's cache) whatever the worker process has not run yet.
@@ -114,29 +112,6 @@ class ReproduceOptions:
     @classmethod
     def quick(cls) -> ReproduceOptions:
         return cls(duration=40.0, check_seeds=2, check_duration=20.0, workers=2)
-
-
-@contextmanager
-def _interrupt_flag() -> Iterator[threading.Event]:
-    """An event set by Ctrl-C (SIGINT), which still raises KeyboardInterrupt as usual.
-
-    Python drops a KeyboardInterrupt raised inside a callback (a weakref or ctypes one, such
-    as numba's compiler uses), so the event tells that Ctrl-C was pressed even then.
-    """
-    hit = threading.Event()
-    if threading.current_thread() is not threading.main_thread():
-        yield hit  # signals reach only the main thread
-        return
-
-    def handler(signum: int, frame: FrameType | None) -> None:
-        hit.set()
-        signal.default_int_handler(signum, frame)
-
-    previous = signal.signal(signal.SIGINT, handler)
-    try:
-        yield hit
-    finally:
-        signal.signal(signal.SIGINT, previous)
 
 
 def _interrupted(run: RunResult) -> bool:
@@ -514,7 +489,7 @@ def _run_todo(
         spec.name: pool.submit(_run_spec, spec, texts[spec.scenario], opts.duration)
         for spec in todo
     }
-    with _interrupt_flag() as interrupted:
+    with interrupt_flag() as interrupted:
         try:
             for spec in todo:
                 run = _result(futures[spec.name], interrupted)

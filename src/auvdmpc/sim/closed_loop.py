@@ -42,7 +42,7 @@ from auvdmpc.observers.bank import ObserverBank
 from auvdmpc.sim.faults import FaultSchedule, Sensors
 from auvdmpc.sim.navigation import PERIOD_ARRAYS as NAV_PERIOD_ARRAYS
 from auvdmpc.sim.navigation import NavigationLoop
-from auvdmpc.sim.stop import StopReason
+from auvdmpc.sim.stop import StopReason, interrupt_flag
 from auvdmpc.vehicle.model import kinematics_matrix
 
 FloatArray = NDArray[np.float64]
@@ -645,15 +645,18 @@ def run_closed_loop(setup: ClosedLoopSetup, run: _Run | None = None) -> ClosedLo
     run.start()
     n_periods = run.grid.n_periods
     try:
-        for k in range(n_periods):
-            if setup.should_stop is not None and setup.should_stop():
-                logs.reason, logs.stop = "interrupted", StopReason.STOP_REQUESTED
-                break
-            run.period(k)
-            if setup.progress is not None:
-                setup.progress(k + 1, n_periods)
-        else:
-            logs.complete = True
+        with interrupt_flag() as ctrl_c:
+            for k in range(n_periods):
+                if ctrl_c.is_set():  # a callback swallowed the KeyboardInterrupt
+                    raise KeyboardInterrupt
+                if setup.should_stop is not None and setup.should_stop():
+                    logs.reason, logs.stop = "interrupted", StopReason.STOP_REQUESTED
+                    break
+                run.period(k)
+                if setup.progress is not None:
+                    setup.progress(k + 1, n_periods)
+            else:
+                logs.complete = True
     except SimulationAborted as exc:
         logs.reason, logs.stop = str(exc), exc.stop
     except KeyboardInterrupt:
