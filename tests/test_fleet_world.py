@@ -30,6 +30,7 @@ from auvdmpc.fleet.protocol import (
     encode_frame,
 )
 from auvdmpc.fleet.world import FleetOptions, MissPolicy, Mode, World
+from auvdmpc.mpc.qp import qp_status_code
 from auvdmpc.network import Commitment
 from auvdmpc.sim.build import build_setup
 
@@ -689,3 +690,27 @@ def test_an_output_reports_only_a_safety_action_result_nc_can_log(action: float)
         assert step is not None and step.safety_action == int(action)
     else:
         assert step is None
+
+
+@pytest.mark.parametrize("code", [0.0, 1.0, 2.0, 3.0, -1.0, 0.5, float("nan")])
+def test_an_output_reports_only_a_qp_status_result_nc_can_log(code: float) -> None:
+    """A loop that ran reports its QpStatus code (0 fallback, 1 solved, 2 solved at the
+    relaxed tolerance), which the world logs as the in-process run would; any other value
+    makes the output malformed, as a bad safety action does."""
+    from auvdmpc.fleet.world import step_of
+
+    horizon = 20
+    row = np.zeros((1, len(STATS_FIELDS)))
+    row[0, STATS_FIELDS.index("outer_present")] = 1.0
+    row[0, STATS_FIELDS.index("outer_qp_status")] = code
+    records = (
+        Record(RecordType.FORCE, np.zeros((1, 5)), 2, 7),
+        Record(RecordType.PLAN, np.zeros((horizon, 5)), 2, 7),
+        Record(RecordType.STATS, row, 2, 7),
+    )
+    step = step_of(Frame(FrameKind.OUTPUT, 2, 7, records), horizon)
+    if code not in (0.0, 1.0, 2.0):
+        assert step is None
+        return
+    assert step is not None and step.outer_stats is not None and step.inner_stats is None
+    assert qp_status_code(step.outer_stats) == int(code)

@@ -60,6 +60,7 @@ from auvdmpc.fleet.protocol import (
 )
 from auvdmpc.fleet.session import open_session
 from auvdmpc.mpc import SolveStats
+from auvdmpc.mpc.qp import qp_status_code
 from auvdmpc.network import LEADER, BroadcastBox, Commitment, Message
 from auvdmpc.observers.bank import ObserverBank
 from auvdmpc.sim.build import build_setup
@@ -373,9 +374,11 @@ def _heard(frame: Frame, agent: Agent, codec: PlanCodec | None, horizon: int) ->
 
 
 def _stats_row(stats: SolveStats | None) -> list[float]:
+    """A loop's five STATS columns (present, time, iterations, QpStatus code, active set)."""
     if stats is None:
         return [0.0, 0.0, -1.0, 0.0, -1.0]
-    return [1.0, stats.solve_time, stats.iterations, float(stats.fallback), stats.active_set_size]
+    status = float(qp_status_code(stats))
+    return [1.0, stats.solve_time, stats.iterations, status, stats.active_set_size]
 
 
 def _step_records(index: int, step: AgentStep, latency: float) -> list[Record]:

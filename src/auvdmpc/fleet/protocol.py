@@ -41,8 +41,9 @@ FloatArray = NDArray[np.float64]
 
 #: Protocol name and version; the frame names of the ROS messages start with it.
 PROTOCOL = "auvdmpc/1"
-#: Version of the exchange frames (2: the SCHEDULE and APPLIED records).
-VERSION = 2
+#: Version of the exchange frames (2: the SCHEDULE and APPLIED records; 3: the STATS
+#: record's QP status codes).
+VERSION = 3
 MAGIC = b"AUVD"
 #: Largest payload accepted on any key [bytes] (a 64-AUV input frame is ~60 kB).
 MAX_PAYLOAD = 1 << 20
@@ -152,12 +153,12 @@ STATS_FIELDS = (
     "outer_present",
     "outer_time",
     "outer_iterations",
-    "outer_fallback",
+    "outer_qp_status",
     "outer_active_set",
     "inner_present",
     "inner_time",
     "inner_iterations",
-    "inner_fallback",
+    "inner_qp_status",
     "inner_active_set",
     "slack",
     "compute_time",

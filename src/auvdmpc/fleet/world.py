@@ -56,8 +56,9 @@ from auvdmpc.fleet.protocol import (
     RecordType,
     encode_frame,
 )
-from auvdmpc.log_codes import SafetyAction
+from auvdmpc.log_codes import QpStatus, SafetyAction
 from auvdmpc.mpc import SolveStats
+from auvdmpc.mpc.qp import RELAXED_STATUS
 from auvdmpc.network import LEADER, Commitment, Message, PlanExchange
 from auvdmpc.sim.closed_loop import (
     ClosedLoopLogs,
@@ -257,16 +258,22 @@ def _commitment_row(sender: int, c: Commitment | None) -> list[float]:
 
 
 def _solve_stats(row: FloatArray, at: int) -> SolveStats | None:
+    """A loop's statistics from its five STATS columns (None: that loop did not run)."""
     if row[at] == 0:
         return None
+    code = row[at + 3]
     return SolveStats(
-        status="remote",
+        status=RELAXED_STATUS if code == QpStatus.RELAXED else "remote",
         iterations=int(row[at + 2]),
         solve_time=float(row[at + 1]),
         active_set_size=int(row[at + 4]),
         slack=0.0,
-        fallback=bool(row[at + 3]),
+        fallback=code == QpStatus.FALLBACK,
     )
+
+
+#: The QP status codes an output frame may report for a loop that ran.
+_QP_STATUSES = frozenset(float(s) for s in (QpStatus.FALLBACK, QpStatus.SOLVED, QpStatus.RELAXED))
 
 
 #: The safety actions an output frame may report (as the floats of its STATS record).
@@ -291,6 +298,9 @@ def step_of(frame: Frame, horizon: int) -> AgentStep | None:
     f = {name: float(row[n]) for n, name in enumerate(STATS_FIELDS)}
     if f["safety_action"] not in _SAFETY_ACTIONS:
         return None  # not a code result.nc can log (NaN, a fraction, out of range)
+    for loop in ("outer", "inner"):
+        if f[f"{loop}_present"] and f[f"{loop}_qp_status"] not in _QP_STATUSES:
+            return None  # likewise
     vel = rec.get(RecordType.VELOCITY)
     stale = rec.get(RecordType.STALE)
     return AgentStep(

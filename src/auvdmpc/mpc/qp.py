@@ -175,6 +175,18 @@ class SolveStats:
     """Whether the applied move came from a fallback instead of the QP."""
 
 
+# The logged codes as plain ints: an enum member costs an attribute lookup through its
+# class, per vehicle and period (BENCHMARKS.md "Side by side").
+_SOLVED, _FALLBACK, _RELAXED = int(QpStatus.SOLVED), int(QpStatus.FALLBACK), int(QpStatus.RELAXED)
+
+
+def qp_status_code(stats: SolveStats) -> int:
+    """The :class:`QpStatus` of one solve as a plain int (what ``qp_status`` logs)."""
+    if stats.fallback:
+        return _FALLBACK
+    return _RELAXED if stats.status == RELAXED_STATUS else _SOLVED
+
+
 @runtime_checkable
 class QPSolver(Protocol):
     """A QP backend: ``solve(problem, warm_start) -> QpSolution``, never raising."""

@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from auvdmpc.agent import Agent, AgentStep
 from auvdmpc.comm.exchange import COUNTER_ARRAYS, CommExchange
 from auvdmpc.log_codes import LoopSlot, QpStatus
-from auvdmpc.mpc.qp import RELAXED_STATUS, SolveStats
+from auvdmpc.mpc.qp import qp_status_code
 from auvdmpc.mpc.safety import START_STAMP
 from auvdmpc.network import LEADER, BroadcastBox, Commitment, Message, PlanExchange
 from auvdmpc.observers.bank import ObserverBank
@@ -264,18 +264,9 @@ def _record_safety(arrays: dict[str, NDArray[Any]], k: int, i: int, step: AgentS
         arrays["broadcast_breach"][k, i] = step.broadcast_breach
 
 
-# The loop slots and statuses as plain ints: an enum member costs an attribute lookup
+# The loop slots as plain ints: an enum member costs an attribute lookup
 # through its class, per vehicle and period (BENCHMARKS.md "Side by side").
 _OUTER, _INNER = int(LoopSlot.OUTER), int(LoopSlot.INNER)
-_SOLVED, _FALLBACK = int(QpStatus.SOLVED), int(QpStatus.FALLBACK)
-_RELAXED = int(QpStatus.RELAXED)
-
-
-def _qp_status(stats: SolveStats) -> int:
-    """The :class:`QpStatus` code of one solve."""
-    if stats.fallback:
-        return _FALLBACK
-    return _RELAXED if stats.status == RELAXED_STATUS else _SOLVED
 
 
 def _record_stats(logs: _PeriodLogs, k: int, i: int, step: AgentStep, record_timings: bool) -> None:
@@ -284,7 +275,7 @@ def _record_stats(logs: _PeriodLogs, k: int, i: int, step: AgentStep, record_tim
             continue
         logs.qp_time[k, i, loop] = stats.solve_time if record_timings else 0.0
         logs.qp_iterations[k, i, loop] = stats.iterations
-        logs.qp_status[k, i, loop] = _qp_status(stats)
+        logs.qp_status[k, i, loop] = qp_status_code(stats)
         logs.active_set[k, i, loop] = stats.active_set_size
     logs.slack[k, i] = step.slack
     logs.controller_time[k, i] = step.compute_time if record_timings else 0.0
