@@ -518,6 +518,13 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
+def _default_sigint() -> None:
+    """``preexec_fn`` of the children Ctrl-C is sent to: SIGINT at its default, as a terminal
+    gives it, whatever this suite inherited (a shell starts background jobs with SIGINT
+    ignored, and children inherit that; Python then installs no handler)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_during_run_writes_the_partial_result(tmp_path: Path) -> None:
     scenario = tmp_path / "long.yaml"
     scenario.write_text(TWO_AUV.replace("duration: 20.0", "duration: 3600.0"))
@@ -527,6 +534,7 @@ def test_ctrl_c_during_run_writes_the_partial_result(tmp_path: Path) -> None:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_default_sigint,
     )
     assert proc.stdout is not None
     assert proc.stdout.readline() == "running\n"
@@ -559,7 +567,12 @@ def test_ctrl_c_swallowed_by_a_callback_still_stops_the_run() -> None:
             except KeyboardInterrupt:
                 pass
 
-    run = simulate(parse_scenario(TWO_AUV), progress=progress)
+    # Python's handler, as a terminal's session has it (not SIG_IGN, see _default_sigint)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        run = simulate(parse_scenario(TWO_AUV), progress=progress)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert run.stop_reason is StopReason.CTRL_C
     assert run.dataset.attrs["reason"] == "interrupted (Ctrl-C)"
     assert periods[-1] == 5 and run.dataset.sizes["period"] == 5
@@ -574,6 +587,7 @@ def test_ctrl_c_during_reproduce_keeps_finished_runs(tmp_path: Path) -> None:
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,  # a terminal's Ctrl-C reaches the whole process group
+        preexec_fn=_default_sigint,
     )  # fmt: skip
     runs = out / "runs"
     try:
