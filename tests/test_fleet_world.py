@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 pytest.importorskip("rosbags")
 
 from auvdmpc import builtin_scenario
+from auvdmpc.agent import AgentStep
 from auvdmpc.comm.codec import SENDER_LEADER, PlanCodec
 from auvdmpc.experiments.runner import apply_run_options, run_result, simulate
 from auvdmpc.fleet.links import AgentRecord
@@ -669,23 +670,29 @@ def test_an_output_is_in_time_by_when_it_arrived_not_when_it_is_read():
     assert [r.late for r in links.records] == [0, 1]
 
 
+def _step_of_stats(columns: dict[str, float], horizon: int = 20) -> AgentStep | None:
+    """What the world reads from an output of AUV 3 at period 7 whose STATS record holds
+    ``columns`` (every other column 0), with a force and a plan of the right shapes."""
+    from auvdmpc.fleet.world import step_of
+
+    row = np.zeros((1, len(STATS_FIELDS)))
+    for name, value in columns.items():
+        row[0, STATS_FIELDS.index(name)] = value
+    records = (
+        Record(RecordType.FORCE, np.zeros((1, 5)), 2, 7),
+        Record(RecordType.PLAN, np.zeros((horizon, 5)), 2, 7),
+        Record(RecordType.STATS, row, 2, 7),
+    )
+    return step_of(Frame(FrameKind.OUTPUT, 2, 7, records), horizon)
+
+
 @pytest.mark.parametrize("action", [0.0, 4.0, 5.0, -1.0, 1.5, float("nan"), 1e300])
 def test_an_output_reports_only_a_safety_action_result_nc_can_log(action: float) -> None:
     """A STATS record's safety action must be one of SafetyAction's codes (braking out of
     the box, 4, included): anything else makes the output malformed (the world flies the
     period as a missed one, counted), never a crash (int(nan)) or a garbage code in
     result.nc."""
-    from auvdmpc.fleet.world import step_of
-
-    horizon = 20
-    row = np.zeros((1, len(STATS_FIELDS)))
-    row[0, STATS_FIELDS.index("safety_action")] = action
-    records = (
-        Record(RecordType.FORCE, np.zeros((1, 5)), 2, 7),
-        Record(RecordType.PLAN, np.zeros((horizon, 5)), 2, 7),
-        Record(RecordType.STATS, row, 2, 7),
-    )
-    step = step_of(Frame(FrameKind.OUTPUT, 2, 7, records), horizon)
+    step = _step_of_stats({"safety_action": action})
     if action in (0.0, 4.0):
         assert step is not None and step.safety_action == int(action)
     else:
@@ -697,18 +704,7 @@ def test_an_output_reports_only_a_qp_status_result_nc_can_log(code: float) -> No
     """A loop that ran reports its QpStatus code (0 fallback, 1 solved, 2 solved at the
     relaxed tolerance), which the world logs as the in-process run would; any other value
     makes the output malformed, as a bad safety action does."""
-    from auvdmpc.fleet.world import step_of
-
-    horizon = 20
-    row = np.zeros((1, len(STATS_FIELDS)))
-    row[0, STATS_FIELDS.index("outer_present")] = 1.0
-    row[0, STATS_FIELDS.index("outer_qp_status")] = code
-    records = (
-        Record(RecordType.FORCE, np.zeros((1, 5)), 2, 7),
-        Record(RecordType.PLAN, np.zeros((horizon, 5)), 2, 7),
-        Record(RecordType.STATS, row, 2, 7),
-    )
-    step = step_of(Frame(FrameKind.OUTPUT, 2, 7, records), horizon)
+    step = _step_of_stats({"outer_present": 1.0, "outer_qp_status": code})
     if code not in (0.0, 1.0, 2.0):
         assert step is None
         return
