@@ -37,7 +37,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from auvdmpc.mpc.prediction import IncrementConstraints
-from auvdmpc.mpc.qp import RELAXED_OPTIMAL, DaqpSolver, DaqpWorkspace, daqp_status
+from auvdmpc.mpc.qp import RELAXED_OPTIMAL, RELAXED_STATUS, DaqpSolver, DaqpWorkspace
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -601,5 +601,5 @@ class BlockSolver:
             if ws is first:
                 first_solution = x
             if flag == RELAXED_OPTIMAL:  # reported as the whole QP's status
-                status = daqp_status(flag)
+                status = RELAXED_STATUS
         return True, status, iterations, solve_time, active, first_solution

@@ -60,6 +60,9 @@ RELAXED_OPTIMAL = 101
 #: The status string of a :data:`RELAXED_OPTIMAL` answer (:class:`SolveStats`).
 RELAXED_STATUS = "optimal_relaxed"
 
+#: DAQP's exit flag of an optimum (the only answer a loop uses).
+DAQP_OPTIMAL = 1
+
 #: DAQP exit flags after which a second solve at another tolerance is tried.
 _RETRIED_FLAGS = frozenset({-2, -4})
 
@@ -330,6 +333,10 @@ class DaqpWorkspace:
         self.bupper = bupper
         self.blower = blower
         self._settings = dict(settings)
+        #: Whether a stopped solve may be answered again at a wider tolerance (:meth:`solve`).
+        self._may_relax = (
+            self._settings.get("primal_tol", RELAXED_PRIMAL_TOLERANCE) < RELAXED_PRIMAL_TOLERANCE
+        )
         self._sense = np.zeros(n + m, dtype=np.int32)
         self._model: daqp.Model | None = None
         #: Number of full setups (first solve, and recovery after a failure).
@@ -392,8 +399,8 @@ class DaqpWorkspace:
             Number of active constraints.
         """
         attempt = self._attempt(self._settings, warm_start, rows_changed)
-        x, exitflag, iterations, solve_time, active = attempt
-        if not self._retries(exitflag):
+        _, exitflag, iterations, solve_time, _ = attempt
+        if exitflag == DAQP_OPTIMAL or not self._retries(exitflag):
             return attempt
         # a stop of the method, not a verdict on the problem: once more, from a new model
         # at DAQP's own tolerance (docs/decisions.md "QP solver")
@@ -411,9 +418,9 @@ class DaqpWorkspace:
         """Whether a stop with ``exitflag`` is solved again at the relaxed tolerance: DAQP
         cycled, ran out of iterations or returned a flag it does not document, at a
         tolerance tighter than :data:`RELAXED_PRIMAL_TOLERANCE`."""
-        if self._settings.get("primal_tol", RELAXED_PRIMAL_TOLERANCE) >= RELAXED_PRIMAL_TOLERANCE:
+        if not self._may_relax:
             return False
-        return exitflag in _RETRIED_FLAGS or (exitflag != 1 and exitflag not in _DAQP_STATUS)
+        return exitflag in _RETRIED_FLAGS or exitflag not in _DAQP_STATUS
 
     def _attempt(
         self, settings: dict[str, Any], warm_start: FloatArray | None, rows_changed: bool
@@ -455,7 +462,7 @@ class DaqpWorkspace:
         active = int(np.count_nonzero(lam))
         iterations = int(info["iterations"])
         solve_time = float(info["solve_time"])
-        if exitflag != 1 or not np.isfinite(x).all():
+        if exitflag != DAQP_OPTIMAL or not np.isfinite(x).all():
             # Start from scratch next time: a failed working set is a poor warm start.
             self._model = None
             return None, exitflag, iterations, solve_time, active
