@@ -51,3 +51,36 @@ def test_benchmark_script_runs_and_prints_its_table(
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert expected in proc.stdout
+
+
+def test_rerun_fallback_runs_reruns_exactly_the_runs_with_a_fallback(tmp_path: Path) -> None:
+    """Of a finished two-run sweep whose summary says one run fell back (the summary is
+    edited to say so), only that run is simulated again; its closest pair is then the
+    run's own, not the edited one, so it is reported as changed."""
+    import pandas as pd
+
+    from auvdmpc.config.sweep import sweep_from_mapping
+    from auvdmpc.experiments.sweep import run_sweep_serial
+
+    sweep = sweep_from_mapping(
+        {"name": "tiny", "base": "paper", "schemes": ["a"], "duration": 2.0,
+         "random": {"count": 2, "seed": 5}, "keep_results": False}
+    )  # fmt: skip
+    out = tmp_path / "tiny"
+    run_sweep_serial(sweep, out)
+    summary = pd.read_csv(out / "summary.csv")
+    summary.loc[0, "qp_fallbacks"] = 1
+    summary.loc[0, "min_pair_distance_m"] = 1.0
+    summary.to_csv(out / "summary.csv", index=False)
+    proc = subprocess.run(
+        [sys.executable, str(BENCHMARKS / "rerun_fallback_runs.py"), str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    lines = [line for line in proc.stdout.splitlines() if line.startswith("tiny draw")]
+    assert len(lines) == 1 and lines[0].endswith("changed")
+    assert f"draw {summary.loc[0, 'draw']} " in lines[0]
+    assert "all: 1 runs again, 1 changed" in proc.stdout
