@@ -23,6 +23,7 @@ CASES = [
     ("profile_closed_loop.py", ["--duration", "5", "--only", "InnerLoop.solve"], "InnerLoop"),
     ("replay_plant_observers.py", ["--duration", "5", "--repeats", "1"], "observer bank, replayed"),
     ("proximity_bench.py", [], "N=4:"),
+    ("daqp_stops.py", ["--duration", "10"], "stopped QPs on 4 seeds, 10 s each"),
     ("safety_speed.py", ["--duration", "5", "--repeats", "1", "--schemes", "a"], "| (a) robust |"),
     (
         "unseen_cases.py",
