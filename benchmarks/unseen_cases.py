@@ -50,6 +50,10 @@ ACOUSTIC = {
     "comm.commitment_reserve": 0.25,
 }
 
+#: The same link for scheme (c), which keeps no broadcast box (comm.commitment 0; it ran
+#: the same with the box's fields set before they were refused for it).
+ACOUSTIC_C = {**ACOUSTIC, "comm.commitment": 0.0, "comm.commitment_reserve": 0.0}
+
 
 class Case(NamedTuple):
     """One unseen case: its base scenario, the fields it changes, the scheme and the run's
@@ -155,7 +159,7 @@ CASES = (
     Case("remus", "remus", {}, "a", 120.0),
     Case("paper-disturbance3-c", "paper", {"disturbance.paper_gain": 3.0}, "c"),
     # appended, not inserted: every case keeps its stream of SEED (spawn order)
-    Case("paper-500bps-c", "paper", {**ACOUSTIC, "comm.acoustic.bit_rate": 500.0}, "c", 150.0),
+    Case("paper-500bps-c", "paper", {**ACOUSTIC_C, "comm.acoustic.bit_rate": 500.0}, "c", 150.0),
     Case("paper-80bps-b", "paper", {**ACOUSTIC, "comm.acoustic.bit_rate": 80.0}, "b", 200.0),
     Case(
         "paper-500bps-range-loss",

@@ -30,6 +30,11 @@ CASES = [
         ["--draws", "1", "--duration", "2", "--cases", "paper-late", "remus"],
         "| remus (a) |",
     ),
+    (
+        "random_configurations.py",
+        ["--runs", "3", "--duration", "2", "--links", "acoustic", "faults"],
+        "3 configurations: 3 ran, 0 refused, 0 raised, 0 below r_s",
+    ),
     # against this same interpreter: only that both sides run and the table comes out
     (
         "side_by_side.py",

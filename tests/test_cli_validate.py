@@ -15,6 +15,7 @@ from auvdmpc.config import ScenarioError, builtin_scenario, builtin_scenario_tex
 REPO = Path(__file__).resolve().parents[1]
 INVALID = Path(__file__).resolve().parent / "data" / "invalid"
 PAPER_FILE = REPO / "src" / "auvdmpc" / "config" / "scenarios" / "paper.yaml"
+EXAMPLES = REPO / "examples"
 
 #: Every invalid file: the field path the error must name (None: the document itself) and
 #: a piece of text the message must contain.
@@ -31,6 +32,7 @@ INVALID_CASES: dict[str, tuple[str | None, str]] = {
     "bounds_exclude_zero.yaml": ("outer.u_min", "u_min[0] (u) = 0.5"),
     "circle_too_tight.yaml": ("formation.spacing", "AUVs 11 and 12 are 1.55 m apart"),
     "comments_only.yaml": (None, "empty"),
+    "commitment_under_scheme_c.yaml": ("comm.commitment", "with scheme 'c'; allowed: 0"),
     "commitment_without_tdma.yaml": ("comm.commitment", "only on an acoustic TDMA channel"),
     "control_character.yaml": (None, "invalid YAML at line 2: unacceptable character #x0001"),
     "crowded_initial_box.yaml": ("initial.min_separation", "200 AUVs"),
@@ -152,6 +154,35 @@ def test_run_exits_2_and_writes_nothing(
     assert stdout == "" and err.startswith("error: ") and err.count("\n") == 1
     assert text in err and (field is None or field in err)
     assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    ("options", "field", "text"),
+    [
+        (["--duration", "0.33"], "controller_period", "longer than duration = 0.33 s"),
+        (
+            ["--scheme", "c", "--duration", "2"],
+            "comm.commitment",
+            "0.75 with scheme 'c'; allowed: 0",
+        ),
+    ],
+)
+def test_run_options_that_make_the_scenario_invalid_exit_2(
+    options: list[str],
+    field: str,
+    text: str,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """A valid file made invalid by a run option is the user's error: one line naming the
+    field (it was 'internal error (ValidationError)' before), nothing written."""
+    out = tmp_path / "out"
+    argv = ["run", str(EXAMPLES / "comm" / "acoustic_80bps.yaml"), *options, "--out", str(out)]
+    assert cli.main([*argv, "--quiet"]) == 2
+    stdout, err = capsys.readouterr()
+    assert stdout == "" and err.startswith("error: ") and err.count("\n") == 1
+    assert field in err and text in err and "internal error" not in err
+    assert not out.exists()
 
 
 def test_validate_paper(capsys: pytest.CaptureFixture[str]) -> None:

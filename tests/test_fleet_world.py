@@ -599,7 +599,15 @@ def _example(name, duration, **overrides):
     ("name", "overrides"),
     [
         ("comm/acoustic_500bps", {}),
-        ("comm/acoustic_500bps", {"comm.acoustic.surface_node": True, "scheme": "c"}),
+        (
+            "comm/acoustic_500bps",
+            {
+                "comm.acoustic.surface_node": True,
+                "scheme": "c",
+                "comm.commitment": 0.0,  # (c) keeps no broadcast box
+                "comm.commitment_reserve": 0.0,
+            },
+        ),
         ("comm/acoustic_80bps", {"outer.collision.form": "robust"}),
         ("comm/event_triggered", {"comm.encode": True}),
     ],

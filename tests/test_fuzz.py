@@ -28,6 +28,7 @@ from hypothesis import strategies as st
 
 from auvdmpc import cli
 from auvdmpc.config import Scenario, ScenarioError, parse_scenario, scenario_to_yaml
+from auvdmpc.experiments.runner import apply_run_options
 
 REPO = Path(__file__).resolve().parents[1]
 INVALID = Path(__file__).resolve().parent / "data" / "invalid"
@@ -45,7 +46,8 @@ SMALL = textwrap.dedent(
       actuation: {degrade: [{auv: 1, dof: 0, fraction: 0.5, at: 2.0}]}
     """
 )
-BASE: dict[str, Any] = yaml.safe_load(scenario_to_yaml(parse_scenario(SMALL)))
+PARSED = parse_scenario(SMALL)
+BASE: dict[str, Any] = yaml.safe_load(scenario_to_yaml(PARSED))
 
 FUZZ = settings(
     max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow], database=None
@@ -169,6 +171,26 @@ def test_arbitrary_bytes_exit_0_or_2(data: bytes) -> None:
         path = Path(tmp) / "s.yaml"
         path.write_bytes(data)
         _check_cli_outcome(*_validate_cli(path))
+
+
+@FUZZ
+@given(
+    st.one_of(st.none(), st.text(max_size=3)),
+    st.one_of(st.none(), st.integers(-(2**70), 2**70)),
+    st.one_of(st.none(), nasty_numbers, st.floats(-1e3, 1e3)),
+)
+def test_run_options_give_a_scenario_or_a_scenario_error(
+    scheme: str | None, seed: int | None, duration: float | None
+) -> None:
+    """``auvdmpc run``'s --scheme, --seed and --duration on a valid scenario: a scenario,
+    or a ScenarioError naming the field (a raw pydantic error was reported as an internal
+    error)."""
+    try:
+        scenario = apply_run_options(PARSED, scheme=scheme, seed=seed, duration=duration)
+    except ScenarioError as exc:
+        assert exc.field, exc
+    else:
+        assert isinstance(scenario, Scenario)
 
 
 @settings(max_examples=60, deadline=None, database=None)

@@ -28,6 +28,7 @@ from auvdmpc.config.fields import (
     StrictBool,
     Vec3,
 )
+from auvdmpc.scheme import Scheme
 
 #: Tag of the channel's random stream (independent of the scenario's other streams).
 _COMM_STREAM = 0x0AC0
@@ -103,9 +104,9 @@ class CommConfig(Section):
     )
     commitment: NonNegativeReal = Field(
         default=0.0,
-        description="Acoustic TDMA with outer.collision.form robust: every vehicle keeps its "
-        "plan within this box (per axis) of its last broadcast [m] (docs/safety.md "
-        "'Broadcast commitment'); 0: none.",
+        description="Acoustic TDMA with outer.collision.form robust, schemes a and b: every "
+        "vehicle keeps its plan within this box (per axis) of its last broadcast [m] "
+        "(docs/safety.md 'Broadcast commitment'); 0: none.",
     )
     commitment_growth: NonNegativeReal = Field(
         default=0.1,
@@ -141,7 +142,7 @@ class CommConfig(Section):
         ------
         InvalidField
             For a slot order that is not a permutation of the nodes, a packet too small for
-            a frame, a broadcast commitment without TDMA slots, or link faults
+            a frame, a broadcast commitment without TDMA slots or under scheme (c), or link faults
             (``faults.comm``) next to a link (they model the ideal exchange's losses; the
             acoustic channel has its own).
         """
@@ -177,6 +178,13 @@ class CommConfig(Section):
                 f"{self.commitment:g} with outer.collision form {col.form!r} and commitment "
                 f"{col.commitment:g}; allowed: form robust and outer.collision.commitment 0 "
                 "(the broadcast commitment replaces it, docs/safety.md)",
+            )
+        if self.commitment > 0 and not Scheme(scenario.scheme).dual_loop:
+            raise InvalidField(
+                "comm.commitment",
+                f"{self.commitment:g} with scheme {scenario.scheme!r}; allowed: 0 (the single "
+                "loop plans forces and keeps no broadcast box: its neighbours' radii are the "
+                "reachable ones, docs/safety.md 'Scheme (c)'), or scheme a or b",
             )
         if self.commitment_reserve > 0 and not self.commitment_reserve < self.commitment:
             raise InvalidField(

@@ -43,8 +43,9 @@ def run_memory_bytes(
     log_every: int,
     n_observers: int,
     plan_values: int = 0,
-) -> int:
-    """Estimated memory of one run: the result Dataset plus the N x N graph arrays.
+) -> float:
+    """Estimated memory of one run [bytes]: the result Dataset plus the N x N graph arrays
+    (inf when its samples are too many to count).
 
     Counts the float64 variables of docs/results.md: seven 5-vectors per AUV and logged
     sample plus one per observer (``tau_d_hat_all``), the 5-vector ``eta_ref``, eleven
@@ -60,8 +61,12 @@ def run_memory_bytes(
     plan_values
         Values of the logged plan per AUV and period (``output.plans``: 5 Np; 0: off).
     """
-    n_samples = math.floor(duration / (plant_step * log_every) + DIVISION_TOLERANCE) + 1
-    n_periods = math.floor(duration / controller_period + DIVISION_TOLERANCE)
+    samples = duration / (plant_step * log_every)
+    periods = duration / controller_period
+    if not (math.isfinite(samples) and math.isfinite(periods)):
+        return math.inf  # too many samples to count (duration 1e308 s): above any limit
+    n_samples = math.floor(samples + DIVISION_TOLERANCE) + 1
+    n_periods = math.floor(periods + DIVISION_TOLERANCE)
     per_sample = 5 * n_auv * (LOG_VARIABLES_PER_AUV + n_observers) + 5
     per_period = (PERIOD_VARIABLES_PER_AUV + plan_values) * n_auv
     floats = n_samples * per_sample + n_periods * per_period

@@ -711,7 +711,7 @@ class Scenario(Section):
             return None
         return self.outer.laguerre if loop == "outer" else self.inner.laguerre
 
-    def memory_bytes(self) -> int:
+    def memory_bytes(self) -> float:
         """Estimated memory of a run of this scenario (see :func:`run_memory_bytes`)."""
         return run_memory_bytes(
             self.n_auv,

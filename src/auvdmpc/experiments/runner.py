@@ -18,7 +18,7 @@ import numpy as np
 import xarray as xr
 
 from auvdmpc import __version__
-from auvdmpc.config import Scenario, scenario_to_yaml
+from auvdmpc.config import Scenario, scenario_to_yaml, with_overrides
 from auvdmpc.metrics.run import compute_metrics
 from auvdmpc.results import ResultStream, make_dataset, write_dataset, write_json
 from auvdmpc.sim.build import build_setup
@@ -51,7 +51,13 @@ def apply_run_options(
     duration: float | None = None,
 ) -> Scenario:
     """``scenario`` with a new scheme, seed or duration, validated again (a new duration
-    must still be a multiple of the period, etc.)."""
+    must still be a multiple of the period, etc.).
+
+    Raises
+    ------
+    ScenarioError
+        When the scenario is invalid with them; the message names the field.
+    """
     updates: dict[str, Any] = {}
     if seed is not None:
         updates["seed"] = int(seed)
@@ -61,7 +67,7 @@ def apply_run_options(
         updates["scheme"] = scheme
     if not updates:
         return scenario
-    return type(scenario).model_validate({**scenario.model_dump(), **updates})
+    return with_overrides(scenario, updates)
 
 
 def simulate(
