@@ -434,6 +434,10 @@ class OuterLoop(LoopCore):
         self._prev_cold = True
         """The previous plan is the first (no plan before it): nothing commits to it (A4)."""
         self._plan_from_qp = False
+        self._breach_margin = 0.0
+        """m: how far this vehicle may be outside what its receivers hold of it, sqrt(3)
+        times its last plan's breach of the broadcast box; its robust rows answer for it
+        (docs/safety.md "Each vehicle answers for its own breach")."""
         if self._soft is not None:
             self._soft.reset()
 
@@ -557,6 +561,8 @@ class OuterLoop(LoopCore):
         if action in BRAKING_ACTIONS:
             self._prev_z = None  # the decision no longer describes the plan applied
         breach = math.nan if broadcast is None else broadcast_breach(y_plan, broadcast)
+        # a point beyond the box by b per axis is within sqrt(3) b of the receivers' sphere
+        self._breach_margin = math.sqrt(3.0) * breach if breach > 0.0 else 0.0
         return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, n_ca, action, breach)
 
     def _reserve_collision_rows(self, capacity: int) -> None:
@@ -701,7 +707,8 @@ class OuterLoop(LoopCore):
         gamma = self._gamma2.reshape(Np, 5, -1)
         return robust_rows(
             self.safety, own, others, ages, position_bounds, self._free, gamma, self._ca_A,
-            self._ca_lower, self._position_margin, cold, caps, self._ca_slack,
+            self._ca_lower, self._position_margin + self._breach_margin, cold, caps,
+            self._ca_slack,
         )  # fmt: skip
 
     def _commitment_rows(
