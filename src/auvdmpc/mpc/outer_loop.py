@@ -560,10 +560,19 @@ class OuterLoop(LoopCore):
         self._prev_y_plan = y_plan
         if action in BRAKING_ACTIONS:
             self._prev_z = None  # the decision no longer describes the plan applied
-        breach = math.nan if broadcast is None else broadcast_breach(y_plan, broadcast)
+        breach = self._note_breach(y_plan, broadcast)
+        return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, n_ca, action, breach)
+
+    def _note_breach(self, y_plan: FloatArray, broadcast: Broadcast | None) -> float:
+        """The plan's breach of the broadcast box [m] (NaN: no box); sqrt(3) times it is
+        the next period's breach margin (docs/safety.md "Broadcast commitment")."""
+        if broadcast is None:
+            self._breach_margin = 0.0
+            return math.nan
+        breach = broadcast_breach(y_plan, broadcast)
         # a point beyond the box by b per axis is within sqrt(3) b of the receivers' sphere
         self._breach_margin = math.sqrt(3.0) * breach if breach > 0.0 else 0.0
-        return OuterResult(v_plan[0].copy(), v_plan, y_plan, stats, n_ca, action, breach)
+        return breach
 
     def _reserve_collision_rows(self, capacity: int) -> None:
         """Grow the buffers of the collision rows (26)-(28) to ``capacity`` rows."""
