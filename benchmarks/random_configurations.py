@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from unseen_cases import ACOUSTIC, ACOUSTIC_C  # the link of examples/comm (benchmarks/ on the path)
 
 from auvdmpc.config import Scenario, ScenarioError, builtin_scenario, load_scenario, with_overrides
 from auvdmpc.experiments.runner import simulate
@@ -36,15 +37,6 @@ BASES = {
     "navigation": EXAMPLES / "navigation" / "usbl_dvl.yaml",
     "remus": EXAMPLES / "remus100.yaml",
     "survey": EXAMPLES / "waypoints_current.yaml",
-}
-#: The broadcast commitment of examples/comm/acoustic_500bps.yaml.
-COMMITTED = {
-    "outer.collision.commitment": 0.0,
-    "faults.comm.stale_extrapolation": "mission",
-    "comm.channel": "acoustic",
-    "comm.commitment": 0.75,
-    "comm.commitment_growth": 0.3,
-    "comm.commitment_reserve": 0.25,
 }
 LINKS = ("ideal", "faults", "acoustic", "aloha", "event")
 BIT_RATES = (80.0, 200.0, 500.0, 1000.0)
@@ -60,10 +52,8 @@ def link_fields(rng: random.Random, link: str, scheme: str) -> dict[str, Any]:
             "faults.comm.delay_periods": rng.choice((0, 2, 8)),
         }
     if link == "acoustic":
-        fields = {**COMMITTED, "comm.acoustic.bit_rate": rng.choice(BIT_RATES)}
-        if scheme == "c":
-            fields |= {"comm.commitment": 0.0, "comm.commitment_reserve": 0.0}
-        return fields
+        link = ACOUSTIC_C if scheme == "c" else ACOUSTIC
+        return {**link, "comm.acoustic.bit_rate": rng.choice(BIT_RATES)}
     if link == "aloha":
         return {
             "comm.channel": "acoustic",

@@ -251,36 +251,29 @@ def test_the_hardest_draws_keep_r_s(example: str, seed: int, duration: float, tm
         assert ds["plan_age"].values.max() > NP  # plans older than their horizon were used
 
 
-def _grid16_over_1000bps():
-    """examples/sweeps/comm_grid16.yaml's scenario: 16 AUVs over a 1000 bit/s TDMA link."""
+def _grid16_over_1000bps(draw: int):
+    """Draw ``draw`` of examples/sweeps/comm_grid16.yaml: 16 AUVs over a 1000 bit/s TDMA
+    link, its scheme and seed."""
     from pathlib import Path
 
-    from auvdmpc.config import load_scenario, with_overrides
+    from auvdmpc.config.sweep import load_sweep
 
     root = Path(__file__).resolve().parents[1]
-    return with_overrides(
-        load_scenario(root / "examples" / "grid16_lemniscate.yaml"),
-        {
-            "outer.collision.form": "robust",
-            "outer.collision.commitment": 0.0,
-            "faults.comm.stale_extrapolation": "mission",
-            "comm.channel": "acoustic",
-            "comm.commitment": 0.75,
-            "comm.commitment_growth": 0.3,
-            "comm.commitment_reserve": 0.25,
-            "comm.acoustic.bit_rate": 1000.0,
-        },
-    )
+    sweep = load_sweep(root / "examples" / "sweeps" / "comm_grid16.yaml")
+    run = sweep.runs[draw]  # one grid point and one scheme: run i is draw i
+    return sweep.scenario_for(run)
 
 
-def _circle8_over_200bps():
-    """A random configuration (benchmarks/random_configurations.py): a circle of 8 on the
-    figure eight over 200 bit/s, r_s = 2 m."""
+def _circle8_over_200bps(seed: int):
+    """A random configuration (benchmarks/random_configurations.py): that link with a
+    circle of 8 on the figure eight at 200 bit/s, r_s = 2 m, scheme (b)."""
     from auvdmpc.config import with_overrides
 
     return with_overrides(
-        _grid16_over_1000bps(),
+        _grid16_over_1000bps(0),
         {
+            "seed": seed,
+            "scheme": "b",
             "formation.kind": "circle",
             "formation.n_auv": 8,
             "outer.collision.r_s": 2.0,
@@ -290,26 +283,26 @@ def _circle8_over_200bps():
 
 
 @pytest.mark.parametrize(
-    ("make", "scheme", "seed", "duration"),
+    ("make", "argument", "duration"),
     [
-        # draw 8 of comm_grid16.yaml (seed 1515): AUV 10 braked out of its box, AUV 6's
-        # rows trusted the box, 2.10 m at 79.7 s
-        (_grid16_over_1000bps, "a", 1276709027269437, 82.0),
+        # draw 8 of comm_grid16.yaml: AUV 10 braked out of its box, AUV 6's rows trusted
+        # the box, 2.10 m at 79.7 s
+        (_grid16_over_1000bps, 8, 82.0),
         # both vehicles out of their boxes, both rows holding against the other's box:
         # 1.96 m at 74.6 s
-        (_circle8_over_200bps, "b", 326548420178, 78.0),
+        (_circle8_over_200bps, 326548420178, 78.0),
     ],
     ids=["grid16-1000bps", "circle8-200bps"],
 )
-def test_a_vehicle_out_of_its_box_answers_for_it(make, scheme, seed, duration, tmp_path) -> None:
+def test_a_vehicle_out_of_its_box_answers_for_it(make, argument, duration, tmp_path) -> None:
     """Each vehicle widens its rows by how far its plan left its broadcast box (sqrt(3)
     times the breach): a pair keeps r_s whenever both rows hold, whatever boxes they left
-    (docs/safety.md "Each vehicle answers for its own breach"). Both draws came below r_s
+    (docs/safety.md "Broadcast commitment"). Both draws came below r_s
     without it; distances from the logged eta of result.nc."""
     from auvdmpc.experiments.runner import write_run
     from auvdmpc.results import load_result
 
-    run = auvdmpc.simulate(make(), scheme=scheme, seed=seed, duration=duration)
+    run = auvdmpc.simulate(make(argument), duration=duration)
     write_run(run, tmp_path)
     ds, _ = load_result(tmp_path)
     assert _closest(ds) >= ds.attrs["r_s"]

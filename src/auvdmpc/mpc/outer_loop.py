@@ -437,7 +437,7 @@ class OuterLoop(LoopCore):
         self._breach_margin = 0.0
         """m: how far this vehicle may be outside what its receivers hold of it, sqrt(3)
         times its last plan's breach of the broadcast box; its robust rows answer for it
-        (docs/safety.md "Each vehicle answers for its own breach")."""
+        (docs/safety.md "Broadcast commitment")."""
         if self._soft is not None:
             self._soft.reset()
 
